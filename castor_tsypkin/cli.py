@@ -1,0 +1,78 @@
+"""Command-line interface: ``castor-tsypkin <command> ...``.
+
+Each sub-command lives in its own module under :mod:`castor_tsypkin.commands` and
+exposes ``register(subparsers)``.  Usage errors and bad input print one line on
+stderr and exit with status 2, without a traceback.
+"""
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+__all__ = ["main", "build_parser", "UsageError", "COMMANDS"]
+
+#: sub-command modules, in the order ``--help`` lists them
+COMMANDS = ("cases", "derive", "locus", "predict", "simulate", "sweep", "paper")
+
+PROG = "castor-tsypkin"
+
+
+class UsageError(Exception):
+    """Raised for bad command-line input; printed as one line, exit status 2."""
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # one line, exit 2, no usage dump
+        raise UsageError(message)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(
+        prog=PROG,
+        description="Limit cycles of relay loops and castor wobble: Tsypkin locus, exact "
+                    "periodic orbits and Filippov simulation.")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    sub.required = True
+    for name in COMMANDS:
+        try:
+            mod = importlib.import_module(f"castor_tsypkin.commands.{name}")
+        except ModuleNotFoundError as exc:
+            if exc.name == f"castor_tsypkin.commands.{name}":
+                continue  # command not built yet
+            raise
+        mod.register(sub)
+    return parser
+
+
+def _one_line(exc) -> str:
+    text = str(exc).strip() or type(exc).__name__
+    return " ".join(text.split())
+
+
+def main(argv=None) -> int:
+    """Run the CLI; returns the exit status (also used by the console script)."""
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+        status = args.func(args)
+    except UsageError as exc:
+        print(f"{PROG}: error: {_one_line(exc)}", file=sys.stderr)
+        return 2
+    except (ValueError, TypeError, OSError, KeyError) as exc:
+        if isinstance(exc, FileNotFoundError) and exc.filename:
+            msg = f"no such file: {exc.filename}"
+        elif isinstance(exc, KeyError):
+            msg = str(exc.args[0]) if exc.args else "unknown key"
+        else:
+            msg = _one_line(exc)
+        print(f"{PROG}: error: {msg}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:  # pragma: no cover
+        print(f"{PROG}: interrupted", file=sys.stderr)
+        return 130
+    return int(status or 0)
+
+
+def console_main():  # pragma: no cover - thin wrapper for the entry point
+    sys.exit(main())

@@ -1,0 +1,142 @@
+"""Arguments shared by the analysis commands, and how they turn into a system.
+
+Every analysis command accepts one of ``--case N``, ``--params FILE`` or
+``--tf NUM DEN`` (coefficients highest power first, separated by spaces or commas),
+plus ``--relay-height`` and ``--hysteresis`` for ``--tf`` loops.
+"""
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = [
+    "add_system_arguments", "add_band_arguments", "add_harmonics_argument",
+    "resolve_system", "resolve_band", "parse_harmonics", "SystemChoice", "print_json",
+    "jsonable",
+]
+
+
+@dataclass(frozen=True)
+class SystemChoice:
+    """What the user selected on the command line.
+
+    Attributes
+    ----------
+    case : int or None
+        Paper case number, when ``--case`` was given.
+    params : CastorParameters or None
+        Castor parameters (``--case`` or ``--params``); ``None`` for ``--tf``.
+    system : RelaySystem
+        The relay loop to analyse.
+    """
+
+    case: int | None
+    params: object | None
+    system: object
+
+
+def add_system_arguments(parser, tf=True, required=True):
+    """Add ``--case | --params | --tf`` (+ relay options) to ``parser``."""
+    g = parser.add_mutually_exclusive_group(required=required)
+    g.add_argument("--case", type=int, metavar="N", help="paper case number, 1-25 (Fig. 7)")
+    g.add_argument("--params", metavar="FILE", help="castor parameters in a TOML file")
+    if tf:
+        g.add_argument("--tf", nargs=2, metavar=("NUM", "DEN"),
+                       help="generic loop G(p)=NUM/DEN, coefficients highest power first, "
+                            "separated by spaces or commas (quote them)")
+        parser.add_argument("--relay-height", type=float, default=None, metavar="D",
+                            help="relay height d > 0 (default 1)")
+        parser.add_argument("--hysteresis", type=float, default=None, metavar="EPS",
+                            help="relay hysteresis half-width eps >= 0, units of y (default 0)")
+
+
+def add_band_arguments(parser, fmin=1.0, fmax=40.0):
+    """Add ``--fmin/--fmax`` in Hz."""
+    parser.add_argument("--fmin", type=float, default=fmin, metavar="HZ",
+                        help=f"lower end of the frequency band in Hz (default {fmin:g})")
+    parser.add_argument("--fmax", type=float, default=fmax, metavar="HZ",
+                        help=f"upper end of the frequency band in Hz (default {fmax:g})")
+
+
+def parse_harmonics(text):
+    """``"exact"`` or a positive integer number of odd harmonics."""
+    if isinstance(text, str) and text.strip().lower() in ("exact", "inf", "infinity"):
+        return "exact"
+    try:
+        value = float(text)
+    except (TypeError, ValueError):
+        raise ValueError(f"harmonics must be a positive integer or 'exact', got {text!r}") from None
+    if not math.isfinite(value) or value != int(value) or value <= 0:
+        raise ValueError(f"harmonics must be a positive integer or 'exact', got {text!r}")
+    return int(value)
+
+
+def add_harmonics_argument(parser, default="exact"):
+    parser.add_argument("--harmonics", default=default, metavar="N|exact",
+                        help="number of odd harmonics in the Tsypkin sums, or 'exact' for "
+                             f"the N->infinity locus (default {default})")
+
+
+def resolve_band(args):
+    """Validated ``(fmin, fmax)`` in Hz from ``args``."""
+    from ..relay.system import _finite_positive
+
+    lo = _finite_positive("fmin", args.fmin, "Hz")
+    hi = _finite_positive("fmax", args.fmax, "Hz")
+    if lo >= hi:
+        raise ValueError(f"fmin must be below fmax, got fmin={lo:g} Hz >= fmax={hi:g} Hz")
+    return lo, hi
+
+
+def resolve_system(args) -> SystemChoice:
+    """Build the :class:`SystemChoice` described by ``--case/--params/--tf``."""
+    from ..relay.system import tf_relay_system
+
+    rh = getattr(args, "relay_height", None)
+    hy = getattr(args, "hysteresis", None)
+    if getattr(args, "tf", None):
+        num, den = args.tf
+        rs = tf_relay_system(num, den,
+                             relay_height=1.0 if rh is None else rh,
+                             hysteresis=0.0 if hy is None else hy)
+        return SystemChoice(None, None, rs)
+    from ..castor import CastorParameters, paper_case
+
+    if getattr(args, "case", None) is not None:
+        params = paper_case(args.case)
+        case = int(args.case)
+    else:
+        params = CastorParameters.from_toml(args.params)
+        case = None
+    rs = params.relay_system()
+    if rh is not None or hy is not None:
+        rs = rs.with_relay(rh, hy)
+    return SystemChoice(case, params, rs)
+
+
+def jsonable(obj):
+    """Convert numpy scalars/arrays and non-finite floats (to ``None``) for JSON."""
+    if isinstance(obj, dict):
+        return {str(k): jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [jsonable(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return jsonable(obj.tolist())
+    if isinstance(obj, (np.bool_, bool)):
+        return bool(obj)
+    if isinstance(obj, (np.integer,)):
+        return int(obj)
+    if isinstance(obj, (np.floating, float)):
+        f = float(obj)
+        return f if math.isfinite(f) else None
+    if isinstance(obj, complex):
+        return {"re": jsonable(obj.real), "im": jsonable(obj.imag)}
+    return obj
+
+
+def print_json(obj):
+    """Print ``obj`` as strict JSON (no NaN/Infinity) on stdout."""
+    print(json.dumps(jsonable(obj), indent=2, allow_nan=False))

@@ -1,0 +1,283 @@
+"""Generic relay feedback loop ``y = G(p) w``, ``w = -d sgn(y)``.
+
+The castor physics (``castor_tsypkin.castor``) produces one of these; everything in
+:mod:`castor_tsypkin.relay` works on a :class:`RelaySystem` and knows nothing about castors.
+
+State-space form::
+
+    x' = A x + B w,    y = C x,    w = -d * relay(y)
+
+where ``relay`` is the ideal sign (``hysteresis = 0``) or a relay with hysteresis that
+switches to +1 when ``y`` rises through ``+eps`` and to -1 when it falls through ``-eps``.
+For the castor, ``A`` is eq. (30) (misprint fixed), ``B = u`` of (29), ``C = q^T`` of (28),
+``d = 1`` and ``eps = 0``, so that ``x' = A x - u sgn(q^T x)`` is eq. (31).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from functools import cached_property
+
+import numpy as np
+
+__all__ = ["RelaySystem", "as_relay_system", "parse_coefficients", "tf_relay_system"]
+
+
+def _finite_positive(name, value, unit, allow_zero=False):
+    try:
+        value = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a number, got {value!r} [{unit}]") from None
+    if not np.isfinite(value):
+        raise ValueError(f"{name} must be finite, got {value} [{unit}]")
+    if allow_zero and value < 0:
+        raise ValueError(f"{name} must be >= 0, got {value} [{unit}]")
+    if not allow_zero and value <= 0:
+        raise ValueError(f"{name} must be > 0, got {value} [{unit}]")
+    return value
+
+
+@dataclass(frozen=True, eq=False)
+class RelaySystem:
+    """A linear plant closed by a (possibly hysteretic) relay.
+
+    Parameters
+    ----------
+    A : (n, n) array_like
+        State matrix.
+    B : (n,) array_like
+        Input vector (the relay output ``w`` enters through it).
+    C : (n,) array_like
+        Output row; ``y = C x`` is the relay input.
+    relay_height : float, default 1
+        ``d > 0``; the relay output is ``w = -d sgn(y)`` (units of ``w``).
+    hysteresis : float, default 0
+        Half-width ``eps >= 0`` of the hysteresis band, in units of ``y``.
+    name : str
+        Label used in reports and plots.
+    state_names : tuple of str
+        Names of the states, for reports and waveforms.
+    output_name : str
+        Name of ``y``.
+    divergence_limit : float or None
+        Bound on ``|x[divergence_state]|`` beyond which a simulation reports
+        ``"diverged"`` (for the castor: ``|theta| > 1 rad``, where the small-angle
+        model stops holding).  ``None`` lets the simulator choose a bound.
+    divergence_state : int or None
+        Index of the state the bound applies to; ``None`` means the output ``y``.
+    """
+
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    relay_height: float = 1.0
+    hysteresis: float = 0.0
+    name: str = ""
+    state_names: tuple = ()
+    output_name: str = "y"
+    divergence_limit: float | None = None
+    divergence_state: int | None = None
+    meta: dict = field(default_factory=dict)
+
+    def __post_init__(self):
+        try:
+            A = np.array(self.A, dtype=float)
+            B = np.array(self.B, dtype=float).reshape(-1)
+            C = np.array(self.C, dtype=float).reshape(-1)
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"RelaySystem matrices must be numeric: {exc}") from None
+        n = A.shape[0] if A.ndim == 2 else -1
+        if A.ndim != 2 or A.shape != (n, n) or n < 1:
+            raise ValueError(f"A must be a square matrix, got shape {A.shape}")
+        if B.shape != (n,) or C.shape != (n,):
+            raise ValueError(f"B and C must have length {n}, got {B.shape} and {C.shape}")
+        for nm, M in (("A", A), ("B", B), ("C", C)):
+            if not np.all(np.isfinite(M)):
+                raise ValueError(f"{nm} has non-finite entries")
+        for M in (A, B, C):
+            M.setflags(write=False)
+        object.__setattr__(self, "A", A)
+        object.__setattr__(self, "B", B)
+        object.__setattr__(self, "C", C)
+        object.__setattr__(self, "relay_height",
+                           _finite_positive("relay_height", self.relay_height, "units of w"))
+        object.__setattr__(self, "hysteresis",
+                           _finite_positive("hysteresis", self.hysteresis, "units of y",
+                                            allow_zero=True))
+        if not self.state_names:
+            object.__setattr__(self, "state_names", tuple(f"x{i}" for i in range(n)))
+        if len(self.state_names) != n:
+            raise ValueError(f"state_names must have {n} entries, got {len(self.state_names)}")
+
+    # ------------------------------------------------------------------ basic facts
+    @property
+    def n_states(self) -> int:
+        """Number of states ``n``."""
+        return self.A.shape[0]
+
+    @property
+    def CB(self) -> float:
+        """``C B = lim_{p->inf} p G(p)``: the jump rate of ``y'`` at a switch (``q^T u`` for the castor)."""
+        return float(self.C @ self.B)
+
+    @cached_property
+    def CA(self) -> np.ndarray:
+        """Row ``C A`` (``y' = C A x + C B w``)."""
+        r = self.C @ self.A
+        r.setflags(write=False)
+        return r
+
+    @cached_property
+    def eigenvalues(self) -> np.ndarray:
+        """Eigenvalues of ``A``."""
+        return np.linalg.eigvals(self.A)
+
+    @cached_property
+    def lti(self):
+        """The linear part as a ``control.StateSpace`` (input ``w``, output ``y``)."""
+        import control
+
+        return control.ss(self.A, self.B.reshape(-1, 1), self.C.reshape(1, -1), 0)
+
+    @cached_property
+    def tf(self):
+        """The linear part as a ``control.TransferFunction``."""
+        import control
+
+        return control.ss2tf(self.lti)
+
+    def with_relay(self, relay_height=None, hysteresis=None) -> "RelaySystem":
+        """Copy with another relay height and/or hysteresis."""
+        from dataclasses import replace
+
+        kw = {}
+        if relay_height is not None:
+            kw["relay_height"] = relay_height
+        if hysteresis is not None:
+            kw["hysteresis"] = hysteresis
+        return replace(self, **kw)
+
+    def scaled_time(self, factor: float) -> "RelaySystem":
+        """The loop with time compressed by ``factor``: ``G(p) -> G(p/factor)``.
+
+        Every frequency of the result is ``factor`` times that of ``self``.
+        """
+        from dataclasses import replace
+
+        factor = _finite_positive("factor", factor, "-")
+        return replace(self, A=self.A * factor, B=self.B * factor)
+
+    def __repr__(self):
+        return (f"RelaySystem(name={self.name!r}, n_states={self.n_states}, "
+                f"relay_height={self.relay_height}, hysteresis={self.hysteresis})")
+
+
+def parse_coefficients(text, name="coefficients"):
+    """Parse polynomial coefficients given as a string ("1 2 3", "1,2,3") or a sequence.
+
+    Raises
+    ------
+    ValueError
+        If a coefficient is not a finite number.
+    """
+    if isinstance(text, str):
+        parts = [p for p in text.replace(",", " ").split() if p]
+    else:
+        parts = []
+        for item in text:
+            if isinstance(item, str):
+                parts.extend(p for p in item.replace(",", " ").split() if p)
+            else:
+                parts.append(item)
+    if not parts:
+        raise ValueError(f"{name} is empty")
+    out = []
+    for p in parts:
+        try:
+            v = float(p)
+        except (TypeError, ValueError):
+            raise ValueError(f"{name}: {p!r} is not a number") from None
+        if not np.isfinite(v):
+            raise ValueError(f"{name}: {p!r} is not finite")
+        out.append(v)
+    return np.array(out)
+
+
+def tf_relay_system(num, den, relay_height=1.0, hysteresis=0.0, name=None) -> RelaySystem:
+    """Relay loop around ``G(p) = num(p)/den(p)`` (coefficients highest power first).
+
+    ``G`` must be strictly proper (deg num < deg den), which is what a relay loop with a
+    well-defined switching needs.  A realisation in controllable canonical form is used.
+    """
+    num = parse_coefficients(num, "numerator")
+    den = parse_coefficients(den, "denominator")
+    if not np.any(den != 0):
+        raise ValueError("denominator is all zero: G(p) is undefined")
+    den = np.trim_zeros(den, "f")
+    if not np.any(num != 0):
+        raise ValueError("numerator is all zero: G(p) = 0 cannot oscillate")
+    num = np.trim_zeros(num, "f")
+    if len(den) < 2:
+        raise ValueError("denominator is a constant: G(p) must have at least one pole")
+    if len(num) >= len(den):
+        kind = "improper" if len(num) > len(den) else "not strictly proper"
+        raise ValueError(
+            f"transfer function is {kind} (numerator degree {len(num) - 1}, denominator "
+            f"degree {len(den) - 1}); a relay loop needs deg num < deg den")
+    lead = den[0]
+    den = den / lead
+    num = num / lead
+    n = len(den) - 1
+    A = np.zeros((n, n))
+    if n > 1:
+        A[:-1, 1:] = np.eye(n - 1)
+    A[-1, :] = -den[1:][::-1]
+    B = np.zeros(n)
+    B[-1] = 1.0
+    C = np.zeros(n)
+    C[: len(num)] = num[::-1]
+    label = name or f"G(p) = [{' '.join(f'{c:g}' for c in num)}] / [{' '.join(f'{c:g}' for c in den)}]"
+    return RelaySystem(A, B, C, relay_height=relay_height, hysteresis=hysteresis, name=label,
+                       meta={"num": num.tolist(), "den": den.tolist()})
+
+
+def as_relay_system(sys, relay_height=None, hysteresis=None) -> RelaySystem:
+    """Coerce ``sys`` to a :class:`RelaySystem`.
+
+    Accepts a :class:`RelaySystem`, a SISO python-control ``StateSpace`` or
+    ``TransferFunction`` (strictly proper), or any object with a ``relay_system()``
+    method (for example ``CastorParameters``).  ``relay_height`` / ``hysteresis``
+    override the system's own values when given.
+    """
+    if isinstance(sys, RelaySystem):
+        rs = sys
+    elif hasattr(sys, "relay_system") and callable(sys.relay_system):
+        rs = sys.relay_system()
+    else:
+        try:
+            import control
+        except ImportError:  # pragma: no cover
+            control = None
+        if control is not None and isinstance(sys, control.TransferFunction):
+            if sys.ninputs != 1 or sys.noutputs != 1:
+                raise ValueError("sys must be SISO")
+            num = np.atleast_1d(np.squeeze(sys.num[0][0]))
+            den = np.atleast_1d(np.squeeze(sys.den[0][0]))
+            rs = tf_relay_system(num, den)
+        elif control is not None and isinstance(sys, control.StateSpace):
+            if sys.ninputs != 1 or sys.noutputs != 1:
+                raise ValueError("sys must be SISO")
+            if not sys.isctime():
+                raise ValueError("sys must be a continuous-time system")
+            D = np.asarray(sys.D, float)
+            if np.any(D != 0):
+                raise ValueError("sys has a direct feed-through D != 0; a relay loop needs a "
+                                 "strictly proper linear part")
+            rs = RelaySystem(np.asarray(sys.A), np.asarray(sys.B).ravel(),
+                             np.asarray(sys.C).ravel(), name="state-space system")
+        else:
+            raise TypeError(
+                f"sys must be a RelaySystem, CastorParameters or a python-control "
+                f"TransferFunction/StateSpace, got {type(sys).__name__}")
+    if relay_height is not None or hysteresis is not None:
+        rs = rs.with_relay(relay_height, hysteresis)
+    return rs
