@@ -1,0 +1,194 @@
+"""Crossings of the Tsypkin locus with the line ``Im F = -pi eps / (4 d)`` (eq. 45).
+
+:func:`limit_cycles` brackets every crossing on a grid that resolves the locus poles
+(``omega_n / k`` for every undamped pole and odd ``k``; the grid never straddles one,
+so a pole, where ``Im F`` changes sign through infinity, is never reported), refines
+each with Brent's method to ``1e-12`` relative in ``omega`` and judges it by (45)-(47).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import brentq
+
+from .locus import (UNDAMPED_RTOL, exact_locus, locus_poles, parse_harmonics,
+                    switching_bound, truncated_locus)
+from .system import RelaySystem, _finite_positive, as_relay_system
+
+__all__ = ["LocusCrossing", "limit_cycles", "check_band", "crossing_grid"]
+
+#: relative tolerance on omega of the refined crossings
+OMEGA_RTOL = 1e-12
+
+
+@dataclass(frozen=True)
+class LocusCrossing:
+    """One solution of (45): a candidate symmetric limit cycle.
+
+    Attributes
+    ----------
+    omega : float
+        Angular frequency in rad/s.
+    frequency_hz : float
+        Frequency in Hz.
+    period_s : float
+        Period ``2 pi / omega`` in s.
+    re_F : float
+        ``Re F`` at the crossing.
+    bound : float
+        ``lambda = pi C B / (4 omega)`` of (46); (45) requires ``re_F < bound``.
+    on_negative_real_axis : bool
+        ``re_F < 0`` (the paper's reading of (45), with ``lambda = 0``).
+    slope : float
+        ``d Im F / d omega`` at the crossing (s/rad).
+    tsypkin_stable : bool
+        Condition (47): ``slope > 0``.
+    harmonics : "exact" or int
+        Locus used.
+    """
+
+    omega: float
+    frequency_hz: float
+    period_s: float
+    re_F: float
+    bound: float
+    on_negative_real_axis: bool
+    slope: float
+    tsypkin_stable: bool
+    harmonics: object
+
+
+def check_band(band_hz):
+    """Validate a band ``(lo, hi)`` in Hz and return it as floats."""
+    try:
+        lo, hi = band_hz
+    except (TypeError, ValueError):
+        raise ValueError(f"band_hz must be a pair (lo, hi) in Hz, got {band_hz!r}") from None
+    lo = _finite_positive("fmin", lo, "Hz")
+    hi = _finite_positive("fmax", hi, "Hz")
+    if lo >= hi:
+        raise ValueError(f"fmin must be below fmax, got fmin={lo:g} Hz >= fmax={hi:g} Hz")
+    return lo, hi
+
+
+def _quasi_poles(rs: RelaySystem, lo, hi, kmax):
+    """``(omega_p, relative width)`` for lightly damped poles seen by odd harmonics."""
+    lam = rs.eigenvalues
+    out = []
+    for z in lam:
+        if z.imag <= 0:
+            continue
+        zeta = abs(z.real) / abs(z)
+        if zeta <= UNDAMPED_RTOL or zeta > 0.2:
+            continue
+        k = np.arange(1, int(min(kmax, z.imag / lo)) + 2, 2)
+        wp = z.imag / k
+        wp = wp[(wp > lo) & (wp < hi)]
+        out.extend((w, zeta) for w in wp)
+    return out
+
+
+def crossing_grid(rs: RelaySystem, lo, hi, harmonics, per_decade=160, per_gap=12):
+    """Sample frequencies (rad/s) and the singular breakpoints between them.
+
+    Returns
+    -------
+    grid : ndarray
+        Sorted frequencies strictly between consecutive breakpoints.
+    poles : ndarray
+        Locus poles in the band (never sampled).
+    """
+    N = parse_harmonics(harmonics)
+    poles = locus_poles(rs, (lo, hi), N)
+    kmax = 2 * N - 1 if N != "exact" else np.inf
+    ndec = max(np.log10(hi / lo), 1e-3)
+    base = np.geomspace(lo, hi, max(64, int(per_decade * ndec)))
+    edges = np.concatenate(([lo], poles, [hi]))
+    # Chebyshev-like points in every gap, denser towards the poles
+    t = 0.5 * (1 - np.cos(np.pi * (np.arange(1, per_gap + 1) / (per_gap + 1))))
+    gaps = [a + (b - a) * t for a, b in zip(edges[:-1], edges[1:])]
+    extra = []
+    for wp, zeta in _quasi_poles(rs, lo, hi, kmax):
+        f = np.array([-8, -4, -2, -1, -0.5, 0, 0.5, 1, 2, 4, 8]) * zeta
+        extra.append(wp * (1 + f))
+    pts = np.concatenate([base, *gaps, *extra]) if extra else np.concatenate([base, *gaps])
+    pts = pts[(pts >= lo) & (pts <= hi)]
+    if poles.size:
+        # keep samples away from the poles themselves (relative 1e-9)
+        j = np.searchsorted(poles, pts)
+        dl = np.abs(pts - poles[np.clip(j - 1, 0, poles.size - 1)])
+        dr = np.abs(pts - poles[np.clip(j, 0, poles.size - 1)])
+        pts = pts[np.minimum(dl, dr) > 1e-9 * pts]
+    return np.unique(pts), poles
+
+
+def limit_cycles(sys, band_hz=(1.0, 40.0), harmonics="exact", relay_height=None,
+                 hysteresis=None):
+    """Every crossing of the Tsypkin locus that satisfies (45) in a band.
+
+    Parameters
+    ----------
+    sys : RelaySystem, CastorParameters or strictly proper SISO python-control LTI
+    band_hz : (float, float)
+        Frequency band in Hz.
+    harmonics : "exact" or int
+        Locus to use (``N`` odd harmonics, or the exact limit).
+    relay_height : float, optional
+        Relay height ``d > 0`` (default: the system's, 1 for the castor).
+    hysteresis : float, optional
+        Hysteresis half-width ``eps >= 0`` in units of ``y`` (default: the system's).
+
+    Returns
+    -------
+    list of LocusCrossing
+        Sorted by frequency; empty if there is no crossing in the band.
+    """
+    rs = as_relay_system(sys, relay_height, hysteresis)
+    lo_hz, hi_hz = check_band(band_hz)
+    N = parse_harmonics(harmonics)
+    lo, hi = 2 * np.pi * lo_hz, 2 * np.pi * hi_hz
+    level = -np.pi * rs.hysteresis / (4.0 * rs.relay_height)
+
+    def evaluate(w):
+        return exact_locus(rs, w) if N == "exact" else truncated_locus(rs, w, N)
+
+    grid, poles = crossing_grid(rs, lo, hi, N)
+    F, sing = evaluate(grid)
+    g = F.imag - level
+    ok = np.isfinite(g) & ~sing
+    # pole index of each sample: a sign change between samples in different gaps goes
+    # through infinity and is not a crossing
+    gap = np.searchsorted(poles, grid)
+
+    def g1(w):
+        v = evaluate(np.array([w]))[0][0]
+        return v.imag - level
+
+    roots = []
+    exact_hits = np.flatnonzero(ok & (g == 0))
+    roots.extend(grid[exact_hits])
+    for i in range(grid.size - 1):
+        if not (ok[i] and ok[i + 1]) or gap[i] != gap[i + 1]:
+            continue
+        if g[i] == 0 or g[i + 1] == 0 or np.sign(g[i]) == np.sign(g[i + 1]):
+            continue
+        a, b = grid[i], grid[i + 1]
+        roots.append(brentq(g1, a, b, xtol=OMEGA_RTOL * a * 0.1, rtol=4 * np.finfo(float).eps,
+                            maxiter=200))
+    out = []
+    for w in sorted(set(roots)):
+        dw = 1e-6 * w
+        Fw, sw = evaluate(np.array([w, w - dw, w + dw]))
+        if np.any(sw) or not np.all(np.isfinite(Fw)):
+            continue
+        re = float(Fw[0].real)
+        bound = float(switching_bound(rs, w))
+        if not re < bound:
+            continue
+        slope = float((Fw[2].imag - Fw[1].imag) / (2 * dw))
+        out.append(LocusCrossing(
+            omega=float(w), frequency_hz=float(w / (2 * np.pi)), period_s=float(2 * np.pi / w),
+            re_F=re, bound=bound, on_negative_real_axis=bool(re < 0), slope=slope,
+            tsypkin_stable=bool(slope > 0), harmonics=N))
+    return out

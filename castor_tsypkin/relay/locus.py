@@ -1,0 +1,376 @@
+r"""The Tsypkin locus of a relay loop, truncated (eq. 44) and exact (N -> infinity).
+
+For the loop ``y = G(p) w``, ``w = -d relay(y)`` the Tsypkin locus is (eq. 44)
+
+.. math::
+
+    F(\omega) = \sum_{k\,\mathrm{odd}} \mathrm{Re}\,G(ik\omega)
+              + i \sum_{k\,\mathrm{odd}} \tfrac{1}{k}\,\mathrm{Im}\,G(ik\omega).
+
+A symmetric oscillation with one switch per half period and relay output
+``r = +1`` on ``(0, T/2)`` has, from (42), ``y(0) = -(4d/pi) Im F`` and
+``(y'(0-) + y'(0+))/2 = -(4 d omega/pi) Re F``.  The relay switches up at ``t = 0``
+when ``y`` rises through ``+eps``, so the conditions (45) become
+
+* ``Im F(omega0) = -pi eps / (4 d)``  (``= 0`` without hysteresis), and
+* ``y'(0-) > 0``, i.e. ``Re F(omega0) < lambda(omega0)``, with
+  ``lambda = (pi / (4 omega0)) lim_{p->inf} p G(p) = pi C B / (4 omega0)``.
+
+The second line is eq. (46) with the limit taken where it belongs: ``y'`` jumps by
+``-2 d C B`` at the switch and the Fourier sum gives the mean of both sides, so the
+one-sided slope before the switch is the mean plus ``d C B``.  (The scan prints
+``p -> 0`` and ``= 0``; for a relative-degree-one plant such as the castor, ``C B =
+q^T u > 0``, and integrators contribute nothing to the jump.)  Points on the negative
+real axis always satisfy it; :attr:`LocusCrossing.on_negative_real_axis` says which
+crossings lie there.  Stability (47): ``d Im F / d omega > 0`` at the crossing.
+
+The *exact* locus sums all odd harmonics in closed form.  With ``h = pi/omega`` the
+symmetric periodic solution starts from ``x0 = d (I + e^{Ah})^{-1} Gamma(h) B`` with
+``Gamma(h) = int_0^h e^{As} ds``, and
+
+.. math::
+
+    F_\infty(\omega) = -\frac{\pi}{4}\left[\frac{C A M B}{\omega} + i\, C M B\right],
+    \qquad M = (I + e^{Ah})^{-1}\Gamma(h) = f(A),\quad f(\lambda)=\frac{\tanh(\lambda h/2)}{\lambda}.
+
+For a diagonalisable ``A`` with residues ``r_j`` this is the partial-fraction (tanh)
+formula ``F = -(pi/4) sum_j r_j [tanh(z_j)/omega + i (h/2) tanh(z_j)/z_j]``,
+``z_j = lambda_j h / 2``; for defective or ill-conditioned ``A`` (paper case 1 has a
+Jordan block at 0) the matrix form is evaluated with batched matrix exponentials of
+the augmented matrix ``[[A, B], [0, 0]] h``.  Both hold for integrators, unstable and
+non-minimal plants.  The locus is infinite where an odd harmonic ``k omega`` hits an
+undamped pole ``i omega_n``; those frequencies are reported in ``singular`` and carry
+``inf`` values, never a finite garbage number.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+import scipy.linalg as sla
+
+from .system import RelaySystem, as_relay_system
+
+__all__ = [
+    "tsypkin_locus", "LocusResponse", "exact_locus", "truncated_locus", "parse_harmonics",
+    "locus_poles", "switching_bound",
+]
+
+#: a pole counts as undamped (a true locus singularity) if |Re lambda| <= this * |lambda|
+UNDAMPED_RTOL = 1e-9
+#: a frequency is at a locus pole if |Im lambda / omega - k| <= this * k for an odd k
+POLE_RTOL = 1e-10
+#: eigenvector-matrix condition number above which the modal (tanh) formula is not trusted
+MODAL_COND_MAX = 1e7
+#: how many (omega, k) points one python-control call evaluates at most
+_CHUNK = 2_000_000
+
+
+def parse_harmonics(harmonics):
+    """Validate ``harmonics``: ``"exact"`` or a positive integer ``N``.
+
+    Returns
+    -------
+    "exact" or int
+    """
+    if isinstance(harmonics, str):
+        if harmonics.strip().lower() in ("exact", "inf", "infinity"):
+            return "exact"
+        try:
+            harmonics = float(harmonics)
+        except ValueError:
+            raise ValueError(
+                f"harmonics must be a positive integer or 'exact', got {harmonics!r}") from None
+    if isinstance(harmonics, bool):
+        raise ValueError(f"harmonics must be a positive integer or 'exact', got {harmonics!r}")
+    try:
+        value = float(harmonics)
+    except (TypeError, ValueError):
+        raise ValueError(
+            f"harmonics must be a positive integer or 'exact', got {harmonics!r}") from None
+    if not np.isfinite(value) or value != int(value) or value <= 0:
+        raise ValueError(f"harmonics must be a positive integer or 'exact', got {harmonics!r}")
+    return int(value)
+
+
+def _check_omega(omega):
+    try:
+        w = np.asarray(omega, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"omega must be numeric [rad/s], got {omega!r}") from None
+    w = np.atleast_1d(w)
+    if w.ndim != 1:
+        raise ValueError(f"omega must be a 1-D array [rad/s], got shape {w.shape}")
+    bad = ~np.isfinite(w) | (w <= 0)
+    if np.any(bad):
+        raise ValueError(f"omega must be finite and > 0 [rad/s], got {w[bad][0]!r}")
+    return w
+
+
+# --------------------------------------------------------------------------- poles
+def _undamped_frequencies(rs: RelaySystem) -> np.ndarray:
+    """``omega_n > 0`` of the (numerically) undamped, observable+controllable poles."""
+    lam = rs.eigenvalues
+    mag = np.maximum(np.abs(lam), 1e-300)
+    und = (np.abs(lam.real) <= UNDAMPED_RTOL * mag) & (lam.imag > 0)
+    return np.unique(lam.imag[und])
+
+
+def locus_poles(sys, band, harmonics="exact"):
+    """Frequencies (rad/s) in ``band = (lo, hi)`` where the locus is infinite.
+
+    They are ``omega_n / k`` for every undamped pole ``i omega_n`` of ``G`` and odd
+    ``k`` (``k <= 2N - 1`` for a locus truncated at ``N`` harmonics).
+    """
+    rs = as_relay_system(sys)
+    harmonics = parse_harmonics(harmonics)
+    lo, hi = band
+    out = []
+    for wn in _undamped_frequencies(rs):
+        kmax = wn / lo
+        if harmonics != "exact":
+            kmax = min(kmax, 2 * harmonics - 1)
+        kmin = max(1.0, wn / hi)
+        k0 = int(np.ceil(kmin))
+        if k0 % 2 == 0:
+            k0 += 1
+        if k0 > kmax:
+            continue
+        ks = np.arange(k0, int(np.floor(kmax)) + 1, 2)
+        out.append(wn / ks)
+    if not out:
+        return np.empty(0)
+    return np.unique(np.concatenate(out))
+
+
+def _singular_mask(rs: RelaySystem, omega, kmax=None):
+    """True where some odd ``k omega`` (``k <= kmax``) equals an undamped pole."""
+    mask = np.zeros(omega.shape, bool)
+    for wn in _undamped_frequencies(rs):
+        ratio = wn / omega
+        k = 2.0 * np.floor(ratio / 2.0) + 1.0  # nearest odd integer below/at ...
+        k = np.where(np.abs(ratio - k) <= np.abs(ratio - (k + 2.0)), k, k + 2.0)
+        near = np.abs(ratio - k) <= POLE_RTOL * k
+        if kmax is not None:
+            near &= k <= kmax
+        mask |= near
+    return mask
+
+
+def switching_bound(sys, omega):
+    """``lambda(omega) = pi C B / (4 omega)`` of the corrected eq. (46).
+
+    A crossing is a candidate limit cycle only if ``Re F < lambda``: then ``y`` really
+    rises through the threshold just before the switch.
+    """
+    rs = as_relay_system(sys)
+    return np.pi * rs.CB / (4.0 * np.asarray(omega, float))
+
+
+# --------------------------------------------------------------------------- exact
+class _Modal:
+    """Residues and eigenvalues for the tanh formula (cached per system)."""
+
+    def __init__(self, rs: RelaySystem):
+        lam, V = np.linalg.eig(rs.A)
+        cond = np.linalg.cond(V)
+        self.ok = bool(np.isfinite(cond) and cond < MODAL_COND_MAX)
+        if self.ok:
+            left = np.linalg.solve(V, rs.B.astype(complex))
+            r = (rs.C @ V) * left
+            # drop modes that are uncontrollable or unobservable (non-minimal realisations):
+            scale = max(np.max(np.abs(r)), 1e-300)
+            keep = np.abs(r) > 1e-13 * scale
+            self.lam = lam[keep]
+            self.r = r[keep]
+
+
+@lru_cache(maxsize=256)
+def _modal_for(rs: RelaySystem) -> _Modal:
+    return _Modal(rs)
+
+
+def _tanhc(z):
+    out = np.empty_like(z)
+    small = np.abs(z) < 1e-4
+    zs = z[small]
+    out[small] = 1.0 - zs * zs / 3.0 + 2.0 * zs ** 4 / 15.0
+    zl = z[~small]
+    out[~small] = np.tanh(zl) / zl
+    return out
+
+
+def _exact_modal(md: _Modal, omega):
+    half_h = np.pi / (2.0 * omega)  # h/2 with h = pi/omega
+    z = np.multiply.outer(half_h, md.lam)
+    with np.errstate(all="ignore"):
+        t = np.tanh(z)
+        tc = _tanhc(z)
+        re = (t @ md.r).real / omega
+        im = half_h * (tc @ md.r).real
+    return -(np.pi / 4.0) * (re + 1j * im)
+
+
+def _exact_expm(rs: RelaySystem, omega):
+    n = rs.n_states
+    h = np.pi / omega
+    M = np.zeros((omega.size, n + 1, n + 1))
+    M[:, :n, :n] = rs.A
+    M[:, :n, n] = rs.B
+    M *= h[:, None, None]
+    E = sla.expm(M)
+    lhs = np.eye(n)[None] + E[:, :n, :n]
+    with np.errstate(all="ignore"):
+        x0 = np.linalg.solve(lhs, E[:, :n, n][..., None])[..., 0]
+    re = (x0 @ rs.CA) / omega
+    im = x0 @ rs.C
+    return -(np.pi / 4.0) * (re + 1j * im)
+
+
+def exact_locus(sys, omega):
+    """Exact (N -> infinity) Tsypkin locus values.
+
+    Parameters
+    ----------
+    sys : RelaySystem, CastorParameters or python-control LTI
+    omega : array_like
+        Frequencies in rad/s (> 0), any order.
+
+    Returns
+    -------
+    F : ndarray of complex
+        Locus values; ``inf + inf j`` at the singular frequencies.
+    singular : ndarray of bool
+        True where an odd harmonic hits an undamped pole.
+    """
+    rs = as_relay_system(sys)
+    w = _check_omega(omega)
+    singular = _singular_mask(rs, w)
+    F = np.full(w.shape, complex(np.inf, np.inf))
+    good = ~singular
+    if np.any(good):
+        md = _modal_for(rs)
+        F[good] = _exact_modal(md, w[good]) if md.ok else _exact_expm(rs, w[good])
+    bad = good & ~np.isfinite(F)
+    if np.any(bad):  # overflow very close to a pole: report as singular, not as garbage
+        singular = singular | bad
+        F[bad] = complex(np.inf, np.inf)
+    return F, singular
+
+
+# ----------------------------------------------------------------------- truncated
+def truncated_locus(sys, omega, harmonics):
+    """Tsypkin locus (44) summed over the first ``N`` odd harmonics ``k = 1, 3, ..., 2N-1``.
+
+    ``G(i k omega)`` is evaluated with python-control (``sys(1j * w)``, which keeps the
+    order of ``omega``), vectorised over ``omega`` and ``k``.
+
+    Returns
+    -------
+    F : ndarray of complex
+    singular : ndarray of bool
+    """
+    rs = as_relay_system(sys)
+    N = parse_harmonics(harmonics)
+    if N == "exact":
+        return exact_locus(rs, omega)
+    w = _check_omega(omega)
+    k = np.arange(1, 2 * N, 2, dtype=float)
+    tf = rs.tf
+    singular = _singular_mask(rs, w, kmax=2 * N - 1)
+    F = np.full(w.shape, complex(np.inf, np.inf))
+    idx = np.flatnonzero(~singular)
+    rows = max(1, _CHUNK // k.size)
+    for start in range(0, idx.size, rows):
+        sel = idx[start:start + rows]
+        s = 1j * np.multiply.outer(w[sel], k).ravel()
+        with np.errstate(all="ignore"):
+            G = np.asarray(tf(s, warn_infinite=False), dtype=complex).reshape(sel.size, k.size)
+            F[sel] = G.real.sum(axis=1) + 1j * (G.imag / k).sum(axis=1)
+    bad = ~singular & ~np.isfinite(F)
+    if np.any(bad):
+        singular = singular | bad
+        F[bad] = complex(np.inf, np.inf)
+    return F, singular
+
+
+# ------------------------------------------------------------------------ response
+@dataclass(frozen=True, eq=False)
+class LocusResponse:
+    """Tsypkin locus evaluated on a frequency grid.
+
+    Attributes
+    ----------
+    omega : ndarray
+        Frequencies in rad/s, in the order given.
+    F : ndarray of complex
+        Locus values ``F(omega)``; ``inf + inf j`` where :attr:`singular`.
+    singular : ndarray of bool
+        True where an odd harmonic sits on an undamped pole (the locus is infinite).
+    harmonics : "exact" or int
+        ``"exact"`` for the N -> infinity locus, else the number of odd harmonics.
+    system : RelaySystem
+        The relay loop.
+    level : float
+        Height of the line the crossings lie on: ``-pi eps / (4 d)`` (0 without hysteresis).
+    """
+
+    omega: np.ndarray
+    F: np.ndarray
+    singular: np.ndarray
+    harmonics: object
+    system: RelaySystem
+    level: float
+
+    @property
+    def frequency_hz(self) -> np.ndarray:
+        """Frequencies in Hz."""
+        return self.omega / (2 * np.pi)
+
+    @property
+    def bound(self) -> np.ndarray:
+        """``lambda(omega)`` of (46): crossings need ``Re F < lambda``."""
+        return switching_bound(self.system, self.omega)
+
+    def plot(self, ax=None, **kwargs):
+        """Plot the locus; see :func:`castor_tsypkin.plotting.locus_plot.locus_plot`."""
+        from ..plotting.locus_plot import locus_plot
+
+        return locus_plot(self, ax=ax, **kwargs)
+
+    def __str__(self):
+        h = "exact (N -> inf)" if self.harmonics == "exact" else f"N = {self.harmonics} odd harmonics"
+        fin = np.isfinite(self.F)
+        return (f"Tsypkin locus of {self.system.name or 'relay loop'}: {h}, "
+                f"{self.omega.size} frequencies {self.frequency_hz.min():.4g}-"
+                f"{self.frequency_hz.max():.4g} Hz, {int((~fin).sum())} singular")
+
+
+def tsypkin_locus(sys, omega, harmonics="exact", relay_height=None, hysteresis=None):
+    """Evaluate the Tsypkin locus of a relay loop.
+
+    Parameters
+    ----------
+    sys : RelaySystem, CastorParameters, or strictly proper SISO python-control LTI
+        Linear part ``G`` (for the castor ``G H = q^T (pI - A)^{-1} u``).
+    omega : array_like
+        Frequencies in rad/s.
+    harmonics : "exact" or int, default "exact"
+        Number ``N`` of odd harmonics, or ``"exact"`` for the closed-form limit.
+    relay_height, hysteresis : float, optional
+        Override the system's relay height ``d`` and hysteresis ``eps``; they only set
+        :attr:`LocusResponse.level`.
+
+    Returns
+    -------
+    LocusResponse
+    """
+    rs = as_relay_system(sys, relay_height, hysteresis)
+    N = parse_harmonics(harmonics)
+    if N == "exact":
+        F, sing = exact_locus(rs, omega)
+    else:
+        F, sing = truncated_locus(rs, omega, N)
+    level = -np.pi * rs.hysteresis / (4.0 * rs.relay_height)
+    return LocusResponse(_check_omega(omega), F, sing, N, rs, level)
