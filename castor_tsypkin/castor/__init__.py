@@ -1,0 +1,14 @@
+"""The flexible castor of the paper: parameters, paper cases, symbolic model, linear part.
+
+>>> from castor_tsypkin.castor import paper_case
+>>> round(paper_case(5).t_prime, 5)
+0.07679
+"""
+from .cases import FIG10, FIG7_ROWS, PAPER_CASES, initial_condition, paper_case
+from .model import LinearPart, control_coefficients, linear_part
+from .parameters import PARAMETER_DOCS, PARAMETER_UNITS, CastorParameters
+from .symbolic import CastorDerivation, derive_model
+
+__all__ = ["CastorParameters", "PARAMETER_UNITS", "PARAMETER_DOCS", "paper_case", "PAPER_CASES",
+           "FIG7_ROWS", "FIG10", "initial_condition", "derive_model", "CastorDerivation",
+           "LinearPart", "linear_part", "control_coefficients"]

@@ -1,0 +1,97 @@
+"""``castor-tsypkin derive``: the symbolic model and, for a case or file, its numbers.
+
+Without ``--case``/``--params`` it prints the symbolic coefficients (23), ``q^T u`` and
+``G(p)``, ``G(p)H(p)`` with the alpha_i, beta_i of (38)-(39).  With one, it adds the
+numbers; ``--json`` prints::
+
+    {"case": N|null, "t_prime_m": float, "qTu": float,
+     "coefficients": {"a", "b", "c", "l", "m", "n", "d", "e"},
+     "G": {"num": [...], "den": [...]}, "GH": {"num": [...], "den": [...]}}
+
+(plus ``name``, ``parameters`` and ``symbolic``), with polynomial coefficients from the
+highest power of ``p`` down and monic denominators, as python-control writes them.
+"""
+from __future__ import annotations
+
+from .common import add_system_arguments, print_json
+
+__all__ = ["register", "run", "derive_report"]
+
+
+def register(subparsers):
+    """Add the ``derive`` parser to ``subparsers``."""
+    p = subparsers.add_parser(
+        "derive", help="symbolic model (23), G(p), G(p)H(p); numbers for a case or file",
+        description="Print the castor model derived with sympy from the equations of motion "
+                    "(20): the coefficients a, b, c, l, m, n, d, e of (23)/(25), q^T u, and "
+                    "G(p) = e1^T (pI-A)^-1 u, G(p)H(p) = q^T (pI-A)^-1 u.  With --case or "
+                    "--params, also their numbers.")
+    add_system_arguments(p, tf=False, required=False)
+    fmt = p.add_mutually_exclusive_group()
+    fmt.add_argument("--latex", action="store_true", help="print the symbolic results as LaTeX")
+    fmt.add_argument("--json", action="store_true", help="print JSON (numbers if a case or "
+                                                         "file is given)")
+    p.set_defaults(func=run)
+    return p
+
+
+def derive_report(params, case=None) -> dict:
+    """The JSON-ready numeric report of ``derive`` for ``params``."""
+    from ..castor import derive_model
+
+    num = derive_model().numeric(params)
+    return {
+        "case": case,
+        "name": params.name,
+        "t_prime_m": num["t_prime_m"],
+        "qTu": num["qTu"],
+        "coefficients": num["coefficients"],
+        "G": num["G"],
+        "GH": num["GH"],
+        "parameters": params.as_dict(),
+    }
+
+
+def _poly(coeffs):
+    deg = len(coeffs) - 1
+    terms = []
+    for i, c in enumerate(coeffs):
+        k = deg - i
+        if c == 0:
+            continue
+        mono = "" if k == 0 else "p" if k == 1 else f"p^{k}"
+        coef = "" if (c == 1 and k) else "-" if (c == -1 and k) else f"{c:.10g} "
+        terms.append((coef + mono).strip())
+    return " + ".join(terms).replace("+ -", "- ") or "0"
+
+
+def run(args):
+    from ..castor import CastorParameters, derive_model, paper_case
+
+    D = derive_model()
+    params = case = None
+    if args.case is not None:
+        params, case = paper_case(args.case), int(args.case)
+    elif args.params is not None:
+        params = CastorParameters.from_toml(args.params)
+
+    if args.json:
+        out = derive_report(params, case) if params is not None else {"case": None}
+        out["symbolic"] = D.symbolic_strings()
+        print_json(out)
+        return 0
+    print(D.latex() if args.latex else D.text())
+    if params is None:
+        return 0
+    rep = derive_report(params, case)
+    print()
+    print(f"Numbers for {params.name or args.params}:")
+    print(f"  t' = {rep['t_prime_m']:.10g} m")
+    units = {"a": "rad/(m s^2)", "b": "1/s^2", "c": "rad/s^2", "l": "1/s^2", "m": "m/(rad s^2)",
+             "n": "m/s^2", "d": "s", "e": "s/m"}
+    for nm, val in rep["coefficients"].items():
+        print(f"  {nm} = {val:.10g} [{units[nm]}]")
+    print(f"  q^T u = {rep['qTu']:.10g} [1/s]")
+    for key in ("G", "GH"):
+        print(f"  {key}(p) = ({_poly(rep[key]['num'])}) / ({_poly(rep[key]['den'])})")
+    return 0
