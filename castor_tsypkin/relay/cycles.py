@@ -1,0 +1,462 @@
+r"""Symmetric relay limit cycles: waveforms, validity checks and orbital stability.
+
+A crossing of the Tsypkin locus (:mod:`.crossings`) fixes the frequency of a candidate
+symmetric oscillation.  Here the candidate is built explicitly.  The relay output is
+``r = +1`` on ``(0, h)`` and ``-1`` on ``(h, 2h)``, with ``h = T/2``, so ``w = -d r``.
+
+* **Exact waveform.** With ``w = -d`` on ``(0, h)``,
+  ``x(t) = e^{At} x0 - d Gamma(t) B`` and ``x(t + h) = -x(t)``.  The start is
+  ``x0 = d (I + e^{Ah})^{-1} Gamma(h) B`` and ``Gamma(t) = int_0^t e^{As} ds``, taken
+  from one exponential of the augmented matrix, so singular ``A`` is handled.
+* **Harmonic waveform** (eq. 42):
+  ``x(t) = -(4d/pi) sum_{k odd <= 2N-1} (1/k) Im[(ik omega I - A)^{-1} B e^{ik omega t}]``.
+
+Validity, as in the paper's sect. 9 plus the checks it left out:
+
+* ``simple``: ``y = C x`` stays above ``-eps`` on the open half period, so the relay
+  switches once per half period.  Interior sign changes and dips are found on a grid
+  fine enough for the fastest mode, and each dip is refined by root-finding ``y'``.
+* ``switch_direction_ok``: ``y'(0-) = C A x0 + d C B > 0``, so ``y`` really rises
+  through ``+eps`` at the switch.
+* ``sliding_at_switch``: eq. (32), ``|C A x0| < d C B`` with ``eps = 0``.  The margin is
+  ``switch_margin = C A x0 - d C B``, which is ``q^T A x - q^T u`` for the castor and
+  the slope ``y'(0+)`` just after the switch.
+
+Orbital stability of a simple, non-sliding cycle: the Jacobian of the half-period
+switching map is ``W = (I - v C / (C v)) e^{Ah}``, where ``v = -A x0 - d B`` is the
+velocity just before the switch at ``h``.  By symmetry the full-period map has
+Jacobian ``W^2``.  Its eigenvalues are the Floquet multipliers, apart from the
+structural zero that comes from the section.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.linalg as sla
+from scipy.optimize import brentq
+
+from .crossings import LocusCrossing
+from .system import RelaySystem
+
+__all__ = [
+    "LimitCycle", "Waveforms", "build_limit_cycle", "symmetric_start", "exact_waveform",
+    "harmonic_waveform", "half_period_jacobian", "half_period_map", "affine_flow",
+]
+
+
+# ------------------------------------------------------------------------ flows
+def _aug(A, b):
+    n = A.shape[0]
+    M = np.zeros((n + 1, n + 1))
+    M[:n, :n] = A
+    M[:n, n] = b
+    return M
+
+
+def affine_flow(A, b, x0, t):
+    """Exact solution of ``x' = A x + b`` from ``x0`` at times ``t`` (scalar or 1-D).
+
+    Uses the exponential of the augmented matrix ``[[A, b], [0, 0]]``, valid for any
+    ``A`` (singular, defective, unstable).
+    """
+    n = A.shape[0]
+    M = _aug(A, b)
+    ts = np.atleast_1d(np.asarray(t, float))
+    E = sla.expm(M[None] * ts[:, None, None])
+    X = E[:, :n, :n] @ x0 + E[:, :n, n]
+    return X[0] if np.ndim(t) == 0 else X
+
+
+def symmetric_start(rs: RelaySystem, omega):
+    """``x0 = d (I + e^{Ah})^{-1} Gamma(h) B``, the state at the upward switch.
+
+    Returns
+    -------
+    x0 : ndarray
+    E : ndarray
+        ``e^{Ah}`` (needed by the stability formula).
+    """
+    n = rs.n_states
+    h = np.pi / omega
+    Eaug = sla.expm(_aug(rs.A, rs.B) * h)
+    E = Eaug[:n, :n]
+    x0 = rs.relay_height * np.linalg.solve(np.eye(n) + E, Eaug[:n, n])
+    return x0, E
+
+
+def _grid_steps(rs: RelaySystem, h, min_steps=64):
+    rho = float(np.max(np.abs(rs.eigenvalues))) if rs.n_states else 0.0
+    # 0.2 rad of the fastest mode per step: between two samples a mode turns by at most
+    # 0.2 rad, so y' has at most one zero per step unless modes beat on a finer scale
+    return int(max(min_steps, np.ceil(h * rho / 0.2)))
+
+
+def _half_period_samples(rs: RelaySystem, x0, h, steps):
+    """Exact states at ``t_k = k h / steps`` (k = 0..steps) under ``w = -d``."""
+    n = rs.n_states
+    dt = h / steps
+    Eaug = sla.expm(_aug(rs.A, -rs.relay_height * rs.B) * dt)
+    block = min(steps, 64)
+    P = np.empty((block, n + 1, n + 1))
+    P[0] = Eaug
+    for j in range(1, block):
+        P[j] = Eaug @ P[j - 1]
+    X = np.empty((steps + 1, n + 1))
+    X[0, :n] = x0
+    X[0, n] = 1.0
+    k = 0
+    while k < steps:
+        m = min(block, steps - k)
+        X[k + 1:k + 1 + m] = P[:m] @ X[k]
+        k += m
+    return np.linspace(0.0, h, steps + 1), X[:, :n]
+
+
+@dataclass(frozen=True)
+class Waveforms:
+    """Periodic waveforms over one period.
+
+    Attributes
+    ----------
+    t : ndarray
+        Times in s, from 0 (upward switch) to one period.
+    x : ndarray, shape (len(t), n)
+        States.
+    y : ndarray
+        Relay input ``y = C x`` (``sigma`` for the castor).
+    w : ndarray
+        Relay output ``w`` (``-d`` on the first half period, ``+d`` on the second).
+    method : str
+        ``"exact"`` or ``"harmonic N"``.
+    state_names : tuple of str
+    """
+
+    t: np.ndarray
+    x: np.ndarray
+    y: np.ndarray
+    w: np.ndarray
+    method: str
+    state_names: tuple = ()
+
+    def state(self, name):
+        """Waveform of the state called ``name``."""
+        return self.x[:, list(self.state_names).index(name)]
+
+
+def exact_waveform(rs: RelaySystem, omega, n_points=401, x0=None):
+    """Exact periodic waveforms of the symmetric cycle at ``omega`` (rad/s)."""
+    h = np.pi / omega
+    if x0 is None:
+        x0, _ = symmetric_start(rs, omega)
+    t = np.linspace(0.0, 2 * h, int(n_points))
+    first = t < h
+    X = np.empty((t.size, rs.n_states))
+    b = -rs.relay_height * rs.B
+    X[first] = affine_flow(rs.A, b, x0, t[first])
+    X[~first] = -affine_flow(rs.A, b, x0, t[~first] - h)
+    w = np.where(first, -rs.relay_height, rs.relay_height)
+    return Waveforms(t, X, X @ rs.C, w, "exact", rs.state_names)
+
+
+def harmonic_waveform(rs: RelaySystem, omega, harmonics, n_points=401):
+    """Waveforms from the harmonic sums (42) with ``N`` odd harmonics."""
+    N = int(harmonics)
+    k = np.arange(1, 2 * N, 2, dtype=float)
+    n = rs.n_states
+    V = np.empty((k.size, n), complex)
+    eye = np.eye(n)
+    for i, kk in enumerate(k):
+        V[i] = np.linalg.solve(1j * kk * omega * eye - rs.A, rs.B)
+    h = np.pi / omega
+    t = np.linspace(0.0, 2 * h, int(n_points))
+    phase = np.exp(1j * np.multiply.outer(t, k) * omega)  # (T, K)
+    X = -(4 * rs.relay_height / np.pi) * np.imag(phase @ (V / k[:, None]))
+    w = np.where(t < h, -rs.relay_height, rs.relay_height)
+    return Waveforms(t, X, X @ rs.C, w, f"harmonic {N}", rs.state_names)
+
+
+def _harmonic_start(rs: RelaySystem, omega, harmonics):
+    """State at t = 0 from the harmonic sums (the Fourier series converges there)."""
+    N = int(harmonics)
+    k = np.arange(1, 2 * N, 2, dtype=float)
+    n = rs.n_states
+    acc = np.zeros(n)
+    eye = np.eye(n)
+    for kk in k:
+        acc += np.imag(np.linalg.solve(1j * kk * omega * eye - rs.A, rs.B)) / kk
+    return -(4 * rs.relay_height / np.pi) * acc
+
+
+# ---------------------------------------------------------------- stability
+def half_period_jacobian(rs: RelaySystem, omega, x0=None, E=None):
+    """``W = (I - v C/(C v)) e^{Ah}``, the Jacobian of the half-period switching map."""
+    if x0 is None or E is None:
+        x0, E = symmetric_start(rs, omega)
+    v = -rs.A @ x0 - rs.relay_height * rs.B
+    Cv = float(rs.C @ v)
+    P = np.eye(rs.n_states) - np.outer(v, rs.C) / Cv
+    return P @ E
+
+
+def half_period_map(rs: RelaySystem, x, h_guess):
+    """The exact half-period map: flow with ``w = -d`` from ``x`` (on ``y = +eps``) to
+    the next downward crossing of ``y = -eps`` near ``h_guess``, then negate.
+
+    Used to check :func:`half_period_jacobian` by finite differences.
+    """
+    b = -rs.relay_height * rs.B
+    eps = rs.hysteresis
+
+    def g(t):
+        return float(rs.C @ affine_flow(rs.A, b, x, t)) + eps
+
+    a, c = 0.7 * h_guess, 1.3 * h_guess
+    ts = np.linspace(a, c, 61)
+    vals = [g(t) for t in ts]
+    for i in range(60):
+        if vals[i] > 0 >= vals[i + 1]:
+            t = brentq(g, ts[i], ts[i + 1], xtol=1e-15 * h_guess, rtol=1e-15)
+            return -affine_flow(rs.A, b, x, t), t
+    raise RuntimeError("no downward crossing near the expected half period")
+
+
+def _multipliers(W):
+    ev = np.linalg.eigvals(W)
+    full = np.sort(np.abs(ev) ** 2)
+    return full[1:]  # drop the structural zero of the switching section
+
+
+# ------------------------------------------------------------------ checks
+def _dips(rs, ts, X, w, level, sign):
+    """Times in (0, h) where ``sign*(y - level)`` becomes <= 0 (first one), exactly."""
+    y = X @ rs.C
+    f = sign * (y - level)
+    yd = sign * (X @ rs.CA + rs.CB * w)  # derivative of f
+    scale = max(np.max(np.abs(y)), abs(level), 1e-300)
+    tol = 1e-10 * scale
+    dt = ts[1] - ts[0]
+    b = w * rs.B
+    # interior samples (exclude both switching instants)
+    neg = np.flatnonzero(f[1:-1] < -tol)
+    if neg.size:
+        return float(ts[1 + neg[0]])
+    # a dip between samples: f' goes from < 0 to > 0 inside a step, and the step's
+    # samples are low enough for the dip to reach zero (the dip below the lower sample
+    # is at most |f'| dt / 2 for a step this short)
+    cand = np.flatnonzero((yd[:-1] < 0) & (yd[1:] > 0)
+                          & (np.minimum(f[:-1], f[1:]) <= 0.5 * dt * np.maximum(
+                              np.abs(yd[:-1]), np.abs(yd[1:])) + tol))
+    for k in cand:
+        if True:
+            def fd(s, k=k):
+                xs = affine_flow(rs.A, b, X[k], s)
+                return sign * float(rs.CA @ xs + rs.CB * w)
+            s = brentq(fd, 0.0, dt, xtol=1e-15 * max(dt, 1e-300))
+            tm = ts[k] + s
+            if tm <= ts[0] + 1e-9 * dt or tm >= ts[-1] - 1e-9 * dt:
+                continue
+            val = sign * (float(rs.C @ affine_flow(rs.A, b, X[k], s)) - level)
+            if val < -tol:
+                return tm
+    return None
+
+
+def _extreme_abs(rs, ts, X, w, row, drow, dconst):
+    """max |row . x(t)| over samples, refined at interior extrema of ``row . x``."""
+    vals = X @ row
+    der = X @ drow + dconst
+    av = np.abs(vals)
+    best = float(np.max(av))
+    dt = ts[1] - ts[0]
+    b = w * rs.B
+    # only extrema whose neighbouring samples come close to the sampled maximum can beat
+    # it: between samples |row.x| exceeds the larger sample by at most |der| dt / 2
+    slack = 0.5 * dt * np.maximum(np.abs(der[:-1]), np.abs(der[1:]))
+    cand = np.flatnonzero((np.sign(der[:-1]) * np.sign(der[1:]) < 0)
+                          & (np.maximum(av[:-1], av[1:]) + slack >= best))
+    for k in cand:
+        def fd(s, k=k):
+            return float(drow @ affine_flow(rs.A, b, X[k], s)) + dconst
+        s = brentq(fd, 0.0, dt, xtol=1e-15 * max(dt, 1e-300))
+        best = max(best, abs(float(row @ affine_flow(rs.A, b, X[k], s))))
+    return best
+
+
+@dataclass(eq=False)
+class LimitCycle:
+    """A symmetric limit cycle predicted at a crossing of the Tsypkin locus.
+
+    Attributes
+    ----------
+    system : RelaySystem
+        The loop.
+    crossing : LocusCrossing
+        The locus crossing it was built from.
+    omega, frequency_hz, period_s, re_F, tsypkin_stable, harmonics
+        Copied from :attr:`crossing` (rad/s, Hz, s, -, (47), locus used).
+    x0 : ndarray
+        State at the upward switch ``t = 0`` (exact flow, or harmonic sums for a
+        truncated locus).
+    amplitude_output : float
+        ``max |y|`` over the period (relay input; ``sigma`` for the castor).
+    state_amplitudes : ndarray
+        ``max |x_i|`` over the period for every state.
+    simple : bool
+        The relay input keeps its sign inside each half period.
+    first_sign_change_s : float or None
+        Time after the upward switch of the first interior sign change when not simple.
+    switch_direction_ok : bool
+        ``y'(0-) > 0``: the relay input rises through the threshold at the switch.
+    sliding_at_switch : bool
+        Eq. (32) holds at the switch: sliding motion starts there.
+    switch_margin : float
+        ``C A x0 - d C B`` (``q^T A x - q^T u``); negative means sliding starts.
+    multipliers : ndarray or None
+        Floquet multipliers of the full period (absolute values, ascending, the
+        structural zero removed) for a simple, non-sliding cycle; else ``None``.
+    orbitally_stable : bool or None
+        All multipliers inside the unit circle; ``None`` where multipliers are.
+    sliding_orbit, unstable_sliding_orbit : PeriodicOrbit or None
+        Filled in by :func:`castor_tsypkin.relay.orbits.attach_sliding_orbits`.
+    """
+
+    system: RelaySystem
+    crossing: LocusCrossing
+    x0: np.ndarray
+    amplitude_output: float
+    state_amplitudes: np.ndarray
+    simple: bool
+    first_sign_change_s: float | None
+    switch_direction_ok: bool
+    sliding_at_switch: bool
+    switch_margin: float
+    multipliers: np.ndarray | None
+    orbitally_stable: bool | None
+    sliding_orbit: object | None = None
+    unstable_sliding_orbit: object | None = None
+    notes: list = field(default_factory=list)
+
+    # convenience copies of the crossing
+    @property
+    def omega(self):
+        """Angular frequency in rad/s."""
+        return self.crossing.omega
+
+    @property
+    def frequency_hz(self):
+        """Frequency in Hz."""
+        return self.crossing.frequency_hz
+
+    @property
+    def period_s(self):
+        """Period in s."""
+        return self.crossing.period_s
+
+    @property
+    def re_F(self):
+        """Re F at the crossing."""
+        return self.crossing.re_F
+
+    @property
+    def tsypkin_stable(self):
+        """Condition (47)."""
+        return self.crossing.tsypkin_stable
+
+    @property
+    def harmonics(self):
+        """Locus used for the crossing (``"exact"`` or N)."""
+        return self.crossing.harmonics
+
+    @property
+    def valid(self):
+        """Simple, right switch direction and no sliding: the symmetric cycle exists."""
+        return bool(self.simple and self.switch_direction_ok and not self.sliding_at_switch)
+
+    def state_amplitude(self, name):
+        """``max |x_name|`` over the period."""
+        return float(self.state_amplitudes[list(self.system.state_names).index(name)])
+
+    def waveforms(self, n_points=401, method=None):
+        """Waveforms over one period.
+
+        Parameters
+        ----------
+        n_points : int
+            Number of samples over the period.
+        method : {"exact", "harmonic"} or None
+            ``None`` uses the harmonic sums for a truncated locus, the exact flow otherwise.
+        """
+        if method is None:
+            method = "exact" if self.harmonics == "exact" else "harmonic"
+        if method == "exact":
+            return exact_waveform(self.system, self.omega, n_points)
+        if method == "harmonic":
+            N = 1000 if self.harmonics == "exact" else self.harmonics
+            return harmonic_waveform(self.system, self.omega, N, n_points)
+        raise ValueError(f"method must be 'exact' or 'harmonic', got {method!r}")
+
+    def plot(self, ax=None, **kwargs):
+        """Plot the waveforms; see :func:`castor_tsypkin.plotting.cycle_plot.limit_cycle_plot`."""
+        from ..plotting.cycle_plot import limit_cycle_plot
+
+        return limit_cycle_plot(self, ax=ax, **kwargs)
+
+    def __str__(self):
+        mult = ("-" if self.multipliers is None
+                else ", ".join(f"{m:.4g}" for m in self.multipliers))
+        return (f"{self.frequency_hz:9.4f} Hz  |y|max={self.amplitude_output:.4g}  "
+                f"(47) {'stable' if self.tsypkin_stable else 'unstable'}  "
+                f"simple={self.simple} sliding={self.sliding_at_switch} "
+                f"margin={self.switch_margin:+.4g}  multipliers=[{mult}]")
+
+
+def build_limit_cycle(rs: RelaySystem, crossing: LocusCrossing) -> LimitCycle:
+    """Waveform, checks and stability of the symmetric cycle at ``crossing``."""
+    omega = crossing.omega
+    h = np.pi / omega
+    d = rs.relay_height
+    eps = rs.hysteresis
+    N = crossing.harmonics
+    x0_exact, E = symmetric_start(rs, omega)
+    if N == "exact":
+        x0 = x0_exact
+        steps = _grid_steps(rs, h)
+        ts, X = _half_period_samples(rs, x0, h, steps)
+        w = -d
+        first = _dips(rs, ts, X, w, -eps, +1.0)
+        amps = np.array([
+            _extreme_abs(rs, ts, X, w, np.eye(rs.n_states)[i], rs.A[i], w * rs.B[i])
+            for i in range(rs.n_states)])
+        amp_y = _extreme_abs(rs, ts, X, w, rs.C, rs.CA, w * rs.CB)
+    else:
+        # the paper's method: everything from the harmonic sums with the locus' N
+        x0 = _harmonic_start(rs, omega, N)
+        wf = harmonic_waveform(rs, omega, N, n_points=max(801, 16 * (2 * N - 1) + 1))
+        half = wf.t <= h
+        yh = wf.y[half]
+        scale = max(np.max(np.abs(wf.y)), 1e-300)
+        interior = yh[1:-1] + eps
+        bad = np.flatnonzero(interior < -1e-6 * scale)
+        first = float(wf.t[half][1:-1][bad[0]]) if bad.size else None
+        amps = np.max(np.abs(wf.x), axis=0)
+        amp_y = float(np.max(np.abs(wf.y)))
+    slope_before = float(rs.CA @ x0 + d * rs.CB)   # y'(0-)
+    margin = float(rs.CA @ x0 - d * rs.CB)          # y'(0+)
+    direction_ok = slope_before > 0
+    sliding = bool(eps == 0 and rs.CB > 0 and abs(float(rs.CA @ x0)) < d * rs.CB)
+    if sliding and first is None:
+        first = 0.0  # y leaves the threshold on the wrong side right after the switch
+    simple = first is None
+    multipliers = None
+    stable = None
+    if simple and not sliding and direction_ok:
+        W = half_period_jacobian(rs, omega, x0, E)
+        multipliers = _multipliers(W)
+        stable = bool(np.all(multipliers < 1.0))
+    return LimitCycle(
+        system=rs, crossing=crossing, x0=x0, amplitude_output=float(amp_y),
+        state_amplitudes=np.asarray(amps, float), simple=bool(simple),
+        first_sign_change_s=first, switch_direction_ok=bool(direction_ok),
+        sliding_at_switch=sliding, switch_margin=margin, multipliers=multipliers,
+        orbitally_stable=stable)
