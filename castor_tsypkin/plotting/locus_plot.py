@@ -121,17 +121,23 @@ def _legend_handles(crossings, level_label, have_level):
     seen = set()
     for c in crossings:
         style, stable, valid, sliding = _crossing_style(c)
-        key = (stable, valid, bool(sliding))
+        simple = getattr(c, "simple", None)
+        key = (stable, valid, bool(sliding), simple)
         if key in seen:
             continue
         seen.add(key)
         words = ["stable (47)" if stable else "unstable (47)"]
         if valid is True:
-            words.append("valid")
+            words.append("valid simple cycle")
         elif valid is False:
-            words.append("not a simple cycle")
-        if sliding:
-            words.append("sliding at switch")
+            if simple is False:
+                words.append("not simple (extra switch)")
+            if sliding:
+                words.append("sliding starts at switch (32)")
+            if simple is not False and not sliding:
+                words.append("invalid")
+        elif sliding:
+            words.append("sliding starts at switch (32)")
         style = {k: v for k, v in style.items() if k not in ("zorder", "linestyle")}
         handles.append(Line2D([], [], linestyle="none", label=", ".join(words), **style))
     return handles
