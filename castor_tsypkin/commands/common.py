@@ -53,12 +53,17 @@ def add_system_arguments(parser, tf=True, required=True):
                             help="relay hysteresis half-width eps >= 0, units of y (default 0)")
 
 
-def add_band_arguments(parser, fmin=1.0, fmax=40.0):
-    """Add ``--fmin/--fmax`` in Hz."""
-    parser.add_argument("--fmin", type=float, default=fmin, metavar="HZ",
-                        help=f"lower end of the frequency band in Hz (default {fmin:g})")
-    parser.add_argument("--fmax", type=float, default=fmax, metavar="HZ",
-                        help=f"upper end of the frequency band in Hz (default {fmax:g})")
+#: default band of the castor, Hz
+CASTOR_BAND_HZ = (1.0, 40.0)
+
+
+def add_band_arguments(parser):
+    """Add ``--fmin/--fmax`` in Hz (defaults: 1-40 Hz for a castor; for ``--tf`` a band
+    bracketing the plant's poles, see :func:`castor_tsypkin.relay.crossings.default_band_hz`)."""
+    parser.add_argument("--fmin", type=float, default=None, metavar="HZ",
+                        help="lower end of the frequency band in Hz (default 1 for a castor)")
+    parser.add_argument("--fmax", type=float, default=None, metavar="HZ",
+                        help="upper end of the frequency band in Hz (default 40 for a castor)")
 
 
 def parse_harmonics(text):
@@ -80,15 +85,23 @@ def add_harmonics_argument(parser, default="exact"):
                              f"the N->infinity locus (default {default})")
 
 
-def resolve_band(args):
-    """Validated ``(fmin, fmax)`` in Hz from ``args``."""
-    from ..relay.system import _finite_positive
+def resolve_band(args, choice=None):
+    """Validated ``(fmin, fmax)`` in Hz from ``args``.
 
-    lo = _finite_positive("fmin", args.fmin, "Hz")
-    hi = _finite_positive("fmax", args.fmax, "Hz")
-    if lo >= hi:
-        raise ValueError(f"fmin must be below fmax, got fmin={lo:g} Hz >= fmax={hi:g} Hz")
-    return lo, hi
+    Missing ends default to 1-40 Hz for a castor and to
+    :func:`~castor_tsypkin.relay.crossings.default_band_hz` for a ``--tf`` loop.
+    """
+    from ..relay.crossings import check_band, default_band_hz
+
+    lo, hi = getattr(args, "fmin", None), getattr(args, "fmax", None)
+    if lo is None or hi is None:
+        if choice is not None and choice.params is None:
+            dlo, dhi = default_band_hz(choice.system)
+        else:
+            dlo, dhi = CASTOR_BAND_HZ
+        lo = dlo if lo is None else lo
+        hi = dhi if hi is None else hi
+    return check_band((lo, hi))
 
 
 def resolve_system(args) -> SystemChoice:

@@ -16,7 +16,7 @@ from .locus import (UNDAMPED_RTOL, exact_locus, locus_poles, parse_harmonics,
                     switching_bound, truncated_locus)
 from .system import RelaySystem, _finite_positive, as_relay_system
 
-__all__ = ["LocusCrossing", "limit_cycles", "check_band", "crossing_grid"]
+__all__ = ["LocusCrossing", "limit_cycles", "check_band", "crossing_grid", "default_band_hz"]
 
 #: relative tolerance on omega of the refined crossings
 OMEGA_RTOL = 1e-12
@@ -70,6 +70,22 @@ def check_band(band_hz):
     if lo >= hi:
         raise ValueError(f"fmin must be below fmax, got fmin={lo:g} Hz >= fmax={hi:g} Hz")
     return lo, hi
+
+
+def default_band_hz(sys):
+    """A band (Hz) that brackets the dynamics of a generic loop.
+
+    From a hundredth of the slowest non-zero pole magnitude to ten times the fastest,
+    in Hz (``[0.01, 10]`` rad/s scaled by 1/2pi when every pole is at the origin).
+    """
+    rs = as_relay_system(sys)
+    mags = np.abs(rs.eigenvalues)
+    mags = mags[mags > 1e-12 * max(np.max(mags), 1e-300)]
+    if mags.size == 0:
+        lo, hi = 0.01, 10.0
+    else:
+        lo, hi = 0.01 * np.min(mags), 10.0 * np.max(mags)
+    return float(lo / (2 * np.pi)), float(hi / (2 * np.pi))
 
 
 def _quasi_poles(rs: RelaySystem, lo, hi, kmax):

@@ -1,0 +1,55 @@
+"""``castor-tsypkin predict``: every limit cycle in a band, with checks and stability."""
+from __future__ import annotations
+
+from .common import (add_band_arguments, add_harmonics_argument, add_system_arguments,
+                     parse_harmonics, print_json, resolve_band, resolve_system)
+
+__all__ = ["register", "run"]
+
+
+def register(sub):
+    p = sub.add_parser(
+        "predict", help="predict limit cycles (Tsypkin locus + exact checks + sliding orbits)",
+        description="Find every crossing of the Tsypkin locus in a band and report, for each, "
+                    "the waveform amplitude, the one-switch and sliding (32) checks, the (47) "
+                    "flag, the exact Floquet multipliers and, where sliding makes the simple "
+                    "cycle invalid, the Filippov periodic orbit the motion settles on.")
+    add_system_arguments(p)
+    add_harmonics_argument(p)
+    add_band_arguments(p)
+    p.add_argument("--no-sliding-orbits", action="store_true",
+                   help="skip the Filippov periodic-orbit solve")
+    p.add_argument("--json", action="store_true", help="print JSON instead of a table")
+    p.add_argument("--plot", metavar="FILE", help="write the locus with the cycles marked (PNG)")
+    p.set_defaults(func=run)
+    return p
+
+
+def run(args):
+    from ..analysis.prediction import predict
+
+    harmonics = parse_harmonics(args.harmonics)
+    choice = resolve_system(args)
+    band = resolve_band(args, choice)
+    src = choice.params if choice.params is not None else choice.system
+    pred = predict(src, harmonics=harmonics, band_hz=band,
+                   relay_height=choice.system.relay_height,
+                   hysteresis=choice.system.hysteresis,
+                   sliding_orbits=not args.no_sliding_orbits)
+    if args.plot:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        fig, ax = plt.subplots(figsize=(9, 6.5))
+        pred.plot(ax=ax)
+        fig.savefig(args.plot, dpi=130, bbox_inches="tight")
+        plt.close(fig)
+    if args.json:
+        d = pred.to_dict()
+        d["case"] = choice.case
+        print_json(d)
+    else:
+        print(pred)
+    return 0

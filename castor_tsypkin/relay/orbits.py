@@ -1,0 +1,418 @@
+r"""Periodic orbits of the Filippov system (bang-bang plus sliding), found by Newton.
+
+Where the symmetric Tsypkin cycle is not a solution (sliding starts at the switch,
+or the relay input changes sign inside a half period), the motion still settles on
+a periodic orbit.  That orbit is made of bang-bang and sliding segments.  We find it
+as a fixed point of an exact Poincare map, built on the event-exact kernel of
+:mod:`.filippov`:
+
+* section ``Sigma = {x : C x = c}`` crossed upwards, with ``c`` halfway up the seed's
+  positive excursion of ``y``;
+* symmetric orbits use the half-period map ``x -> -phi(x)``, where ``phi`` flows to
+  the mirror section ``C x = -c`` crossed downwards; asymmetric orbits use the
+  full-period map;
+* the Jacobian is exact.  It is the product of saltation matrices and mode
+  exponentials along the segments (:func:`.filippov.segment_jacobian`), so Newton
+  converges quadratically.
+
+The seed is the Tsypkin candidate, run for a few periods of the Filippov dynamics.
+If the symmetric orbit Newton finds is unstable, we follow its unstable direction
+by iterating the full-period map to the stable orbit nearby.  That orbit is
+typically one of a mirror-image pair of asymmetric orbits, and it is the one a
+simulation settles on.  The unstable symmetric orbit is kept as
+``unstable_sliding_orbit``.
+
+Floquet multipliers: the eigenvalues of the full-period Jacobian, without the
+structural zeros.  There is one zero for the section, and one more when the orbit
+slides, because sliding removes the ``y`` direction.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .system import RelaySystem
+
+__all__ = ["PeriodicOrbit", "find_periodic_orbit", "attach_sliding_orbits", "orbit_statistics"]
+
+#: Newton stops when the fixed-point residual is below this times the orbit's size
+NEWTON_RTOL = 1e-12
+
+
+@dataclass(eq=False)
+class PeriodicOrbit:
+    """A periodic orbit of the relay loop with its bang-bang and sliding segments.
+
+    Attributes
+    ----------
+    system : RelaySystem
+    x_section : ndarray
+        State where the orbit crosses the section ``C x = c`` upwards.
+    section_level : float
+        ``c``.
+    symmetric : bool
+        ``x(t + T/2) = -x(t)`` (found with the half-period map).
+    period_s : float
+        Period in s.
+    frequency_hz : float
+        ``1 / period_s``.
+    segments : list of Segment
+        One full period of kernel segments, starting on the section.
+    sliding_percent : float
+        Share of the period spent sliding, in %.
+    state_max, state_min, state_mean : ndarray
+        Exact extreme values and time averages of every state over the period.
+    output_max, output_min, output_mean : float
+        The same for ``y``.
+    multipliers : ndarray
+        Nontrivial Floquet multipliers (absolute values, ascending).
+    orbitally_stable : bool
+        All multipliers inside the unit circle.
+    newton_iterations : int
+        Newton steps taken.
+    residual : float
+        Final relative fixed-point residual.
+    """
+
+    system: RelaySystem
+    x_section: np.ndarray
+    section_level: float
+    symmetric: bool
+    period_s: float
+    segments: list
+    sliding_percent: float
+    state_max: np.ndarray
+    state_min: np.ndarray
+    state_mean: np.ndarray
+    output_max: float
+    output_min: float
+    output_mean: float
+    multipliers: np.ndarray
+    orbitally_stable: bool
+    newton_iterations: int = 0
+    residual: float = float("nan")
+    notes: list = field(default_factory=list)
+
+    @property
+    def frequency_hz(self) -> float:
+        """Frequency in Hz."""
+        return 1.0 / self.period_s
+
+    def amplitude(self, name) -> float:
+        """Half peak-to-peak of the state ``name``."""
+        i = list(self.system.state_names).index(name)
+        return 0.5 * float(self.state_max[i] - self.state_min[i])
+
+    def mean(self, name) -> float:
+        """Time average of the state ``name``."""
+        i = list(self.system.state_names).index(name)
+        return float(self.state_mean[i])
+
+    @property
+    def amplitude_output(self) -> float:
+        """Half peak-to-peak of ``y``."""
+        return 0.5 * (self.output_max - self.output_min)
+
+    def to_dict(self, castor=False) -> dict:
+        """JSON record: frequency, amplitude (theta in degrees for a castor), mean,
+        sliding %, multipliers, stability and symmetry."""
+        d = {
+            "frequency_hz": self.frequency_hz,
+            "period_s": self.period_s,
+            "amplitude_deg": None,
+            "mean_deg": None,
+            "peak_deg": None,
+            "sliding_percent": self.sliding_percent,
+            "multipliers": [float(m) for m in self.multipliers],
+            "orbitally_stable": self.orbitally_stable,
+            "symmetric": self.symmetric,
+            "amplitude_output": self.amplitude_output,
+            "mean_output": self.output_mean,
+            "segments_per_period": len(self.segments),
+        }
+        if castor:
+            i = list(self.system.state_names).index("theta")
+            d["amplitude_deg"] = float(np.degrees(self.amplitude("theta")))
+            d["mean_deg"] = float(np.degrees(self.mean("theta")))
+            d["peak_deg"] = float(np.degrees(max(abs(self.state_max[i]), abs(self.state_min[i]))))
+        return d
+
+    def summary(self, castor=False) -> str:
+        """One-line description."""
+        if castor:
+            a = f"{np.degrees(self.amplitude('theta')):.4g} deg, mean {np.degrees(self.mean('theta')):+.3g} deg"
+        else:
+            a = f"|y| {self.amplitude_output:.4g}, mean {self.output_mean:+.3g}"
+        st = "stable" if self.orbitally_stable else "unstable"
+        sym = "symmetric" if self.symmetric else "asymmetric"
+        return (f"{self.frequency_hz:.4f} Hz, {a}, {self.sliding_percent:.1f}% sliding, "
+                f"{sym}, {st} (max mult {np.max(self.multipliers) if self.multipliers.size else 0:.3g})")
+
+    def __str__(self):
+        return "PeriodicOrbit: " + self.summary(castor="theta" in self.system.state_names)
+
+
+# --------------------------------------------------------------------- machinery
+def _section(normal, level, direction):
+    from .filippov import Section
+
+    return Section(np.asarray(normal, float), float(level), int(direction))
+
+
+def _run_to_section(flow, x, section, t_max):
+    """Segments from ``x`` (on or off the section) to the next section event."""
+    mode = flow.initial_mode(x)
+    segs = flow.advance(x, mode, t_max, section=section)
+    if not segs or segs[-1].end != "section":
+        end = segs[-1].end if segs else "none"
+        raise _OrbitFailure(f"the trajectory did not return to the section (ended: {end})")
+    return segs
+
+
+class _OrbitFailure(RuntimeError):
+    pass
+
+
+def _map(flow, rs, x, level, symmetric, t_max):
+    """Poincare map and its exact Jacobian.
+
+    Returns ``(P(x), J, segments)``; for the symmetric map ``P(x) = -phi(x)``.
+    """
+    from .filippov import segment_jacobian
+
+    if symmetric:
+        segs = _run_to_section(flow, x, _section(rs.C, -level, -1), t_max)
+        J = segment_jacobian(segs)
+        return -segs[-1].x1, -J, segs
+    # full period: pass the mirror section, then come back up through +level
+    segs = _run_to_section(flow, x, _section(rs.C, level, +1), t_max)
+    J = segment_jacobian(segs)
+    return segs[-1].x1, J, segs
+
+
+def _newton(flow, rs, x, level, symmetric, t_max, max_iter=30):
+    n = rs.n_states
+    normal = rs.C
+    scale = max(np.max(np.abs(x)), 1e-300)
+    it = 0
+    res = np.inf
+    for it in range(1, max_iter + 1):
+        Px, J, segs = _map(flow, rs, x, level, symmetric, t_max)
+        r = Px - x
+        res = np.max(np.abs(r)) / scale
+        if res < NEWTON_RTOL:
+            return x, J, segs, it, res
+        M = np.vstack([J - np.eye(n), normal[None, :]])
+        rhs = np.concatenate([-r, [0.0]])
+        dx, *_ = np.linalg.lstsq(M, rhs, rcond=None)
+        # damp steps that are large compared with the orbit
+        step = np.max(np.abs(dx)) / scale
+        if step > 0.3:
+            dx *= 0.3 / step
+        x = x + dx
+        # stay exactly on the section
+        x = x + normal * (level - normal @ x) / (normal @ normal)
+    raise _OrbitFailure(f"Newton did not converge (residual {res:.2e} after {it} steps)")
+
+
+def _mirror(segs):
+    from dataclasses import replace
+
+    return [replace(s, mode=-s.mode if s.mode != 0 else 0, x0=-s.x0, x1=-s.x1) for s in segs]
+
+
+def orbit_statistics(flow, rs: RelaySystem, segments, nodes=24):
+    """Period, sliding share, exact extremes and time averages over ``segments``.
+
+    Extremes use the exact flow on a fine grid per segment, refined at interior
+    extrema by a parabolic fit of the exact samples (errors ~ (dt)^3).  Time
+    averages use Gauss-Legendre quadrature of the exact flow (spectrally accurate
+    on each smooth segment).
+    """
+    n = rs.n_states
+    rho = float(np.max(np.abs(rs.eigenvalues)))
+    T = sum(s.t1 - s.t0 for s in segments)
+    slide = sum(s.t1 - s.t0 for s in segments if s.mode == 0)
+    xmax = np.full(n, -np.inf)
+    xmin = np.full(n, np.inf)
+    ymax, ymin = -np.inf, np.inf
+    integral = np.zeros(n)
+    gl_x, gl_w = np.polynomial.legendre.leggauss(nodes)
+    for s in segments:
+        tau = s.t1 - s.t0
+        if tau <= 0:
+            continue
+        m = int(max(8, np.ceil(tau * rho / 0.05)))
+        ts = np.linspace(0.0, tau, m + 1)
+        X = np.asarray(flow.flow(s.mode, s.x0, ts))
+        Y = X @ rs.C
+        # refine interior extrema with a parabola through three exact samples
+        Xr = _parabolic_extrema(X)
+        xmax = np.maximum(xmax, np.max(Xr[0], axis=0))
+        xmin = np.minimum(xmin, np.min(Xr[1], axis=0))
+        Yr = _parabolic_extrema(Y[:, None])
+        ymax = max(ymax, float(np.max(Yr[0])))
+        ymin = min(ymin, float(np.min(Yr[1])))
+        # Gauss-Legendre on sub-intervals of ~1 rad of the fastest mode
+        k = int(max(1, np.ceil(tau * rho / 1.0)))
+        edges = np.linspace(0.0, tau, k + 1)
+        tq = (0.5 * (edges[1:] - edges[:-1])[:, None] * (gl_x[None, :] + 1.0)
+              + edges[:-1, None]).ravel()
+        wq = (0.5 * (edges[1:] - edges[:-1])[:, None] * gl_w[None, :]).ravel()
+        Xq = np.asarray(flow.flow(s.mode, s.x0, tq))
+        integral += wq @ Xq
+    mean = integral / T
+    return dict(period_s=T, sliding_percent=100.0 * slide / T, state_max=xmax, state_min=xmin,
+                state_mean=mean, output_max=ymax, output_min=ymin,
+                output_mean=float(rs.C @ mean))
+
+
+def _parabolic_extrema(X):
+    """Column-wise (max, min) candidates of sampled smooth curves, parabola-refined."""
+    mx = [X.max(axis=0)]
+    mn = [X.min(axis=0)]
+    if X.shape[0] >= 3:
+        a, b, c = X[:-2], X[1:-1], X[2:]
+        den = a - 2 * b + c
+        with np.errstate(all="ignore"):
+            off = 0.5 * (a - c) / den
+            val = b - 0.25 * (a - c) * off
+        interior = np.isfinite(val) & (np.abs(off) <= 1.0)
+        peak = interior & (b >= a) & (b >= c)
+        trough = interior & (b <= a) & (b <= c)
+        mx.append(np.where(peak, val, -np.inf).max(axis=0))
+        mn.append(np.where(trough, val, np.inf).min(axis=0))
+    return np.max(mx, axis=0), np.min(mn, axis=0)
+
+
+def _build(flow, rs, x, level, symmetric, J, segs, it, res):
+    full = segs + _mirror(segs) if symmetric else segs
+    stats = orbit_statistics(flow, rs, full)
+    ev = np.linalg.eigvals(J)
+    mags = np.sort(np.abs(ev) ** (2 if symmetric else 1))
+    slides = any(s.mode == 0 for s in segs)
+    trivial = 1 + (1 if slides else 0)
+    mult = mags[trivial:]
+    return PeriodicOrbit(
+        system=rs, x_section=np.array(x), section_level=level, symmetric=symmetric,
+        period_s=stats["period_s"], segments=full, sliding_percent=stats["sliding_percent"],
+        state_max=stats["state_max"], state_min=stats["state_min"],
+        state_mean=stats["state_mean"], output_max=stats["output_max"],
+        output_min=stats["output_min"], output_mean=stats["output_mean"],
+        multipliers=mult, orbitally_stable=bool(np.all(mult < 1.0)),
+        newton_iterations=it, residual=res)
+
+
+def find_periodic_orbit(rs: RelaySystem, x_seed, period_guess_s, settle_periods=4,
+                        symmetric=True, max_iter=30):
+    """Find the Filippov periodic orbit near a seed state.
+
+    Parameters
+    ----------
+    rs : RelaySystem
+    x_seed : ndarray
+        A state near the orbit (e.g. the Tsypkin candidate's switching state).
+    period_guess_s : float
+        Expected period in s.
+    settle_periods : int
+        Periods of Filippov dynamics run from the seed before Newton starts.
+    symmetric : bool
+        Look for a symmetric orbit (half-period map) or any orbit (full-period map).
+
+    Returns
+    -------
+    PeriodicOrbit
+
+    Raises
+    ------
+    RuntimeError
+        If the trajectory does not return to the section or Newton fails.
+    """
+    from .filippov import FilippovFlow
+
+    flow = FilippovFlow(rs)
+    T = float(period_guess_s)
+    x = np.asarray(x_seed, float)
+    segs = flow.advance(x, flow.initial_mode(x), settle_periods * T)
+    if segs[-1].end in ("diverged", "zeno"):
+        raise _OrbitFailure(f"the seed trajectory ended: {segs[-1].end}")
+    x_end = segs[-1].x1
+    # level: halfway up the positive excursion of y over the last period
+    tail = [s for s in segs if s.t1 > settle_periods * T - T]
+    ys = np.concatenate([np.asarray(flow.flow(s.mode, s.x0, np.linspace(0, s.t1 - s.t0, 16)))
+                         @ rs.C for s in tail])
+    ymax = float(np.max(ys))
+    if not ymax > 0:
+        raise _OrbitFailure("the seed trajectory has no positive excursion of y")
+    level = 0.5 * ymax
+    first = _run_to_section(flow, x_end, _section(rs.C, level, +1), 4 * T)
+    x = first[-1].x1
+    x, J, segs, it, res = _newton(flow, rs, x, level, symmetric, 4 * T, max_iter)
+    return _build(flow, rs, x, level, symmetric, J, segs, it, res)
+
+
+def _settle_asymmetric(rs, orbit: PeriodicOrbit, max_periods=200):
+    """Follow the unstable direction of ``orbit`` to a nearby stable orbit."""
+    from .filippov import FilippovFlow
+
+    flow = FilippovFlow(rs)
+    level = orbit.section_level
+    T = orbit.period_s
+    _, J, _ = _map(flow, rs, orbit.x_section, level, True, 4 * T)
+    ev, V = np.linalg.eig(J @ J)
+    i = int(np.argmax(np.abs(ev)))
+    v = np.real(V[:, i])
+    v = v - rs.C * (rs.C @ v) / (rs.C @ rs.C)
+    scale = max(np.max(np.abs(orbit.x_section)), 1e-300)
+    if np.max(np.abs(v)) == 0:
+        raise _OrbitFailure("no unstable direction to follow")
+    x = orbit.x_section + 1e-3 * scale * v / np.max(np.abs(v))
+    prev = None
+    for k in range(max_periods):
+        try:
+            Px, Jf, segs = _map(flow, rs, x, level, False, 4 * T)
+        except _OrbitFailure:
+            raise
+        if prev is not None and np.max(np.abs(Px - x)) < 1e-6 * scale:
+            break
+        prev = x
+        x = Px
+    x, J, segs, it, res = _newton(flow, rs, x, level, False, 4 * T)
+    return _build(flow, rs, x, level, False, J, segs, it, res)
+
+
+def attach_sliding_orbits(lc, settle_periods=4):
+    """Fill ``lc.sliding_orbit`` / ``lc.unstable_sliding_orbit`` where needed.
+
+    Done only when the symmetric Tsypkin cycle is invalid (not simple, wrong switch
+    direction, or sliding at the switch).  The orbit reported as ``sliding_orbit`` is
+    the one the motion settles on: the symmetric Filippov orbit if it is stable, else
+    the stable orbit reached along its unstable direction, with the unstable symmetric
+    orbit kept as ``unstable_sliding_orbit``.  A failure is recorded in ``lc.notes``.
+    """
+    if lc.valid:
+        return lc
+    rs = lc.system
+    try:
+        orb = find_periodic_orbit(rs, lc.x0, lc.period_s, settle_periods=settle_periods)
+    except (RuntimeError, np.linalg.LinAlgError) as exc:
+        lc.notes.append(f"sliding orbit: {exc}")
+        return lc
+    if orb.orbitally_stable:
+        lc.sliding_orbit = orb
+        return lc
+    lc.unstable_sliding_orbit = orb
+    try:
+        other = _settle_asymmetric(rs, orb)
+    except (RuntimeError, np.linalg.LinAlgError) as exc:
+        lc.notes.append(f"asymmetric orbit: {exc}")
+        return lc
+    if other.orbitally_stable:
+        # iteration may have returned to a symmetric orbit; say what it is
+        other.symmetric = bool(np.allclose(other.state_mean, 0, atol=1e-9 * max(
+            np.max(np.abs(other.state_max)), 1e-300)) and other.symmetric)
+        lc.sliding_orbit = other
+    else:
+        lc.notes.append("no stable orbit found near the unstable symmetric sliding orbit")
+    return lc
