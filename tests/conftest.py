@@ -1,0 +1,46 @@
+"""Shared test fixtures.
+
+* matplotlib runs headless (Agg) and every figure is closed after each test;
+* ``run_cli(argv)`` runs ``castor_tsypkin.cli.main(argv)`` in-process and returns
+  ``(status, stdout, stderr)``.
+"""
+from __future__ import annotations
+
+import pathlib
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import matplotlib.pyplot as plt  # noqa: E402  (after selecting the backend)
+import pytest  # noqa: E402
+
+DATA = pathlib.Path(__file__).parent / "data"
+
+__all__ = ["DATA"]
+
+
+@pytest.fixture(autouse=True)
+def _close_figures():
+    yield
+    plt.close("all")
+
+
+@pytest.fixture
+def data_dir():
+    """Folder of the test fixture files (``tests/data``)."""
+    return DATA
+
+
+@pytest.fixture
+def run_cli(capsys):
+    """Call the CLI in-process: ``status, out, err = run_cli(["derive", "--case", "5"])``."""
+    from castor_tsypkin.cli import main
+
+    def run(argv):
+        capsys.readouterr()  # drop anything printed before
+        status = main([str(a) for a in argv])
+        captured = capsys.readouterr()
+        return status, captured.out, captured.err
+
+    return run
