@@ -12,8 +12,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import brentq
 
-from .locus import (UNDAMPED_RTOL, exact_locus, locus_poles, parse_harmonics,
-                    switching_bound, truncated_locus)
+from .locus import (UNDAMPED_RTOL, exact_evaluator, exact_locus, locus_poles,
+                    parse_harmonics, switching_bound, truncated_locus)
 from .system import RelaySystem, _finite_positive, as_relay_system
 
 __all__ = ["LocusCrossing", "limit_cycles", "check_band", "crossing_grid", "default_band_hz"]
@@ -171,24 +171,27 @@ def limit_cycles(sys, band_hz=(1.0, 40.0), harmonics="exact", relay_height=None,
 
     grid, poles = crossing_grid(rs, lo, hi, N)
     F, sing = evaluate(grid)
+    if N == "exact":
+        fast = exact_evaluator(rs)  # grid points and brackets avoid the poles
+
+        def g1(w):
+            return float(fast(np.array([w]))[0].imag) - level
+    else:
+        def g1(w):
+            return float(truncated_locus(rs, np.array([w]), N)[0][0].imag) - level
     g = F.imag - level
     ok = np.isfinite(g) & ~sing
     # pole index of each sample: a sign change between samples in different gaps goes
     # through infinity and is not a crossing
     gap = np.searchsorted(poles, grid)
 
-    def g1(w):
-        v = evaluate(np.array([w]))[0][0]
-        return v.imag - level
-
     roots = []
     exact_hits = np.flatnonzero(ok & (g == 0))
     roots.extend(grid[exact_hits])
-    for i in range(grid.size - 1):
-        if not (ok[i] and ok[i + 1]) or gap[i] != gap[i + 1]:
-            continue
-        if g[i] == 0 or g[i + 1] == 0 or np.sign(g[i]) == np.sign(g[i + 1]):
-            continue
+    sg = np.sign(g)
+    brackets = np.flatnonzero(ok[:-1] & ok[1:] & (gap[:-1] == gap[1:])
+                              & (sg[:-1] * sg[1:] < 0))
+    for i in brackets:
         a, b = grid[i], grid[i + 1]
         roots.append(brentq(g1, a, b, xtol=OMEGA_RTOL * a * 0.1, rtol=4 * np.finfo(float).eps,
                             maxiter=200))

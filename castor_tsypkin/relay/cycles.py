@@ -57,15 +57,61 @@ def _aug(A, b):
 def affine_flow(A, b, x0, t):
     """Exact solution of ``x' = A x + b`` from ``x0`` at times ``t`` (scalar or 1-D).
 
-    Uses the exponential of the augmented matrix ``[[A, b], [0, 0]]``, valid for any
-    ``A`` (singular, defective, unstable).
+    Uses the eigen-decomposition of ``A`` when it is well conditioned
+    (``x(t) = V [e^{lambda t} c0 + t phi1(lambda t) cb]``, ``phi1(z) = (e^z - 1)/z``),
+    and the exponential of the augmented matrix ``[[A, b], [0, 0]]`` otherwise, so any
+    ``A`` (singular, defective, unstable) is handled exactly.
     """
-    n = A.shape[0]
-    M = _aug(A, b)
-    ts = np.atleast_1d(np.asarray(t, float))
-    E = sla.expm(M[None] * ts[:, None, None])
-    X = E[:, :n, :n] @ x0 + E[:, :n, n]
-    return X[0] if np.ndim(t) == 0 else X
+    return _propagator(A).affine(x0, b, t)
+
+
+class _Propagator:
+    """Exact affine flows of one matrix ``A`` (modal when well conditioned)."""
+
+    def __init__(self, A):
+        self.A = np.array(A, float)
+        lam, V = np.linalg.eig(self.A)
+        cond = np.linalg.cond(V)
+        self.modal = bool(np.isfinite(cond) and cond < 1e7)
+        if self.modal:
+            self.lam, self.V, self.Vinv = lam, V, np.linalg.inv(V)
+
+    def affine(self, x0, b, t):
+        if self.modal and np.ndim(t) == 0:
+            z = self.lam * float(t)
+            ez = np.exp(z)
+            with np.errstate(all="ignore"):
+                phi = np.where(np.abs(z) < 1e-5, 1.0 + z / 2.0 + z * z / 6.0, (ez - 1.0) / z)
+            return (self.V @ (ez * (self.Vinv @ x0) + float(t) * phi * (self.Vinv @ b))).real
+        scalar = np.ndim(t) == 0
+        ts = np.atleast_1d(np.asarray(t, float))
+        if self.modal:
+            c0 = self.Vinv @ x0
+            cb = self.Vinv @ b
+            z = np.multiply.outer(ts, self.lam)
+            ez = np.exp(z)
+            with np.errstate(all="ignore"):
+                phi = np.where(np.abs(z) < 1e-5, 1.0 + z / 2.0 + z * z / 6.0, (ez - 1.0) / z)
+            X = ((ez * c0 + ts[:, None] * phi * cb) @ self.V.T).real
+        else:
+            n = self.A.shape[0]
+            E = sla.expm(_aug(self.A, b)[None] * ts[:, None, None])
+            X = E[:, :n, :n] @ x0 + E[:, :n, n]
+        return X[0] if scalar else X
+
+
+_PROPAGATORS: dict = {}
+
+
+def _propagator(A) -> _Propagator:
+    A = np.asarray(A, float)
+    key = (A.shape, A.tobytes())
+    prop = _PROPAGATORS.get(key)
+    if prop is None:
+        if len(_PROPAGATORS) > 512:
+            _PROPAGATORS.clear()
+        prop = _PROPAGATORS[key] = _Propagator(A)
+    return prop
 
 
 def symmetric_start(rs: RelaySystem, omega):
@@ -94,23 +140,43 @@ def _grid_steps(rs: RelaySystem, h, min_steps=64):
 
 def _half_period_samples(rs: RelaySystem, x0, h, steps):
     """Exact states at ``t_k = k h / steps`` (k = 0..steps) under ``w = -d``."""
-    n = rs.n_states
-    dt = h / steps
-    Eaug = sla.expm(_aug(rs.A, -rs.relay_height * rs.B) * dt)
-    block = min(steps, 64)
-    P = np.empty((block, n + 1, n + 1))
-    P[0] = Eaug
-    for j in range(1, block):
-        P[j] = Eaug @ P[j - 1]
-    X = np.empty((steps + 1, n + 1))
-    X[0, :n] = x0
-    X[0, n] = 1.0
-    k = 0
-    while k < steps:
-        m = min(block, steps - k)
-        X[k + 1:k + 1 + m] = P[:m] @ X[k]
-        k += m
-    return np.linspace(0.0, h, steps + 1), X[:, :n]
+    ts = np.linspace(0.0, h, steps + 1)
+    return ts, affine_flow(rs.A, -rs.relay_height * rs.B, x0, ts)
+
+
+def _refine_stationary(A, b, xk, dt, drow, dconst, x_hi=None):
+    """Root in ``(0, dt)`` of ``f'(s) = drow . x(s) + dconst`` along the exact flow
+    ``x' = A x + b`` from ``xk``, where ``f'`` changes sign over the step.
+
+    Secant start, then safeguarded Newton with the exact ``f''``; every iterate uses
+    the exact flow, so the result is exact to rounding (``|ds| < 1e-14 dt``).
+    """
+    d2row = drow @ A
+    d2c = float(drow @ b)
+    lo, hi = 0.0, dt
+    f_lo = float(drow @ xk) + dconst
+    if x_hi is None:
+        x_hi = affine_flow(A, b, xk, dt)
+    f_hi = float(drow @ x_hi) + dconst
+    s = lo - f_lo * (hi - lo) / (f_hi - f_lo) if f_hi != f_lo else 0.5 * dt
+    for _ in range(30):
+        x = affine_flow(A, b, xk, s)
+        f1 = float(drow @ x) + dconst
+        if f1 == 0.0:
+            return s, x
+        if np.sign(f1) == np.sign(f_lo):
+            lo, f_lo = s, f1
+        else:
+            hi = s
+        f2 = float(d2row @ x) + d2c
+        step = -f1 / f2 if f2 != 0 else np.inf
+        s_new = s + step
+        if not (lo < s_new < hi):
+            s_new = 0.5 * (lo + hi)
+        if abs(s_new - s) <= 1e-14 * dt:
+            return s_new, affine_flow(A, b, xk, s_new)
+        s = s_new
+    return s, affine_flow(A, b, xk, s)
 
 
 @dataclass(frozen=True)
@@ -248,17 +314,12 @@ def _dips(rs, ts, X, w, level, sign):
                           & (np.minimum(f[:-1], f[1:]) <= 0.5 * dt * np.maximum(
                               np.abs(yd[:-1]), np.abs(yd[1:])) + tol))
     for k in cand:
-        if True:
-            def fd(s, k=k):
-                xs = affine_flow(rs.A, b, X[k], s)
-                return sign * float(rs.CA @ xs + rs.CB * w)
-            s = brentq(fd, 0.0, dt, xtol=1e-15 * max(dt, 1e-300))
-            tm = ts[k] + s
-            if tm <= ts[0] + 1e-9 * dt or tm >= ts[-1] - 1e-9 * dt:
-                continue
-            val = sign * (float(rs.C @ affine_flow(rs.A, b, X[k], s)) - level)
-            if val < -tol:
-                return tm
+        s, xs = _refine_stationary(rs.A, b, X[k], dt, rs.CA, rs.CB * w, X[k + 1])
+        tm = ts[k] + s
+        if tm <= ts[0] + 1e-9 * dt or tm >= ts[-1] - 1e-9 * dt:
+            continue
+        if sign * (float(rs.C @ xs) - level) < -tol:
+            return float(tm)
     return None
 
 
@@ -276,10 +337,8 @@ def _extreme_abs(rs, ts, X, w, row, drow, dconst):
     cand = np.flatnonzero((np.sign(der[:-1]) * np.sign(der[1:]) < 0)
                           & (np.maximum(av[:-1], av[1:]) + slack >= best))
     for k in cand:
-        def fd(s, k=k):
-            return float(drow @ affine_flow(rs.A, b, X[k], s)) + dconst
-        s = brentq(fd, 0.0, dt, xtol=1e-15 * max(dt, 1e-300))
-        best = max(best, abs(float(row @ affine_flow(rs.A, b, X[k], s))))
+        _, xs = _refine_stationary(rs.A, b, X[k], dt, drow, dconst, X[k + 1])
+        best = max(best, abs(float(row @ xs)))
     return best
 
 

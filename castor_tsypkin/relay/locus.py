@@ -54,7 +54,7 @@ from .system import RelaySystem, as_relay_system
 
 __all__ = [
     "tsypkin_locus", "LocusResponse", "exact_locus", "truncated_locus", "parse_harmonics",
-    "locus_poles", "switching_bound",
+    "locus_poles", "switching_bound", "exact_evaluator",
 ]
 
 #: a pole counts as undamped (a true locus singularity) if |Re lambda| <= this * |lambda|
@@ -226,6 +226,19 @@ def _exact_expm(rs: RelaySystem, omega):
     re = (x0 @ rs.CA) / omega
     im = x0 @ rs.C
     return -(np.pi / 4.0) * (re + 1j * im)
+
+
+def exact_evaluator(rs: RelaySystem):
+    """A fast ``omega -> F`` callable for hot loops (no validation, no singular mask).
+
+    The caller guarantees finite ``omega > 0`` away from the locus poles; the crossing
+    search does, because it never samples a pole.  The callable holds no state
+    besides the cached modal data of ``rs``.
+    """
+    md = _modal_for(rs)
+    if md.ok:
+        return lambda w: _exact_modal(md, np.asarray(w, float))
+    return lambda w: _exact_expm(rs, np.atleast_1d(np.asarray(w, float)))
 
 
 def exact_locus(sys, omega):
