@@ -131,7 +131,7 @@ def test_fig10_values():
     keys = ("theory_amplitude_deg", "sim_amplitude_deg", "theory_frequency_hz",
             "sim_frequency_hz", "sim_sliding_percent")
     for n, vals in published.items():
-        assert set(FIG10[n]) == set(keys)
+        assert isinstance(FIG10[n], dict) and set(FIG10[n]) == set(keys)
         assert tuple(FIG10[n][k] for k in keys) == vals
 
 

@@ -98,21 +98,17 @@ def initial_condition(n) -> np.ndarray:
     return np.array(_SMALL_IC if k in REPEATS else _LARGE_IC, dtype=float)
 
 
-#: Fig. 10 ("infinitesimal initial conditions"): published theory and simulation values
+#: Fig. 10 ("infinitesimal initial conditions"): published theory and simulation values;
+#: case -> plain dict (JSON-ready); the outer mapping is read-only
 FIG10 = MappingProxyType({
-    1: MappingProxyType({"theory_amplitude_deg": 4.4, "sim_amplitude_deg": 4.5,
-                         "theory_frequency_hz": 8.2, "sim_frequency_hz": 8.5,
-                         "sim_sliding_percent": 21.0}),
-    2: MappingProxyType({"theory_amplitude_deg": 4.1, "sim_amplitude_deg": 4.4,
-                         "theory_frequency_hz": 8.7, "sim_frequency_hz": 8.5,
-                         "sim_sliding_percent": 20.0}),
-    3: MappingProxyType({"theory_amplitude_deg": 3.6, "sim_amplitude_deg": 4.1,
-                         "theory_frequency_hz": 8.6, "sim_frequency_hz": 8.1,
-                         "sim_sliding_percent": 22.0}),
-    5: MappingProxyType({"theory_amplitude_deg": 2.5, "sim_amplitude_deg": 3.0,
-                         "theory_frequency_hz": 8.7, "sim_frequency_hz": 8.1,
-                         "sim_sliding_percent": 50.0}),
-    10: MappingProxyType({"theory_amplitude_deg": 2.0, "sim_amplitude_deg": 3.0,
-                          "theory_frequency_hz": 8.8, "sim_frequency_hz": 8.2,
-                          "sim_sliding_percent": 5.0}),
+    1: {"theory_amplitude_deg": 4.4, "sim_amplitude_deg": 4.5, "theory_frequency_hz": 8.2,
+        "sim_frequency_hz": 8.5, "sim_sliding_percent": 21.0},
+    2: {"theory_amplitude_deg": 4.1, "sim_amplitude_deg": 4.4, "theory_frequency_hz": 8.7,
+        "sim_frequency_hz": 8.5, "sim_sliding_percent": 20.0},
+    3: {"theory_amplitude_deg": 3.6, "sim_amplitude_deg": 4.1, "theory_frequency_hz": 8.6,
+        "sim_frequency_hz": 8.1, "sim_sliding_percent": 22.0},
+    5: {"theory_amplitude_deg": 2.5, "sim_amplitude_deg": 3.0, "theory_frequency_hz": 8.7,
+        "sim_frequency_hz": 8.1, "sim_sliding_percent": 50.0},
+    10: {"theory_amplitude_deg": 2.0, "sim_amplitude_deg": 3.0, "theory_frequency_hz": 8.8,
+         "sim_frequency_hz": 8.2, "sim_sliding_percent": 5.0},
 })
