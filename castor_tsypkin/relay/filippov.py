@@ -1,0 +1,805 @@
+"""Exact Filippov simulation of a relay loop: bang-bang and sliding modes.
+
+The loop is ``x' = A x + B w``, ``y = C x``, ``w = -d relay(y)`` (see
+:class:`~castor_tsypkin.relay.system.RelaySystem`; for the castor it is eq. (31),
+``x' = A x - u sgn(q^T x)``).  It has three modes, each one a *linear* (affine) ODE:
+
+``+1``
+    ``y > 0`` side, ``w = -d``: ``x' = A x - d B``.
+``-1``
+    ``y < 0`` side, ``w = +d``: ``x' = A x + d B``.
+``0``
+    sliding on ``y = 0`` with the equivalent control ``w_eq = -C A x / (C B)``
+    (Filippov's convex combination, which is eq. (33) of the paper), so that
+    ``x' = (I - B C / (C B)) A x``.  Sliding needs ``C B > 0`` and no hysteresis.
+
+Transitions (events)
+--------------------
+* In mode ``r = +-1`` the relay guard is ``r y + eps`` (``eps`` = hysteresis half-width).
+  When it reaches 0: with ``eps = 0``, ``C B > 0`` and ``|C A x| < d C B`` (eq. (32)
+  in generic form) the motion enters sliding (``"enter_sliding"``); otherwise the relay
+  switches to ``-r`` (``"switch"``).  With hysteresis the relay switches to ``+1`` when
+  ``y`` rises to ``+eps`` and to ``-1`` when it falls to ``-eps``; there is no sliding.
+* In sliding the guards are ``d C B -+ C A x``.  Sliding ends when ``|C A x|`` reaches
+  ``d C B`` (eq. (37)); at ``C A x = +d C B`` (``w_eq -> -d``) the field of mode ``+1``
+  points into ``y > 0`` and the motion leaves into ``+1``, at ``C A x = -d C B`` into
+  ``-1`` (``"exit_sliding"``).  At an exit ``y' = 0`` and ``y''`` has the sign of the side
+  chosen, so the motion leaves the surface (no chattering: the kernel never steps across
+  the surface, it changes mode at the crossing).
+
+Exactness
+---------
+Inside a mode the flow is computed exactly from the matrix exponential of the augmented
+matrix ``[[A_m, b_m], [0, 0]]`` (this handles singular and defective ``A``: the sliding
+matrix is always singular, paper case 1 has a Jordan block at 0).  Each mode has a fixed
+grid step ``dt`` with the exact one-step maps ``Phi(j dt)``, ``j = 1..K`` precomputed, so
+the states at the ``K`` grid points of a block are one batched matrix product.  Every
+guard is an affine function of the state, ``g = c x + k`` with derivative
+``g' = c (A_m x + b_m)``; both are evaluated at the grid points.
+
+*Bracketing.*  A guard event is taken in the first step where ``g`` goes from ``>= 0``
+to ``< 0``; a step where ``g > 0`` at both ends but ``g'`` goes from negative to positive
+holds a minimum, which is located by Brent's method on ``g'`` (exact flow) and tested:
+this catches a double crossing inside one step.  The event time is then refined by
+Brent's method (``xtol`` about ``1e-16 dt``, ``rtol = 4 eps``) on the exact flow from the
+last grid point.
+
+*Why no crossing is missed.*  ``dt = 0.2 / rho`` where ``rho`` is the largest eigenvalue
+modulus of the mode matrices, so within one step every modal component
+``t^j exp(lambda t)`` of a guard turns by at most 0.2 rad.  A crossing pair escapes
+both tests only if ``g'`` changes sign twice in one step while ``g`` and ``g'`` have the
+same signs at both ends, i.e. if ``g''`` changes sign inside the step as well: the guard
+would need three turning points within 0.2 rad of its fastest phase.  Expanding ``g``
+in Taylor series about the step start, the part beyond the quadratic (which the minimum
+test handles exactly) is at most ``(rho dt)^3 / 3! = 1.3e-3`` times the modal amplitude,
+so any such pair penetrates the surface by less than about 1e-3 of the guard's
+oscillation amplitude and lasts less than one step.  Faster relay oscillations
+(hysteresis) are not a problem: the grid restarts at every event.
+
+Starting on a surface
+---------------------
+When a segment starts on a guard's surface (after an event, or when the user starts on
+``y = 0``), the guard is tested first at ``tau0 = 1e-6 dt`` (then ``1e-4 dt``,
+``1e-2 dt`` if that value is still at round-off level), so the event that just happened
+is not found again.  A section hit at ``t = 0`` exactly is ignored the same way (a
+return map starts *on* its section).
+
+Guards
+------
+* divergence: ``|x[divergence_state]|`` (or ``|y|``) beyond the divergence limit, or a
+  non-finite value, ends the run with ``"diverged"`` (the crossing time of the bound is
+  located).  The limit is the system's ``divergence_limit`` (castor: 1 rad on theta) or,
+  for a generic loop without one, ``1e6 max(1, |x0|_inf)``.
+* Zeno: more than ``max_switches`` mode changes inside a window of ``zeno_window_s``
+  seconds (default ``dt``, i.e. ``0.2/rho``) ends the run with ``"zeno"``.
+"""
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.linalg import expm
+from scipy.optimize import brentq
+
+from .system import RelaySystem, as_relay_system
+
+__all__ = ["FilippovFlow", "Segment", "Section", "MODES", "END_KINDS", "EVENT_KINDS"]
+
+#: the three modes: +1 (w = -d), -1 (w = +d), 0 (sliding)
+MODES = (1, -1, 0)
+#: the ways a segment can end
+END_KINDS = ("switch", "enter_sliding", "exit_sliding", "section", "end", "diverged", "zeno")
+#: ends that change the mode
+EVENT_KINDS = ("switch", "enter_sliding", "exit_sliding")
+
+_RTOL_ROOT = 8.9e-16          # brentq's smallest admissible rtol (4 * machine eps)
+_SURFACE_RTOL = 1e-12         # |g| below this times its scale counts as "on the surface"
+_TAU0_LEVELS = (1e-6, 1e-4, 1e-2)
+_TIE_RTOL = 1e-10             # events closer than this * dt are simultaneous
+
+
+@dataclass(frozen=True, eq=False)
+class Section:
+    """A Poincaré section ``normal . x - offset = 0``.
+
+    Parameters
+    ----------
+    normal : (n,) array_like
+        Normal vector of the hyperplane (units: 1 / units of x).
+    offset : float, default 0
+        Offset of the hyperplane.
+    direction : int, default 0
+        ``+1``: only crossings where ``normal . x - offset`` increases count; ``-1``:
+        only decreasing ones; ``0``: both.  A hit at ``t = 0`` is ignored.
+    """
+
+    normal: np.ndarray
+    offset: float = 0.0
+    direction: int = 0
+
+    def __post_init__(self):
+        nrm = np.array(self.normal, dtype=float).reshape(-1)
+        if not np.all(np.isfinite(nrm)) or not np.any(nrm != 0):
+            raise ValueError(f"section normal must be finite and non-zero, got {self.normal!r}")
+        nrm.setflags(write=False)
+        object.__setattr__(self, "normal", nrm)
+        off = float(self.offset)
+        if not np.isfinite(off):
+            raise ValueError(f"section offset must be finite, got {self.offset!r}")
+        object.__setattr__(self, "offset", off)
+        if self.direction not in (-1, 0, 1):
+            raise ValueError(f"section direction must be -1, 0 or +1, got {self.direction!r}")
+        object.__setattr__(self, "direction", int(self.direction))
+
+    def value(self, x):
+        """``normal . x - offset`` (x may be ``(n,)`` or ``(k, n)``)."""
+        return np.asarray(x) @ self.normal - self.offset
+
+
+@dataclass(eq=False)
+class Segment:
+    """One stretch of motion in a single mode.
+
+    Attributes
+    ----------
+    mode : int
+        ``+1``, ``-1`` or ``0`` (sliding).
+    t0, t1 : float
+        Start and end times [s] (times of the system, from the start of ``advance``).
+    x0, x1 : ndarray, shape (n,)
+        States at ``t0`` and ``t1`` (``x1`` is exact: the flow of this mode from ``x0``).
+    end : str
+        Why the segment ended: ``"switch"``, ``"enter_sliding"``, ``"exit_sliding"``,
+        ``"section"``, ``"end"`` (``t_end`` reached), ``"diverged"`` or ``"zeno"``.
+    next_mode : int or None
+        Mode after the event (``None`` when the run stops).
+    section : Section or None
+        The section that was hit, for ``end == "section"``.
+    """
+
+    mode: int
+    t0: float
+    t1: float
+    x0: np.ndarray
+    x1: np.ndarray
+    end: str
+    next_mode: int | None = None
+    section: Section | None = field(default=None, repr=False)
+
+    @property
+    def duration_s(self) -> float:
+        """``t1 - t0`` [s]."""
+        return self.t1 - self.t0
+
+
+class _Mode:
+    """Precomputed data of one mode: ``x' = M x + b``, augmented exponentials."""
+
+    def __init__(self, M, b, dt, K):
+        n = M.shape[0]
+        self.M = M
+        self.b = b
+        aug = np.zeros((n + 1, n + 1))
+        aug[:n, :n] = M
+        aug[:n, n] = b
+        self.aug = aug
+        step = expm(aug * dt)
+        stack = np.empty((K + 1, n + 1, n + 1))
+        stack[0] = np.eye(n + 1)
+        for j in range(1, K + 1):
+            stack[j] = step @ stack[j - 1]
+        self.stack = stack
+        self._cache = {}
+
+    def phi(self, t):
+        """Augmented exponential ``expm(aug t)``."""
+        return expm(self.aug * t)
+
+    def powers(self, h, count=64):
+        """``expm(aug h)^j`` for ``j = 0..count-1`` (cached by ``h``)."""
+        key = (float(h), count)
+        P = self._cache.get(key)
+        if P is None:
+            step = self.phi(h)
+            n1 = step.shape[0]
+            P = np.empty((count, n1, n1))
+            P[0] = np.eye(n1)
+            for j in range(1, count):
+                P[j] = step @ P[j - 1]
+            if len(self._cache) > 8:
+                self._cache.clear()
+            self._cache[key] = P
+        return P
+
+
+class FilippovFlow:
+    """Exact Filippov flow of a relay loop (bang-bang + sliding), event by event.
+
+    Parameters
+    ----------
+    system : RelaySystem or object accepted by :func:`as_relay_system`
+        The loop ``x' = A x + B w``, ``y = C x``, ``w = -d relay(y)``.
+    dt : float, optional
+        Grid step [s] used to bracket events.  Default ``0.2 / rho``, ``rho`` the largest
+        eigenvalue modulus of the mode matrices (see the module docstring for why no
+        crossing is missed); for a nilpotent ``A`` the Frobenius norm replaces ``rho``.
+    block_steps : int, default 16
+        Grid steps evaluated per batched product.
+    divergence_limit : float, optional
+        Bound on ``|x[divergence_state]|`` (or ``|y|``); default the system's own
+        ``divergence_limit``, else ``1e6 max(1, |x0|_inf)`` per ``advance`` call.
+    max_switches : int, default 200
+        Zeno guard: more than this many mode changes within ``zeno_window_s`` -> ``"zeno"``.
+    zeno_window_s : float, optional
+        Window of the Zeno guard [s]; default ``dt``.
+
+    Attributes
+    ----------
+    system : RelaySystem
+    dt : float
+        Grid step [s].
+    can_slide : bool
+        ``C B > 0`` and no hysteresis.
+    sliding_matrix : ndarray
+        ``(I - B C / (C B)) A`` (only meaningful when ``can_slide``).
+    """
+
+    def __init__(self, system, *, dt=None, block_steps=16, divergence_limit=None,
+                 max_switches=200, zeno_window_s=None):
+        sysm = as_relay_system(system)
+        self.system = sysm
+        A, B, C = sysm.A, sysm.B, sysm.C
+        n = sysm.n_states
+        self.n = n
+        self.d = sysm.relay_height
+        self.eps = sysm.hysteresis
+        self.CB = float(C @ B)
+        self.CA = np.asarray(C @ A)
+        self.can_slide = self.eps == 0.0 and self.CB > 0.0
+        if self.can_slide:
+            self.P = np.eye(n) - np.outer(B, C) / self.CB
+            self.sliding_matrix = self.P @ A
+        else:
+            self.P = None
+            self.sliding_matrix = np.full((n, n), np.nan)
+        mats = {1: A, -1: A}
+        vecs = {1: -self.d * B, -1: self.d * B}
+        if self.can_slide:
+            mats[0] = self.sliding_matrix
+            vecs[0] = np.zeros(n)
+        if dt is None:
+            rho = max(float(np.max(np.abs(np.linalg.eigvals(M)))) for M in mats.values())
+            if rho <= 1e-12 * max(1.0, float(np.linalg.norm(A))):
+                rho = float(np.linalg.norm(A))     # nilpotent: guards are polynomials
+            dt = 0.2 / rho if rho > 0 else 1.0
+        dt = float(dt)
+        if not (np.isfinite(dt) and dt > 0):
+            raise ValueError(f"dt must be a positive number of seconds, got {dt!r} [s]")
+        self.dt = dt
+        self.K = int(block_steps)
+        if self.K < 1:
+            raise ValueError(f"block_steps must be >= 1, got {block_steps!r}")
+        self._modes = {m: _Mode(mats[m], vecs[m], dt, self.K) for m in mats}
+        self.divergence_limit = divergence_limit
+        self.max_switches = int(max_switches)
+        if self.max_switches < 1:
+            raise ValueError(f"max_switches must be >= 1, got {max_switches!r}")
+        self.zeno_window_s = float(zeno_window_s) if zeno_window_s is not None else dt
+        if not (self.zeno_window_s > 0):
+            raise ValueError(f"zeno_window_s must be > 0, got {zeno_window_s!r} [s]")
+
+    # ------------------------------------------------------------------ basic maps
+    def _mode(self, mode) -> _Mode:
+        try:
+            return self._modes[int(mode)]
+        except (KeyError, TypeError, ValueError):
+            if mode == 0:
+                raise ValueError("sliding mode 0 is impossible for this loop (needs C B > 0 "
+                                 "and no hysteresis)") from None
+            raise ValueError(f"mode must be +1, -1 or 0, got {mode!r}") from None
+
+    def vector_field(self, mode, x):
+        """State velocity ``x'`` in ``mode`` (``x`` of shape ``(n,)`` or ``(k, n)``)."""
+        md = self._mode(mode)
+        x = np.asarray(x, dtype=float)
+        return x @ md.M.T + md.b
+
+    def flow(self, mode, x0, t):
+        """Exact state ``x(t)`` of ``mode`` started at ``x0`` (``t`` scalar or 1-D array, s).
+
+        Returns shape ``(n,)`` for scalar ``t``, ``(len(t), n)`` for an array.  Uniformly
+        spaced arrays use powers of one exponential (error growth ~ count * eps).
+        """
+        md = self._mode(mode)
+        xa = np.append(np.asarray(x0, dtype=float), 1.0)
+        t = np.asarray(t, dtype=float)
+        n = self.n
+        if t.ndim == 0:
+            return (md.phi(float(t)) @ xa)[:n]
+        t = t.reshape(-1)
+        m = t.size
+        if m == 0:
+            return np.empty((0, n))
+        if m >= 3:
+            h = (t[-1] - t[0]) / (m - 1)
+            if h > 0 and np.allclose(np.diff(t), h, rtol=1e-9, atol=0):
+                return self._uniform(md, xa, t[0], h, m)[:, :n]
+        return np.array([(md.phi(ti) @ xa)[:n] for ti in t])
+
+    def _uniform(self, md, xa, t0, h, m, chunk=64):
+        P = md.powers(h, chunk)
+        out = np.empty((m, xa.size))
+        cur = md.phi(t0) @ xa if t0 != 0 else xa
+        i = 0
+        while i < m:
+            k = min(chunk, m - i)
+            out[i:i + k] = P[:k] @ cur
+            i += k
+            if i < m:
+                cur = P[1] @ out[i - 1]
+        return out
+
+    def initial_mode(self, x) -> int:
+        """Mode a motion starting at ``x`` is in.
+
+        ``sign(y)`` off the surface.  On ``y = 0``: with hysteresis ``+1``; otherwise
+        sliding (0) if (32) holds, ``|C A x| < d C B``, else the side both fields point
+        to (``C A x >= d C B`` -> ``+1``).  When ``C B <= 0`` the side of ``sign(C A x)``
+        (``+1`` if zero).
+        """
+        x = np.asarray(x, dtype=float)
+        y = float(self.system.C @ x)
+        if self.eps > 0:
+            return 1 if y >= 0 else -1
+        if y > 0:
+            return 1
+        if y < 0:
+            return -1
+        cax = float(self.CA @ x)
+        if self.can_slide and abs(cax) < self.d * self.CB:
+            return 0
+        return 1 if cax >= 0 else -1
+
+    # ------------------------------------------------------------------ guards
+    def _guards(self, mode, section, limit):
+        """Affine guards of ``mode``: rows ``(c, k)``, kinds, priorities, must-be-positive."""
+        C = self.system.C
+        n = self.n
+        rows, ks, kinds, prio, pos = [], [], [], [], []
+        if section is not None:
+            nrm = section.normal
+            if nrm.shape != (n,):
+                raise ValueError(f"section normal must have length {n}, got {nrm.shape[0]}")
+            for sgn in ((-1, 1) if section.direction == 0 else (-section.direction,)):
+                # guard sgn*(s) ... crossing from > 0 to < 0; direction +1 -> guard = -s
+                rows.append(sgn * nrm)
+                ks.append(-sgn * section.offset)
+                kinds.append("section")
+                prio.append(0)
+                pos.append(False)
+        ds = self.system.divergence_state
+        e = np.zeros(n)
+        if ds is None:
+            e = np.array(C, dtype=float)
+        else:
+            e[int(ds)] = 1.0
+        for sgn in (-1.0, 1.0):
+            rows.append(sgn * e)
+            ks.append(limit)
+            kinds.append("diverged")
+            prio.append(1)
+            pos.append(True)
+        if mode in (1, -1):
+            rows.append(mode * np.asarray(C, dtype=float))
+            ks.append(self.eps)
+            kinds.append("relay")
+            prio.append(2)
+            pos.append(True)
+        else:
+            dcb = self.d * self.CB
+            rows.append(-self.CA)
+            ks.append(dcb)
+            kinds.append("exit_up")      # C A x -> +d C B: leave into +1
+            prio.append(2)
+            pos.append(True)
+            rows.append(np.array(self.CA))
+            ks.append(dcb)
+            kinds.append("exit_dn")      # C A x -> -d C B: leave into -1
+            prio.append(2)
+            pos.append(True)
+        md = self._mode(mode)
+        G = np.array(rows)
+        k = np.array(ks, dtype=float)
+        Gd = G @ md.M
+        kd = G @ md.b
+        return G, k, Gd, kd, kinds, np.array(prio), np.array(pos)
+
+    def _limit(self, x0):
+        lim = self.divergence_limit
+        if lim is None:
+            lim = self.system.divergence_limit
+        if lim is None:
+            lim = 1e6 * max(1.0, float(np.max(np.abs(x0))))
+        return float(lim)
+
+    # ------------------------------------------------------------------ advance
+    def advance(self, x0, mode, t_end, section=None, max_events=None):
+        """Integrate from ``t = 0`` to ``t_end`` (or the first section hit).
+
+        Parameters
+        ----------
+        x0 : (n,) array_like
+            Initial state.
+        mode : int
+            Initial mode (+1, -1, 0); use :meth:`initial_mode` when unsure.
+        t_end : float
+            Final time [s], ``>= 0``.
+        section : Section, optional
+            Stop at the first crossing of this section after ``t = 0``.
+        max_events : int, optional
+            Stop after this many mode changes.
+
+        Returns
+        -------
+        list of Segment
+            Consecutive segments; the last one's ``end`` says why the run stopped.
+
+        Raises
+        ------
+        ValueError
+            For a bad state, time or a mode inconsistent with ``x0`` (for example mode
+            ``+1`` with ``y`` clearly below ``-eps``).
+        """
+        x = np.array(x0, dtype=float).reshape(-1)
+        if x.shape != (self.n,):
+            raise ValueError(f"x0 must have {self.n} entries, got {x.size}")
+        if not np.all(np.isfinite(x)):
+            raise ValueError(f"x0 must be finite, got {x.tolist()}")
+        t_end = float(t_end)
+        if not (t_end >= 0 and np.isfinite(t_end)):
+            raise ValueError(f"t_end must be a finite time >= 0, got {t_end!r} [s]")
+        if section is not None and not isinstance(section, Section):
+            raise TypeError(f"section must be a Section, got {type(section).__name__}")
+        mode = int(mode)
+        self._mode(mode)
+        limit = self._limit(x)
+        segments = []
+        t = 0.0
+        recent = deque()
+        n_events = 0
+        first = True
+        while True:
+            t1, x1, end, nxt, sec_hit = self._segment(mode, x, t, t_end, section, limit, first)
+            first = False
+            seg = Segment(mode, t, t1, x, x1, end, nxt, section if sec_hit else None)
+            segments.append(seg)
+            if end not in EVENT_KINDS:
+                return segments
+            n_events += 1
+            recent.append(t1)
+            if len(recent) > self.max_switches:
+                recent.popleft()
+                if t1 - recent[0] < self.zeno_window_s:
+                    seg.end = "zeno"
+                    seg.next_mode = None
+                    return segments
+            if max_events is not None and n_events >= max_events:
+                return segments
+            if end == "enter_sliding":
+                # put the state exactly on y = 0 along B (sliding moves on the surface)
+                x1 = x1 - self.system.B * (float(self.system.C @ x1) / self.CB)
+            x, mode, t = x1, nxt, t1
+
+    def _krylov(self, md, xa, h):
+        """Taylor terms ``V_j = (h aug)^j xa / j!`` of the exact flow over ``[0, h]``.
+
+        ``x(u h) = sum_j V_j u^j`` for ``u`` in ``[0, 1]``.  Because ``h <= dt`` and
+        ``rho dt = 0.2``, the terms decay like ``0.2^j / j!`` and 12-16 of them give the
+        flow to round-off (checked against ``expm`` in the tests).  Returns ``None`` if the
+        terms show transient growth (non-normal amplification beyond 1e4), in which case
+        the caller uses ``expm`` instead.
+        """
+        V = [xa]
+        v = xa
+        ref = float(np.max(np.abs(xa)))
+        peak = ref
+        small = 0
+        for j in range(1, 60):
+            v = (md.aug @ v) * (h / j)
+            V.append(v)
+            m = float(np.max(np.abs(v)))
+            peak = max(peak, m)
+            if m <= 1e-18 * peak:
+                small += 1
+                if small >= 2:
+                    break
+            else:
+                small = 0
+        else:
+            return None
+        V = np.array(V)
+        if peak > 1e4 * max(float(np.max(np.abs(V.sum(axis=0)))), 1e-300):
+            return None
+        return V
+
+    def _local_state(self, md, xa, s):
+        """Augmented state at local time ``s`` (Taylor terms, ``expm`` fallback)."""
+        if s == 0:
+            return xa.copy()
+        if s <= self.dt * (1 + 1e-12):
+            V = self._krylov(md, xa, s)
+            if V is not None:
+                return V.sum(axis=0)
+        return md.phi(s) @ xa
+
+    def _start_points(self, md, x, G0, scale, guards_rows, guards_k, Gd, kd):
+        """For guards on their surface at the segment start, the shifted left points."""
+        out = {}
+        on = np.nonzero(np.abs(G0) <= _SURFACE_RTOL * scale)[0]
+        if on.size == 0:
+            return out
+        xa = np.append(x, 1.0)
+        for lev in _TAU0_LEVELS:
+            tau0 = lev * self.dt
+            xs = self._local_state(md, xa, tau0)[:self.n]
+            g = guards_rows[on] @ xs + guards_k[on]
+            sc = np.abs(guards_rows[on]).sum(axis=1) * np.max(np.abs(xs)) + np.abs(guards_k[on])
+            good = np.abs(g) > _SURFACE_RTOL * sc
+            for i, gi, ok in zip(on, g, good):
+                if ok or lev == _TAU0_LEVELS[-1]:
+                    out[int(i)] = (tau0, xs, gi, float(Gd[i] @ xs + kd[i]))
+            on = on[~good]
+            if on.size == 0:
+                break
+        return out
+
+    def _segment(self, mode, x, t_start, t_end, section, limit, first):
+        """Run ``mode`` from ``x`` at ``t_start``; returns (t1, x1, end, next_mode, sec)."""
+        md = self._mode(mode)
+        n = self.n
+        dt = self.dt
+        G, k, Gd, kd, kinds, prio, pos = self._guards(mode, section, limit)
+        # size of the terms of each guard: |c|_1 |x|_inf + |k| (round-off reference)
+        scale = np.abs(G).sum(axis=1) * np.max(np.abs(x)) + np.abs(k)
+        G0 = G @ x + k
+        # start checks
+        div = [i for i, kd_ in enumerate(kinds) if kd_ == "diverged"]
+        if np.any(G0[div] < 0) or not np.all(np.isfinite(x)):
+            return t_start, x, "diverged", None, False
+        start = self._start_points(md, x, G0, scale, G, k, Gd, kd)
+        if not first:
+            # a section surface at a later segment start: it coincided with the event
+            # that ended the previous segment, which the tie rule gave to that event
+            pass
+        for i, kind in enumerate(kinds):
+            if pos[i] and kind != "diverged" and i not in start and G0[i] < 0:
+                raise ValueError(
+                    f"mode {mode:+d} is inconsistent with the state: guard {kind} = "
+                    f"{G0[i]:.3g} < 0 (use initial_mode(x))")
+        rem = t_end - t_start
+        xa = np.append(x, 1.0)
+        tau = 0.0
+        first_block = True
+        K = self.K
+        while True:
+            left = rem - tau
+            if left <= 0:
+                return t_start + rem, xa[:n].copy(), "end", None, False
+            nfull = min(K, int(left / dt))
+            if nfull >= 1:
+                Xg = md.stack[: nfull + 1] @ xa
+                taus = tau + dt * np.arange(nfull + 1)
+                if nfull < K and tau + nfull * dt < rem:
+                    last = md.phi(rem - taus[-1]) @ Xg[-1]
+                    Xg = np.vstack([Xg, last])
+                    taus = np.append(taus, rem)
+            else:
+                Xg = np.vstack([xa, md.phi(left) @ xa])
+                taus = np.array([tau, rem])
+            Xs = Xg[:, :n]
+            if not np.all(np.isfinite(Xs)):
+                bad = int(np.argmin(np.all(np.isfinite(Xs), axis=1)))
+                j = max(bad - 1, 0)
+                return t_start + taus[j], Xs[j].copy(), "diverged", None, False
+            Gv = Xs @ G.T + k
+            Dv = Xs @ Gd.T + kd
+            lefts = {}
+            if first_block and start:
+                for i, (tau0, xs, g0, d0) in start.items():
+                    Gv[0, i] = g0
+                    Dv[0, i] = d0
+                    lefts[i] = (tau0, xs)
+                    if pos[i] and g0 < 0:
+                        # the field points out of the mode right away: event at tau0
+                        return self._event(mode, kinds[i], t_start + tau0, xs, section)
+            first_block = False
+            Gl, Gr, Dl, Dr = Gv[:-1], Gv[1:], Dv[:-1], Dv[1:]
+            cross = (Gl >= 0) & (Gr < 0)
+            dip = (Gl > 0) & (Gr >= 0) & (Dl < 0) & (Dr > 0)
+            if section is not None:
+                # sections need a crossing beyond round-off (sliding keeps y ~ 0)
+                tol = _SURFACE_RTOL * scale[None, :]
+                robust = np.maximum(np.abs(Gl), np.abs(Gr)) > tol
+                secmask = np.array([kd_ == "section" for kd_ in kinds])
+                cross &= robust | ~secmask[None, :]
+            cand = np.nonzero(np.any(cross | dip, axis=1))[0]
+            for j in cand:
+                a_tau = taus[j]
+                xa_j = Xg[j]
+                found = []
+                for i in np.nonzero(cross[j] | dip[j])[0]:
+                    a = 0.0
+                    xa_left = xa_j
+                    if j == 0 and i in lefts:
+                        a = lefts[i][0] - a_tau
+                        xa_left = np.append(lefts[i][1], 1.0)
+                        base = a
+                    else:
+                        base = 0.0
+                    h = taus[j + 1] - a_tau - base
+                    r = self._root(md, xa_left, G[i], k[i], h, bool(cross[j, i]),
+                                   _SURFACE_RTOL * scale[i] if kinds[i] == "section" else 0.0)
+                    if r is not None:
+                        found.append((a_tau + base + r[0], prio[i], i, r[1]))
+                if found:
+                    tmin = min(f[0] for f in found)
+                    ties = [f for f in found if f[0] <= tmin + _TIE_RTOL * dt]
+                    t_ev, _, i, xa_ev = min(ties, key=lambda f: (f[1], f[0]))
+                    return self._event(mode, kinds[i], t_start + t_ev, xa_ev[:n].copy(),
+                                       section)
+            xa = Xg[-1]
+            tau = taus[-1]
+
+    def _root(self, md, xa, c, k, h, crossing, tol):
+        """First zero of ``g(s) = c x(s) + k`` on ``[0, h]``.
+
+        Returns ``(s, x_aug(s))``, or ``None`` when ``g`` stays ``>= -tol`` (a dip that
+        does not reach the surface).  ``g`` is the exact flow written as its Taylor
+        polynomial in ``u = s/h`` (see :meth:`_krylov`), so each Brent iteration costs a
+        few flops; ``expm`` is used when the series is not safe.
+        """
+        n = self.n
+        V = self._krylov(md, xa, h)
+        xtol = 1e-16 * self.dt / h
+        if V is not None:
+            a = V[:, :n] @ c
+            a[0] += k
+            a = a[::-1].copy()                     # highest power first
+            da = np.polyder(a)
+
+            def g(u):
+                r = 0.0
+                for ai in a:
+                    r = r * u + ai
+                return r
+
+            def gd(u):
+                r = 0.0
+                for ai in da:
+                    r = r * u + ai
+                return r
+
+            def state(u):
+                w = np.ones(V.shape[0])
+                w[1:] = np.cumprod(np.full(V.shape[0] - 1, u))
+                return w @ V
+        else:
+            def state(u):
+                return md.phi(u * h) @ xa
+
+            def g(u):
+                return float(c @ state(u)[:n] + k)
+
+            def gd(u):
+                xs = state(u)[:n]
+                return float(c @ (md.M @ xs + md.b))
+
+        if crossing:
+            lo, hi = 0.0, 1.0
+        else:
+            try:
+                ue = brentq(gd, 0.0, 1.0, xtol=xtol, rtol=_RTOL_ROOT)
+            except ValueError:
+                return None
+            if not (g(ue) < -tol):
+                return None
+            lo, hi = 0.0, ue
+        if g(lo) < 0:
+            u = lo
+        elif g(hi) >= 0:        # grid and local evaluation disagree at round-off level
+            if not crossing:
+                return None
+            u = hi
+        else:
+            u = brentq(g, lo, hi, xtol=xtol, rtol=_RTOL_ROOT)
+        return u * h, state(u)
+
+    def _event(self, mode, kind, t, x, section):
+        """Translate a guard hit into (t1, x1, end, next_mode, section_hit)."""
+        if kind == "section":
+            return t, x, "section", mode, True
+        if kind == "diverged":
+            return t, x, "diverged", None, False
+        if kind == "exit_up":
+            return t, x, "exit_sliding", 1, False
+        if kind == "exit_dn":
+            return t, x, "exit_sliding", -1, False
+        # relay guard in mode +-1
+        if self.can_slide and abs(float(self.CA @ x)) < self.d * self.CB:
+            return t, x, "enter_sliding", 0, False
+        return t, x, "switch", -mode, False
+
+    # ------------------------------------------------------------------ Jacobians
+    def saltation(self, mode_before, mode_after, x, event):
+        """Saltation matrix ``S = I + (f_after - f_before) grad_g^T / (grad_g^T f_before)``.
+
+        Parameters
+        ----------
+        mode_before, mode_after : int
+            Modes on either side of the event.
+        x : (n,) array_like
+            State at the event.
+        event : str or Section
+            ``"switch"`` / ``"enter_sliding"`` (guard ``y -+ eps``, ``grad g = C^T``),
+            ``"exit_sliding"`` (guard ``C A x -+ d C B``, ``grad g = (C A)^T``) or a
+            :class:`Section` (``grad g`` = its normal; the mode does not change, so
+            ``S = I``; the Poincaré projection is :meth:`section_projection`).
+
+        Notes
+        -----
+        Entering sliding gives ``S = I - B C/(C B)`` (the projection onto the surface
+        along ``B``); leaving it gives ``S = I`` because the fields agree at the exit.
+        """
+        x = np.asarray(x, dtype=float)
+        fb = self.vector_field(mode_before, x)
+        fa = self.vector_field(mode_after, x)
+        if isinstance(event, Section):
+            grad = event.normal
+        elif event in ("switch", "enter_sliding"):
+            grad = np.asarray(self.system.C, dtype=float)
+        elif event == "exit_sliding":
+            grad = self.CA
+        else:
+            raise ValueError(f"saltation: unknown event {event!r}")
+        den = float(grad @ fb)
+        if den == 0:
+            raise ValueError("saltation: the motion is tangent to the event surface")
+        return np.eye(self.n) + np.outer(fa - fb, grad) / den
+
+    def section_projection(self, mode, x, section):
+        """``I - f n^T / (n^T f)``: derivative of the state at the section hit."""
+        f = self.vector_field(mode, x)
+        nrm = section.normal
+        den = float(nrm @ f)
+        if den == 0:
+            raise ValueError("section_projection: the motion is tangent to the section")
+        return np.eye(self.n) - np.outer(f, nrm) / den
+
+    def transition_matrix(self, mode, t):
+        """``e^{A_m t}`` of ``mode`` (the state part of the augmented exponential)."""
+        return self._mode(mode).phi(float(t))[: self.n, : self.n]
+
+    def segment_jacobian(self, segments):
+        """Jacobian ``d x_end / d x0`` of one :meth:`advance` call.
+
+        ``J = Pi_end . S_k e^{A_k tau_k} ... S_1 e^{A_1 tau_1} [P]`` where ``S_i`` are the
+        saltation matrices of the events between segments and ``Pi_end`` the section
+        projection when the run ends on a section.  When the run *starts* in sliding the
+        projection ``P = I - B C/(C B)`` comes first: a perturbation off the surface reaches
+        it at once (to first order) and slides on.  At a start exactly on the switching
+        surface in a bang-bang mode the result is the derivative for perturbations that
+        keep that mode (exact for perturbations within the surface).
+        """
+        if not segments:
+            return np.eye(self.n)
+        J = np.eye(self.n)
+        if segments[0].mode == 0:
+            J = self.P.copy()
+        for s, seg in enumerate(segments):
+            J = self.transition_matrix(seg.mode, seg.t1 - seg.t0) @ J
+            if seg.end in EVENT_KINDS and seg.next_mode is not None:
+                J = self.saltation(seg.mode, seg.next_mode, seg.x1, seg.end) @ J
+            elif seg.end == "section" and seg.section is not None:
+                J = self.section_projection(seg.mode, seg.x1, seg.section) @ J
+        return J

@@ -1,0 +1,197 @@
+"""Tests of the exact Filippov kernel (castor_tsypkin.relay.filippov).
+
+Every asserted value comes from an independent source: a closed form, a separate
+integrator (scipy expm / solve_ivp), finite differences, or a regularised smooth model.
+"""
+import numpy as np
+import pytest
+from scipy.integrate import quad_vec
+from scipy.linalg import expm
+
+from castor_tsypkin.relay.filippov import FilippovFlow, Section, Segment
+from castor_tsypkin.relay.system import RelaySystem, tf_relay_system
+
+
+def castor_system(k=1e5, alpha_deg=25.0, s=0.05, v=20.0, mu=1.0, R=1250.0, h=0.0,
+                  I_s=0.125, I_wo=0.54, M_s=10.0, M_w=10.0, g=9.8):
+    """Castor loop built directly from the MODEL-NOTES formulas (independent of castor/)."""
+    al = np.radians(alpha_deg)
+    tp = 0.3 * np.sin(al) - s
+    J = I_s + I_wo
+    a = (s * k - R * np.sin(al)) / J
+    b = ((tp + s) * R + M_s * g * h) * np.sin(al) / J
+    c = -(tp + s) * mu * R / J
+    l = -s * a - k / M_w
+    m = (g - R / M_w) * np.sin(al) - s * b
+    n = mu * R / M_w - s * c
+    A = [[0, 1, 0, 0], [b, 0, a, 0], [0, 0, 0, 1], [m, 0, l, 0]]
+    u = -np.array([0, c, 0, n])
+    q = [1, tp / v, 0, -1 / v]
+    return RelaySystem(A, u, q, name="castor", divergence_limit=1.0, divergence_state=0)
+
+
+CASE5 = castor_system()
+CASE1 = castor_system(alpha_deg=0.0, s=-0.07678)
+SMALL = np.array([1e-5, 0, 1e-5, 0])
+
+
+def test_flow_matches_expm_composition():
+    F = FilippovFlow(CASE1)          # case 1: A has a double eigenvalue 0 with a Jordan block
+    A = CASE1.A
+    x0 = np.array([0.01, -0.3, 0.002, 0.1])
+    for mode, w in ((1, -1.0), (-1, 1.0)):
+        for t in (1e-4, 0.0137, 0.3):
+            # independent: variation of constants, adaptive quadrature of expm(A s) b
+            integral, _ = quad_vec(lambda si: expm(A * (t - si)) @ (CASE1.B * w), 0, t,
+                                   epsabs=1e-13, epsrel=1e-12)
+            ref = expm(A * t) @ x0 + integral
+            got = F.flow(mode, x0, t)
+            # quadrature tolerance 1e-12 relative; expm itself is accurate to ~1e-14
+            assert np.allclose(got, ref, rtol=1e-10, atol=1e-11 * np.max(np.abs(ref)))
+    # array times: uniform powers == individual exponentials (round-off only)
+    ts = np.linspace(0.0, 0.2, 301)
+    X = F.flow(0, x0, ts)
+    P = F.sliding_matrix
+    Xref = np.array([expm(P * t) @ x0 for t in ts])
+    assert np.allclose(X, Xref, rtol=1e-11, atol=1e-13 * np.max(np.abs(Xref)))
+
+
+def first_order(K=2.0, T=0.5, d=1.5, eps=0.3):
+    return tf_relay_system([K], [T, 1.0], relay_height=d, hysteresis=eps), K, T, d, eps
+
+
+def test_hysteresis_period_closed_form():
+    sysm, K, T, d, eps = first_order()
+    F = FilippovFlow(sysm)
+    segs = F.advance([0.0], 1, 20.0)
+    times = np.array([s.t1 for s in segs if s.end == "switch"])
+    # closed form: after the first switch, y runs between -eps and +eps towards -+Kd;
+    # each half period lasts T ln((Kd + eps)/(Kd - eps)).
+    half = T * np.log((K * d + eps) / (K * d - eps))
+    # first switch: from y = 0 towards -Kd to y = -eps: T ln(Kd/(Kd - eps))
+    t_first = T * np.log(K * d / (K * d - eps))
+    expected = t_first + half * np.arange(times.size)
+    # event times are Brent roots on the exact flow (xtol ~1e-16 dt, rtol 4 eps) summed
+    # over ~100 events: 1e-12 relative is ~100x the accumulated round-off
+    assert np.allclose(times, expected, rtol=1e-12, atol=0)
+    assert np.isclose(2 * half, 2 * T * np.log((K * d + eps) / (K * d - eps)))
+    for s in segs[1:-1]:
+        y1 = float(sysm.C @ s.x1)
+        assert abs(abs(y1) - eps) < 1e-12 * K * d
+
+
+def test_sliding_consistency_case5():
+    F = FilippovFlow(CASE5)
+    segs = F.advance(SMALL, F.initial_mode(SMALL), 3.0)
+    kinds = {s.end for s in segs}
+    assert "enter_sliding" in kinds and "exit_sliding" in kinds
+    C, CA, CB = CASE5.C, CASE5.C @ CASE5.A, float(CASE5.C @ CASE5.B)
+    nsl = 0
+    for s in segs:
+        if s.mode != 0:
+            continue
+        nsl += 1
+        ts = np.linspace(0, s.t1 - s.t0, 50)
+        X = F.flow(0, s.x0, ts)
+        scale = np.abs(C) @ np.max(np.abs(X), axis=0)
+        # y stays on the surface to round-off (1e-12 of the size of its terms)
+        assert np.max(np.abs(X @ C)) < 1e-12 * scale
+        # equivalent control stays inside the relay range (32): |C A x| <= d C B
+        assert np.max(np.abs(X @ CA)) <= CB * (1 + 1e-12)
+        if s.end == "exit_sliding":
+            assert np.isclose(abs(CA @ s.x1), CB, rtol=1e-12)
+    assert nsl > 10
+    # bang-bang segments keep the sign of their mode in their interior (no missed switch)
+    for s in segs:
+        if s.mode == 0 or s.t1 - s.t0 < 1e-9:
+            continue
+        ts = np.linspace(0, s.t1 - s.t0, 400)[1:-1]
+        y = F.flow(s.mode, s.x0, ts) @ C
+        assert np.all(s.mode * y > -1e-12 * np.abs(C) @ np.abs(s.x0) - 1e-15)
+
+
+@pytest.mark.parametrize("use_section", [False, True])
+def test_segment_jacobian_finite_differences(use_section):
+    F = FilippovFlow(CASE5)
+    x0 = np.array([0.05, 0.0, 0.001, 0.0])
+    sec = Section([1, 0, 0, 0], 0.0, -1) if use_section else None   # theta falls through 0
+    T = 0.35
+
+    def endstate(x):
+        segs = F.advance(x, F.initial_mode(x), T, section=sec)
+        return segs, segs[-1].x1
+
+    segs, xe = endstate(x0)
+    if use_section:
+        assert segs[-1].end == "section"
+    assert len(segs) >= (2 if use_section else 4)
+    J = F.segment_jacobian(segs)
+    Jfd = np.zeros((4, 4))
+    typical = np.max(np.abs([sg.x1 for sg in segs]), axis=0)   # size of each state
+    for i in range(4):
+        h = 1e-6 * typical[i]
+        e = np.zeros(4)
+        e[i] = h
+        sp, xp = endstate(x0 + e)
+        sm, xm = endstate(x0 - e)
+        assert [s.end for s in sp] == [s.end for s in segs] == [s.end for s in sm]
+        Jfd[:, i] = (xp - xm) / (2 * h)
+    # central differences: truncation ~h^2 |x'''| and round-off ~eps |x|/h -> ~1e-6
+    # relative to the column norms
+    for i in range(4):
+        assert np.linalg.norm(J[:, i] - Jfd[:, i]) <= 1e-5 * np.linalg.norm(Jfd[:, i]) + 1e-9
+
+
+def test_zeno_guard_relative_degree_two():
+    # y'' + y' = -sgn(y): the switching intervals shrink like 3/k (expansion of the
+    # switching map: |v_{k+1}| = |v_k| - (2/3) v_k^2), infinitely many switches near the
+    # origin; the guard must stop it with "zeno" instead of grinding on.
+    sysm = tf_relay_system([1], [1, 1, 0])
+    F = FilippovFlow(sysm, max_switches=50, zeno_window_s=1.0)
+    segs = F.advance([1.0, 0.0], 1, 1e3)
+    assert segs[-1].end == "zeno"
+    iv = np.diff([s.t1 for s in segs])
+    k = np.arange(1, iv.size + 1)
+    # independent asymptotics: k * interval -> 3 (within 5 % once k > 50)
+    assert np.allclose((k * iv)[-10:], 3.0, rtol=0.05)
+    # a fast but periodic relay oscillation (hysteresis) is not Zeno with the defaults
+    fo, *_ = first_order(eps=0.05)
+    segs = FilippovFlow(fo).advance([0.0], 1, 5.0)
+    assert segs[-1].end == "end" and len(segs) > 50
+
+
+def test_divergence_unstable_plant():
+    # y' = y + w, |w| = 1: from y0 = 3 > 1, y = 1 + 2 e^t, bound 1e6 * max(1, 3)
+    sysm = tf_relay_system([1], [1, -1])
+    segs = FilippovFlow(sysm).advance([3.0], 1, 100.0)
+    assert segs[-1].end == "diverged"
+    # closed form crossing time of the bound: 1 + 2 e^t = 3e6
+    assert np.isclose(segs[-1].t1, np.log((3e6 - 1) / 2), rtol=1e-12)
+
+
+def test_divergence_case18():
+    from castor_tsypkin.castor import initial_condition, paper_case
+
+    sysm = castor_system(k=1e4)          # case 18, built independently of castor/
+    assert np.allclose(sysm.A, paper_case(18).relay_system().A)
+    x0 = initial_condition(18)
+    F = FilippovFlow(sysm)
+    segs = F.advance(x0, F.initial_mode(x0), 5.0)
+    assert segs[-1].end == "diverged"
+    assert np.isclose(abs(segs[-1].x1[0]), 1.0, rtol=1e-12)   # stopped at |theta| = 1 rad
+    assert segs[-1].t1 < 5.0
+
+
+def test_double_crossing_inside_one_step():
+    # G(p) = -1/(p^2+1): mode +1 gives y(t) = d - R cos(t - tm); with R = d(1 + 1e-4)
+    # y dips below 0 for 2 arccos(d/R) = 0.028 s around tm = 0.5, between grid points
+    # 0.4 and 0.6 (dt forced to 0.2).  First crossing: tm - arccos(d/R).
+    d, R, tm = 1.0, 1.0001, 0.5
+    sysm = RelaySystem([[0, 1], [-1, 0]], [0, 1], [-1, 0], relay_height=d)
+    F = FilippovFlow(sysm, dt=0.2)
+    x0 = np.array([-d + R * np.cos(-tm), -R * np.sin(-tm)])
+    grid = F.flow(1, x0, np.array([0.4, 0.6])) @ sysm.C
+    assert np.all(grid > 0)                   # both grid values miss the dip
+    segs = F.advance(x0, 1, 1.0, max_events=1)
+    assert segs[0].end == "switch"
+    assert np.isclose(segs[0].t1, tm - np.arccos(d / R), rtol=1e-12, atol=1e-14)
