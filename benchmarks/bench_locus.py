@@ -82,8 +82,8 @@ def bench_locus_values(n_freq=10_000, harmonics=1000, repeats=5, case=5):
             F += g.real + 1j * g.imag / kk
         return F
 
-    t_exact, t_exact_min = _timeit(lambda: exact_locus(rs, w), repeats)
-    t_trunc, _ = _timeit(lambda: truncated_locus(rs, w, harmonics), max(1, repeats // 2))
+    t_exact, t_exact_min = _timeit(lambda: exact_locus(rs, w), 4 * repeats)
+    t_trunc, t_trunc_min = _timeit(lambda: truncated_locus(rs, w, harmonics), repeats)
     t_base, _ = _timeit(baseline, 1)
 
     F_ex, sing = exact_locus(rs, w)
@@ -98,7 +98,9 @@ def bench_locus_values(n_freq=10_000, harmonics=1000, repeats=5, case=5):
         "n_singular": int(sing.sum()),
         "t_exact_s": t_exact, "t_exact_min_s": t_exact_min,
         "t_truncated_s": t_trunc, "t_baseline_loop_s": t_base,
+        "t_truncated_min_s": t_trunc_min,
         "speedup_vs_truncated": t_trunc / t_exact,
+        "speedup_vs_truncated_min": t_trunc_min / t_exact_min,
         "speedup_vs_baseline": t_base / t_exact,
         "reference": "exact locus via batched expm (_exact_expm)",
         "exact_error": _errors(F_ex, ref, everywhere),
@@ -161,9 +163,11 @@ def _report(res):
     v = res["locus_values"]
     print(f"(a) case {v['case']}: {v['n_frequencies']} frequencies in 1-40 Hz, "
           f"{v['n_singular']} on locus poles")
-    print(f"    exact locus            {1e3 * v['t_exact_s']:9.2f} ms")
+    print(f"    exact locus            {1e3 * v['t_exact_s']:9.2f} ms   "
+          f"(min {1e3 * v['t_exact_min_s']:.2f} ms)")
     print(f"    truncated N={v['harmonics']:<5d}     {1e3 * v['t_truncated_s']:9.2f} ms   "
-          f"ratio {v['speedup_vs_truncated']:.1f}x  (target >= {v['target_speedup']:g}x: "
+          f"ratio {v['speedup_vs_truncated']:.1f}x of medians, "
+          f"{v['speedup_vs_truncated_min']:.1f}x of minima  (target >= {v['target_speedup']:g}x: "
           f"{'met' if v['meets_target'] else 'MISSED'})")
     print(f"    python-control loop    {1e3 * v['t_baseline_loop_s']:9.2f} ms   "
           f"ratio {v['speedup_vs_baseline']:.1f}x")
@@ -177,9 +181,12 @@ def _report(res):
             line += f"   (>=1e-3 from poles: abs {a['max_abs_error']:.2e}, rel {a['max_rel_error']:.2e})"
         print(line)
     for name, c in res["crossings"].items():
+        verdict = "met" if c["meets_target"] else "MISSED"
+        if name != "case5":
+            verdict += " (for information; the target is set for case 5)"
         print(f"(b) {name}: {c['n_crossings']} crossings in 1-40 Hz, median "
               f"{c['median_ms']:.2f} ms (min {c['min_ms']:.2f} ms), target <= "
-              f"{c['target_ms']:g} ms: {'met' if c['meets_target'] else 'MISSED'}")
+              f"{c['target_ms']:g} ms: {verdict}")
 
 
 if __name__ == "__main__":
