@@ -12,7 +12,7 @@ as a fixed point of an exact Poincare map, built on the event-exact kernel of
   the mirror section ``C x = -c`` crossed downwards; asymmetric orbits use the
   full-period map;
 * the Jacobian is exact.  It is the product of saltation matrices and mode
-  exponentials along the segments (:func:`.filippov.segment_jacobian`), so Newton
+  exponentials along the segments (:meth:`.filippov.FilippovFlow.segment_jacobian`), so Newton
   converges quadratically.
 
 The seed is the Tsypkin candidate, run for a few periods of the Filippov dynamics.
@@ -179,16 +179,12 @@ def _map(flow, rs, x, level, symmetric, t_max):
 
     Returns ``(P(x), J, segments)``; for the symmetric map ``P(x) = -phi(x)``.
     """
-    from .filippov import segment_jacobian
-
     if symmetric:
         segs = _run_to_section(flow, x, _section(rs.C, -level, -1), t_max)
-        J = segment_jacobian(segs)
-        return -segs[-1].x1, -J, segs
+        return -segs[-1].x1, -flow.segment_jacobian(segs), segs
     # full period: pass the mirror section, then come back up through +level
     segs = _run_to_section(flow, x, _section(rs.C, level, +1), t_max)
-    J = segment_jacobian(segs)
-    return segs[-1].x1, J, segs
+    return segs[-1].x1, flow.segment_jacobian(segs), segs
 
 
 def _newton(flow, rs, x, level, symmetric, t_max, max_iter=30):
