@@ -244,12 +244,12 @@ def orbit_statistics(flow, rs: RelaySystem, segments, nodes=24):
         X = np.asarray(flow.flow(s.mode, s.x0, ts))
         Y = X @ rs.C
         # refine interior extrema with a parabola through three exact samples
-        Xr = _parabolic_extrema(X)
-        xmax = np.maximum(xmax, np.max(Xr[0], axis=0))
-        xmin = np.minimum(xmin, np.min(Xr[1], axis=0))
-        Yr = _parabolic_extrema(Y[:, None])
-        ymax = max(ymax, float(np.max(Yr[0])))
-        ymin = min(ymin, float(np.min(Yr[1])))
+        smax, smin = _parabolic_extrema(X)
+        xmax = np.maximum(xmax, smax)
+        xmin = np.minimum(xmin, smin)
+        omax, omin = _parabolic_extrema(Y[:, None])
+        ymax = max(ymax, float(omax[0]))
+        ymin = min(ymin, float(omin[0]))
         # Gauss-Legendre on sub-intervals of ~1 rad of the fastest mode
         k = int(max(1, np.ceil(tau * rho / 1.0)))
         edges = np.linspace(0.0, tau, k + 1)
