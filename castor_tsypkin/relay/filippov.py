@@ -79,12 +79,12 @@ from collections import deque
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.linalg import expm
 from scipy.optimize import brentq
 
 from .system import RelaySystem, as_relay_system
 
-__all__ = ["FilippovFlow", "Segment", "Section", "MODES", "END_KINDS", "EVENT_KINDS"]
+__all__ = ["FilippovFlow", "Segment", "Section", "SimulationResult", "simulate", "MODES",
+           "END_KINDS", "EVENT_KINDS", "DEFAULT_DURATION_S"]
 
 #: the three modes: +1 (w = -d), -1 (w = +d), 0 (sliding)
 MODES = (1, -1, 0)
@@ -173,6 +173,40 @@ class Segment:
         return self.t1 - self.t0
 
 
+_PADE13 = (64764752532480000.0, 32382376266240000.0, 7771770303897600.0,
+           1187353796428800.0, 129060195264000.0, 10559470521600.0, 670442572800.0,
+           33522128640.0, 1323241920.0, 40840800.0, 960960.0, 16380.0, 182.0, 1.0)
+_THETA13 = 5.371920351148152
+
+
+def _expm(M):
+    """Matrix exponential, Padé(13) with scaling and squaring (Higham 2005).
+
+    Same algorithm as ``scipy.linalg.expm`` for the large-norm branch, written for the
+    small matrices used here (scipy's version spends most of its time in call overhead
+    for 2x2..10x10 matrices).  Agreement with scipy is checked in the tests.
+    """
+    M = np.asarray(M, dtype=float)
+    nrm = float(np.max(np.sum(np.abs(M), axis=0))) if M.size else 0.0
+    if nrm == 0.0:
+        return np.eye(M.shape[0])
+    sq = max(0, int(np.ceil(np.log2(nrm / _THETA13)))) if nrm > _THETA13 else 0
+    A = M / (2.0 ** sq)
+    b = _PADE13
+    I = np.eye(A.shape[0])
+    A2 = A @ A
+    A4 = A2 @ A2
+    A6 = A4 @ A2
+    U = A @ (A6 @ (b[13] * A6 + b[11] * A4 + b[9] * A2)
+             + b[7] * A6 + b[5] * A4 + b[3] * A2 + b[1] * I)
+    V = (A6 @ (b[12] * A6 + b[10] * A4 + b[8] * A2)
+         + b[6] * A6 + b[4] * A4 + b[2] * A2 + b[0] * I)
+    R = np.linalg.solve(V - U, V + U)
+    for _ in range(sq):
+        R = R @ R
+    return R
+
+
 class _Mode:
     """Precomputed data of one mode: ``x' = M x + b``, augmented exponentials."""
 
@@ -184,7 +218,7 @@ class _Mode:
         aug[:n, :n] = M
         aug[:n, n] = b
         self.aug = aug
-        step = expm(aug * dt)
+        step = _expm(aug * dt)
         stack = np.empty((K + 1, n + 1, n + 1))
         stack[0] = np.eye(n + 1)
         for j in range(1, K + 1):
@@ -194,7 +228,7 @@ class _Mode:
 
     def phi(self, t):
         """Augmented exponential ``expm(aug t)``."""
-        return expm(self.aug * t)
+        return _expm(self.aug * t)
 
     def powers(self, h, count=64):
         """``expm(aug h)^j`` for ``j = 0..count-1`` (cached by ``h``)."""
@@ -330,7 +364,7 @@ class FilippovFlow:
     def _uniform(self, md, xa, t0, h, m, chunk=64):
         P = md.powers(h, chunk)
         out = np.empty((m, xa.size))
-        cur = md.phi(t0) @ xa if t0 != 0 else xa
+        cur = self._local_state(md, xa, t0) if t0 != 0 else xa
         i = 0
         while i < m:
             k = min(chunk, m - i)
@@ -500,25 +534,23 @@ class FilippovFlow:
         terms show transient growth (non-normal amplification beyond 1e4), in which case
         the caller uses ``expm`` instead.
         """
-        V = [xa]
-        v = xa
-        ref = float(np.max(np.abs(xa)))
-        peak = ref
-        small = 0
-        for j in range(1, 60):
-            v = (md.aug @ v) * (h / j)
-            V.append(v)
-            m = float(np.max(np.abs(v)))
-            peak = max(peak, m)
-            if m <= 1e-18 * peak:
-                small += 1
-                if small >= 2:
-                    break
-            else:
-                small = 0
-        else:
-            return None
-        V = np.array(V)
+        n1 = xa.size
+        nt = 18
+        V = np.empty((60, n1))
+        V[0] = xa
+        Mh = md.aug * h
+        for j in range(1, nt):
+            V[j] = (Mh @ V[j - 1]) / j
+        while True:
+            mags = np.max(np.abs(V[:nt]), axis=1)
+            peak = float(np.max(mags))
+            if mags[nt - 1] <= 1e-18 * peak and mags[nt - 2] <= 1e-18 * peak:
+                break
+            if nt >= 60:
+                return None
+            V[nt] = (Mh @ V[nt - 1]) / nt
+            nt += 1
+        V = V[:nt]
         if peak > 1e4 * max(float(np.max(np.abs(V.sum(axis=0)))), 1e-300):
             return None
         return V
@@ -803,3 +835,302 @@ class FilippovFlow:
             elif seg.end == "section" and seg.section is not None:
                 J = self.section_projection(seg.mode, seg.x1, seg.section) @ J
         return J
+
+
+# ====================================================================== simulate
+_CASTOR_STATES = ("theta", "theta_dot", "delta", "delta_dot")
+#: default run length [s]; see :func:`simulate`
+DEFAULT_DURATION_S = 5.0
+
+
+@dataclass(eq=False)
+class SimulationResult:
+    """Result of :func:`simulate`.
+
+    Attributes
+    ----------
+    t : ndarray, shape (k,)
+        Sample times [s]: a uniform output grid plus every event time.
+    x : ndarray, shape (k, n)
+        Exact states at ``t`` (castor: theta [rad], theta' [rad/s], delta [m], delta' [m/s]).
+    y : ndarray, shape (k,)
+        Relay input ``y = C x`` (castor: sigma).
+    mode : ndarray of int, shape (k,)
+        Mode at each sample (+1, -1, 0 = sliding; at an event time, the new mode).
+    events : list of (float, str)
+        ``(time [s], kind)`` of every mode change, and of the stop for diverged/zeno runs.
+    status : str
+        ``"ok"``, ``"diverged"`` or ``"zeno"``.
+    status_time : float
+        Time [s] the run stopped (``duration_s`` when ``status == "ok"``).
+    switches : int
+        Number of mode changes (switches, entries into and exits from sliding).
+    duration_s : float
+        Requested duration [s].
+    initial_state : ndarray
+        The initial state.
+    initial_label : str
+        How the initial state was chosen ("paper", "small", "user", ...).
+    steady : SteadyState or None
+        Steady-state analysis of the last part of the run (``None`` if not analysable).
+    segments : list of Segment
+        The exact piecewise solution.
+    system : RelaySystem
+        The simulated loop.
+    castor : bool
+        Whether the loop is a castor (theta in degrees is reported).
+    case : int or None
+        Paper case number when known.
+    flow : FilippovFlow
+        The kernel used.
+    notes : list of str
+        Remarks (for example which default initial state was used).
+    """
+
+    t: np.ndarray
+    x: np.ndarray
+    y: np.ndarray
+    mode: np.ndarray
+    events: list
+    status: str
+    status_time: float
+    switches: int
+    duration_s: float
+    initial_state: np.ndarray
+    initial_label: str
+    steady: object
+    segments: list
+    system: RelaySystem
+    castor: bool
+    case: int | None
+    flow: "FilippovFlow"
+    notes: list = field(default_factory=list)
+
+    def plot(self, ax=None, states=None):
+        """Plot the run (see :func:`castor_tsypkin.plotting.simulation_plot.simulation_plot`)."""
+        from ..plotting.simulation_plot import simulation_plot
+
+        return simulation_plot(self, ax=ax, states=states)
+
+    def as_dict(self) -> dict:
+        """Summary as a JSON-ready dict (no time series)."""
+        st = None
+        if self.steady is not None:
+            st = self.steady.as_dict()
+        return {
+            "case": self.case,
+            "system": self.system.name,
+            "status": self.status,
+            "status_time_s": self.status_time,
+            "duration_s": self.duration_s,
+            "initial": self.initial_label,
+            "initial_state": [float(v) for v in self.initial_state],
+            "switches": self.switches,
+            "sliding_possible": bool(self.flow.can_slide),
+            "grid_step_s": self.flow.dt,
+            "steady": st,
+            "notes": list(self.notes),
+        }
+
+    def __str__(self):
+        name = self.system.name or "relay loop"
+        lines = [f"Filippov simulation of {name}: {self.duration_s:g} s from "
+                 f"{self.initial_label} initial state "
+                 f"({', '.join(f'{v:.4g}' for v in self.initial_state)})",
+                 f"status: {self.status}" + (f" at t = {self.status_time:.6g} s"
+                                             if self.status != "ok" else ""),
+                 f"mode changes: {self.switches}"]
+        if self.status == "diverged":
+            lim = self.flow._limit(self.initial_state)
+            what = (self.system.state_names[self.system.divergence_state]
+                    if self.system.divergence_state is not None else self.system.output_name)
+            lines.append(f"  |{what}| passed the divergence limit {lim:g}"
+                         + (" rad (small-angle model no longer valid)" if self.castor else ""))
+        if self.steady is not None:
+            lines.append(str(self.steady))
+        elif self.status == "ok":
+            lines.append("steady state: not analysable (no repeating oscillation at the end)")
+        lines.extend(f"note: {n}" for n in self.notes)
+        return "\n".join(lines)
+
+
+def _number_array(value, n, name, units):
+    try:
+        arr = np.array(value, dtype=float).reshape(-1)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be {n} numbers ({units}), got {value!r}") from None
+    if arr.size != n:
+        raise ValueError(f"{name} must have {n} entries ({units}), got {arr.size}: {value!r}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} must be finite ({units}), got {arr.tolist()}")
+    return arr
+
+
+def _resolve_initial(initial, sysm, castor, case):
+    """(state, label, notes) for the ``initial`` argument of :func:`simulate`."""
+    n = sysm.n_states
+    units = ("theta [rad], theta' [rad/s], delta [m], delta' [m/s]" if castor
+             else f"{n} states of the loop")
+    notes = []
+    if isinstance(initial, str):
+        key = initial.strip().lower()
+        if key == "paper":
+            if case is not None:
+                from ..castor import initial_condition
+
+                return initial_condition(case), "paper", notes
+            if castor:
+                notes.append("not a paper case: 'paper' uses the Fig. 7 start of cases 1-21, "
+                             "theta = 0.2 rad, delta = 0.01 m, rates 0")
+                return np.array([0.2, 0.0, 0.01, 0.0]), "paper", notes
+            raise ValueError("initial='paper' needs a paper castor case; for a generic loop "
+                             "use initial='small' (1e-5 in the first state) or give the "
+                             f"{n} initial states as numbers")
+        if key == "small":
+            x0 = np.zeros(n)
+            if castor:
+                x0[0] = 1e-5
+                x0[2] = 1e-5
+            else:
+                x0[0] = 1e-5
+            return x0, "small", notes
+        if "," in initial or " " in initial.strip() or _is_number(initial):
+            parts = [p for p in initial.replace(",", " ").split() if p]
+            return _number_array(parts, n, "initial", units), "user", notes
+        raise ValueError(f"initial must be 'paper', 'small' or {n} numbers ({units}), "
+                         f"got {initial!r}")
+    return _number_array(initial, n, "initial", units), "user", notes
+
+
+def _is_number(text):
+    try:
+        float(text)
+        return True
+    except ValueError:
+        return False
+
+
+def simulate(params_or_sys, initial="paper", duration=None, *, relay_height=None,
+             hysteresis=None, output_step=None, divergence_limit=None, max_switches=200,
+             zeno_window_s=None, steady_fraction=0.3, periodic_rtol=1e-6):
+    """Exact Filippov simulation of a relay loop or castor, with steady-state analysis.
+
+    Parameters
+    ----------
+    params_or_sys : CastorParameters, RelaySystem or python-control LTI
+        The loop (see :func:`~castor_tsypkin.relay.system.as_relay_system`).
+    initial : {"paper", "small"} or array_like, default "paper"
+        ``"paper"``: the case's Fig. 7 start (cases 1-21: theta = 0.2 rad, delta = 0.01 m;
+        22-25: 1e-5); for a castor that is not a paper case the cases 1-21 start (noted
+        in the result); an error for a generic loop.  ``"small"``: 1e-5 in theta and
+        delta (castor) or in the first state (generic loop).  Or the ``n`` states.
+    duration : float, optional
+        Simulated time [s], > 0.  Default :data:`DEFAULT_DURATION_S` = 5 s: measured, the
+        paper cases from either start are periodic to 1e-6 well before 5 s (the
+        infinitesimal starts grow to the cycle within about 1-2 s; see the report of
+        issue 5), and the last 30 % then holds 10+ periods of the ~7-9 Hz wobble.
+    relay_height, hysteresis : float, optional
+        Override the loop's relay height ``d`` and hysteresis ``eps``.
+    output_step : float, optional
+        Spacing [s] of the uniform output grid; default ``min(dt/4, duration/500)``.
+    divergence_limit : float, optional
+        Divergence bound (castor default 1 rad on theta; generic default
+        ``1e6 max(1, |x0|_inf)`` on ``y`` or the system's ``divergence_state``).
+    max_switches : int, default 200
+        Zeno guard: more than this many mode changes within ``zeno_window_s``.
+    zeno_window_s : float, optional
+        Zeno window [s], default the kernel's grid step ``0.2/rho``.
+    steady_fraction : float, default 0.3
+        Fraction of the run, at the end, used for the steady-state analysis.
+    periodic_rtol : float, default 1e-6
+        Tolerance of the periodicity test of the steady state.
+
+    Returns
+    -------
+    SimulationResult
+
+    Raises
+    ------
+    ValueError
+        For a non-positive or non-numeric duration or output step, or a bad initial state
+        (the message names the parameter, the value and the unit).
+    """
+    sysm = as_relay_system(params_or_sys, relay_height=relay_height, hysteresis=hysteresis)
+    castor = tuple(sysm.state_names) == _CASTOR_STATES
+    case = None
+    pname = getattr(params_or_sys, "name", "") if hasattr(params_or_sys, "relay_system") else ""
+    if not pname and castor:
+        pname = sysm.name
+    if isinstance(pname, str) and pname.startswith("case "):
+        try:
+            case = int(pname.split()[1])
+        except (IndexError, ValueError):
+            case = None
+    if duration is None:
+        duration = DEFAULT_DURATION_S
+    try:
+        duration = float(duration)
+    except (TypeError, ValueError):
+        raise ValueError(f"duration must be a number of seconds, got {duration!r} [s]") from None
+    if not (np.isfinite(duration) and duration > 0):
+        raise ValueError(f"duration must be > 0, got {duration!r} [s]")
+    x0, label, notes = _resolve_initial(initial, sysm, castor, case)
+    flow = FilippovFlow(sysm, divergence_limit=divergence_limit, max_switches=max_switches,
+                        zeno_window_s=zeno_window_s)
+    if output_step is None:
+        output_step = min(flow.dt / 4, duration / 500)
+    try:
+        output_step = float(output_step)
+    except (TypeError, ValueError):
+        raise ValueError(f"output_step must be a number of seconds, got {output_step!r} [s]") \
+            from None
+    if not (np.isfinite(output_step) and output_step > 0):
+        raise ValueError(f"output_step must be > 0, got {output_step!r} [s]")
+    segs = flow.advance(x0, flow.initial_mode(x0), duration)
+    t, X, M = _sample(flow, segs, output_step)
+    last = segs[-1]
+    status = last.end if last.end in ("diverged", "zeno") else "ok"
+    events = [(s.t1, s.end) for s in segs if s.end in EVENT_KINDS or s.end in ("diverged", "zeno")]
+    switches = sum(1 for s in segs if s.end in EVENT_KINDS)
+    if last.end == "zeno":
+        switches += 1       # the event that tripped the guard was a mode change
+    steady = None
+    if status == "ok":
+        from .steady import analyse_steady
+
+        steady = analyse_steady(flow, segs, steady_fraction=steady_fraction, castor=castor,
+                                periodic_rtol=periodic_rtol)
+    return SimulationResult(t=t, x=X, y=X @ np.asarray(sysm.C), mode=M, events=events,
+                            status=status, status_time=float(last.t1), switches=switches,
+                            duration_s=duration, initial_state=x0, initial_label=label,
+                            steady=steady, segments=segs, system=sysm, castor=castor,
+                            case=case, flow=flow, notes=notes)
+
+
+def _sample(flow, segs, h):
+    """Exact samples on the grid ``k h`` plus every segment start and the final state."""
+    ts, xs, ms = [], [], []
+    for s in segs:
+        k0 = int(np.floor(s.t0 / h)) + 1
+        k1 = int(np.ceil(s.t1 / h)) - 1
+        ts.append(np.array([s.t0]))
+        xs.append(s.x0.reshape(1, -1))
+        ms.append(np.array([s.mode]))
+        if k1 >= k0:
+            grid = h * np.arange(k0, k1 + 1)
+            grid = grid[(grid > s.t0) & (grid < s.t1)]
+            if grid.size:
+                loc = grid - s.t0
+                if grid.size >= 3:
+                    md = flow._mode(s.mode)
+                    Xg = flow._uniform(md, np.append(s.x0, 1.0), loc[0], h, grid.size)[:, :flow.n]
+                else:
+                    Xg = flow.flow(s.mode, s.x0, loc).reshape(-1, flow.n)
+                ts.append(grid)
+                xs.append(Xg)
+                ms.append(np.full(grid.size, s.mode))
+    last = segs[-1]
+    ts.append(np.array([last.t1]))
+    xs.append(last.x1.reshape(1, -1))
+    ms.append(np.array([last.mode]))
+    return np.concatenate(ts), np.vstack(xs), np.concatenate(ms).astype(int)

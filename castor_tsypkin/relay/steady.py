@@ -1,0 +1,267 @@
+"""Steady-state analysis of a Filippov simulation: period, amplitude, offset, sliding.
+
+The period is found from a Poincaré section made of the run's own events: the states at
+successive events of one kind (the same ``(mode before, mode after)`` pair, e.g. every
+entry into sliding from the ``+1`` side).  With ``X_i`` those states, the period is
+``t_L - t_{L-m}`` for the smallest ``m >= 1`` such that ``X_L`` and ``X_{L-m}`` coincide;
+this handles asymmetric orbits (``m = 1`` at one event kind out of several) and
+period-doubled ones (``m = 2``).  The measures are then taken over the largest *whole*
+number of periods inside the last ``steady_fraction`` of the run, which starts and ends
+at events, so every quantity is computed from whole segments of the exact flow:
+
+* extrema: the derivative's sign at sub-steps of at most ``dt``, refined by Brent's method on the derivative of the
+  exact (Taylor-polynomial) flow between samples, plus the segment ends;
+* the time average: the exact integral of each segment from the exponential of the
+  block matrix ``[[aug, I], [0, 0]]``;
+* sliding time and the number of mode changes, from the segments.
+
+``periodic`` is true when ``max_k |X_L - X_{L-m}|_k / scale_k <= periodic_rtol``
+(default 1e-6), ``scale_k`` the largest ``|x_k|`` at those events.  The simulation
+itself is exact to round-off (~1e-13 relative over a run), so mismatches at 1e-6 are
+convergence, not error; on a stable cycle with largest multiplier ``mu`` the states
+converge like ``mu^k``, so a 1e-6 mismatch leaves the amplitude within about
+``1e-6 / (1 - |mu|)`` of the limit: the 1e-6 agreement the limit-cycle code targets.
+"""
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+from scipy.linalg import expm
+from scipy.optimize import brentq
+
+__all__ = ["SteadyState", "analyse_steady"]
+
+_EVENTS = ("switch", "enter_sliding", "exit_sliding")
+
+
+@dataclass
+class SteadyState:
+    """Steady oscillation measured over a whole number of periods at the end of a run.
+
+    Attributes
+    ----------
+    periodic : bool
+        The state repeats after one period to ``periodic_rtol`` (converged).
+    mismatch : float
+        ``max_k |X_L - X_{L-m}|_k / scale_k`` at the section (relative, per component).
+    period_s : float
+        Period [s].
+    frequency_hz : float
+        ``1 / period_s`` [Hz].
+    n_periods : int
+        Number of whole periods analysed.
+    t_start_s, t_end_s : float
+        The analysed interval [s] (both are event times).
+    amplitude_output, peak_output, mean_output : float
+        Half peak-to-peak, max ``|y|`` and time average of the relay input ``y``.
+    amplitude_deg, peak_deg, mean_deg : float or None
+        Castor only: the same for ``theta``, in degrees.
+    delta_amplitude_m : float or None
+        Castor only: half peak-to-peak of ``delta`` [m].
+    sliding_percent : float
+        Percentage of the time spent sliding.
+    switches_per_period : float
+        Mode changes (switch, entry into and exit from sliding) per period.
+    events_per_period : int
+        ``m`` times the number of section events per repeat (for reference).
+    section_event : str
+        The event kind used as Poincaré section, e.g. ``"+1->0"``.
+    """
+
+    periodic: bool
+    mismatch: float
+    period_s: float
+    frequency_hz: float
+    n_periods: int
+    t_start_s: float
+    t_end_s: float
+    amplitude_output: float
+    peak_output: float
+    mean_output: float
+    sliding_percent: float
+    switches_per_period: float
+    section_event: str
+    periodic_rtol: float
+    amplitude_deg: float | None = None
+    peak_deg: float | None = None
+    mean_deg: float | None = None
+    delta_amplitude_m: float | None = None
+
+    def as_dict(self) -> dict:
+        """Plain-dict form (JSON-ready)."""
+        return asdict(self)
+
+    def __str__(self):
+        lines = [f"steady state over {self.n_periods} period(s), "
+                 f"t = {self.t_start_s:.4f} .. {self.t_end_s:.4f} s "
+                 f"({'periodic' if self.periodic else 'NOT converged'}, mismatch "
+                 f"{self.mismatch:.2e}, tol {self.periodic_rtol:.0e})",
+                 f"  frequency        {self.frequency_hz:.6g} Hz (period {self.period_s:.6g} s)"]
+        if self.amplitude_deg is not None:
+            lines += [f"  theta amplitude  {self.amplitude_deg:.6g} deg (half peak-to-peak)",
+                      f"  theta peak       {self.peak_deg:.6g} deg",
+                      f"  theta mean       {self.mean_deg:.4g} deg",
+                      f"  delta amplitude  {self.delta_amplitude_m:.4g} m"]
+        lines += [f"  output amplitude {self.amplitude_output:.6g} (peak {self.peak_output:.6g}, "
+                  f"mean {self.mean_output:.3g})",
+                  f"  sliding          {self.sliding_percent:.4g} % of the time",
+                  f"  mode changes     {self.switches_per_period:.4g} per period "
+                  f"(section: {self.section_event})"]
+        return "\n".join(lines)
+
+
+def _poly_extremum(a):
+    """Interior extremum value on [0, 1] of the polynomial ``a`` (lowest power first),
+    by Brent's method on its derivative (called when the derivative changes sign)."""
+    pa = a[::-1].copy()
+    pda = np.polyder(pa)
+    ue = brentq(lambda u: float(np.polyval(pda, u)), 0.0, 1.0, xtol=1e-15, rtol=8.9e-16)
+    return float(np.polyval(pa, ue))
+
+
+def _measure(flow, seg, rows):
+    """Extrema of ``rows @ x`` and ``int x dt`` over one segment, on the exact flow.
+
+    The segment is marched in sub-steps of at most ``dt``; on each sub-step the exact
+    flow is its Taylor polynomial (:meth:`FilippovFlow._krylov`), so the extrema come
+    from Brent's method on the polynomial's derivative and the integral is
+    ``h sum_j V_j / (j + 1)``.  Where the series is not safe ``expm`` is used instead
+    (the block matrix ``[[aug, I], [0, 0]]`` gives the integral).
+    """
+    md = flow._mode(seg.mode)
+    n = flow.n
+    T = seg.t1 - seg.t0
+    k = rows.shape[0]
+    vals = [[float(r @ seg.x0), float(r @ seg.x1)] for r in rows]
+    integ = np.zeros(n)
+    if T <= 0:
+        return [(min(v), max(v)) for v in vals], integ
+    m = max(1, int(np.ceil(T / flow.dt)))
+    h = T / m
+    xa = np.append(seg.x0, 1.0)
+    for _ in range(m):
+        V = flow._krylov(md, xa, h)
+        if V is None:
+            n1 = n + 1
+            big = np.zeros((2 * n1, 2 * n1))
+            big[:n1, :n1] = md.aug
+            big[:n1, n1:] = np.eye(n1)
+            E = expm(big * h)
+            integ += (E[:n1, n1:] @ xa)[:n]
+            us = np.linspace(0.0, 1.0, 33)
+            Xs = np.array([(expm(md.aug * u * h) @ xa)[:n] for u in us])
+            for i in range(k):
+                vals[i].extend((Xs @ rows[i]).tolist())
+            xa = E[:n1, :n1] @ xa
+            continue
+        coeff = V[:, :n] @ rows.T          # (terms, k): Taylor coefficients of rows @ x
+        ends = coeff.sum(axis=0)
+        d0 = coeff[1]
+        d1 = (np.arange(coeff.shape[0])[:, None] * coeff).sum(axis=0)
+        for i in range(k):
+            vals[i].append(float(ends[i]))
+            if d0[i] * d1[i] < 0:
+                vals[i].append(_poly_extremum(coeff[:, i]))
+        integ += h * (V[:, :n] / np.arange(1, V.shape[0] + 1)[:, None]).sum(axis=0)
+        xa = V.sum(axis=0)
+    return [(min(v), max(v)) for v in vals], integ
+
+
+def analyse_steady(flow, segments, steady_fraction=0.3, castor=False, periodic_rtol=1e-6):
+    """Steady-state measures from the last part of a run.
+
+    Parameters
+    ----------
+    flow : FilippovFlow
+        The kernel that produced ``segments``.
+    segments : list of Segment
+        One run (``advance`` from ``t = 0``); it should end with ``"end"``.
+    steady_fraction : float, default 0.3
+        The analysis uses the last ``steady_fraction`` of the run (at least one period).
+    castor : bool
+        Report ``theta`` (state 0) in degrees and ``delta`` (state 2) in metres too.
+    periodic_rtol : float, default 1e-6
+        Tolerance of the periodicity test (see the module docstring).
+
+    Returns
+    -------
+    SteadyState or None
+        ``None`` when the run is not analysable: it stopped early (diverged, Zeno), or
+        it has fewer than three mode changes, or no event kind repeats inside the
+        analysed part (for example a motion that slides to rest).
+    """
+    if not segments or segments[-1].end != "end":
+        return None
+    if not (0 < steady_fraction <= 1):
+        raise ValueError(f"steady_fraction must be in (0, 1], got {steady_fraction!r}")
+    t_run = segments[-1].t1
+    t_win = t_run * (1.0 - steady_fraction)
+    ev = [i for i, s in enumerate(segments) if s.end in _EVENTS]
+    if len(ev) < 3:
+        return None
+    sig_last = (segments[ev[-1]].mode, segments[ev[-1]].next_mode)
+    same = [i for i in ev if (segments[i].mode, segments[i].next_mode) == sig_last]
+    same_win = [i for i in same if segments[i].t1 >= t_win]
+    if len(same_win) < 2:
+        return None
+    X = np.array([segments[i].x1 for i in same_win])
+    T = np.array([segments[i].t1 for i in same_win])
+    scale = np.max(np.abs(X), axis=0)
+    scale = np.where(scale > 0, scale, 1.0)
+    L = len(same_win) - 1
+    mism = [float(np.max(np.abs(X[L] - X[L - m]) / scale)) for m in range(1, L + 1)]
+    good = [m for m in range(1, L + 1) if mism[m - 1] <= periodic_rtol]
+    if good:
+        m = good[0]
+        periodic = True
+    else:
+        # not converged: take the best repeat among the first few (max 4 events apart)
+        cand = range(1, min(L, 4) + 1)
+        m = min(cand, key=lambda mm: mism[mm - 1])
+        periodic = False
+    period = T[L] - T[L - m]
+    p = L // m
+    i_a = same_win[L - p * m]
+    i_b = same_win[L]
+    win = segments[i_a + 1: i_b + 1]
+    t_a, t_b = segments[i_a].t1, segments[i_b].t1
+    span = t_b - t_a
+    C = np.asarray(flow.system.C, dtype=float)
+    rows = [C]
+    if castor:
+        rows += [np.eye(flow.n)[0], np.eye(flow.n)[2]]
+    rows = np.array(rows)
+    lo = np.full(len(rows), np.inf)
+    hi = np.full(len(rows), -np.inf)
+    integ = np.zeros(flow.n)
+    sliding = 0.0
+    changes = 0
+    for s in win:
+        ext, part = _measure(flow, s, rows)
+        for i, (a, b) in enumerate(ext):
+            lo[i] = min(lo[i], a)
+            hi[i] = max(hi[i], b)
+        integ += part
+        if s.mode == 0:
+            sliding += s.t1 - s.t0
+        if s.end in _EVENTS:
+            changes += 1
+    mean = integ / span
+    lo_y, hi_y = lo[0], hi[0]
+    names = {1: "+1", -1: "-1", 0: "0"}
+    out = SteadyState(
+        periodic=periodic, mismatch=mism[m - 1], period_s=float(period),
+        frequency_hz=float(1.0 / period), n_periods=int(p), t_start_s=float(t_a),
+        t_end_s=float(t_b), amplitude_output=0.5 * (hi_y - lo_y),
+        peak_output=max(abs(hi_y), abs(lo_y)), mean_output=float(C @ mean),
+        sliding_percent=100.0 * sliding / span, switches_per_period=changes / p,
+        section_event=f"{names[sig_last[0]]}->{names[sig_last[1]]}",
+        periodic_rtol=periodic_rtol)
+    if castor:
+        lo_th, hi_th, lo_de, hi_de = lo[1], hi[1], lo[2], hi[2]
+        out.amplitude_deg = float(np.degrees(0.5 * (hi_th - lo_th)))
+        out.peak_deg = float(np.degrees(max(abs(hi_th), abs(lo_th))))
+        out.mean_deg = float(np.degrees(mean[0]))
+        out.delta_amplitude_m = float(0.5 * (hi_de - lo_de))
+    return out
