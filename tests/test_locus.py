@@ -382,9 +382,6 @@ def test_non_minimal_realisation_matches_minimal():
     np.testing.assert_allclose(exact_locus(ss, w)[0], b, rtol=1e-10)
 
 
-@pytest.mark.xfail(strict=True, reason="core bug: an undamped pole cancelled by a zero "
-                   "(non-minimal) is still treated as a locus pole by _singular_mask / "
-                   "locus_poles, which use all eigenvalues of A")
 def test_non_minimal_cancelled_undamped_pair_is_not_a_pole():
     big = tf_relay_system([1, 0, 4], np.polymul([1, 0, 4], [1, 1]))  # (p^2+4)/((p^2+4)(p+1))
     small = tf_relay_system([1], [1, 1])

@@ -110,11 +110,34 @@ def _check_omega(omega):
 
 # --------------------------------------------------------------------------- poles
 def _undamped_frequencies(rs: RelaySystem) -> np.ndarray:
-    """``omega_n > 0`` of the (numerically) undamped, observable+controllable poles."""
+    """``omega_n > 0`` of the (numerically) undamped poles of ``G`` itself.
+
+    Undamped eigenvalues of ``A`` that are uncontrollable or unobservable (a pole
+    cancelled by a zero in a non-minimal realisation) are not poles of ``G`` and do not
+    make the locus infinite; they are dropped by the PBH rank test.
+    """
+    return _undamped_cached(rs)
+
+
+@lru_cache(maxsize=256)
+def _undamped_cached(rs: RelaySystem) -> np.ndarray:
     lam = rs.eigenvalues
     mag = np.maximum(np.abs(lam), 1e-300)
     und = (np.abs(lam.real) <= UNDAMPED_RTOL * mag) & (lam.imag > 0)
-    return np.unique(lam.imag[und])
+    n = rs.n_states
+    scale = max(np.linalg.norm(rs.A, 2), 1e-300)
+    keep = []
+    for z in np.unique(lam.imag[und]):
+        M = rs.A - 1j * z * np.eye(n)
+        ctrb = np.linalg.svd(np.column_stack([M, rs.B * scale / max(np.linalg.norm(rs.B), 1e-300)]),
+                             compute_uv=False)[-1]
+        obsv = np.linalg.svd(np.vstack([M, rs.C * scale / max(np.linalg.norm(rs.C), 1e-300)]),
+                             compute_uv=False)[-1]
+        if min(ctrb, obsv) > 1e-9 * scale:
+            keep.append(z)
+    out = np.array(keep, float)
+    out.setflags(write=False)
+    return out
 
 
 def locus_poles(sys, band, harmonics="exact"):
