@@ -840,7 +840,7 @@ class FilippovFlow:
 # ====================================================================== simulate
 _CASTOR_STATES = ("theta", "theta_dot", "delta", "delta_dot")
 #: default run length [s]; see :func:`simulate`
-DEFAULT_DURATION_S = 5.0
+DEFAULT_DURATION_S = 20.0
 
 
 @dataclass(eq=False)
@@ -1025,10 +1025,13 @@ def simulate(params_or_sys, initial="paper", duration=None, *, relay_height=None
         in the result); an error for a generic loop.  ``"small"``: 1e-5 in theta and
         delta (castor) or in the first state (generic loop).  Or the ``n`` states.
     duration : float, optional
-        Simulated time [s], > 0.  Default :data:`DEFAULT_DURATION_S` = 5 s: measured, the
-        paper cases from either start are periodic to 1e-6 well before 5 s (the
-        infinitesimal starts grow to the cycle within about 1-2 s; see the report of
-        issue 5), and the last 30 % then holds 10+ periods of the ~7-9 Hz wobble.
+        Simulated time [s], > 0.  Default :data:`DEFAULT_DURATION_S` = 20 s, measured:
+        from the small start (1e-5) cases 1, 2, 3, 5, 11, 12 and 13 are periodic to 1e-6
+        after 5-10 s (case 13: 20 s), and from the Fig. 7 start cases 2, 3, 5 and 12
+        after 5-10 s.  Some runs converge more slowly (case 10 from either start, the
+        large starts of cases 1 and 11: slow drifts of theta, because those loops have a
+        pole at or near 0); their ``steady.periodic`` is then ``False``.  The 20 s run
+        costs well under a second.
     relay_height, hysteresis : float, optional
         Override the loop's relay height ``d`` and hysteresis ``eps``.
     output_step : float, optional

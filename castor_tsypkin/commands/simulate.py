@@ -1,0 +1,64 @@
+"""``castor-tsypkin simulate``: exact Filippov simulation with steady-state analysis."""
+from __future__ import annotations
+
+__all__ = ["register", "run"]
+
+from .common import add_system_arguments, print_json, resolve_system
+
+
+def register(subparsers):
+    """Add the ``simulate`` sub-command."""
+    p = subparsers.add_parser(
+        "simulate", help="exact Filippov simulation (bang-bang + sliding) and steady state",
+        description="Simulate the relay loop exactly (matrix exponentials inside each mode, "
+                    "switching times by root-finding, sliding with the equivalent control) "
+                    "and analyse the steady oscillation at the end of the run.")
+    add_system_arguments(p)
+    p.add_argument("--initial", default=None, metavar="paper|small|X0",
+                   help="'paper' (Fig. 7 start of the case), 'small' (1e-5 in theta and "
+                        "delta; 1e-5 in the first state of a --tf loop) or the states "
+                        "separated by commas, e.g. \"0.1,0,0.01,0\" (default: paper for "
+                        "a castor, small for a --tf loop)")
+    p.add_argument("--duration", type=float, default=None, metavar="S",
+                   help="simulated time in seconds (default 20: long enough for the paper "
+                        "cases to settle; see the simulate() docstring)")
+    p.add_argument("--json", action="store_true", help="print the summary as JSON")
+    p.add_argument("--plot", metavar="FILE", help="save a plot of the run to FILE")
+    p.set_defaults(func=run)
+
+
+def run(args):
+    """Run the command; returns the exit status."""
+    from ..relay.filippov import simulate
+
+    choice = resolve_system(args)
+    initial = args.initial
+    if initial is None:
+        initial = "paper" if choice.params is not None else "small"
+    overridden = args.relay_height is not None or args.hysteresis is not None
+    # resolve_system already applied --relay-height/--hysteresis to choice.system
+    target = choice.params if (choice.params is not None and not overridden) else choice.system
+    res = simulate(target, initial=initial, duration=args.duration)
+    if args.plot:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        out = res.plot()
+        out["ax"].figure.savefig(args.plot, dpi=120, bbox_inches="tight")
+        plt.close(out["ax"].figure)
+    if args.json:
+        d = res.as_dict()
+        d["case"] = choice.case
+        st = d["steady"]
+        if st is not None:
+            for key in ("amplitude_deg", "peak_deg", "mean_deg"):
+                st.setdefault(key, None)
+        d["events_count"] = len(res.events)
+        print_json(d)
+    else:
+        print(res)
+        if args.plot:
+            print(f"plot written to {args.plot}")
+    return 0

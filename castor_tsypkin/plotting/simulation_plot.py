@@ -1,0 +1,65 @@
+"""Plot of a Filippov simulation: a state (theta in degrees for the castor) against time,
+with the sliding stretches shaded and the stop of a diverged/Zeno run marked."""
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["simulation_plot"]
+
+
+def simulation_plot(result, ax=None, states=None):
+    """Plot a :class:`~castor_tsypkin.relay.filippov.SimulationResult`.
+
+    Parameters
+    ----------
+    result : SimulationResult
+    ax : matplotlib Axes, optional
+        Axes to draw on (a new figure is made when omitted).
+    states : sequence of int or str, optional
+        States to draw (indices or names).  Default: theta [deg] for a castor, else the
+        relay input ``y``.
+
+    Returns
+    -------
+    dict
+        ``{"ax": Axes, "lines": [Line2D, ...], "sliding": [PolyCollection, ...]}``.
+        ``plt.show()`` is never called.
+    """
+    import matplotlib.pyplot as plt
+
+    if ax is None:
+        _, ax = plt.subplots(figsize=(8, 3.5))
+    sysm = result.system
+    names = list(sysm.state_names)
+    lines = []
+    if states is None:
+        if result.castor:
+            series = [("theta [deg]", np.degrees(result.x[:, 0]))]
+        else:
+            series = [(sysm.output_name, result.y)]
+    else:
+        series = []
+        for st in states:
+            i = names.index(st) if isinstance(st, str) else int(st)
+            if result.castor and i == 0:
+                series.append(("theta [deg]", np.degrees(result.x[:, 0])))
+            else:
+                series.append((names[i], result.x[:, i]))
+    for label, values in series:
+        lines.extend(ax.plot(result.t, values, lw=0.9, label=label))
+    shades = []
+    for s in result.segments:
+        if s.mode == 0 and s.t1 > s.t0:
+            shades.append(ax.axvspan(s.t0, s.t1, color="tab:orange", alpha=0.15, lw=0))
+    if result.status != "ok":
+        lines.append(ax.axvline(result.status_time, color="tab:red", ls="--",
+                                label=f"{result.status} at {result.status_time:.3g} s"))
+    ax.set_xlabel("t [s]")
+    title = result.system.name or "relay loop"
+    if result.steady is not None and result.steady.amplitude_deg is not None:
+        title += (f": {result.steady.amplitude_deg:.3g} deg, "
+                  f"{result.steady.frequency_hz:.3g} Hz, "
+                  f"{result.steady.sliding_percent:.3g} % sliding")
+    ax.set_title(title)
+    ax.legend(loc="upper right", fontsize="small")
+    return {"ax": ax, "lines": lines, "sliding": shades}
