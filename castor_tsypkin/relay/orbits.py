@@ -218,68 +218,90 @@ def _mirror(segs):
     return [replace(s, mode=-s.mode if s.mode != 0 else 0, x0=-s.x0, x1=-s.x1) for s in segs]
 
 
-def orbit_statistics(flow, rs: RelaySystem, segments, nodes=24):
-    """Period, sliding share, exact extremes and time averages over ``segments``.
+def _mode_matrices(flow, mode, n):
+    """``(M, b)`` of the affine vector field ``x' = M x + b`` of ``mode``."""
+    b = np.asarray(flow.vector_field(mode, np.zeros(n)), float)
+    M = np.asarray(flow.vector_field(mode, np.eye(n)), float).T - b[:, None]
+    return M, b
 
-    Extremes use the exact flow on a fine grid per segment, refined at interior
-    extrema by a parabolic fit of the exact samples (errors ~ (dt)^3).  Time
-    averages use Gauss-Legendre quadrature of the exact flow (spectrally accurate
-    on each smooth segment).
+
+def orbit_statistics(flow, rs: RelaySystem, segments):
+    """Period, sliding share, exact extremes and exact time averages over ``segments``.
+
+    Extremes: every state and ``y`` is sampled on a grid of 0.1 rad of the fastest mode
+    per step; the global maximum and minimum of each are then refined by Newton on the
+    exact flow (:func:`castor_tsypkin.relay.cycles._refine_stationary`).  Time averages
+    are exact: ``int_0^tau x dt`` is read off one exponential of the doubly augmented
+    matrix ``[[M_aug, I], [0, 0]] tau``.
     """
+    import scipy.linalg as sla
+
+    from .cycles import _refine_stationary
+
     n = rs.n_states
     rho = float(np.max(np.abs(rs.eigenvalues)))
     T = sum(s.t1 - s.t0 for s in segments)
     slide = sum(s.t1 - s.t0 for s in segments if s.mode == 0)
-    xmax = np.full(n, -np.inf)
-    xmin = np.full(n, np.inf)
-    ymax, ymin = -np.inf, np.inf
+    rows = np.vstack([np.eye(n), rs.C[None, :]])          # states, then y
+    best_max = np.full(n + 1, -np.inf)
+    best_min = np.full(n + 1, np.inf)
+    arg_max = [None] * (n + 1)
+    arg_min = [None] * (n + 1)
     integral = np.zeros(n)
-    gl_x, gl_w = np.polynomial.legendre.leggauss(nodes)
-    for s in segments:
+    mats = {}
+    for si, s in enumerate(segments):
         tau = s.t1 - s.t0
         if tau <= 0:
             continue
-        m = int(max(8, np.ceil(tau * rho / 0.05)))
+        if s.mode not in mats:
+            mats[s.mode] = _mode_matrices(flow, s.mode, n)
+        M, b = mats[s.mode]
+        m = int(max(8, np.ceil(tau * rho / 0.1)))
         ts = np.linspace(0.0, tau, m + 1)
         X = np.asarray(flow.flow(s.mode, s.x0, ts))
-        Y = X @ rs.C
-        # refine interior extrema with a parabola through three exact samples
-        smax, smin = _parabolic_extrema(X)
-        xmax = np.maximum(xmax, smax)
-        xmin = np.minimum(xmin, smin)
-        omax, omin = _parabolic_extrema(Y[:, None])
-        ymax = max(ymax, float(omax[0]))
-        ymin = min(ymin, float(omin[0]))
-        # Gauss-Legendre on sub-intervals of ~1 rad of the fastest mode
-        k = int(max(1, np.ceil(tau * rho / 1.0)))
-        edges = np.linspace(0.0, tau, k + 1)
-        tq = (0.5 * (edges[1:] - edges[:-1])[:, None] * (gl_x[None, :] + 1.0)
-              + edges[:-1, None]).ravel()
-        wq = (0.5 * (edges[1:] - edges[:-1])[:, None] * gl_w[None, :]).ravel()
-        Xq = np.asarray(flow.flow(s.mode, s.x0, tq))
-        integral += wq @ Xq
+        V = X @ rows.T
+        imax = np.argmax(V, axis=0)
+        imin = np.argmin(V, axis=0)
+        for j in range(n + 1):
+            if V[imax[j], j] > best_max[j]:
+                best_max[j] = V[imax[j], j]
+                arg_max[j] = (si, imax[j], ts, X)
+            if V[imin[j], j] < best_min[j]:
+                best_min[j] = V[imin[j], j]
+                arg_min[j] = (si, imin[j], ts, X)
+        # exact time integral of the state over the segment
+        Ma = np.zeros((n + 1, n + 1))
+        Ma[:n, :n] = M
+        Ma[:n, n] = b
+        Z = np.zeros((2 * n + 2, 2 * n + 2))
+        Z[:n + 1, :n + 1] = Ma
+        Z[:n + 1, n + 1:] = np.eye(n + 1)
+        Ez = sla.expm(Z * tau)
+        integral += (Ez[:n + 1, n + 1:] @ np.append(s.x0, 1.0))[:n]
+    # refine the global extremes where they are interior stationary points
+    for j in range(n + 1):
+        row = rows[j]
+        for arg, sign, store in ((arg_max[j], 1.0, best_max), (arg_min[j], -1.0, best_min)):
+            if arg is None:
+                continue
+            si, k, ts, X = arg
+            s = segments[si]
+            M, b = mats[s.mode]
+            drow = row @ M
+            dconst = float(row @ b)
+            der = X @ drow + dconst
+            for a in (k - 1, k):
+                if 0 <= a < len(ts) - 1 and np.sign(der[a]) != np.sign(der[a + 1]) \
+                        and der[a] != 0 and der[a + 1] != 0:
+                    _, xs = _refine_stationary(M, b, X[a], ts[a + 1] - ts[a], drow, dconst,
+                                               X[a + 1])
+                    v = float(row @ xs)
+                    if sign * v > sign * store[j]:
+                        store[j] = v
     mean = integral / T
-    return dict(period_s=T, sliding_percent=100.0 * slide / T, state_max=xmax, state_min=xmin,
-                state_mean=mean, output_max=ymax, output_min=ymin,
-                output_mean=float(rs.C @ mean))
-
-
-def _parabolic_extrema(X):
-    """Column-wise (max, min) candidates of sampled smooth curves, parabola-refined."""
-    mx = [X.max(axis=0)]
-    mn = [X.min(axis=0)]
-    if X.shape[0] >= 3:
-        a, b, c = X[:-2], X[1:-1], X[2:]
-        den = a - 2 * b + c
-        with np.errstate(all="ignore"):
-            off = 0.5 * (a - c) / den
-            val = b - 0.25 * (a - c) * off
-        interior = np.isfinite(val) & (np.abs(off) <= 1.0)
-        peak = interior & (b >= a) & (b >= c)
-        trough = interior & (b <= a) & (b <= c)
-        mx.append(np.where(peak, val, -np.inf).max(axis=0))
-        mn.append(np.where(trough, val, np.inf).min(axis=0))
-    return np.max(mx, axis=0), np.min(mn, axis=0)
+    return dict(period_s=T, sliding_percent=100.0 * slide / T, state_max=best_max[:n],
+                state_min=best_min[:n], state_mean=mean, output_max=float(best_max[n]),
+                output_min=float(best_min[n]), output_mean=float(rs.C @ mean))
 
 
 def _build(flow, rs, x, level, symmetric, J, segs, it, res):
@@ -335,21 +357,36 @@ def find_periodic_orbit(rs: RelaySystem, x_seed, period_guess_s, settle_periods=
         raise _OrbitFailure(f"the seed trajectory ended: {segs[-1].end}")
     x_end = segs[-1].x1
     # level: halfway up the positive excursion of y over the last period
-    tail = [s for s in segs if s.t1 > settle_periods * T - T]
-    ys = np.concatenate([np.asarray(flow.flow(s.mode, s.x0, np.linspace(0, s.t1 - s.t0, 16)))
-                         @ rs.C for s in tail])
-    ymax = float(np.max(ys))
-    if not ymax > 0:
-        raise _OrbitFailure("the seed trajectory has no positive excursion of y")
-    level = 0.5 * ymax
+    level = _level_from_run(flow, rs, segs, (settle_periods - 1) * T)
     first = _run_to_section(flow, x_end, _section(rs.C, level, +1), 4 * T)
     x = first[-1].x1
     x, J, segs, it, res = _newton(flow, rs, x, level, symmetric, 4 * T, max_iter)
     return _build(flow, rs, x, level, symmetric, J, segs, it, res)
 
 
-def _settle_asymmetric(rs, orbit: PeriodicOrbit, max_periods=200):
-    """Follow the unstable direction of ``orbit`` to a nearby stable orbit."""
+def _level_from_run(flow, rs, segs, t_from):
+    """Half the largest ``y`` reached after ``t_from`` (for the section ``C x = level``)."""
+    ymax = -np.inf
+    for s in segs:
+        if s.t1 <= t_from:
+            continue
+        ts = np.linspace(0.0, s.t1 - s.t0, 12)
+        ymax = max(ymax, float(np.max(np.asarray(flow.flow(s.mode, s.x0, ts)) @ rs.C)))
+    if not ymax > 0:
+        raise _OrbitFailure("the trajectory has no positive excursion of y")
+    return 0.5 * ymax
+
+
+def _settle_asymmetric(rs, orbit: PeriodicOrbit, chunk_periods=40, max_periods=800):
+    """Follow the unstable direction of ``orbit`` to a nearby stable orbit.
+
+    The symmetric orbit is perturbed along the dominant eigenvector of its full-period
+    Jacobian, and the exact Filippov flow is run in chunks of ``chunk_periods``
+    periods until the full-period map has nearly converged: it moves the state by less
+    than 1e-4 of the orbit size.  A weak instability (multiplier 1.06 in case 3) needs
+    ~100 periods just to leave the symmetric orbit.  Newton on the full-period map then
+    converges from there.
+    """
     from .filippov import FilippovFlow
 
     flow = FilippovFlow(rs)
@@ -360,19 +397,21 @@ def _settle_asymmetric(rs, orbit: PeriodicOrbit, max_periods=200):
     i = int(np.argmax(np.abs(ev)))
     v = np.real(V[:, i])
     v = v - rs.C * (rs.C @ v) / (rs.C @ rs.C)
-    scale = max(np.max(np.abs(orbit.x_section)), 1e-300)
     if np.max(np.abs(v)) == 0:
         raise _OrbitFailure("no unstable direction to follow")
-    x = orbit.x_section + 1e-3 * scale * v / np.max(np.abs(v))
-    prev = None
-    for k in range(max_periods):
-        try:
-            Px, Jf, segs = _map(flow, rs, x, level, False, 4 * T)
-        except _OrbitFailure:
-            raise
-        if prev is not None and np.max(np.abs(Px - x)) < 1e-6 * scale:
+    scale = max(np.max(np.abs(orbit.x_section)), 1e-300)
+    x = orbit.x_section + 1e-2 * scale * v / np.max(np.abs(v))
+    done = 0
+    while True:
+        segs = flow.advance(x, flow.initial_mode(x), chunk_periods * T)
+        done += chunk_periods
+        if segs[-1].end in ("diverged", "zeno"):
+            raise _OrbitFailure(f"the perturbed trajectory ended: {segs[-1].end}")
+        level = _level_from_run(flow, rs, segs, (chunk_periods - 2) * T)
+        x = _run_to_section(flow, segs[-1].x1, _section(rs.C, level, +1), 4 * T)[-1].x1
+        Px, _, _ = _map(flow, rs, x, level, False, 4 * T)
+        if np.max(np.abs(Px - x)) < 1e-4 * scale or done >= max_periods:
             break
-        prev = x
         x = Px
     x, J, segs, it, res = _newton(flow, rs, x, level, False, 4 * T)
     return _build(flow, rs, x, level, False, J, segs, it, res)
@@ -405,9 +444,11 @@ def attach_sliding_orbits(lc, settle_periods=4):
         lc.notes.append(f"asymmetric orbit: {exc}")
         return lc
     if other.orbitally_stable:
-        # iteration may have returned to a symmetric orbit; say what it is
-        other.symmetric = bool(np.allclose(other.state_mean, 0, atol=1e-9 * max(
-            np.max(np.abs(other.state_max)), 1e-300)) and other.symmetric)
+        # the flow may have come back to a symmetric orbit: say which it is
+        size = max(np.max(np.abs(other.state_max)), 1e-300)
+        other.symmetric = bool(np.allclose(other.state_max, -other.state_min, rtol=0,
+                                           atol=1e-7 * size)
+                               and np.allclose(other.state_mean, 0, atol=1e-7 * size))
         lc.sliding_orbit = other
     else:
         lc.notes.append("no stable orbit found near the unstable symmetric sliding orbit")
