@@ -146,13 +146,13 @@ def run(args):
     from ..relay.locus import tsypkin_locus
 
     harmonics = parse_harmonics(args.harmonics)
-    band = resolve_band(args)
     points = _parse_points(args.points)
     if not args.output and not args.json:
         raise ValueError("nothing to do: give -o FILE.png and/or --json")
     if args.output and not str(args.output).lower().endswith(".png"):
         raise ValueError(f"-o must name a .png file, got {args.output!r}")
     choice = resolve_system(args)
+    band = resolve_band(args, choice)
     rs = choice.system
     crossings = limit_cycles(rs, band, harmonics=harmonics)
     markers = predicted_markers(rs, band, harmonics)
