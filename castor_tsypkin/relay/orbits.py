@@ -377,15 +377,16 @@ def _level_from_run(flow, rs, segs, t_from):
     return 0.5 * ymax
 
 
-def _settle_asymmetric(rs, orbit: PeriodicOrbit, chunk_periods=40, max_periods=800):
+def _settle_asymmetric(rs, orbit: PeriodicOrbit, chunk_periods=8, max_periods=160):
     """Follow the unstable direction of ``orbit`` to a nearby stable orbit.
 
     The symmetric orbit is perturbed along the dominant eigenvector of its full-period
-    Jacobian, and the exact Filippov flow is run in chunks of ``chunk_periods``
-    periods until the full-period map has nearly converged: it moves the state by less
-    than 1e-4 of the orbit size.  A weak instability (multiplier 1.06 in case 3) needs
-    ~100 periods just to leave the symmetric orbit.  Newton on the full-period map then
-    converges from there.
+    Jacobian, by 10 % of the orbit size, and the exact Filippov flow is run in chunks of
+    ``chunk_periods`` periods.  After each chunk we try Newton on the full-period map,
+    once one period moves the state by less than 3 % of the orbit size.  We accept
+    the result if Newton converges to an orbit other than the symmetric one.
+    Otherwise the run goes on, up to ``max_periods``.  A weak instability (multiplier
+    1.06 in case 3) needs many periods to leave the symmetric orbit.
     """
     from .filippov import FilippovFlow
 
@@ -400,9 +401,10 @@ def _settle_asymmetric(rs, orbit: PeriodicOrbit, chunk_periods=40, max_periods=8
     if np.max(np.abs(v)) == 0:
         raise _OrbitFailure("no unstable direction to follow")
     scale = max(np.max(np.abs(orbit.x_section)), 1e-300)
-    x = orbit.x_section + 1e-2 * scale * v / np.max(np.abs(v))
+    x = orbit.x_section + 0.1 * scale * v / np.max(np.abs(v))
+    sym = orbit.x_section
     done = 0
-    while True:
+    while done < max_periods:
         segs = flow.advance(x, flow.initial_mode(x), chunk_periods * T)
         done += chunk_periods
         if segs[-1].end in ("diverged", "zeno"):
@@ -410,14 +412,22 @@ def _settle_asymmetric(rs, orbit: PeriodicOrbit, chunk_periods=40, max_periods=8
         level = _level_from_run(flow, rs, segs, (chunk_periods - 2) * T)
         x = _run_to_section(flow, segs[-1].x1, _section(rs.C, level, +1), 4 * T)[-1].x1
         Px, _, _ = _map(flow, rs, x, level, False, 4 * T)
-        if np.max(np.abs(Px - x)) < 1e-4 * scale or done >= max_periods:
-            break
+        if np.max(np.abs(Px - x)) < 3e-2 * scale:
+            try:
+                xn, J, segs_n, it, res = _newton(flow, rs, x, level, False, 4 * T)
+            except _OrbitFailure:
+                xn = None
+            if xn is not None:
+                cand = _build(flow, rs, xn, level, False, J, segs_n, it, res)
+                same = (abs(cand.period_s - orbit.period_s) < 1e-6 * orbit.period_s
+                        and abs(cand.state_mean @ cand.state_mean) < 1e-12 * scale ** 2)
+                if not same:
+                    return cand
         x = Px
-    x, J, segs, it, res = _newton(flow, rs, x, level, False, 4 * T)
-    return _build(flow, rs, x, level, False, J, segs, it, res)
+    raise _OrbitFailure(f"no other orbit reached within {max_periods} periods")
 
 
-def attach_sliding_orbits(lc, settle_periods=4):
+def attach_sliding_orbits(lc, settle_periods=2):
     """Fill ``lc.sliding_orbit`` / ``lc.unstable_sliding_orbit`` where needed.
 
     Done only when the symmetric Tsypkin cycle is invalid (not simple, wrong switch
