@@ -27,7 +27,8 @@ def castor_system(k=1e5, alpha_deg=25.0, s=0.05, v=20.0, mu=1.0, R=1250.0, h=0.0
     A = [[0, 1, 0, 0], [b, 0, a, 0], [0, 0, 0, 1], [m, 0, l, 0]]
     u = -np.array([0, c, 0, n])
     q = [1, tp / v, 0, -1 / v]
-    return RelaySystem(A, u, q, name="castor", divergence_limit=1.0, divergence_state=0)
+    return RelaySystem(A, u, q, name="castor", divergence_limit=1.0, divergence_state=0,
+                       state_names=("theta", "theta_dot", "delta", "delta_dot"))
 
 
 CASE5 = castor_system()
@@ -195,3 +196,144 @@ def test_double_crossing_inside_one_step():
     segs = F.advance(x0, 1, 1.0, max_events=1)
     assert segs[0].end == "switch"
     assert np.isclose(segs[0].t1, tm - np.arccos(d / R), rtol=1e-12, atol=1e-14)
+
+
+def _steady_of_regularised(sysm, x_start, eps_reg):
+    """Steady theta amplitude [deg], frequency [Hz] and mean [deg] of the smooth model
+    x' = A x - B d tanh(C x / eps_reg), integrated with Radau (stiff, analytic Jacobian)."""
+    from scipy.integrate import solve_ivp
+
+    A, B, C = sysm.A, sysm.B, sysm.C
+
+    def f(t, x):
+        return A @ x - B * np.tanh((C @ x) / eps_reg)
+
+    def jac(t, x):
+        return A - np.outer(B, C) * (1 - np.tanh((C @ x) / eps_reg) ** 2) / eps_reg
+
+    sol = solve_ivp(f, (0, 1.2), x_start, method="Radau", jac=jac, rtol=1e-10, atol=1e-13,
+                    dense_output=True)
+    assert sol.success
+    ts = np.linspace(0.4, 1.2, 400001)          # after the 0.4 s transient
+    th = sol.sol(ts)[0]
+    m = np.median(th)
+    z = np.nonzero((th[:-1] < m) & (th[1:] >= m))[0]
+    tz = ts[z] + (m - th[z]) / (th[z + 1] - th[z]) * (ts[1] - ts[0])
+    sel = (ts >= tz[0]) & (ts <= tz[-1])           # whole periods for the mean
+    mean = np.trapezoid(th[sel], ts[sel]) / (tz[-1] - tz[0])
+    return (np.degrees(0.5 * (th.max() - th.min())), (len(tz) - 1) / (tz[-1] - tz[0]),
+            np.degrees(mean))
+
+
+def test_regularised_tanh_converges_to_filippov_case5():
+    from castor_tsypkin.relay.filippov import simulate
+
+    res = simulate(CASE5, SMALL, 10.0)
+    st = res.steady
+    assert st.periodic and st.sliding_percent > 10      # a sliding, asymmetric orbit
+    x_end = res.segments[-1].x1
+    vals = np.array([_steady_of_regularised(CASE5, x_end, e) for e in (1e-3, 3e-4, 1e-4)])
+    ours = np.array([st.amplitude_deg, st.frequency_hz, st.mean_deg])
+    err = np.abs(vals - ours)
+    # amplitude and mean converge at the first-order rate O(eps_reg) (observed error
+    # ratios 3-4 per 3.33x step of eps_reg, e.g. amplitude 0.050, 0.012, 0.0036 deg):
+    # each step must shrink the error at least 2x, i.e. the smooth model converges to
+    # OUR value and not to another one
+    for col in (0, 2):
+        assert err[1, col] < err[0, col] / 2 and err[2, col] < err[1, col] / 2
+    # with O(eps) the error left at eps = 1e-4 is ~1e-4 x (error at 1e-3)/1e-3 ~ 0.1 %
+    # of the amplitude and ~4 % of the (small) mean: assert those bounds
+    assert err[2, 0] < 2e-3 * ours[0]
+    assert err[2, 2] < 0.05 * abs(ours[2])
+    # the frequency converges faster (2e-3, 5e-5, 6e-5 relative): 1e-4 relative
+    assert err[2, 1] < 1e-4 * ours[1]
+
+
+def _ivp_relay(sysm, x0, t_end, n_events, r0=None):
+    """Reference bang-bang run with solve_ivp DOP853 (rtol 1e-10), restarting at events."""
+    from scipy.integrate import solve_ivp
+
+    A, B, C, d = sysm.A, sysm.B, sysm.C, sysm.relay_height
+    t, x = 0.0, np.array(x0, float)
+    r = r0 if r0 is not None else (1 if C @ x > 0 else -1)
+    times = []
+    while len(times) < n_events and t < t_end:
+        ev = lambda tt, xx: C @ xx
+        ev.terminal = True
+        ev.direction = -r
+        sol = solve_ivp(lambda tt, xx: A @ xx - r * d * B, (t, t_end), x, method="DOP853",
+                        rtol=1e-10, atol=1e-14, events=ev, max_step=1e-3)
+        if not sol.t_events[0].size:
+            break
+        t = float(sol.t_events[0][0])
+        x = sol.y_events[0][0]
+        times.append(t)
+        r = -r
+    return np.array(times)
+
+
+def test_bang_bang_against_dop853():
+    # relative degree 2 (C B = 0): a pure bang-bang limit cycle, no sliding possible
+    sysm = tf_relay_system([1, 2], [1, 1.5, 5, 2])
+    F = FilippovFlow(sysm)
+    assert not F.can_slide
+    x0 = [0.3, 0.0, 0.0]
+    segs = F.advance(x0, F.initial_mode(x0), 20.0, max_events=20)
+    ours = np.array([s.t1 for s in segs if s.end == "switch"])
+    ref = _ivp_relay(sysm, x0, 20.0, 20)
+    assert ours.size == ref.size == 20
+    # DOP853 at rtol 1e-10 locates events to ~1e-10 relative; over 20 events of a
+    # stable cycle the errors do not grow: 1e-8 s is a safe bound for a 0.5-1 s spacing
+    assert np.max(np.abs(ours - ref)) < 1e-8
+
+
+def test_castor_bang_bang_stretch_against_dop853():
+    # case 5 from the Fig. 7 start: after its first exit from sliding (t = 0.066 s) it
+    # switches twice in pure bang-bang before it slides again
+    F = FilippovFlow(CASE5)
+    x0 = np.array([0.2, 0.0, 0.01, 0.0])
+    segs = F.advance(x0, F.initial_mode(x0), 2.0)
+    i0 = next(i for i, s in enumerate(segs) if s.end == "exit_sliding") + 1
+    i1 = next(i for i, s in enumerate(segs) if i > i0 and s.end == "enter_sliding")
+    stretch = segs[i0:i1]
+    assert all(s.end == "switch" for s in stretch) and len(stretch) >= 2
+    ours = np.array([s.t1 for s in stretch]) - segs[i0].t0
+    ref = _ivp_relay(CASE5, segs[i0].x0, 2.0, ours.size, r0=segs[i0].mode)
+    # same bound as above: the events are 30-60 ms apart; DOP853's event error ~1e-11 s
+    assert np.max(np.abs(ours - ref)) < 1e-9
+
+
+def test_simulate_api_and_validation():
+    from castor_tsypkin.castor import paper_case
+    from castor_tsypkin.relay.filippov import simulate
+
+    r = simulate(paper_case(5), "small", 3.0)
+    assert r.status == "ok" and r.case == 5 and r.t[0] == 0 and np.isclose(r.t[-1], 3.0)
+    assert np.all(np.diff(r.t) >= 0)
+    ev_t = np.array([e[0] for e in r.events])
+    assert np.all(np.isin(ev_t, r.t))                  # every event time is sampled
+    # samples are exact flows: compare one sample with an independent expm
+    i = len(r.t) // 2
+    seg = next(s for s in r.segments if s.t0 <= r.t[i] <= s.t1)
+    Fm = (CASE5.A - np.outer(CASE5.B, CASE5.C) @ CASE5.A / (CASE5.C @ CASE5.B)
+          if seg.mode == 0 else None)
+    if seg.mode == 0:
+        ref = expm(Fm * (r.t[i] - seg.t0)) @ seg.x0
+    else:
+        M = np.zeros((5, 5))
+        M[:4, :4] = CASE5.A
+        M[:4, 4] = -seg.mode * CASE5.B
+        ref = (expm(M * (r.t[i] - seg.t0)) @ np.append(seg.x0, 1))[:4]
+    assert np.allclose(r.x[i], ref, rtol=1e-10, atol=1e-12)
+    assert "case 5" in str(r)
+    r18 = simulate(paper_case(18), "paper", 5.0)
+    assert r18.status == "diverged" and r18.steady is None and r18.status_time < 5
+    assert np.max(np.abs(r18.x[:, 0])) <= 1.0 + 1e-9        # never 1e16 degrees
+    with pytest.raises(ValueError, match="duration"):
+        simulate(paper_case(5), "small", -1.0)
+    with pytest.raises(ValueError, match="initial"):
+        simulate(paper_case(5), [1, 2, 3])
+    with pytest.raises(ValueError, match="initial"):
+        simulate(paper_case(5), [1, 2, "x", 0])
+    with pytest.raises(ValueError, match="paper"):
+        simulate(tf_relay_system([1], [1, 1, 1]), "paper")
