@@ -76,6 +76,26 @@ class _Propagator:
         if self.modal:
             self.lam, self.V, self.Vinv = lam, V, np.linalg.inv(V)
 
+    def local(self, x0, b):
+        """Cheap exact ``s -> x(s)`` from ``x0`` for repeated scalar evaluation."""
+        if not self.modal:
+            return lambda s: self.affine(x0, b, float(s))
+        lam, V = self.lam, self.V
+        c0 = self.Vinv @ x0
+        cb = self.Vinv @ b
+        small = np.abs(lam) < 1e-300
+
+        def x_of(s):
+            z = lam * s
+            ez = np.exp(z)
+            with np.errstate(all="ignore"):
+                phi = np.expm1(z) / z
+            phi = np.where(np.abs(z) < 1e-8, 1.0 + 0.5 * z, phi) if np.any(
+                small | (np.abs(z) < 1e-8)) else phi
+            return (V @ (ez * c0 + s * phi * cb)).real
+
+        return x_of
+
     def affine(self, x0, b, t):
         if self.modal and np.ndim(t) == 0:
             z = self.lam * float(t)
@@ -153,14 +173,15 @@ def _refine_stationary(A, b, xk, dt, drow, dconst, x_hi=None):
     """
     d2row = drow @ A
     d2c = float(drow @ b)
+    x_of = _propagator(A).local(xk, b)
     lo, hi = 0.0, dt
     f_lo = float(drow @ xk) + dconst
     if x_hi is None:
-        x_hi = affine_flow(A, b, xk, dt)
+        x_hi = x_of(dt)
     f_hi = float(drow @ x_hi) + dconst
     s = lo - f_lo * (hi - lo) / (f_hi - f_lo) if f_hi != f_lo else 0.5 * dt
     for _ in range(30):
-        x = affine_flow(A, b, xk, s)
+        x = x_of(s)
         f1 = float(drow @ x) + dconst
         if f1 == 0.0:
             return s, x
@@ -174,9 +195,9 @@ def _refine_stationary(A, b, xk, dt, drow, dconst, x_hi=None):
         if not (lo < s_new < hi):
             s_new = 0.5 * (lo + hi)
         if abs(s_new - s) <= 1e-14 * dt:
-            return s_new, affine_flow(A, b, xk, s_new)
+            return s_new, x_of(s_new)
         s = s_new
-    return s, affine_flow(A, b, xk, s)
+    return s, x_of(s)
 
 
 @dataclass(frozen=True)
@@ -360,7 +381,7 @@ class LimitCycle:
     amplitude_output : float
         ``max |y|`` over the period (relay input; ``sigma`` for the castor).
     state_amplitudes : ndarray
-        ``max |x_i|`` over the period for every state.
+        ``max |x_i|`` over the period for every state (computed on first use, exact).
     simple : bool
         The relay input keeps its sign inside each half period.
     first_sign_change_s : float or None
@@ -384,14 +405,14 @@ class LimitCycle:
     crossing: LocusCrossing
     x0: np.ndarray
     amplitude_output: float
-    state_amplitudes: np.ndarray
-    simple: bool
-    first_sign_change_s: float | None
-    switch_direction_ok: bool
-    sliding_at_switch: bool
-    switch_margin: float
-    multipliers: np.ndarray | None
-    orbitally_stable: bool | None
+    _amplitude_source: object = field(repr=False)
+    simple: bool = False
+    first_sign_change_s: float | None = None
+    switch_direction_ok: bool = False
+    sliding_at_switch: bool = False
+    switch_margin: float = float("nan")
+    multipliers: np.ndarray | None = None
+    orbitally_stable: bool | None = None
     sliding_orbit: object | None = None
     unstable_sliding_orbit: object | None = None
     notes: list = field(default_factory=list)
@@ -432,9 +453,27 @@ class LimitCycle:
         """Simple, right switch direction and no sliding: the symmetric cycle exists."""
         return bool(self.simple and self.switch_direction_ok and not self.sliding_at_switch)
 
+    def _amplitude(self, i):
+        cache = self.__dict__.setdefault("_amp_cache", {})
+        if i not in cache:
+            src = self._amplitude_source
+            if isinstance(src, np.ndarray):          # harmonic sums: precomputed
+                cache[i] = float(src[i])
+            else:                                     # exact: refine on the samples
+                rs = self.system
+                ts, X, w = src
+                cache[i] = _extreme_abs(rs, ts, X, w, np.eye(rs.n_states)[i], rs.A[i],
+                                        w * rs.B[i])
+        return cache[i]
+
     def state_amplitude(self, name):
-        """``max |x_name|`` over the period."""
-        return float(self.state_amplitudes[list(self.system.state_names).index(name)])
+        """``max |x_name|`` over the period (exact for the exact locus)."""
+        return self._amplitude(list(self.system.state_names).index(name))
+
+    @property
+    def state_amplitudes(self):
+        """``max |x_i|`` over the period for every state."""
+        return np.array([self._amplitude(i) for i in range(self.system.n_states)])
 
     def waveforms(self, n_points=401, method=None):
         """Waveforms over one period.
@@ -484,9 +523,7 @@ def build_limit_cycle(rs: RelaySystem, crossing: LocusCrossing) -> LimitCycle:
         ts, X = _half_period_samples(rs, x0, h, steps)
         w = -d
         first = _dips(rs, ts, X, w, -eps, +1.0)
-        amps = np.array([
-            _extreme_abs(rs, ts, X, w, np.eye(rs.n_states)[i], rs.A[i], w * rs.B[i])
-            for i in range(rs.n_states)])
+        amps = (ts, X, w)
         amp_y = _extreme_abs(rs, ts, X, w, rs.C, rs.CA, w * rs.CB)
     else:
         # the paper's method: everything from the harmonic sums with the locus' N
@@ -515,7 +552,7 @@ def build_limit_cycle(rs: RelaySystem, crossing: LocusCrossing) -> LimitCycle:
         stable = bool(np.all(multipliers < 1.0))
     return LimitCycle(
         system=rs, crossing=crossing, x0=x0, amplitude_output=float(amp_y),
-        state_amplitudes=np.asarray(amps, float), simple=bool(simple),
+        _amplitude_source=amps, simple=bool(simple),
         first_sign_change_s=first, switch_direction_ok=bool(direction_ok),
         sliding_at_switch=sliding, switch_margin=margin, multipliers=multipliers,
         orbitally_stable=stable)
