@@ -251,3 +251,26 @@ def test_predict_cli_bad_input(run_cli, argv):
     assert status == 2
     lines = [ln for ln in err.splitlines() if ln.strip()]
     assert len(lines) == 1 and "Traceback" not in err and "error" in lines[0]
+
+
+def test_cycle_and_prediction_plots_return_artists(tmp_path):
+    pred = predict(paper_case(5), sliding_orbits=False)
+    art = pred.plot()
+    assert art["crossings"] is not None and art["ax"].get_xlabel()
+    lc = pred.limit_cycles[-1]
+    out = lc.plot(compare_harmonics=3)
+    # exact theta and its N = 3 harmonic sum, on a time axis in ms
+    assert len(out["lines"]) == 2 and "ms" in out["ax"].get_xlabel()
+    y_exact = out["lines"][0].get_ydata()
+    assert np.max(np.abs(y_exact)) == pytest.approx(np.degrees(lc.state_amplitude("theta")),
+                                                     rel=1e-3)  # 801 samples vs refined max
+    out["figure"].savefig(tmp_path / "cycle.png")
+    assert (tmp_path / "cycle.png").stat().st_size > 10_000
+
+
+def test_prediction_report_is_readable():
+    text = str(predict(paper_case(5)))
+    lines = text.splitlines()
+    assert lines[0].startswith("Prediction for case 5") and "8 limit cycle" in lines[0]
+    assert any("8.7475" in ln and "sliding" in ln for ln in lines)
+    assert "asymmetric" in text  # the settled orbit of the wobble cycle is asymmetric
