@@ -207,6 +207,45 @@ def _expm(M):
     return R
 
 
+def _poly_state(V, u):
+    """``sum_j V_j u^j``: the state at ``u`` of a step from its Taylor terms."""
+    w = np.empty(V.shape[0])
+    w[0] = 1.0
+    if V.shape[0] > 1:
+        w[1:] = u
+        np.cumprod(w[1:], out=w[1:])
+    return w @ V
+
+
+def _taylor_stack(Mh, max_terms=40):
+    """Taylor terms ``(Mh)^j / j!`` as a stack, computed in a balanced basis.
+
+    The powers are formed from the diagonally balanced matrix ``D^-1 Mh D`` (whose norm
+    is ~``rho dt`` even when ``Mh`` is far from normal, e.g. 0.3 against 34 for the
+    castor) and scaled back, so rounding errors stay relative to each state's natural
+    size; the series is cut when two consecutive balanced terms fall below 1e-18.
+    Returns ``None`` if the balanced norm exceeds 2 (then Krylov/expm is used).
+    """
+    from scipy.linalg import matrix_balance
+
+    Bm, (sc, _) = matrix_balance(Mh, permute=False, separate=True)
+    if np.linalg.norm(Bm, 1) > 2.0:
+        return None
+    n1 = Mh.shape[0]
+    terms = [np.eye(n1)]
+    small = 0
+    for j in range(1, max_terms):
+        terms.append(terms[-1] @ Bm / j)
+        if np.linalg.norm(terms[-1], 1) < 1e-18:
+            small += 1
+            if small >= 2:
+                break
+        else:
+            small = 0
+    T = np.array(terms)
+    return T * (sc[None, :, None] / sc[None, None, :])
+
+
 class _Mode:
     """Precomputed data of one mode: ``x' = M x + b``, augmented exponentials."""
 
@@ -218,13 +257,14 @@ class _Mode:
         aug[:n, :n] = M
         aug[:n, n] = b
         self.aug = aug
-        step = _expm(aug * dt)
+        # each power from its own exponential (no error growth along the block)
         stack = np.empty((K + 1, n + 1, n + 1))
         stack[0] = np.eye(n + 1)
         for j in range(1, K + 1):
-            stack[j] = step @ stack[j - 1]
+            stack[j] = _expm(aug * (j * dt))
         self.stack = stack
         self._cache = {}
+        self.taylor = _taylor_stack(aug * dt)
 
     def phi(self, t):
         """Augmented exponential ``expm(aug t)``."""
@@ -258,7 +298,7 @@ class FilippovFlow:
         Grid step [s] used to bracket events.  Default ``0.2 / rho``, ``rho`` the largest
         eigenvalue modulus of the mode matrices (see the module docstring for why no
         crossing is missed); for a nilpotent ``A`` the Frobenius norm replaces ``rho``.
-    block_steps : int, default 16
+    block_steps : int, default 32
         Grid steps evaluated per batched product.
     divergence_limit : float, optional
         Bound on ``|x[divergence_state]|`` (or ``|y|``); default the system's own
@@ -279,7 +319,7 @@ class FilippovFlow:
         ``(I - B C / (C B)) A`` (only meaningful when ``can_slide``).
     """
 
-    def __init__(self, system, *, dt=None, block_steps=16, divergence_limit=None,
+    def __init__(self, system, *, dt=None, block_steps=32, divergence_limit=None,
                  max_switches=200, zeno_window_s=None):
         sysm = as_relay_system(system)
         self.system = sysm
@@ -397,7 +437,27 @@ class FilippovFlow:
 
     # ------------------------------------------------------------------ guards
     def _guards(self, mode, section, limit):
-        """Affine guards of ``mode``: rows ``(c, k)``, kinds, priorities, must-be-positive."""
+        """Affine guards of ``mode``: rows ``(c, k)``, kinds, priorities, must-be-positive.
+
+        Cached per ``(mode, section, limit)``; also returns the indices of the divergence
+        guards and the mask of the section guards.
+        """
+        key = (mode, id(section), limit)
+        cache = self.__dict__.setdefault("_guard_cache", {})
+        hit = cache.get(key)
+        if hit is not None and hit[0] is section:
+            return hit[1]
+        out = self._build_guards(mode, section, limit)
+        kinds = out[4]
+        div = np.array([i for i, kd_ in enumerate(kinds) if kd_ == "diverged"])
+        secmask = np.array([kd_ == "section" for kd_ in kinds])
+        out = out + (div, secmask)
+        if len(cache) > 64:
+            cache.clear()
+        cache[key] = (section, out)
+        return out
+
+    def _build_guards(self, mode, section, limit):
         C = self.system.C
         n = self.n
         rows, ks, kinds, prio, pos = [], [], [], [], []
@@ -555,6 +615,12 @@ class FilippovFlow:
             return None
         return V
 
+    def _step_taylor(self, md, xa, h):
+        """Taylor terms of the flow over a step of length ``h`` from ``xa`` (or None)."""
+        if md.taylor is not None and abs(h - self.dt) <= 1e-12 * self.dt:
+            return md.taylor @ xa
+        return self._krylov(md, xa, h)
+
     def _local_state(self, md, xa, s):
         """Augmented state at local time ``s`` (Taylor terms, ``expm`` fallback)."""
         if s == 0:
@@ -565,16 +631,24 @@ class FilippovFlow:
                 return V.sum(axis=0)
         return md.phi(s) @ xa
 
-    def _start_points(self, md, x, G0, scale, guards_rows, guards_k, Gd, kd):
-        """For guards on their surface at the segment start, the shifted left points."""
+    def _start_points(self, md, x, G0, scale, guards_rows, guards_k, Gd, kd, h0):
+        """For guards on their surface at the segment start, the shifted left points.
+
+        Returns ``({guard: (tau0, x(tau0), g, g')}, V0)`` with ``V0`` the Taylor terms of
+        the first step (length ``h0``), reused by the root search of that step.
+        """
         out = {}
         on = np.nonzero(np.abs(G0) <= _SURFACE_RTOL * scale)[0]
         if on.size == 0:
-            return out
+            return out, None
         xa = np.append(x, 1.0)
+        V0 = self._step_taylor(md, xa, h0)
         for lev in _TAU0_LEVELS:
             tau0 = lev * self.dt
-            xs = self._local_state(md, xa, tau0)[:self.n]
+            if V0 is not None and tau0 <= h0:
+                xs = _poly_state(V0, tau0 / h0)[:self.n]
+            else:
+                xs = self._local_state(md, xa, tau0)[:self.n]
             g = guards_rows[on] @ xs + guards_k[on]
             sc = np.abs(guards_rows[on]).sum(axis=1) * np.max(np.abs(xs)) + np.abs(guards_k[on])
             good = np.abs(g) > _SURFACE_RTOL * sc
@@ -584,31 +658,28 @@ class FilippovFlow:
             on = on[~good]
             if on.size == 0:
                 break
-        return out
+        return out, V0
 
     def _segment(self, mode, x, t_start, t_end, section, limit, first):
         """Run ``mode`` from ``x`` at ``t_start``; returns (t1, x1, end, next_mode, sec)."""
         md = self._mode(mode)
         n = self.n
         dt = self.dt
-        G, k, Gd, kd, kinds, prio, pos = self._guards(mode, section, limit)
+        G, k, Gd, kd, kinds, prio, pos, div, secmask = self._guards(mode, section, limit)
         # size of the terms of each guard: |c|_1 |x|_inf + |k| (round-off reference)
         scale = np.abs(G).sum(axis=1) * np.max(np.abs(x)) + np.abs(k)
         G0 = G @ x + k
         # start checks
-        div = [i for i, kd_ in enumerate(kinds) if kd_ == "diverged"]
         if np.any(G0[div] < 0) or not np.all(np.isfinite(x)):
             return t_start, x, "diverged", None, False
-        start = self._start_points(md, x, G0, scale, G, k, Gd, kd)
-        if not first:
-            # a section surface at a later segment start: it coincided with the event
-            # that ended the previous segment, which the tie rule gave to that event
-            pass
-        for i, kind in enumerate(kinds):
-            if pos[i] and kind != "diverged" and i not in start and G0[i] < 0:
-                raise ValueError(
-                    f"mode {mode:+d} is inconsistent with the state: guard {kind} = "
-                    f"{G0[i]:.3g} < 0 (use initial_mode(x))")
+        start, V0 = self._start_points(md, x, G0, scale, G, k, Gd, kd, min(dt, t_end - t_start))
+        bad = pos & (G0 < 0)
+        if np.any(bad):
+            for i in np.nonzero(bad)[0]:
+                if kinds[i] != "diverged" and int(i) not in start:
+                    raise ValueError(
+                        f"mode {mode:+d} is inconsistent with the state: guard {kinds[i]} = "
+                        f"{G0[i]:.3g} < 0 (use initial_mode(x))")
         rem = t_end - t_start
         xa = np.append(x, 1.0)
         tau = 0.0
@@ -653,27 +724,22 @@ class FilippovFlow:
                 # sections need a crossing beyond round-off (sliding keeps y ~ 0)
                 tol = _SURFACE_RTOL * scale[None, :]
                 robust = np.maximum(np.abs(Gl), np.abs(Gr)) > tol
-                secmask = np.array([kd_ == "section" for kd_ in kinds])
                 cross &= robust | ~secmask[None, :]
             cand = np.nonzero(np.any(cross | dip, axis=1))[0]
             for j in cand:
                 a_tau = taus[j]
-                xa_j = Xg[j]
+                h = taus[j + 1] - a_tau
+                if j == 0 and tau == 0.0 and V0 is not None and abs(h - min(dt, rem)) <= 1e-15 * dt:
+                    V = V0
+                else:
+                    V = self._step_taylor(md, Xg[j], h)
                 found = []
                 for i in np.nonzero(cross[j] | dip[j])[0]:
-                    a = 0.0
-                    xa_left = xa_j
-                    if j == 0 and i in lefts:
-                        a = lefts[i][0] - a_tau
-                        xa_left = np.append(lefts[i][1], 1.0)
-                        base = a
-                    else:
-                        base = 0.0
-                    h = taus[j + 1] - a_tau - base
-                    r = self._root(md, xa_left, G[i], k[i], h, bool(cross[j, i]),
+                    u_lo = lefts[i][0] / h if (j == 0 and i in lefts) else 0.0
+                    r = self._root(V, md, Xg[j], h, G[i], k[i], u_lo, bool(cross[j, i]),
                                    _SURFACE_RTOL * scale[i] if kinds[i] == "section" else 0.0)
                     if r is not None:
-                        found.append((a_tau + base + r[0], prio[i], i, r[1]))
+                        found.append((a_tau + r[0], prio[i], i, r[1]))
                 if found:
                     tmin = min(f[0] for f in found)
                     ties = [f for f in found if f[0] <= tmin + _TIE_RTOL * dt]
@@ -683,22 +749,22 @@ class FilippovFlow:
             xa = Xg[-1]
             tau = taus[-1]
 
-    def _root(self, md, xa, c, k, h, crossing, tol):
-        """First zero of ``g(s) = c x(s) + k`` on ``[0, h]``.
+    def _root(self, V, md, xa, h, c, k, u_lo, crossing, tol):
+        """First zero of ``g(s) = c x(s) + k`` on ``[u_lo h, h]`` of a step from ``xa``.
 
         Returns ``(s, x_aug(s))``, or ``None`` when ``g`` stays ``>= -tol`` (a dip that
         does not reach the surface).  ``g`` is the exact flow written as its Taylor
-        polynomial in ``u = s/h`` (see :meth:`_krylov`), so each Brent iteration costs a
-        few flops; ``expm`` is used when the series is not safe.
+        polynomial in ``u = s/h`` (``V``, see :meth:`_step_taylor`), so each Brent
+        iteration costs a few flops; ``expm`` is used when ``V`` is ``None``.
         """
         n = self.n
-        V = self._krylov(md, xa, h)
         xtol = 1e-16 * self.dt / h
         if V is not None:
             a = V[:, :n] @ c
             a[0] += k
             a = a[::-1].copy()                     # highest power first
-            da = np.polyder(a)
+            da = np.polyder(a).tolist()
+            a = a.tolist()                         # python floats: fast Horner loops
 
             def g(u):
                 r = 0.0
@@ -713,9 +779,7 @@ class FilippovFlow:
                 return r
 
             def state(u):
-                w = np.ones(V.shape[0])
-                w[1:] = np.cumprod(np.full(V.shape[0] - 1, u))
-                return w @ V
+                return _poly_state(V, u)
         else:
             def state(u):
                 return md.phi(u * h) @ xa
@@ -728,15 +792,15 @@ class FilippovFlow:
                 return float(c @ (md.M @ xs + md.b))
 
         if crossing:
-            lo, hi = 0.0, 1.0
+            lo, hi = u_lo, 1.0
         else:
             try:
-                ue = brentq(gd, 0.0, 1.0, xtol=xtol, rtol=_RTOL_ROOT)
+                ue = brentq(gd, u_lo, 1.0, xtol=xtol, rtol=_RTOL_ROOT)
             except ValueError:
                 return None
             if not (g(ue) < -tol):
                 return None
-            lo, hi = 0.0, ue
+            lo, hi = u_lo, ue
         if g(lo) < 0:
             u = lo
         elif g(hi) >= 0:        # grid and local evaluation disagree at round-off level
