@@ -337,3 +337,48 @@ def test_simulate_api_and_validation():
         simulate(paper_case(5), [1, 2, "x", 0])
     with pytest.raises(ValueError, match="paper"):
         simulate(tf_relay_system([1], [1, 1, 1]), "paper")
+
+
+@pytest.mark.parametrize("case", [1, 5])
+def test_steady_state_equals_periodic_orbit(case):
+    # cross-validation with the sliding-aware periodic orbit of the limit-cycle code
+    # (Newton on the exact return map, issue 4): a long run and a fixed point of the map
+    # are different computations of the same orbit; both are exact to round-off, and
+    # our run is converged (mismatch <= 1e-6, multipliers <= 0.76 so after 20 s the
+    # transient is ~0.76^140): agreement to 1e-9 relative
+    orbits = pytest.importorskip("castor_tsypkin.relay.orbits")
+    from castor_tsypkin.castor import paper_case
+    from castor_tsypkin.relay.filippov import simulate
+
+    S = paper_case(case).relay_system()
+    res = simulate(S, "small", 20.0)
+    st = res.steady
+    assert st.periodic
+    x_seed = res.segments[-1].x1
+    o = orbits.find_periodic_orbit(S, x_seed, st.period_s, settle_periods=1, symmetric=False)
+    assert np.isclose(o.frequency_hz, st.frequency_hz, rtol=1e-9)
+    assert np.isclose(o.sliding_percent, st.sliding_percent, rtol=1e-9)
+    amp = np.degrees(0.5 * (o.state_max[0] - o.state_min[0]))
+    assert np.isclose(amp, st.amplitude_deg, rtol=1e-9)
+    assert abs(np.degrees(o.state_mean[0]) - st.mean_deg) < 1e-9 * st.amplitude_deg
+
+
+def test_stays_on_simple_cycle():
+    # a simple, non-sliding cycle (C B = 0): started exactly on the periodic orbit found
+    # by Newton, the simulation returns to the same section state period after period;
+    # the orbit is stable (multipliers < 1), so round-off (~1e-15 per period) cannot grow:
+    # after 30 periods the state must still agree to 1e-10 relative
+    orbits = pytest.importorskip("castor_tsypkin.relay.orbits")
+    sysm = tf_relay_system([1, 2], [1, 1.5, 5, 2])
+    F = FilippovFlow(sysm)
+    segs = F.advance([0.3, 0, 0], 1, 30.0)
+    o = orbits.find_periodic_orbit(sysm, segs[-1].x1, 1.3, settle_periods=2, symmetric=True)
+    assert o.sliding_percent == 0 and np.all(o.multipliers < 1)
+    sec = Section(sysm.C, o.section_level, +1)
+    x = o.x_section.copy()
+    for _ in range(30):
+        run = F.advance(x, F.initial_mode(x), 3 * o.period_s, section=sec)
+        assert run[-1].end == "section"
+        assert np.isclose(run[-1].t1, o.period_s, rtol=1e-10)
+        x = run[-1].x1
+    assert np.allclose(x, o.x_section, rtol=1e-10, atol=1e-10 * np.max(np.abs(o.x_section)))
