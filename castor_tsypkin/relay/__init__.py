@@ -4,9 +4,11 @@ Nothing in this sub-package knows about castors; it works on a :class:`RelaySyst
 """
 from .crossings import LocusCrossing, limit_cycles
 from .cycles import LimitCycle, Waveforms, build_limit_cycle
-from .filippov import FilippovFlow, Section, Segment, SimulationResult, simulate
+from .filippov import (DEFAULT_DURATION_S, FilippovFlow, Section, Segment, SimulationResult,
+                       simulate)
 from .locus import LocusResponse, exact_locus, truncated_locus, tsypkin_locus
 from .orbits import PeriodicOrbit, attach_sliding_orbits, find_periodic_orbit
+from .steady import SteadyState, analyse_steady
 from .system import RelaySystem, as_relay_system, parse_coefficients, tf_relay_system
 
 __all__ = [
@@ -14,5 +16,6 @@ __all__ = [
     "tsypkin_locus", "LocusResponse", "exact_locus", "truncated_locus",
     "limit_cycles", "LocusCrossing", "LimitCycle", "Waveforms", "build_limit_cycle",
     "PeriodicOrbit", "find_periodic_orbit", "attach_sliding_orbits",
-    "FilippovFlow", "Section", "Segment", "simulate", "SimulationResult",
+    "FilippovFlow", "Section", "Segment", "simulate", "SimulationResult", "DEFAULT_DURATION_S",
+    "SteadyState", "analyse_steady",
 ]
