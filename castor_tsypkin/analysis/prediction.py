@@ -175,9 +175,11 @@ def predict(params_or_sys, harmonics="exact", band_hz=(1.0, 40.0), relay_height=
     N = parse_harmonics(harmonics)
     crossings = limit_cycles(rs, band, harmonics=N)
     cycles = [build_limit_cycle(rs, c) for c in crossings]
-    if sliding_orbits:
+    if sliding_orbits and any(not lc.valid for lc in cycles):
+        from ..relay.filippov import FilippovFlow
         from ..relay.orbits import attach_sliding_orbits
 
+        flow = FilippovFlow(rs)  # one kernel for every orbit of this loop
         for lc in cycles:
-            attach_sliding_orbits(lc)
+            attach_sliding_orbits(lc, flow=flow)
     return Prediction(system=rs, params=params, harmonics=N, band_hz=band, limit_cycles=cycles)

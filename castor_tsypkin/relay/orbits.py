@@ -323,7 +323,7 @@ def _build(flow, rs, x, level, symmetric, J, segs, it, res):
 
 
 def find_periodic_orbit(rs: RelaySystem, x_seed, period_guess_s, settle_periods=4,
-                        symmetric=True, max_iter=30):
+                        symmetric=True, max_iter=30, flow=None):
     """Find the Filippov periodic orbit near a seed state.
 
     Parameters
@@ -337,6 +337,8 @@ def find_periodic_orbit(rs: RelaySystem, x_seed, period_guess_s, settle_periods=
         Periods of Filippov dynamics run from the seed before Newton starts.
     symmetric : bool
         Look for a symmetric orbit (half-period map) or any orbit (full-period map).
+    flow : FilippovFlow, optional
+        Kernel of ``rs`` to reuse (built if omitted).
 
     Returns
     -------
@@ -349,7 +351,7 @@ def find_periodic_orbit(rs: RelaySystem, x_seed, period_guess_s, settle_periods=
     """
     from .filippov import FilippovFlow
 
-    flow = FilippovFlow(rs)
+    flow = flow if flow is not None else FilippovFlow(rs)
     T = float(period_guess_s)
     x = np.asarray(x_seed, float)
     segs = flow.advance(x, flow.initial_mode(x), settle_periods * T)
@@ -377,7 +379,7 @@ def _level_from_run(flow, rs, segs, t_from):
     return 0.5 * ymax
 
 
-def _settle_asymmetric(rs, orbit: PeriodicOrbit, chunk_periods=8, max_periods=160):
+def _settle_asymmetric(rs, orbit: PeriodicOrbit, chunk_periods=8, max_periods=160, flow=None):
     """Follow the unstable direction of ``orbit`` to a nearby stable orbit.
 
     The symmetric orbit is perturbed along the dominant eigenvector of its full-period
@@ -390,7 +392,7 @@ def _settle_asymmetric(rs, orbit: PeriodicOrbit, chunk_periods=8, max_periods=16
     """
     from .filippov import FilippovFlow
 
-    flow = FilippovFlow(rs)
+    flow = flow if flow is not None else FilippovFlow(rs)
     level = orbit.section_level
     T = orbit.period_s
     _, J, _ = _map(flow, rs, orbit.x_section, level, True, 4 * T)
@@ -427,7 +429,7 @@ def _settle_asymmetric(rs, orbit: PeriodicOrbit, chunk_periods=8, max_periods=16
     raise _OrbitFailure(f"no other orbit reached within {max_periods} periods")
 
 
-def attach_sliding_orbits(lc, settle_periods=2):
+def attach_sliding_orbits(lc, settle_periods=2, flow=None):
     """Fill ``lc.sliding_orbit`` / ``lc.unstable_sliding_orbit`` where needed.
 
     Done only when the symmetric Tsypkin cycle is invalid (not simple, wrong switch
@@ -439,8 +441,13 @@ def attach_sliding_orbits(lc, settle_periods=2):
     if lc.valid:
         return lc
     rs = lc.system
+    if flow is None:
+        from .filippov import FilippovFlow
+
+        flow = FilippovFlow(rs)
     try:
-        orb = find_periodic_orbit(rs, lc.x0, lc.period_s, settle_periods=settle_periods)
+        orb = find_periodic_orbit(rs, lc.x0, lc.period_s, settle_periods=settle_periods,
+                                  flow=flow)
     except (RuntimeError, np.linalg.LinAlgError) as exc:
         lc.notes.append(f"sliding orbit: {exc}")
         return lc
@@ -449,7 +456,7 @@ def attach_sliding_orbits(lc, settle_periods=2):
         return lc
     lc.unstable_sliding_orbit = orb
     try:
-        other = _settle_asymmetric(rs, orb)
+        other = _settle_asymmetric(rs, orb, flow=flow)
     except (RuntimeError, np.linalg.LinAlgError) as exc:
         lc.notes.append(f"asymmetric orbit: {exc}")
         return lc
