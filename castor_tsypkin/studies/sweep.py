@@ -91,7 +91,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 __all__ = ["sweep", "SweepResult", "sweep_axis", "SWEEP_ALIASES", "KNOWN_AXES",
-           "parse_axis_spec", "point_changes", "KIND_NAMES"]
+           "parse_axis_spec", "point_changes", "KIND_NAMES", "AXIS_UNITS", "transient_time"]
 
 #: derived axis names and what they mean (see the module docstring)
 SWEEP_ALIASES = {
@@ -641,7 +641,8 @@ def _empty_point():
             "mean_deg": _NAN, "sliding_percent": _NAN, "tsypkin_frequency_hz": _NAN,
             "tsypkin_amplitude_deg": _NAN, "n_crossings": 0, "n_stable_cycles": 0,
             "simple": False, "sliding_at_switch": False, "max_multiplier": _NAN,
-            "orbit_symmetric": False, "periodic": False, "status": "", "crossings": []}
+            "orbit_symmetric": False, "periodic": False, "status": "", "transient_s": _NAN,
+            "crossings": []}
 
 
 def _select(rs, recs, what, max_amp):
@@ -711,7 +712,33 @@ def _simulate_point(params, kwargs, threshold_deg):
                   periodic=bool(st.periodic))
         pt["has_oscillation"] = bool(st.amplitude_deg > threshold_deg)
         pt["kind"] = 4 if pt["has_oscillation"] else 0
+        pt["transient_s"] = transient_time(res)
     return pt
+
+
+def transient_time(res, band=0.1):
+    """Length of the transient of a castor simulation [s].
+
+    The envelope of ``|theta|`` (its maximum over a sliding window of one steady period)
+    is compared with the steady peak; the transient ends at the last time the two differ
+    by more than ``band`` (10 %) of the peak.  This measures both the decay of a large
+    start (cases 1-21) and the build-up from an infinitesimal one (cases 22-25).
+    NaN when there is no steady state.
+    """
+    from scipy.ndimage import maximum_filter1d
+
+    st = res.steady
+    if st is None or st.peak_deg is None or not st.peak_deg > 0:
+        return _NAN
+    t = res.t
+    th = np.abs(np.degrees(res.x[:, 0]))
+    dt = np.median(np.diff(t))
+    win = max(3, int(np.ceil(st.period_s / dt)))
+    env = maximum_filter1d(th, size=win, origin=-(win // 2))   # max over [t, t + T)
+    ok = t <= t[-1] - st.period_s
+    off = ok & (np.abs(env - st.peak_deg) > band * st.peak_deg)
+    idx = np.flatnonzero(off)
+    return float(t[idx[-1]]) if idx.size else 0.0
 
 
 def _chunk_worker(task):
@@ -730,7 +757,7 @@ def _chunk_worker(task):
 _ARRAY_KEYS = ("has_oscillation", "kind", "frequency_hz", "amplitude_deg", "mean_deg",
                "sliding_percent", "tsypkin_frequency_hz", "tsypkin_amplitude_deg",
                "n_crossings", "n_stable_cycles", "simple", "sliding_at_switch",
-               "max_multiplier", "orbit_symmetric", "periodic", "status")
+               "max_multiplier", "orbit_symmetric", "periodic", "status", "transient_s")
 _DTYPES = {"has_oscillation": bool, "kind": int, "n_crossings": int, "n_stable_cycles": int,
            "simple": bool, "sliding_at_switch": bool, "orbit_symmetric": bool, "periodic": bool,
            "status": object}
@@ -789,6 +816,8 @@ class SweepResult:
         Simulation only: the steady state repeated to ``periodic_rtol``.
     status : ndarray of str
         Simulation only: ``"ok"``, ``"diverged"`` or ``"zeno"``.
+    transient_s : ndarray of float
+        Simulation only: duration of the transient [s] (:func:`transient_time`).
     crossings : ndarray of object
         Per point, the list of crossing records (dicts: frequency_hz, amplitude_deg,
         tsypkin_stable, simple, sliding_at_switch, switch_margin, max_multiplier,
@@ -819,6 +848,7 @@ class SweepResult:
     orbit_symmetric: np.ndarray
     periodic: np.ndarray
     status: np.ndarray
+    transient_s: np.ndarray
     crossings: np.ndarray
     elapsed_s: float = 0.0
     notes: list = field(default_factory=list)

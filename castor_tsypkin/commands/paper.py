@@ -1,0 +1,31 @@
+"""``castor-tsypkin paper``: reproduce the paper's Figs 9-11, conclusions (i)-(xi) and
+design maps in a Markdown/HTML report with PNG figures."""
+from __future__ import annotations
+
+__all__ = ["register", "run"]
+
+
+def register(sub):
+    p = sub.add_parser(
+        "paper", help="reproduce the paper: Fig. 10 table, Figs 9 and 11, studies (i)-(xi), maps",
+        description="Compute the reproduction report (report.md, report.html and PNG figures) "
+                    "of the paper's Figs 9, 10 and 11, its conclusions (i)-(xi) and design "
+                    "maps for case 5. Progress is reported on stderr.")
+    p.add_argument("--out", default="paper-results", metavar="DIR",
+                   help="output folder (default ./paper-results)")
+    p.add_argument("--quick", action="store_true",
+                   help="reduced grids and short simulations: every section in under a minute")
+    p.add_argument("--workers", type=int, default=2, metavar="N",
+                   help="worker processes for the studies and maps (default 2; 1 = in-process)")
+    p.set_defaults(func=run)
+    return p
+
+
+def run(args):
+    from ..studies.paper import build_report
+
+    if args.workers < 1:
+        raise ValueError(f"--workers must be >= 1, got {args.workers}")
+    res = build_report(args.out, quick=args.quick, progress=True, workers=args.workers)
+    print(f"{res['report']}")
+    return 0

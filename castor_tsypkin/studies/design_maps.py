@@ -1,0 +1,119 @@
+r"""Design maps of case 5 (production practice): does a wobble exist, and how large is it.
+
+Two planes, both computed with :func:`~castor_tsypkin.studies.sweep.sweep` and
+``what="orbits"`` (the Filippov orbit is needed: in this undamped model the Tsypkin
+cycle does not depend on ``v``; the sliding-aware orbit does):
+
+* ``(k, v)``: lateral stiffness [N/m] (log axis) against forward speed [m/s];
+* ``(alpha, t')``: rake angle [deg] against perpendicular trail [m], the trail set
+  through the offset ``s = (r_w + r_t) sin(alpha) - t'`` (eq. 6).
+
+:func:`stiffness_summary` turns the (k, v) map into the numbers the report quotes: per
+speed, the amplitude at the paper's k = 1e4, 1e5 and at the stiffest k, the stiffness
+above which no oscillation is left, and the reduction factor for a five times stiffer
+fork (the paper's leading-link fork).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .sweep import sweep
+
+__all__ = ["DesignMap", "kv_map", "alpha_trail_map", "stiffness_summary", "MAP_GRIDS"]
+
+#: (full, quick) grid sizes of the two maps
+MAP_GRIDS = {"kv": ((14, 8), (5, 4)), "alpha_t": ((9, 8), (4, 4))}
+
+
+@dataclass(eq=False)
+class DesignMap:
+    """A 2-D design map.
+
+    Attributes
+    ----------
+    name : str
+        ``"kv"`` or ``"alpha_t"``.
+    result : SweepResult
+        The sweep (``what="orbits"``) over the two axes.
+    title : str
+    """
+
+    name: str
+    result: object
+    title: str
+
+
+def kv_map(quick=False, executor=None, progress=None, base_case=5):
+    """Oscillation and amplitude of case 5 over stiffness ``k`` and speed ``v``."""
+    from ..castor import paper_case
+
+    nk, nv = MAP_GRIDS["kv"][1 if quick else 0]
+    ks = np.geomspace(1e4, 1e6, nk)
+    vs = np.linspace(5.0, 40.0, nv)
+    res = sweep(paper_case(base_case), {"k": ks, "v": vs}, what="orbits",
+                executor="serial" if executor is None else executor, chunk_size=2,
+                progress=progress)
+    return DesignMap("kv", res, f"case {base_case}: lateral stiffness k vs speed v")
+
+
+def alpha_trail_map(quick=False, executor=None, progress=None, base_case=5):
+    """Oscillation and amplitude of case 5 over rake ``alpha`` and trail ``t'``."""
+    from ..castor import paper_case
+
+    na, nt = MAP_GRIDS["alpha_t"][1 if quick else 0]
+    alphas = np.linspace(5.0, 30.0, na)
+    tps = np.linspace(0.04, 0.20, nt)
+    res = sweep(paper_case(base_case), {"alpha_deg": alphas, "t_prime_via_s": tps},
+                what="orbits", executor="serial" if executor is None else executor,
+                chunk_size=2, progress=progress)
+    return DesignMap("alpha_t", res, f"case {base_case}: rake angle alpha vs trail t'")
+
+
+def stiffness_summary(kv: DesignMap) -> dict:
+    """What the (k, v) map says about lateral stiffness.
+
+    Returns
+    -------
+    dict
+        ``k`` (N/m), ``v`` (m/s), ``amplitude_deg`` (k x v, NaN where no oscillation),
+        ``cure_k`` (per speed: smallest k on the grid from which on no oscillation is
+        left, NaN if it persists to the stiffest k), ``ratio_5x`` (per speed: amplitude
+        at the grid k nearest 5e5 divided by that at 1e5 -- the five times stiffer fork),
+        and ``text``, a paragraph with the numbers.
+    """
+    r = kv.result
+    ks, vs = r.axes["k"], r.axes["v"]
+    amp = np.where(r.has_oscillation, r.amplitude_deg, np.nan)
+    cure = np.full(vs.size, np.nan)
+    for j in range(vs.size):
+        osc = r.has_oscillation[:, j]
+        for i in range(ks.size):
+            if not np.any(osc[i:]):
+                cure[j] = ks[i]
+                break
+    i1 = int(np.argmin(np.abs(np.log(ks / 1e5))))
+    i5 = int(np.argmin(np.abs(np.log(ks / 5e5))))
+    i0 = 0
+    ratio = amp[i5] / amp[i1]
+    lines = []
+    for j, v in enumerate(vs):
+        a0, a1, a5, aN = amp[i0, j], amp[i1, j], amp[i5, j], amp[-1, j]
+        lines.append(
+            f"v = {v:.3g} m/s: {_f(a0)} deg at k = {ks[i0]:.3g}, {_f(a1)} deg at k = "
+            f"{ks[i1]:.3g}, {_f(a5)} deg at k = {ks[i5]:.3g} N/m (x{ks[i5] / ks[i1]:.2g} stiffer: "
+            f"ratio {_f(ratio[j])}), {_f(aN)} deg at k = {ks[-1]:.3g}; "
+            + (f"no oscillation from k = {cure[j]:.3g} N/m" if np.isfinite(cure[j])
+               else "an oscillation persists up to the stiffest k"))
+    none_low = int(np.sum(~r.has_oscillation[0]))
+    text = ("Per speed: " + "; ".join(lines) + ". "
+            + (f"At the softest k the map shows no bounded oscillation at {none_low} of "
+               f"{vs.size} speeds (amplitude beyond the 30 deg small-angle limit or no "
+               f"stable orbit). " if none_low else ""))
+    return {"k": ks, "v": vs, "amplitude_deg": amp, "cure_k": cure, "ratio_5x": ratio,
+            "i_1e5": i1, "i_5e5": i5, "text": text}
+
+
+def _f(x):
+    return "none" if not np.isfinite(x) else f"{x:.3g}"

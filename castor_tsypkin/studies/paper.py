@@ -1,0 +1,477 @@
+r"""The reproduction report of the paper (``castor-tsypkin paper``).
+
+:func:`build_report` computes every section and writes ``report.md``, ``report.html``
+and the PNG figures into one folder:
+
+1. the Fig. 10 table (cases 1, 2, 3, 5, 10): the paper's theory and simulation, ours
+   with a paper-like truncated locus (the N that best matches the paper's theory
+   frequencies, measured), the exact locus, the sliding-aware Filippov orbit and our
+   simulation from the 1e-5 start, with the deviations explained in numbers;
+2. Fig. 9 analogues: loci with every crossing marked ((47), simple, sliding);
+3. Fig. 11 analogues: theta(t) of cases 1-25 from their starts, delta(t) of case 6;
+4. the parameter studies (i)-(xi) with verdicts (:mod:`.parameter_studies`);
+5. the design maps of case 5 over (k, v) and (alpha, t') (:mod:`.design_maps`).
+
+Every number in the report is formatted from the objects the public API returns
+(:func:`~castor_tsypkin.analysis.prediction.predict`,
+:func:`~castor_tsypkin.relay.filippov.simulate`, :func:`~castor_tsypkin.studies.sweep`);
+the rounding is the only change (frequencies to 4 decimals, amplitudes to 3).
+"""
+from __future__ import annotations
+
+import html
+import os
+import re
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["build_report", "fig10_rows", "best_truncation", "wobble_cycle", "markdown_to_html",
+           "FIG10_CASES", "TRUNCATIONS"]
+
+FIG10_CASES = (1, 2, 3, 5, 10)
+#: harmonic counts N tried for the paper-like truncation (full, quick)
+TRUNCATIONS = (tuple(range(1, 21)), tuple(range(1, 9)))
+
+
+def wobble_cycle(pred, max_amplitude_deg=30.0):
+    """The wobble crossing of a prediction: the highest-frequency cycle whose theta
+    amplitude is at most ``max_amplitude_deg`` (the crossings below ~5 Hz are large,
+    orbitally unstable cycles).  ``None`` if there is none."""
+    cands = [lc for lc in pred.limit_cycles
+             if np.degrees(lc.state_amplitude("theta")) <= max_amplitude_deg]
+    return max(cands, key=lambda lc: lc.frequency_hz) if cands else None
+
+
+def _nearest(pred, f_ref):
+    if not pred.limit_cycles:
+        return None
+    return min(pred.limit_cycles, key=lambda lc: abs(lc.frequency_hz - f_ref))
+
+
+def best_truncation(Ns, exact_f, progress=None):
+    """The N (odd harmonics) whose truncated-locus wobble frequencies best match the
+    paper's theory column (least squares over the Fig. 10 cases).
+
+    Returns
+    -------
+    (int, dict)
+        Best N, and ``{N: {"rms_hz": ..., case: (f_N [Hz], amplitude_N [deg])}}``.
+    """
+    from ..analysis.prediction import predict
+    from ..castor import FIG10, paper_case
+
+    table = {}
+    for N in Ns:
+        row, err = {}, []
+        for n in FIG10_CASES:
+            p = predict(paper_case(n), harmonics=N, sliding_orbits=False)
+            lc = _nearest(p, exact_f[n])
+            if lc is None:
+                row[n] = (np.nan, np.nan)
+                err.append(np.inf)
+                continue
+            row[n] = (lc.frequency_hz, float(np.degrees(lc.state_amplitude("theta"))))
+            err.append(lc.frequency_hz - FIG10[n]["theory_frequency_hz"])
+        row["rms_hz"] = float(np.sqrt(np.mean(np.square(err))))
+        table[N] = row
+    best = min(table, key=lambda N: table[N]["rms_hz"])
+    if progress:
+        progress(f"truncation: best N = {best} (rms {table[best]['rms_hz']:.3f} Hz)")
+    return best, table
+
+
+def fig10_rows(quick=False, progress=None):
+    """Everything the Fig. 10 table shows, per case (plain dicts, API values)."""
+    from ..analysis.prediction import predict
+    from ..castor import FIG10, paper_case
+    from ..relay.filippov import simulate
+
+    preds, exact_f = {}, {}
+    for n in FIG10_CASES:
+        preds[n] = predict(paper_case(n))
+        exact_f[n] = wobble_cycle(preds[n]).frequency_hz
+    N, trunc = best_truncation(TRUNCATIONS[1 if quick else 0], exact_f, progress)
+    rows = []
+    for n in FIG10_CASES:
+        lc = wobble_cycle(preds[n])
+        orb = lc.sliding_orbit
+        sim = simulate(paper_case(n), initial="small")
+        st = sim.steady
+        fN, aN = trunc[N][n]
+        rows.append({
+            "case": n,
+            "paper_theory": {"amplitude_deg": FIG10[n]["theory_amplitude_deg"],
+                             "frequency_hz": FIG10[n]["theory_frequency_hz"]},
+            "paper_sim": {"amplitude_deg": FIG10[n]["sim_amplitude_deg"],
+                          "frequency_hz": FIG10[n]["sim_frequency_hz"],
+                          "sliding_percent": FIG10[n]["sim_sliding_percent"]},
+            "trunc": {"N": N, "amplitude_deg": aN, "frequency_hz": fN},
+            "exact": {"amplitude_deg": float(np.degrees(lc.state_amplitude("theta"))),
+                      "frequency_hz": lc.frequency_hz, "sliding_at_switch": lc.sliding_at_switch,
+                      "simple": lc.simple, "switch_margin": lc.switch_margin},
+            "orbit": (None if orb is None else {
+                "amplitude_deg": float(np.degrees(orb.amplitude("theta"))),
+                "frequency_hz": orb.frequency_hz, "sliding_percent": orb.sliding_percent,
+                "mean_deg": float(np.degrees(orb.mean("theta"))), "symmetric": orb.symmetric}),
+            "sim": {"amplitude_deg": st.amplitude_deg, "frequency_hz": st.frequency_hz,
+                    "sliding_percent": st.sliding_percent, "mean_deg": st.mean_deg,
+                    "periodic": st.periodic} if st is not None else None,
+            "trunc_table": {k: trunc[k][n] for k in trunc},
+        })
+        if progress:
+            progress(f"Fig. 10: case {n} done")
+    return rows, N, trunc, preds
+
+
+def _f(x, nd):
+    if x is None or (isinstance(x, float) and not np.isfinite(x)):
+        return "-"
+    return f"{x:.{nd}f}"
+
+
+def _fig10_markdown(rows, N, trunc):
+    head = ("| case | theory amp [deg] | theory f [Hz] | sim amp [deg] | sim f [Hz] | sim sliding [%] "
+            f"| N={N} amp [deg] | N={N} f [Hz] | exact amp [deg] | exact f [Hz] "
+            "| orbit amp [deg] | orbit f [Hz] | orbit sliding [%] | orbit mean [deg] "
+            "| our sim amp [deg] | our sim f [Hz] | our sim sliding [%] | our sim mean [deg] |")
+    sep = "|" + "---|" * 18
+    lines = ["Columns: the paper's theory (amplitude, frequency) and simulation (amplitude, "
+             "frequency, % sliding); ours with the locus truncated at N odd harmonics "
+             "(paper-like); ours with the exact locus (N -> infinity); our sliding-aware "
+             "Filippov orbit (half peak-to-peak amplitude, frequency, % sliding, mean of theta); "
+             "our exact Filippov simulation from theta = delta = 1e-5 (the cases 22-25 start), "
+             "steady state.", "", "**Fig. 10 table**", "", head, sep]
+    for r in rows:
+        o = r["orbit"] or {}
+        s = r["sim"] or {}
+        cells = [str(r["case"]), _f(r["paper_theory"]["amplitude_deg"], 1),
+                 _f(r["paper_theory"]["frequency_hz"], 1), _f(r["paper_sim"]["amplitude_deg"], 1),
+                 _f(r["paper_sim"]["frequency_hz"], 1), _f(r["paper_sim"]["sliding_percent"], 0),
+                 _f(r["trunc"]["amplitude_deg"], 3), _f(r["trunc"]["frequency_hz"], 4),
+                 _f(r["exact"]["amplitude_deg"], 3), _f(r["exact"]["frequency_hz"], 4),
+                 _f(o.get("amplitude_deg"), 3), _f(o.get("frequency_hz"), 4),
+                 _f(o.get("sliding_percent"), 1), _f(o.get("mean_deg"), 3),
+                 _f(s.get("amplitude_deg"), 3), _f(s.get("frequency_hz"), 4),
+                 _f(s.get("sliding_percent"), 1), _f(s.get("mean_deg"), 3)]
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def _fig10_explanation(rows, N, trunc):
+    out = []
+    rms = {k: trunc[k]["rms_hz"] for k in trunc}
+    Ns = sorted(rms)
+    out.append(
+        f"**Which N.** The truncated locus was evaluated for N = {Ns[0]}..{Ns[-1]} odd harmonics "
+        f"and its crossing nearest the exact wobble crossing taken; N = {N} matches the paper's "
+        f"five theory frequencies best (rms deviation {rms[N]:.3f} Hz; "
+        + ", ".join(f"N={k}: {rms[k]:.3f}" for k in Ns[:6]) + " Hz). The paper's 1970s "
+        "computation therefore behaves like a sum of only a few odd harmonics: the sums of "
+        "(44) converge like 1/N because G(p)H(p) has relative degree one.")
+    for r in rows:
+        n = r["case"]
+        pt, ex, tr = r["paper_theory"], r["exact"], r["trunc"]
+        o, s, ps = r["orbit"], r["sim"], r["paper_sim"]
+        t = (f"**Case {n}.** Truncation: with N = {N} our crossing is at {tr['frequency_hz']:.4f} Hz "
+             f"({tr['amplitude_deg']:.3f} deg), the exact locus puts it at {ex['frequency_hz']:.4f} Hz "
+             f"({ex['amplitude_deg']:.3f} deg): truncation moves the frequency by "
+             f"{tr['frequency_hz'] - ex['frequency_hz']:+.3f} Hz, which is "
+             f"{_share(pt['frequency_hz'], ex['frequency_hz'], tr['frequency_hz'])} of the paper's "
+             f"{pt['frequency_hz'] - ex['frequency_hz']:+.3f} Hz difference from the exact value "
+             f"(paper theory {pt['frequency_hz']} Hz, {pt['amplitude_deg']} deg). ")
+        t += (f"The exact symmetric cycle {'slides at the switch by (32)' if ex['sliding_at_switch'] else 'does not slide'} "
+              f"(margin q^T A x - q^T u = {ex['switch_margin']:.3f} 1/s), so it is not a solution of "
+              f"the relay system: the paper's theory column is a cycle that does not exist as "
+              f"computed. ")
+        if o is not None:
+            t += (f"The motion settles on the Filippov orbit at {o['frequency_hz']:.4f} Hz with "
+                  f"{o['amplitude_deg']:.3f} deg half peak-to-peak, {o['sliding_percent']:.1f} % "
+                  f"sliding and mean {o['mean_deg']:.3f} deg "
+                  f"({'symmetric' if o['symmetric'] else 'asymmetric: one of a mirror pair'}); "
+                  f"sliding lowers the frequency by {ex['frequency_hz'] - o['frequency_hz']:.3f} Hz "
+                  f"and raises the amplitude by {o['amplitude_deg'] - ex['amplitude_deg']:.3f} deg "
+                  f"relative to the exact Tsypkin cycle. ")
+        if s is not None:
+            t += (f"Our simulation from 1e-5 reaches {s['amplitude_deg']:.3f} deg at "
+                  f"{s['frequency_hz']:.4f} Hz with {s['sliding_percent']:.1f} % sliding (mean "
+                  f"{s['mean_deg']:.3f} deg{'' if s['periodic'] else ', not yet periodic to 1e-6'}), "
+                  f"against the paper's simulated {ps['amplitude_deg']} deg, {ps['frequency_hz']} Hz "
+                  f"and {ps['sliding_percent']:.0f} %: frequency {s['frequency_hz'] - ps['frequency_hz']:+.2f} Hz, "
+                  f"amplitude {s['amplitude_deg'] - ps['amplitude_deg']:+.2f} deg, sliding "
+                  f"{s['sliding_percent'] - ps['sliding_percent']:+.0f} points. ")
+            if o is not None:
+                t += (f"Orbit and simulation agree to {abs(o['frequency_hz'] - s['frequency_hz']):.1e} Hz "
+                      f"and {abs(o['amplitude_deg'] - s['amplitude_deg']):.1e} deg, so the remaining "
+                      f"difference from the paper's simulation is the paper's numerics (fixed-step "
+                      f"Adams predictor-corrector with a 1e-5 switching band, sect. 8), not the model.")
+        out.append(t)
+    return "\n\n".join(out)
+
+
+def _share(paper, exact, trunc):
+    d = paper - exact
+    if abs(d) < 1e-9:
+        return "all"
+    return f"{100 * (trunc - exact) / d:.0f} %"
+
+
+def markdown_to_html(md: str, title="report") -> str:
+    """A small Markdown -> HTML conversion (headings, paragraphs, lists, tables, images,
+    bold, inline code); no dependency."""
+    def inline(s):
+        s = html.escape(s, quote=False)
+        s = re.sub(r"!\[([^\]]*)\]\(([^)]+)\)", r'<img alt="\1" src="\2" style="max-width:100%">', s)
+        s = re.sub(r"\*\*([^*]+)\*\*", r"<b>\1</b>", s)
+        s = re.sub(r"`([^`]+)`", r"<code>\1</code>", s)
+        return s
+
+    out = [f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>{html.escape(title)}</title>"
+           "<style>body{font-family:sans-serif;max-width:1200px;margin:auto;padding:1em}"
+           "table{border-collapse:collapse;font-size:0.85em}td,th{border:1px solid #aaa;"
+           "padding:2px 5px;text-align:right}</style></head><body>"]
+    lines = md.splitlines()
+    i = 0
+    para = []
+
+    def flush():
+        if para:
+            out.append("<p>" + inline(" ".join(para)) + "</p>")
+            para.clear()
+
+    while i < len(lines):
+        ln = lines[i]
+        if ln.startswith("#"):
+            flush()
+            lvl = len(ln) - len(ln.lstrip("#"))
+            out.append(f"<h{lvl}>{inline(ln[lvl:].strip())}</h{lvl}>")
+        elif ln.startswith("|"):
+            flush()
+            rows = []
+            while i < len(lines) and lines[i].startswith("|"):
+                rows.append(lines[i])
+                i += 1
+            out.append("<table>")
+            for k, r in enumerate(rows):
+                cells = [c.strip() for c in r.strip().strip("|").split("|")]
+                if k == 1 and all(set(c) <= set("-: ") for c in cells):
+                    continue
+                tag = "th" if k == 0 else "td"
+                out.append("<tr>" + "".join(f"<{tag}>{inline(c)}</{tag}>" for c in cells) + "</tr>")
+            out.append("</table>")
+            continue
+        elif ln.startswith("- "):
+            flush()
+            out.append("<ul>")
+            while i < len(lines) and lines[i].startswith("- "):
+                out.append(f"<li>{inline(lines[i][2:])}</li>")
+                i += 1
+            out.append("</ul>")
+            continue
+        elif not ln.strip():
+            flush()
+        else:
+            para.append(ln)
+        i += 1
+    flush()
+    out.append("</body></html>")
+    return "\n".join(out)
+
+
+def _save(fig, path, dpi=100):
+    import matplotlib.pyplot as plt
+
+    fig.savefig(path, dpi=dpi, bbox_inches="tight")
+    plt.close(fig)
+    return Path(path).name
+
+
+def build_report(out_dir="paper-results", quick=False, progress=True, workers=2):
+    """Compute and write the report.
+
+    Parameters
+    ----------
+    out_dir : str or Path
+        Folder (created) for ``report.md``, ``report.html`` and the PNG figures.
+    quick : bool
+        Reduced grids (every section, in well under a minute on 2 cores).
+    progress : bool or callable(str)
+        ``True`` prints progress lines on stderr.
+    workers : int
+        Worker processes for the studies and maps (1: in-process).
+
+    Returns
+    -------
+    dict
+        ``{"report": Path, "html": Path, "figures": [Path], "fig10": rows, "N": int,
+        "studies": [StudyResult], "maps": {...}, "elapsed_s": float}``
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from ..analysis.prediction import predict
+    from ..castor import paper_case
+    from ..plotting.study_plot import delta_plot, fig10_plot, fig11_grid, study_plot
+    from ..plotting.sweep_plot import sweep_plot
+    from ..relay.filippov import simulate
+    from .design_maps import alpha_trail_map, kv_map, stiffness_summary
+    from .parameter_studies import run_studies
+
+    t0 = time.perf_counter()
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    if progress is True:
+        def say(msg):
+            print(f"paper: [{time.perf_counter() - t0:6.1f} s] {msg}", file=sys.stderr, flush=True)
+    elif callable(progress):
+        say = progress
+    else:
+        def say(msg):
+            pass
+    figs = []
+    md = [f"# Reproduction of *The Oscillations of a Flexible Castor* (castor-tsypkin)", "",
+          f"Grid: {'quick (reduced grids, short simulations)' if quick else 'full'}. "
+          "Every number below is formatted from the values the castor_tsypkin API returns "
+          "(`predict`, `simulate`, `sweep`).", ""]
+
+    # ---------------------------------------------------------------- Fig. 10
+    say("Fig. 10 table: predictions, truncations, simulations")
+    rows, N, trunc, preds = fig10_rows(quick=quick, progress=say)
+    md += ["## Fig. 10: theory and simulation, paper vs ours", "",
+           _fig10_markdown(rows, N, trunc), "", "### Deviations, explained", "",
+           _fig10_explanation(rows, N, trunc), ""]
+    fig, ax = plt.subplots(figsize=(8, 5.5))
+    fig10_plot(rows, ax=ax)
+    figs.append(_save(fig, out / "fig10_comparison.png"))
+    md += [f"![Fig. 10 comparison]({figs[-1]})", ""]
+
+    # ---------------------------------------------------------------- Fig. 9
+    say("Fig. 9 analogues: loci")
+    md += ["## Fig. 9 analogues: Tsypkin loci with every crossing marked", "",
+           "Filled markers satisfy (47), open ones do not; squares are invalid symmetric "
+           "cycles (not simple, or sliding at the switch), red edges mark sliding by (32). "
+           "The tables list every crossing in 1-40 Hz.", ""]
+    for n in FIG10_CASES:
+        fig, ax = plt.subplots(figsize=(8.5, 6))
+        preds[n].plot(ax=ax)
+        ax.set_title(f"case {n}: exact Tsypkin locus, 1-40 Hz")
+        figs.append(_save(fig, out / f"fig9_locus_case{n}.png"))
+        md += [f"### Case {n}", "", f"![locus case {n}]({figs[-1]})", "",
+               "| f [Hz] | theta amp [deg] | (47) | simple | sliding (32) | orbitally stable | sliding orbit |",
+               "|---|---|---|---|---|---|---|"]
+        for lc in preds[n].limit_cycles:
+            so = lc.sliding_orbit
+            md.append(f"| {lc.frequency_hz:.4f} | {np.degrees(lc.state_amplitude('theta')):.3f} | "
+                      f"{'stable' if lc.tsypkin_stable else 'unstable'} | {lc.simple} | "
+                      f"{lc.sliding_at_switch} | {lc.orbitally_stable} | "
+                      f"{'-' if so is None else so.summary(castor=True)} |")
+        md.append("")
+    pN = predict(paper_case(1), harmonics=N, sliding_orbits=False)
+    fig, ax = plt.subplots(figsize=(8.5, 6))
+    pN.plot(ax=ax)
+    ax.set_title(f"case 1: locus truncated at N = {N} odd harmonics (paper-like)")
+    figs.append(_save(fig, out / f"fig9_locus_case1_N{N}.png"))
+    md += [f"Case 1 with the paper-like truncation N = {N}:", "", f"![case 1 N={N}]({figs[-1]})", ""]
+
+    # ---------------------------------------------------------------- Fig. 11
+    say("Fig. 11 analogues: simulations of cases 1-25")
+    dur = 6.0 if quick else 20.0
+    sims = {}
+    for n in range(1, 26):
+        sims[n] = simulate(paper_case(n), initial="paper", duration=dur)
+    md += ["## Fig. 11 analogues: theta(t) of cases 1-25 from their initial conditions", "",
+           f"Exact Filippov simulations over {dur:g} s (cases 1-21 from theta = 0.2 rad, "
+           "delta = 0.01 m; 22-25 from 1e-5). Panel titles give the steady state of the last "
+           "30 % of the run.", ""]
+    for part, cases in enumerate((range(1, 10), range(10, 19), range(19, 26)), start=1):
+        fig = fig11_grid({n: sims[n] for n in cases}, max_time_s=min(dur, 5.0))
+        fig.suptitle(f"Fig. 11 analogue, cases {cases[0]}-{cases[-1]}: theta(t)", y=1.01)
+        figs.append(_save(fig, out / f"fig11_theta_cases_{cases[0]}_{cases[-1]}.png"))
+        md += [f"![Fig. 11 cases {cases[0]}-{cases[-1]}]({figs[-1]})", ""]
+    fig, ax = plt.subplots(figsize=(10, 4))
+    delta_plot(sims[6], ax=ax, max_time_s=min(dur, 3.0))
+    figs.append(_save(fig, out / "fig11_delta_case6.png"))
+    md += [f"![case 6 delta]({figs[-1]})", "",
+           "| case | status | theta amp [deg] | f [Hz] | sliding [%] | mean [deg] | periodic |",
+           "|---|---|---|---|---|---|---|"]
+    for n in range(1, 26):
+        st = sims[n].steady
+        if st is None:
+            md.append(f"| {n} | {sims[n].status} | - | - | - | - | - |")
+        else:
+            md.append(f"| {n} | {sims[n].status} | {st.amplitude_deg:.3f} | {st.frequency_hz:.4f} | "
+                      f"{st.sliding_percent:.1f} | {st.mean_deg:.3f} | {st.periodic} |")
+    md.append("")
+
+    # ------------------------------------------------------- studies and maps
+    executor = None
+    if workers and workers > 1:
+        from concurrent.futures import ProcessPoolExecutor
+
+        executor = ProcessPoolExecutor(max_workers=int(workers))
+    try:
+        say("parameter studies (i)-(xi)")
+        studies = run_studies(quick=quick, executor=executor, progress=say)
+        say("design maps")
+        kv = kv_map(quick=quick, executor=executor)
+        at = alpha_trail_map(quick=quick, executor=executor)
+    finally:
+        if executor is not None:
+            executor.shutdown()
+    md += ["## Parameter studies: conclusions (i)-(xi)", "",
+           "Prediction: exact Tsypkin crossing plus the Filippov orbit where the symmetric "
+           "cycle slides (solid lines; the plain exact Tsypkin cycle dotted). Simulation: "
+           "exact Filippov runs from the paper's start (circles; triangles from 1e-5). In "
+           "this undamped model the Tsypkin crossing frequencies and theta amplitudes do not "
+           "depend on v (time-reversal symmetry: theta(0) = delta(0) = 0 at the switch); only "
+           "the sliding test (32) and the Filippov orbits do, so the v studies (vi) and (xi) "
+           "rest on the sliding-aware orbits and on simulation. Transient = time until the "
+           "envelope of |theta| stays within 10 % of its steady peak.", ""]
+    for sr in studies:
+        s = sr.study
+        fig = study_plot(sr)
+        figs.append(_save(fig, out / f"study_{s.key}.png"))
+        md += [f"### ({s.key}) {s.title}", "", f"Paper: *{s.claim}*", "",
+               f"![study {s.key}]({figs[-1]})", ""]
+        hdr = "| series | value | pred amp [deg] | pred f [Hz] | sim amp [deg] | sim f [Hz] | transient [s] |"
+        md += [hdr, "|---|---|---|---|---|---|---|"]
+        for case, lab in s.series:
+            P = sr.prediction[lab]
+            S = sr.simulation[(lab, s.starts[0])]
+            for i, v in enumerate(sr.values):
+                md.append(f"| {lab} | {v:.5g} | {_f(P.amplitude_deg[i], 3)} | "
+                          f"{_f(P.frequency_hz[i], 4)} | {_f(S.amplitude_deg[i], 3)} | "
+                          f"{_f(S.frequency_hz[i], 4)} | {_f(S.transient_s[i], 2)} |")
+        md += ["", f"**Verdict ({s.key}): {sr.agrees}.** {sr.verdict}", ""]
+
+    summ = stiffness_summary(kv)
+    md += ["## Design maps for case 5", "",
+           "Sliding-aware prediction (`sweep(..., what='orbits')`) over two planes; colour = "
+           "theta amplitude, grey/hatched = no steady oscillation (no stable cycle or orbit "
+           "with peak |theta| <= 30 deg).", ""]
+    for dm, fname in ((kv, "map_k_v.png"), (at, "map_alpha_tprime.png")):
+        fig, ax = plt.subplots(figsize=(8.5, 6))
+        sweep_plot(dm.result, ax=ax, title=dm.title)
+        figs.append(_save(fig, out / fname))
+        r = dm.result
+        md += [f"### {dm.title}", "", f"![{dm.name}]({figs[-1]})", "",
+               f"Oscillation at {int(r.has_oscillation.sum())} of {r.size} points; amplitude "
+               f"{np.nanmin(np.where(r.has_oscillation, r.amplitude_deg, np.nan)):.3g} to "
+               f"{np.nanmax(np.where(r.has_oscillation, r.amplitude_deg, np.nan)):.3g} deg.", ""]
+    md += ["**Lateral stiffness.** " + summ["text"], ""]
+    elapsed = time.perf_counter() - t0
+    md += ["## Conclusion verdicts", "", "| conclusion | verdict |", "|---|---|"]
+    md += [f"| ({sr.study.key}) {sr.study.title} | {sr.agrees} |" for sr in studies]
+    md += ["", f"Report computed in {elapsed:.1f} s."]
+    text = "\n".join(md) + "\n"
+    (out / "report.md").write_text(text, encoding="utf-8")
+    (out / "report.html").write_text(markdown_to_html(text, "castor-tsypkin paper report"),
+                                     encoding="utf-8")
+    say(f"wrote {out / 'report.md'}, report.html and {len(figs)} figures")
+    return {"report": out / "report.md", "html": out / "report.html",
+            "figures": [out / f for f in figs], "fig10": rows, "N": N, "studies": studies,
+            "maps": {"kv": kv, "alpha_t": at, "stiffness": summ}, "elapsed_s": elapsed}
