@@ -83,26 +83,21 @@ class _Propagator:
         lam, V = self.lam, self.V
         c0 = self.Vinv @ x0
         cb = self.Vinv @ b
-        small = np.abs(lam) < 1e-300
 
         def x_of(s):
             z = lam * s
-            ez = np.exp(z)
+            tiny = np.abs(z) < 1e-8
             with np.errstate(all="ignore"):
-                phi = np.expm1(z) / z
-            phi = np.where(np.abs(z) < 1e-8, 1.0 + 0.5 * z, phi) if np.any(
-                small | (np.abs(z) < 1e-8)) else phi
-            return (V @ (ez * c0 + s * phi * cb)).real
+                phi = np.expm1(z) / z          # phi1(z) = (e^z - 1)/z
+            if tiny.any():
+                phi = np.where(tiny, 1.0 + 0.5 * z, phi)
+            return (V @ (np.exp(z) * c0 + s * phi * cb)).real
 
         return x_of
 
     def affine(self, x0, b, t):
         if self.modal and np.ndim(t) == 0:
-            z = self.lam * float(t)
-            ez = np.exp(z)
-            with np.errstate(all="ignore"):
-                phi = np.where(np.abs(z) < 1e-5, 1.0 + z / 2.0 + z * z / 6.0, (ez - 1.0) / z)
-            return (self.V @ (ez * (self.Vinv @ x0) + float(t) * phi * (self.Vinv @ b))).real
+            return self.local(x0, b)(float(t))
         scalar = np.ndim(t) == 0
         ts = np.atleast_1d(np.asarray(t, float))
         if self.modal:
