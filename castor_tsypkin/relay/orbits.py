@@ -379,11 +379,12 @@ def _level_from_run(flow, rs, segs, t_from):
     return 0.5 * ymax
 
 
-def _settle_asymmetric(rs, orbit: PeriodicOrbit, chunk_periods=8, max_periods=160, flow=None):
+def _settle_asymmetric(rs, orbit: PeriodicOrbit, chunk_periods=8, max_periods=160, flow=None,
+                       kick=0.3):
     """Follow the unstable direction of ``orbit`` to a nearby stable orbit.
 
     The symmetric orbit is perturbed along the dominant eigenvector of its full-period
-    Jacobian, by 10 % of the orbit size, and the exact Filippov flow is run in chunks of
+    Jacobian, by ``kick`` (30 %) of the orbit size, and the exact Filippov flow is run in chunks of
     ``chunk_periods`` periods.  After each chunk we try Newton on the full-period map,
     once one period moves the state by less than 3 % of the orbit size.  We accept
     the result if Newton converges to an orbit other than the symmetric one.
@@ -403,7 +404,7 @@ def _settle_asymmetric(rs, orbit: PeriodicOrbit, chunk_periods=8, max_periods=16
     if np.max(np.abs(v)) == 0:
         raise _OrbitFailure("no unstable direction to follow")
     scale = max(np.max(np.abs(orbit.x_section)), 1e-300)
-    x = orbit.x_section + 0.1 * scale * v / np.max(np.abs(v))
+    x = orbit.x_section + kick * scale * v / np.max(np.abs(v))
     sym = orbit.x_section
     done = 0
     while done < max_periods:
