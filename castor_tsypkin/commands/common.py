@@ -38,6 +38,22 @@ class SystemChoice:
     system: object
 
 
+def _number(name, unit):
+    """argparse ``type`` for a float option: a non-number is reported with its name and
+    unit, e.g. ``fmin must be a number, got 'abc' [Hz]`` (same text as the API)."""
+    import argparse
+
+    def parse(text):
+        try:
+            return float(text)
+        except (TypeError, ValueError):
+            raise argparse.ArgumentTypeError(
+                f"{name} must be a number, got {text!r} [{unit}]") from None
+
+    parse.__name__ = name
+    return parse
+
+
 def add_system_arguments(parser, tf=True, required=True):
     """Add ``--case | --params | --tf`` (+ relay options) to ``parser``."""
     g = parser.add_mutually_exclusive_group(required=required)
@@ -47,9 +63,9 @@ def add_system_arguments(parser, tf=True, required=True):
         g.add_argument("--tf", nargs=2, metavar=("NUM", "DEN"),
                        help="generic loop G(p)=NUM/DEN, coefficients highest power first, "
                             "separated by spaces or commas (quote them)")
-        parser.add_argument("--relay-height", type=float, default=None, metavar="D",
+        parser.add_argument("--relay-height", type=_number("relay_height", "units of w"), default=None, metavar="D",
                             help="relay height d > 0 (default 1)")
-        parser.add_argument("--hysteresis", type=float, default=None, metavar="EPS",
+        parser.add_argument("--hysteresis", type=_number("hysteresis", "units of y"), default=None, metavar="EPS",
                             help="relay hysteresis half-width eps >= 0, units of y (default 0)")
 
 
@@ -60,9 +76,9 @@ CASTOR_BAND_HZ = (1.0, 40.0)
 def add_band_arguments(parser):
     """Add ``--fmin/--fmax`` in Hz (defaults: 1-40 Hz for a castor; for ``--tf`` a band
     bracketing the plant's poles, see :func:`castor_tsypkin.relay.crossings.default_band_hz`)."""
-    parser.add_argument("--fmin", type=float, default=None, metavar="HZ",
+    parser.add_argument("--fmin", type=_number("fmin", "Hz"), default=None, metavar="HZ",
                         help="lower end of the frequency band in Hz (default 1 for a castor)")
-    parser.add_argument("--fmax", type=float, default=None, metavar="HZ",
+    parser.add_argument("--fmax", type=_number("fmax", "Hz"), default=None, metavar="HZ",
                         help="upper end of the frequency band in Hz (default 40 for a castor)")
 
 
