@@ -57,11 +57,14 @@ def study_plot(sr, fig=None):
             if np.any(~ok):
                 axa.plot(x[~ok], np.zeros((~ok).sum()), "x", color=col, ms=8,
                          label=f"{lab}: simulation diverged / none")
+    byval = {}
     for case, v in s.paper_points:
+        byval.setdefault(v, []).append(str(case))
+    for v, cases in byval.items():
         for ax in (axa, axf):
             ax.axvline(v, color="0.6", lw=0.8, ls="--", zorder=0)
-        axa.annotate(f"{case}", (v, 1.0), xycoords=("data", "axes fraction"), ha="center",
-                     va="bottom", fontsize=8, color="0.3")
+        axa.annotate(",".join(cases), (v, 1.0), xycoords=("data", "axes fraction"),
+                     ha="center", va="bottom", fontsize=8, color="0.3")
     for ax in (axa, axf):
         ax.set_xlabel(s.label)
         if _is_log(x) or s.log:

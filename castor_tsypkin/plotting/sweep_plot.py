@@ -58,7 +58,7 @@ def sweep_plot(result, ax=None, quantity="amplitude_deg", title=None, cmap="viri
     -------
     dict
         Artists: 1-D ``{"amplitude", "frequency", "none", "ax2"}``; 2-D ``{"mesh",
-        "colorbar", "hatch"}``.
+        "colorbar", "hatch"}`` (``hatch``: the markers of the points without oscillation).
     """
     import matplotlib.pyplot as plt
 
@@ -100,8 +100,10 @@ def sweep_plot(result, ax=None, quantity="amplitude_deg", title=None, cmap="viri
     none = ~result.has_oscillation.T
     hatch = None
     if np.any(none):
-        hatch = ax.contourf(x, y, none.astype(float), levels=[0.5, 1.5], colors="none",
-                            hatches=["///"])
+        Xc, Yc = np.meshgrid(x, y)
+        hatch = ax.plot(Xc[none], Yc[none], "x", color="0.35", ms=8,
+                        label="no steady oscillation")[0]
+        ax.legend(loc="upper left", fontsize=8, framealpha=0.8)
     cb = ax.figure.colorbar(mesh, ax=ax)
     cb.set_label({"amplitude_deg": "theta amplitude [deg]",
                   "frequency_hz": "frequency [Hz]"}.get(quantity, quantity))
@@ -111,5 +113,5 @@ def sweep_plot(result, ax=None, quantity="amplitude_deg", title=None, cmap="viri
         ax.set_xscale("log")
     if _is_log(y):
         ax.set_yscale("log")
-    ax.set_title(title + "\n(grey/hatched: no steady oscillation)")
+    ax.set_title(title + "\n(grey with x: no steady oscillation)")
     return {"mesh": mesh, "colorbar": cb, "hatch": hatch}

@@ -33,7 +33,7 @@ __all__ = ["build_report", "fig10_rows", "best_truncation", "wobble_cycle", "mar
 
 FIG10_CASES = (1, 2, 3, 5, 10)
 #: harmonic counts N tried for the paper-like truncation (full, quick)
-TRUNCATIONS = (tuple(range(1, 21)), tuple(range(1, 9)))
+TRUNCATIONS = ((1, 2, 3, 4, 5, 6, 8, 10, 15, 20, 50, 100), (1, 2, 3, 4, 6, 10, 50))
 
 
 def wobble_cycle(pred, max_amplitude_deg=30.0):
@@ -52,13 +52,18 @@ def _nearest(pred, f_ref):
 
 
 def best_truncation(Ns, exact_f, progress=None):
-    """The N (odd harmonics) whose truncated-locus wobble frequencies best match the
-    paper's theory column (least squares over the Fig. 10 cases).
+    """Measure the truncated-locus wobble crossing for every N in ``Ns``.
+
+    The paper-like N is the one whose crossing reproduces the paper's case 1 theory
+    frequency (8.2 Hz) best: case 1 is where the paper's theory column departs from the
+    exact locus (by -0.82 Hz); for cases 2, 3, 5 and 10 it lies within 0.1 Hz of the
+    exact values, which no small N reproduces (the per-case best N is reported too).
 
     Returns
     -------
     (int, dict)
-        Best N, and ``{N: {"rms_hz": ..., case: (f_N [Hz], amplitude_N [deg])}}``.
+        The paper-like N, and ``{N: {"rms_hz": rms over the five cases, case: (f_N [Hz],
+        amplitude_N [deg])}}`` plus ``table["best_per_case"] = {case: N}``.
     """
     from ..analysis.prediction import predict
     from ..castor import FIG10, paper_case
@@ -77,9 +82,12 @@ def best_truncation(Ns, exact_f, progress=None):
             err.append(lc.frequency_hz - FIG10[n]["theory_frequency_hz"])
         row["rms_hz"] = float(np.sqrt(np.mean(np.square(err))))
         table[N] = row
-    best = min(table, key=lambda N: table[N]["rms_hz"])
+    per_case = {n: min(Ns, key=lambda N: abs(table[N][n][0] - FIG10[n]["theory_frequency_hz"]))
+                for n in FIG10_CASES}
+    best = per_case[1]
+    table["best_per_case"] = per_case
     if progress:
-        progress(f"truncation: best N = {best} (rms {table[best]['rms_hz']:.3f} Hz)")
+        progress(f"truncation: case 1 best reproduced with N = {best}")
     return best, table
 
 
@@ -119,7 +127,7 @@ def fig10_rows(quick=False, progress=None):
             "sim": {"amplitude_deg": st.amplitude_deg, "frequency_hz": st.frequency_hz,
                     "sliding_percent": st.sliding_percent, "mean_deg": st.mean_deg,
                     "periodic": st.periodic} if st is not None else None,
-            "trunc_table": {k: trunc[k][n] for k in trunc},
+            "trunc_table": {k: trunc[k][n] for k in trunc if k != "best_per_case"},
         })
         if progress:
             progress(f"Fig. 10: case {n} done")
@@ -162,26 +170,35 @@ def _fig10_markdown(rows, N, trunc):
 
 def _fig10_explanation(rows, N, trunc):
     out = []
-    rms = {k: trunc[k]["rms_hz"] for k in trunc}
-    Ns = sorted(rms)
+    Ns = sorted(k for k in trunc if k != "best_per_case")
+    per = trunc["best_per_case"]
     out.append(
-        f"**Which N.** The truncated locus was evaluated for N = {Ns[0]}..{Ns[-1]} odd harmonics "
-        f"and its crossing nearest the exact wobble crossing taken; N = {N} matches the paper's "
-        f"five theory frequencies best (rms deviation {rms[N]:.3f} Hz; "
-        + ", ".join(f"N={k}: {rms[k]:.3f}" for k in Ns[:6]) + " Hz). The paper's 1970s "
-        "computation therefore behaves like a sum of only a few odd harmonics: the sums of "
-        "(44) converge like 1/N because G(p)H(p) has relative degree one.")
+        f"**Which N.** We evaluated the locus truncated at N = {', '.join(map(str, Ns))} odd "
+        f"harmonics (crossing nearest the exact wobble crossing). The paper's 8.2 Hz for case 1 "
+        f"is reproduced best by N = {N} ({trunc[N][1][0]:.4f} Hz); the table uses that N. For "
+        f"the other cases the paper's theory frequencies lie close to the exact values, and the "
+        f"best N is " + ", ".join(f"{per[n]} (case {n})" for n in FIG10_CASES if n != 1)
+        + f". The rms deviation from the five theory frequencies falls monotonically with N ("
+        + ", ".join(f"N={k}: {trunc[k]['rms_hz']:.3f} Hz" for k in Ns) + "), because the sums "
+        "of (44) converge like 1/N (G(p)H(p) has relative degree one). So the paper's case 1 "
+        "value looks like a sum of a few harmonics, its other values like a converged sum.")
+    out.append("| N | " + " | ".join(f"case {n} f [Hz] (amp [deg])" for n in FIG10_CASES) + " |")
+    out[-1] += "\n|---|" + "---|" * len(FIG10_CASES)
+    for k in Ns:
+        out[-1] += "\n| " + str(k) + " | " + " | ".join(
+            f"{trunc[k][n][0]:.4f} ({trunc[k][n][1]:.3f})" for n in FIG10_CASES) + " |"
     for r in rows:
         n = r["case"]
         pt, ex, tr = r["paper_theory"], r["exact"], r["trunc"]
         o, s, ps = r["orbit"], r["sim"], r["paper_sim"]
-        t = (f"**Case {n}.** Truncation: with N = {N} our crossing is at {tr['frequency_hz']:.4f} Hz "
-             f"({tr['amplitude_deg']:.3f} deg), the exact locus puts it at {ex['frequency_hz']:.4f} Hz "
-             f"({ex['amplitude_deg']:.3f} deg): truncation moves the frequency by "
-             f"{tr['frequency_hz'] - ex['frequency_hz']:+.3f} Hz, which is "
+        t = (f"**Case {n}.** Paper theory {pt['frequency_hz']} Hz, {pt['amplitude_deg']} deg; "
+             f"exact locus {ex['frequency_hz']:.4f} Hz, {ex['amplitude_deg']:.3f} deg (paper "
+             f"{pt['frequency_hz'] - ex['frequency_hz']:+.3f} Hz, "
+             f"{pt['amplitude_deg'] - ex['amplitude_deg']:+.3f} deg from exact). Truncating at "
+             f"N = {N} gives {tr['frequency_hz']:.4f} Hz, {tr['amplitude_deg']:.3f} deg: a shift of "
+             f"{tr['frequency_hz'] - ex['frequency_hz']:+.3f} Hz, i.e. "
              f"{_share(pt['frequency_hz'], ex['frequency_hz'], tr['frequency_hz'])} of the paper's "
-             f"{pt['frequency_hz'] - ex['frequency_hz']:+.3f} Hz difference from the exact value "
-             f"(paper theory {pt['frequency_hz']} Hz, {pt['amplitude_deg']} deg). ")
+             f"deviation in frequency. ")
         t += (f"The exact symmetric cycle {'slides at the switch by (32)' if ex['sliding_at_switch'] else 'does not slide'} "
               f"(margin q^T A x - q^T u = {ex['switch_margin']:.3f} 1/s), so it is not a solution of "
               f"the relay system: the paper's theory column is a cycle that does not exist as "
@@ -379,7 +396,7 @@ def build_report(out_dir="paper-results", quick=False, progress=True, workers=2)
 
     # ---------------------------------------------------------------- Fig. 11
     say("Fig. 11 analogues: simulations of cases 1-25")
-    dur = 6.0 if quick else 20.0
+    dur = 4.0 if quick else 20.0
     sims = {}
     for n in range(1, 26):
         sims[n] = simulate(paper_case(n), initial="paper", duration=dur)

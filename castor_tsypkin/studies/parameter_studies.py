@@ -281,10 +281,15 @@ def _verdict(sr: StudyResult):
             P2 = sr.prediction[lab2]
             amps = [at(S2, S2.amplitude_deg, k) for k in (1e4, 1e5, 1e6)]
             pr = [at(P2, P2.amplitude_deg, k) for k in (1e4, 1e5, 1e6)]
-            ok &= amps[0] > amps[1] > amps[2]
+            # a diverged run or no bounded predicted oscillation at low k is the worst case
+            am = [np.inf if not np.isfinite(a) else a for a in amps]
+            pm = [np.inf if not np.isfinite(a) else a for a in pr]
+            ok &= (am[0] > am[1] > am[2]) and (pm[0] > pm[1] > pm[2])
             out.append(f"{lab2}: k = 1e4, 1e5, 1e6 N/m give {', '.join(_fmt(a) for a in amps)} deg "
-                       f"simulated ({', '.join(_fmt(a) for a in pr)} deg predicted), a factor "
-                       f"{_fmt(amps[0] / amps[2])} over the two decades")
+                       f"simulated ({', '.join(_fmt(a) for a in pr)} deg predicted; n/a = the "
+                       f"run diverges past 1 rad / no bounded orbit), a factor "
+                       f"{_fmt(amps[1] / amps[2])} from 1e5 to 1e6 N/m in simulation and "
+                       f"{_fmt(pr[1] / pr[2])} in prediction")
         return ("agrees" if ok else "disagrees"), "; ".join(out) + ". No other parameter in the studies changes the amplitude as much."
     raise KeyError(s.key)
 
