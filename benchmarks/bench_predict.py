@@ -1,0 +1,274 @@
+"""Benchmark of a full ``predict`` (issue 4, "Speed") against ``solve_ivp`` and ``simulate``.
+
+* **predict**: :func:`castor_tsypkin.analysis.predict` of paper case 5 in 1-40 Hz with
+  the exact locus: every crossing, exact waveforms and amplitudes, the validity checks
+  (one switch, direction, sliding (32)), the (47) flag and the Floquet multipliers;
+  once with ``sliding_orbits=False`` and once with the Filippov periodic orbits (the
+  default).  Cases 1 and 13 are timed too, for information.  Median and minimum of
+  repeated runs after one warm-up.
+* **solve_ivp**: scipy ``solve_ivp(DOP853, rtol=1e-10, atol=1e-12, max_step=1e-3)``
+  simulating the same case for 5 s from the small start (theta = delta = 1e-5), with a
+  terminal event on the switching surface ``sigma = q^T x = 0``, restarted at every
+  event.  An ODE solver cannot slide, so it is given the Filippov logic (sliding field
+  ``(I - B C/(C B)) A x`` and exit events ``C A x = +-d C B``, entry by (32)); without
+  it the run chatters and never finishes.  ``max_step = 1e-3 s`` keeps it from
+  stepping over a short excursion of ``sigma``.  Timed once (it takes seconds).
+* **simulate to steady state**: our own exact :func:`simulate` of case 5 from the small
+  start for 20 s (the documented default; case 5 is periodic to 1e-6 after 5-10 s),
+  which is what a user would otherwise run to learn where the motion settles.
+
+Targets (issue 4): predict <= 5 ms and >= 500x faster than that solve_ivp run without
+the sliding orbits; <= 20 ms and >= 150x with them.  If a target is missed the report
+carries the top of a cProfile of the slow call.
+
+Run ``python benchmarks/bench_predict.py [--quick] [--profile]``.
+"""
+from __future__ import annotations
+
+import argparse
+import cProfile
+import io
+import os
+import pstats
+import time
+
+import numpy as np
+
+__all__ = ["run", "solve_ivp_filippov", "TARGETS"]
+
+#: (max median ms, min speed-up vs solve_ivp)
+TARGETS = {"no_sliding_orbits": (5.0, 500.0), "with_sliding_orbits": (20.0, 150.0)}
+SIM_DURATION_S = 5.0
+STEADY_DURATION_S = 20.0
+
+
+def _timeit(fn, repeats):
+    """(median, min) wall time [s] of ``fn()`` over ``repeats`` runs, after one warm-up."""
+    fn()
+    ts = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        ts.append(time.perf_counter() - t0)
+    return float(np.median(ts)), float(np.min(ts))
+
+
+def solve_ivp_filippov(sysm, x0, t_end, rtol=1e-10, atol=1e-12, max_step=1e-3,
+                       method="DOP853"):
+    """Filippov run with ``solve_ivp`` and terminal events, restarted at each event.
+
+    Returns ``(x_end, events)`` with ``events`` a list of ``(time, kind)``.
+    """
+    from scipy.integrate import solve_ivp
+
+    A, B, C, d = sysm.A, sysm.B, sysm.C, sysm.relay_height
+    CB = float(C @ B)
+    CA = C @ A
+    S = A - np.outer(B, CA) / CB
+    t, x = 0.0, np.array(x0, float)
+    y = C @ x
+    mode = 1 if y > 0 else (-1 if y < 0 else 0)
+    events = []
+    while t < t_end:
+        if mode == 0:
+            def rhs(tt, xx):
+                return S @ xx
+
+            def up(tt, xx):
+                return d * CB - CA @ xx
+
+            def dn(tt, xx):
+                return d * CB + CA @ xx
+
+            up.terminal = dn.terminal = True
+            up.direction = dn.direction = -1
+            evs = [up, dn]
+        else:
+            def rhs(tt, xx, r=mode):
+                return A @ xx - r * d * B
+
+            def sw(tt, xx):
+                return C @ xx
+
+            sw.terminal = True
+            sw.direction = -mode
+            evs = [sw]
+        sol = solve_ivp(rhs, (t, t_end), x, method=method, rtol=rtol, atol=atol,
+                        max_step=max_step, events=evs)
+        hit = [(te[0], k) for k, te in enumerate(sol.t_events) if te.size]
+        if not hit:
+            return sol.y[:, -1], events
+        te, k = min(hit)
+        xe = sol.y_events[k][0]
+        if mode == 0:
+            events.append((te, "exit_sliding"))
+            mode = 1 if k == 0 else -1
+        elif abs(CA @ xe) < d * CB:
+            events.append((te, "enter_sliding"))
+            mode = 0
+            xe = xe - B * (C @ xe) / CB   # project onto the surface
+        else:
+            events.append((te, "switch"))
+            mode = -mode
+        t, x = te, xe
+    return x, events
+
+
+def _profile(fn, runs=20, top=12) -> str:
+    fn()
+    pr = cProfile.Profile()
+    pr.enable()
+    for _ in range(runs):
+        fn()
+    pr.disable()
+    s = io.StringIO()
+    pstats.Stats(pr, stream=s).sort_stats("cumulative").print_stats(top)
+    return s.getvalue()
+
+
+def _cycle_summary(pred):
+    out = []
+    for lc in pred.limit_cycles:
+        rec = {"frequency_hz": lc.frequency_hz, "simple": lc.simple,
+               "sliding_at_switch": lc.sliding_at_switch,
+               "orbitally_stable": lc.orbitally_stable}
+        so = lc.sliding_orbit
+        if so is not None:
+            rec["sliding_orbit_hz"] = so.frequency_hz
+            rec["sliding_percent"] = so.sliding_percent
+        out.append(rec)
+    return out
+
+
+def bench_predict_cases(cases=(5, 1, 13), repeats=30):
+    """Median/min time of predict with and without the sliding orbits, per case."""
+    from castor_tsypkin.analysis.prediction import predict
+    from castor_tsypkin.castor import paper_case
+
+    out = {}
+    for case in cases:
+        p = paper_case(case)
+        med0, min0 = _timeit(lambda: predict(p, sliding_orbits=False), repeats)
+        med1, min1 = _timeit(lambda: predict(p), max(5, repeats // 3))
+        pred = predict(p)
+        out[case] = {"no_sliding_median_s": med0, "no_sliding_min_s": min0,
+                     "sliding_median_s": med1, "sliding_min_s": min1,
+                     "n_cycles": len(pred.limit_cycles), "cycles": _cycle_summary(pred)}
+    return out
+
+
+def run(quick=False) -> dict:
+    """Run the benchmark.  ``quick``: fewer repeats (the solve_ivp run is always 5 s)."""
+    from castor_tsypkin.analysis.prediction import predict
+    from castor_tsypkin.castor import paper_case
+    from castor_tsypkin.relay.filippov import simulate
+
+    load_before = os.getloadavg()
+    repeats = 10 if quick else 40
+    cases = bench_predict_cases(repeats=repeats)
+    sysm = paper_case(5).relay_system()
+    x0 = np.array([1e-5, 0.0, 1e-5, 0.0])
+    t0 = time.perf_counter()
+    _, ev = solve_ivp_filippov(sysm, x0, SIM_DURATION_S)
+    t_ivp = time.perf_counter() - t0
+    p5 = paper_case(5)
+    t_sim, t_sim_min = _timeit(lambda: simulate(p5, initial="small",
+                                                duration=STEADY_DURATION_S), 1 if quick else 3)
+    sim = simulate(p5, initial="small", duration=STEADY_DURATION_S)
+    pred = predict(p5)
+    st = sim.steady
+    agreement = None
+    sliding = [lc.sliding_orbit for lc in pred.limit_cycles if lc.sliding_orbit is not None]
+    if st is not None and sliding:
+        # the sliding orbit nearest in frequency to where the simulation settled
+        so = min(sliding, key=lambda o: abs(o.frequency_hz - st.frequency_hz))
+        agreement = {
+            "sim_frequency_hz": st.frequency_hz, "orbit_frequency_hz": so.frequency_hz,
+            "sim_amplitude_deg": st.amplitude_deg,
+            "orbit_amplitude_deg": float(np.degrees(so.amplitude("theta"))),
+            "sim_sliding_percent": st.sliding_percent,
+            "orbit_sliding_percent": so.sliding_percent, "sim_periodic": st.periodic,
+            "rel_frequency_diff": abs(so.frequency_hz / st.frequency_hz - 1)}
+    c5 = cases[5]
+    res = {
+        "case": 5, "band_hz": [1.0, 40.0], "cases": cases,
+        "solve_ivp_s": t_ivp, "solve_ivp_events": len(ev),
+        "solve_ivp_setup": "DOP853 rtol 1e-10 atol 1e-12 max_step 1e-3, terminal events, "
+                           f"restarted at each event, {SIM_DURATION_S:g} s from 1e-5",
+        "simulate_steady_s": t_sim, "simulate_steady_min_s": t_sim_min,
+        "simulate_steady_duration_s": STEADY_DURATION_S,
+        "steady_vs_sliding_orbit": agreement,
+        "ratio_no_sliding_vs_solve_ivp": t_ivp / c5["no_sliding_median_s"],
+        "ratio_sliding_vs_solve_ivp": t_ivp / c5["sliding_median_s"],
+        "ratio_sliding_vs_simulate_steady": t_sim / c5["sliding_median_s"],
+        "ratio_no_sliding_vs_solve_ivp_min": t_ivp / c5["no_sliding_min_s"],
+        "ratio_sliding_vs_solve_ivp_min": t_ivp / c5["sliding_min_s"],
+        "targets": TARGETS,
+        "loadavg_before": load_before, "loadavg_after": os.getloadavg(),
+    }
+    ms0, ms1 = 1e3 * c5["no_sliding_median_s"], 1e3 * c5["sliding_median_s"]
+    res["meets_no_sliding"] = bool(ms0 <= TARGETS["no_sliding_orbits"][0]
+                                   and res["ratio_no_sliding_vs_solve_ivp"]
+                                   >= TARGETS["no_sliding_orbits"][1])
+    res["meets_sliding"] = bool(ms1 <= TARGETS["with_sliding_orbits"][0]
+                                and res["ratio_sliding_vs_solve_ivp"]
+                                >= TARGETS["with_sliding_orbits"][1])
+    res["profiles"] = {}
+    if not res["meets_no_sliding"]:
+        res["profiles"]["no_sliding"] = _profile(lambda: predict(p5, sliding_orbits=False))
+    if not res["meets_sliding"]:
+        res["profiles"]["sliding"] = _profile(lambda: predict(p5), runs=5)
+    return res
+
+
+def report(r, profiles=True):
+    print(f"predict, paper case {r['case']}, exact locus, {r['band_hz'][0]:g}-"
+          f"{r['band_hz'][1]:g} Hz (median / min of repeats)")
+    for case, c in r["cases"].items():
+        tag = "" if case == r["case"] else "  (for information)"
+        print(f"  case {case:2d}: {c['n_cycles']} cycle(s); without sliding orbits "
+              f"{1e3 * c['no_sliding_median_s']:7.2f} / {1e3 * c['no_sliding_min_s']:.2f} ms, "
+              f"with {1e3 * c['sliding_median_s']:7.2f} / {1e3 * c['sliding_min_s']:.2f} ms{tag}")
+    print(f"  solve_ivp ({r['solve_ivp_setup']}): {r['solve_ivp_s']:.3f} s, "
+          f"{r['solve_ivp_events']} events")
+    t0, t1 = r["targets"]["no_sliding_orbits"], r["targets"]["with_sliding_orbits"]
+    print(f"  ratio predict (no sliding orbits) vs solve_ivp: "
+          f"{r['ratio_no_sliding_vs_solve_ivp']:.0f}x (of minima "
+          f"{r['ratio_no_sliding_vs_solve_ivp_min']:.0f}x); target <= {t0[0]:g} ms and "
+          f">= {t0[1]:g}x: {'met' if r['meets_no_sliding'] else 'MISSED'}")
+    print(f"  ratio predict (with sliding orbits) vs solve_ivp: "
+          f"{r['ratio_sliding_vs_solve_ivp']:.0f}x (of minima "
+          f"{r['ratio_sliding_vs_solve_ivp_min']:.0f}x); target <= {t1[0]:g} ms and "
+          f">= {t1[1]:g}x: {'met' if r['meets_sliding'] else 'MISSED'}")
+    print(f"  ratio predict (with sliding orbits) vs simulate() {r['simulate_steady_duration_s']:g} s "
+          f"to steady state ({r['simulate_steady_s']:.3f} s): "
+          f"{r['ratio_sliding_vs_simulate_steady']:.1f}x")
+    a = r["steady_vs_sliding_orbit"]
+    if a:
+        print(f"  agreement: simulated {a['sim_frequency_hz']:.6f} Hz, {a['sim_amplitude_deg']:.4f} deg, "
+              f"{a['sim_sliding_percent']:.2f} % sliding (periodic {a['sim_periodic']}); "
+              f"sliding orbit {a['orbit_frequency_hz']:.6f} Hz, {a['orbit_amplitude_deg']:.4f} deg, "
+              f"{a['orbit_sliding_percent']:.2f} %")
+    la, lb = r["loadavg_before"], r["loadavg_after"]
+    print(f"  load average before {la[0]:.2f} {la[1]:.2f} {la[2]:.2f}, after "
+          f"{lb[0]:.2f} {lb[1]:.2f} {lb[2]:.2f}")
+    if profiles:
+        for name, text in r["profiles"].items():
+            print(f"--- cProfile of predict ({name}), top cumulative ---")
+            print(text)
+
+
+if __name__ == "__main__":
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--profile", action="store_true", help="always print the profiles")
+    a = ap.parse_args()
+    result = run(quick=a.quick)
+    if a.profile:
+        from castor_tsypkin.analysis.prediction import predict
+        from castor_tsypkin.castor import paper_case
+
+        result["profiles"].setdefault(
+            "no_sliding", _profile(lambda: predict(paper_case(5), sliding_orbits=False)))
+        result["profiles"].setdefault("sliding", _profile(lambda: predict(paper_case(5)), 5))
+    report(result)

@@ -1,0 +1,243 @@
+"""Run every benchmark in one go and print every ratio measured in this run.
+
+``python benchmarks/run.py [--quick] [--markdown FILE] [--only NAME ...]``
+
+Imports each ``benchmarks/bench_*.py`` that exists, calls its ``run(quick)`` and prints:
+
+* the exact locus against truncated sums (``bench_locus``);
+* predict against simulate-to-steady-state and against ``solve_ivp`` (``bench_predict``);
+* simulate against ``solve_ivp`` with events (``bench_simulate``);
+* sweep throughput (``bench_sweep``, when it exists);
+
+then a Markdown table with the machine (CPU model from /proc/cpuinfo, cores, Python,
+numpy, scipy and python-control versions) and the load average before and after each
+benchmark (the machine is shared, so load inflates timings; each benchmark reports the
+median and the minimum of repeated runs).  ``--markdown FILE`` also writes the table.
+"""
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import os
+import pathlib
+import platform
+import sys
+import time
+import traceback
+
+HERE = pathlib.Path(__file__).resolve().parent
+ORDER = ("bench_locus", "bench_predict", "bench_simulate", "bench_sweep")
+
+
+def machine() -> dict:
+    """CPU model, core count and library versions."""
+    cpu = platform.processor() or platform.machine()
+    try:
+        for line in pathlib.Path("/proc/cpuinfo").read_text().splitlines():
+            if line.lower().startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    import numpy
+    import scipy
+
+    try:
+        import control
+
+        ctl = control.__version__
+    except ImportError:  # pragma: no cover
+        ctl = "-"
+    return {"cpu": cpu, "cores": os.cpu_count(), "python": platform.python_version(),
+            "numpy": numpy.__version__, "scipy": scipy.__version__, "control": ctl,
+            "platform": platform.platform()}
+
+
+def discover(only=None):
+    names = sorted(p.stem for p in HERE.glob("bench_*.py"))
+    names = [n for n in ORDER if n in names] + [n for n in names if n not in ORDER]
+    if only:
+        names = [n for n in names if n in only or n.removeprefix("bench_") in only]
+    return names
+
+
+def load(name):
+    spec = importlib.util.spec_from_file_location(name, HERE / f"{name}.py")
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules[name] = mod
+    spec.loader.exec_module(mod)
+    return mod
+
+
+# --------------------------------------------------------------- ratio extraction
+def _x(v):
+    return f"{v:.1f}x" if v < 100 else f"{v:.0f}x"
+
+
+def rows_locus(r):
+    v = r["locus_values"]
+    rows = [("exact locus vs truncated sums",
+             f"exact locus, {v['n_frequencies']} freqs vs python-control N={v['harmonics']} "
+             f"(case {v['case']})",
+             f"{1e3 * v['t_exact_s']:.2f} ms vs {1e3 * v['t_truncated_s']:.1f} ms",
+             _x(v["speedup_vs_truncated"]), f">= {v['target_speedup']:g}x",
+             v["meets_target"]),
+            ("exact locus vs truncated sums",
+             "exact locus vs plain python-control loop over k",
+             f"{1e3 * v['t_exact_s']:.2f} ms vs {1e3 * v['t_baseline_loop_s']:.1f} ms",
+             _x(v["speedup_vs_baseline"]), "", None),
+            ("exact locus accuracy",
+             "max rel. error vs expm reference, >=1e-3 from poles: exact / N=1000",
+             f"{v['exact_error_away_from_poles']['max_rel_error']:.1e} / "
+             f"{v['truncated_error_away_from_poles']['max_rel_error']:.1e}", "", "", None)]
+    for name, c in r["crossings"].items():
+        rows.append(("crossing search", f"all crossings 1-40 Hz, {name}",
+                     f"{c['median_ms']:.2f} ms (min {c['min_ms']:.2f})", "",
+                     f"<= {c['target_ms']:g} ms", c["meets_target"] if name == "case5" else None))
+    return rows
+
+
+def rows_predict(r):
+    c5 = r["cases"][5] if 5 in r["cases"] else r["cases"]["5"]
+    rows = [("predict vs solve_ivp",
+             "predict case 5 without sliding orbits vs solve_ivp 5 s",
+             f"{1e3 * c5['no_sliding_median_s']:.2f} ms vs {r['solve_ivp_s']:.3f} s",
+             _x(r["ratio_no_sliding_vs_solve_ivp"]), "<= 5 ms, >= 500x", r["meets_no_sliding"]),
+            ("predict vs solve_ivp",
+             "predict case 5 with sliding orbits vs solve_ivp 5 s",
+             f"{1e3 * c5['sliding_median_s']:.2f} ms vs {r['solve_ivp_s']:.3f} s",
+             _x(r["ratio_sliding_vs_solve_ivp"]), "<= 20 ms, >= 150x", r["meets_sliding"]),
+            ("predict vs simulate-to-steady-state",
+             f"predict case 5 with sliding orbits vs simulate() "
+             f"{r['simulate_steady_duration_s']:g} s",
+             f"{1e3 * c5['sliding_median_s']:.2f} ms vs {r['simulate_steady_s']:.3f} s",
+             _x(r["ratio_sliding_vs_simulate_steady"]), "", None)]
+    a = r.get("steady_vs_sliding_orbit")
+    if a:
+        rows.append(("predict vs simulate-to-steady-state", "sliding orbit vs simulated steady "
+                     "state: frequency", f"{a['orbit_frequency_hz']:.6f} vs "
+                     f"{a['sim_frequency_hz']:.6f} Hz", f"rel diff {a['rel_frequency_diff']:.1e}",
+                     "", None))
+    for case, c in r["cases"].items():
+        if int(case) == 5:
+            continue
+        rows.append(("predict (information)", f"predict case {case}: {c['n_cycles']} cycles",
+                     f"{1e3 * c['no_sliding_median_s']:.2f} ms / "
+                     f"{1e3 * c['sliding_median_s']:.2f} ms with orbits", "", "", None))
+    return rows
+
+
+def rows_simulate(r):
+    return [("simulate vs solve_ivp",
+             f"simulate case {r['case']} {r['duration_s']:g} s vs solve_ivp DOP853 rtol 1e-10",
+             f"{1e3 * r['wall_ours_s']:.1f} ms vs {1e3 * r['wall_scipy_s']:.0f} ms",
+             _x(r["speedup"]), f">= {r['target_speedup']:g}x", r["meets_target"]),
+            ("simulate accuracy", "max state error vs mpmath 32 digits: ours / solve_ivp",
+             f"{r['state_err_ours_vs_mp']:.1e} / {r['state_err_scipy_vs_mp']:.1e}", "", "", None)]
+
+
+def rows_sweep(r):
+    return [("sweep throughput",
+             f"{r['points']} points on {r['workers']} workers ({r['crossings']} crossings)",
+             f"{r['seconds']:.2f} s, {r['points_per_s']:.0f} points/s",
+             f"1e4 points -> {r['projected_s_for_1e4']:.1f} s", "1e4 points <= 30 s",
+             r["projected_s_for_1e4"] <= r.get("target_s_for_1e4", 30.0))]
+
+
+def rows_generic(name, r, prefix=""):
+    """Any other benchmark: every numeric entry whose key says ratio/speedup/per_s."""
+    rows = []
+    for k, v in (r or {}).items():
+        if isinstance(v, dict):
+            rows += rows_generic(name, v, prefix=f"{prefix}{k}.")
+        elif isinstance(v, (int, float)) and any(s in k for s in ("ratio", "speedup", "per_s")):
+            rows.append((name, f"{prefix}{k}", f"{v:.4g}", "", "", None))
+    return rows
+
+
+EXTRACT = {"bench_locus": rows_locus, "bench_predict": rows_predict,
+           "bench_simulate": rows_simulate, "bench_sweep": rows_sweep}
+
+
+def markdown(mach, results, quick):
+    out = ["## Benchmarks", "",
+           f"Measured with `python benchmarks/run.py{' --quick' if quick else ''}` on "
+           f"{mach['cpu']}, {mach['cores']} cores; Python {mach['python']}, numpy "
+           f"{mach['numpy']}, scipy {mach['scipy']}, python-control {mach['control']} "
+           f"({mach['platform']}).  The machine is shared: timings are medians of repeated "
+           f"runs and the load average is listed per benchmark.", "",
+           "| benchmark | what | times | ratio | target | met |",
+           "|---|---|---|---|---|---|"]
+    for name, res in results.items():
+        for what, desc, times, ratio, target, met in res["rows"]:
+            m = "" if met is None else ("yes" if met else "**no**")
+            out.append(f"| {what} | {desc} | {times} | {ratio} | {target} | {m} |")
+    out += ["", "| benchmark | wall time | load average before | after | status |",
+            "|---|---|---|---|---|"]
+    for name, res in results.items():
+        lb, la = res["load_before"], res["load_after"]
+        out.append(f"| {name} | {res['wall_s']:.1f} s | {lb[0]:.2f} {lb[1]:.2f} {lb[2]:.2f} | "
+                   f"{la[0]:.2f} {la[1]:.2f} {la[2]:.2f} | {res['status']} |")
+    return "\n".join(out) + "\n"
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="fewer repeats and smaller problems")
+    ap.add_argument("--markdown", metavar="FILE", help="also write the Markdown table to FILE")
+    ap.add_argument("--only", nargs="+", metavar="NAME", help="run only these benchmarks")
+    ap.add_argument("--reports", action="store_true",
+                    help="also print each benchmark's own detailed report")
+    a = ap.parse_args(argv)
+    sys.path.insert(0, str(HERE))
+    mach = machine()
+    print(f"machine: {mach['cpu']}, {mach['cores']} cores, Python {mach['python']}, numpy "
+          f"{mach['numpy']}, scipy {mach['scipy']}, python-control {mach['control']}")
+    results = {}
+    for name in discover(a.only):
+        print(f"\n=== {name} ===", flush=True)
+        lb = os.getloadavg()
+        t0 = time.perf_counter()
+        try:
+            mod = load(name)
+            r = mod.run(quick=a.quick)
+            status = "ok"
+        except Exception as exc:  # a broken benchmark must not hide the others
+            traceback.print_exc()
+            r, status = None, f"failed: {type(exc).__name__}: {exc}"
+        wall = time.perf_counter() - t0
+        la = os.getloadavg()
+        rows = []
+        if r is not None:
+            try:
+                rows = EXTRACT.get(name, lambda rr: rows_generic(name, rr))(r)
+            except (KeyError, TypeError) as exc:   # result layout changed: fall back
+                print(f"({name}: unexpected result layout, {exc!r}; generic extraction)")
+                rows = rows_generic(name, r)
+            if a.reports:
+                rep = getattr(mod, "report", None) or getattr(mod, "_report", None)
+                if rep is not None:
+                    rep(r)
+        for what, desc, times, ratio, target, met in rows:
+            flag = "" if met is None else ("  [met]" if met else "  [MISSED]")
+            print(f"  {desc}: {times}" + (f"  ratio {ratio}" if ratio else "")
+                  + (f"  target {target}" if target else "") + flag)
+        if name == "bench_predict" and r is not None:
+            for pname, text in r.get("profiles", {}).items():
+                print(f"  --- predict ({pname}) missed its target; cProfile, top cumulative:")
+                body = [ln for ln in text.splitlines() if ln.strip()][3:16]
+                print("\n".join("    " + ln for ln in body))
+        print(f"  [{wall:.1f} s, load average {lb[0]:.2f} -> {la[0]:.2f}]")
+        results[name] = {"rows": rows, "result": r, "status": status, "wall_s": wall,
+                         "load_before": lb, "load_after": la}
+    md = markdown(mach, results, a.quick)
+    print()
+    print(md)
+    if a.markdown:
+        pathlib.Path(a.markdown).write_text(md)
+        print(f"wrote {a.markdown}")
+    return 0 if all(r["status"] == "ok" for r in results.values()) else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
