@@ -45,6 +45,8 @@ def test_every_section(report):
 
 
 def _fig10_row(text, case):
+    """Cells after the case number: 0-4 paper, 5-6 truncated, 7-8 exact, 9-12 orbit,
+    13-16 our simulation."""
     m = re.search(rf"^\| {case} \| ([^\n]+)\|$", text, re.M)
     return [None if c.strip() == "-" else float(c) for c in m.group(1).split("|")]
 
@@ -59,15 +61,15 @@ def test_fig10_numbers_equal_api(report):
             "sim_frequency_hz", "sim_sliding_percent")]
         lc = wobble_cycle(predict(paper_case(case)))
         # printed with 4 decimals (Hz) and 3 (deg): half a unit of the last digit
-        assert abs(row[8] - np.degrees(lc.state_amplitude("theta"))) <= 5e-4
-        assert abs(row[9] - lc.frequency_hz) <= 5e-5
+        assert abs(row[7] - np.degrees(lc.state_amplitude("theta"))) <= 5e-4
+        assert abs(row[8] - lc.frequency_hz) <= 5e-5
         orb = lc.sliding_orbit
-        assert abs(row[10] - np.degrees(orb.amplitude("theta"))) <= 5e-4
-        assert abs(row[11] - orb.frequency_hz) <= 5e-5
-        assert abs(row[12] - orb.sliding_percent) <= 0.05
+        assert abs(row[9] - np.degrees(orb.amplitude("theta"))) <= 5e-4
+        assert abs(row[10] - orb.frequency_hz) <= 5e-5
+        assert abs(row[11] - orb.sliding_percent) <= 0.05
         st = simulate(paper_case(case), initial="small").steady
-        assert abs(row[14] - st.amplitude_deg) <= 5e-4
-        assert abs(row[15] - st.frequency_hz) <= 5e-5
+        assert abs(row[13] - st.amplitude_deg) <= 5e-4
+        assert abs(row[14] - st.frequency_hz) <= 5e-5
 
 
 def test_truncated_column_equals_api(report):
@@ -76,8 +78,8 @@ def test_truncated_column_equals_api(report):
     row = _fig10_row(text, 1)
     p = predict(paper_case(1), harmonics=N, sliding_orbits=False)
     lc = min(p.limit_cycles, key=lambda c: abs(c.frequency_hz - 9.0235))
-    assert abs(row[7] - lc.frequency_hz) <= 5e-5
-    assert abs(row[6] - np.degrees(lc.state_amplitude("theta"))) <= 5e-4
+    assert abs(row[6] - lc.frequency_hz) <= 5e-5
+    assert abs(row[5] - np.degrees(lc.state_amplitude("theta"))) <= 5e-4
 
 
 def test_fig11_row_equals_simulate(report):
