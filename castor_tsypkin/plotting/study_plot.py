@@ -161,7 +161,8 @@ def fig10_plot(rows, ax=None):
         _, ax = plt.subplots(figsize=(8, 5.5))
     series = [("paper_theory", "paper theory", "s", "tab:gray"),
               ("paper_sim", "paper simulation", "D", "black"),
-              ("trunc", "ours, truncated N", "v", "tab:orange"),
+              ("trunc", f"ours, locus truncated at N = {rows[0]['trunc']['N']}", "v",
+               "tab:orange"),
               ("exact", "ours, exact Tsypkin", "o", "tab:blue"),
               ("orbit", "ours, sliding orbit", "P", "tab:green"),
               ("sim", "ours, simulation (1e-5 start)", "x", "tab:red")]
