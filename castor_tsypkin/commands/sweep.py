@@ -19,8 +19,9 @@ def register(sub):
                    metavar=("NAME", "LO:HI:COUNT[:log]"), help="a swept parameter (repeatable)")
     p.add_argument("--what", choices=("predict", "orbits", "simulate"), default="predict",
                    help="exact prediction (default), prediction with Filippov orbits, or simulation")
-    p.add_argument("--fmin", type=float, default=1.0, metavar="HZ", help="band start [Hz] (1)")
-    p.add_argument("--fmax", type=float, default=40.0, metavar="HZ", help="band end [Hz] (40)")
+    from .common import add_band_arguments
+
+    add_band_arguments(p)
     p.add_argument("--workers", type=int, default=2, metavar="N",
                    help="worker processes (default 2; 1 = in-process)")
     p.add_argument("--json", action="store_true", help="print the result as JSON")
@@ -32,7 +33,7 @@ def register(sub):
 def run(args):
     from ..castor import CastorParameters, paper_case
     from ..studies.sweep import parse_axis_spec, sweep
-    from .common import print_json
+    from .common import print_json, resolve_band
 
     axes = {}
     for name, spec in args.param:
@@ -52,7 +53,7 @@ def run(args):
         executor = ProcessPoolExecutor(max_workers=args.workers)
     try:
         res = sweep(base, axes, what=args.what, executor=executor, progress=True,
-                    band_hz=(args.fmin, args.fmax), workers=args.workers)
+                    band_hz=resolve_band(args), workers=args.workers)
     finally:
         if hasattr(executor, "shutdown"):
             executor.shutdown()
