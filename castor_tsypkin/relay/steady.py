@@ -168,6 +168,29 @@ def _measure(flow, seg, rows):
     return [(min(v), max(v)) for v in vals], integ
 
 
+def _crossing_period(flow, segments, row, level, fallback):
+    """Mean time between upward crossings of ``row . x = level`` over ``segments``.
+
+    Used only for runs that have not converged, where it measures the dominant
+    oscillation; samples are half the kernel's grid step (0.1 rad of the fastest mode)
+    apart, and crossings are located by linear interpolation.
+    """
+    h = 0.5 * flow.dt
+    ups = []
+    for sg in segments:
+        tau = sg.t1 - sg.t0
+        if tau <= 0:
+            continue
+        m = int(max(4, np.ceil(tau / h)))
+        ts = np.linspace(0.0, tau, m + 1)
+        v = np.asarray(flow.flow(sg.mode, sg.x0, ts)) @ row - level
+        k = np.flatnonzero((v[:-1] < 0) & (v[1:] >= 0))
+        ups.extend(sg.t0 + ts[k] - v[k] * (ts[k + 1] - ts[k]) / (v[k + 1] - v[k]))
+    if len(ups) < 2:
+        return fallback
+    return (ups[-1] - ups[0]) / (len(ups) - 1)
+
+
 def analyse_steady(flow, segments, steady_fraction=0.3, castor=False, periodic_rtol=1e-6):
     """Steady-state measures from the last part of a run.
 
@@ -216,12 +239,13 @@ def analyse_steady(flow, segments, steady_fraction=0.3, castor=False, periodic_r
         m = good[0]
         periodic = True
     else:
-        # not converged: take the best repeat among the first few (max 4 events apart)
-        cand = range(1, min(L, 4) + 1)
-        m = min(cand, key=lambda mm: mism[mm - 1])
+        # not converged (a slow transient, or a quasi-periodic / irregular motion): no
+        # repeat length can be trusted; analyse the whole window and take the period of
+        # the dominant oscillation from the upward crossings of the output's mean below
+        m = 1
         periodic = False
-    period = T[L] - T[L - m]
     p = L // m
+    period = (T[L] - T[L - p * m]) / p
     i_a = same_win[L - p * m]
     i_b = same_win[L]
     win = segments[i_a + 1: i_b + 1]
@@ -248,6 +272,10 @@ def analyse_steady(flow, segments, steady_fraction=0.3, castor=False, periodic_r
         if s.end in _EVENTS:
             changes += 1
     mean = integ / span
+    if not periodic:
+        period = _crossing_period(flow, win, rows[-2] if castor else C,
+                                  float((rows[-2] if castor else C) @ mean), period)
+        p = max(1, int(round(span / period)))
     lo_y, hi_y = lo[0], hi[0]
     names = {1: "+1", -1: "-1", 0: "0"}
     out = SteadyState(
