@@ -25,10 +25,18 @@ Run ``python benchmarks/bench_predict.py [--quick] [--profile]``.
 """
 from __future__ import annotations
 
+import os
+
+# Small (4x4, 5x5) matrices gain nothing from BLAS threads, and on this shared 2-core
+# machine OpenBLAS threads that spin-wait for a busy core made predict 10-40x slower
+# under load (case 1: 1.4 s instead of 40 ms).  One thread unless the user says otherwise;
+# this must happen before numpy is imported.
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
 import argparse
 import cProfile
 import io
-import os
 import pstats
 import time
 
@@ -164,7 +172,7 @@ def run(quick=False) -> dict:
     from castor_tsypkin.relay.filippov import simulate
 
     load_before = os.getloadavg()
-    repeats = 10 if quick else 40
+    repeats = 6 if quick else 30
     cases = bench_predict_cases(repeats=repeats)
     sysm = paper_case(5).relay_system()
     x0 = np.array([1e-5, 0.0, 1e-5, 0.0])

@@ -16,9 +16,17 @@ median and the minimum of repeated runs).  ``--markdown FILE`` also writes the t
 """
 from __future__ import annotations
 
+import os
+
+# Small (4x4, 5x5) matrices gain nothing from BLAS threads, and on this shared 2-core
+# machine OpenBLAS threads that spin-wait for a busy core made predict 10-40x slower
+# under load (case 1: 1.4 s instead of 40 ms).  One thread unless the user says otherwise;
+# this must happen before numpy is imported.
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
 import argparse
 import importlib.util
-import os
 import pathlib
 import platform
 import sys
@@ -50,7 +58,8 @@ def machine() -> dict:
         ctl = "-"
     return {"cpu": cpu, "cores": os.cpu_count(), "python": platform.python_version(),
             "numpy": numpy.__version__, "scipy": scipy.__version__, "control": ctl,
-            "platform": platform.platform()}
+            "platform": platform.platform(),
+            "blas_threads": os.environ.get("OPENBLAS_NUM_THREADS", "default")}
 
 
 def discover(only=None):
@@ -164,7 +173,7 @@ def markdown(mach, results, quick):
            f"Measured with `python benchmarks/run.py{' --quick' if quick else ''}` on "
            f"{mach['cpu']}, {mach['cores']} cores; Python {mach['python']}, numpy "
            f"{mach['numpy']}, scipy {mach['scipy']}, python-control {mach['control']} "
-           f"({mach['platform']}).  The machine is shared: timings are medians of repeated "
+           f"({mach['platform']}), OPENBLAS_NUM_THREADS={mach['blas_threads']}.  The machine is shared: timings are medians of repeated "
            f"runs and the load average is listed per benchmark.", "",
            "| benchmark | what | times | ratio | target | met |",
            "|---|---|---|---|---|---|"]
@@ -192,7 +201,8 @@ def main(argv=None):
     sys.path.insert(0, str(HERE))
     mach = machine()
     print(f"machine: {mach['cpu']}, {mach['cores']} cores, Python {mach['python']}, numpy "
-          f"{mach['numpy']}, scipy {mach['scipy']}, python-control {mach['control']}")
+          f"{mach['numpy']}, scipy {mach['scipy']}, python-control {mach['control']}, "
+          f"OPENBLAS_NUM_THREADS={mach['blas_threads']}")
     results = {}
     for name in discover(a.only):
         print(f"\n=== {name} ===", flush=True)

@@ -346,16 +346,7 @@ def test_bad_band_tf(run_cli, command):
     assert msg == "fmin must be > 0, got 0.0 [Hz]"
 
 
-def _sweep_float_xfail(params):
-    """commands/sweep.py declares its own --fmin/--fmax with type=float."""
-    mark = pytest.mark.xfail(strict=True, reason="commands/sweep.py declares --fmin/--fmax "
-                             "type=float: argparse says 'invalid float value: 'abc'' without "
-                             "the parameter name and unit [Hz] (use the band options of "
-                             "commands/common.py)")
-    return [pytest.param(p, marks=mark) if p == "sweep" else p for p in params]
-
-
-@pytest.mark.parametrize("command", _sweep_float_xfail(_commands_with("--fmin")))
+@pytest.mark.parametrize("command", _commands_with("--fmin"))
 @pytest.mark.parametrize("opt", ["--fmin", "--fmax"])
 def test_non_numeric_band(run_cli, command, opt):
     msg = cli_error(run_cli, _command_argv(command, ["--case", "5", opt, "abc"]))
