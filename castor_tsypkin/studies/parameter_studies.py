@@ -184,81 +184,100 @@ def _fmt(x, nd=3):
 
 
 def _verdict(sr: StudyResult):
+    """Verdict on one conclusion, with the numbers.
+
+    Steady-state claims rest on the sliding-aware prediction (the Filippov orbit the
+    motion settles on).  A simulated amplitude is quoted next to it only where the
+    run has become periodic; an unsettled run is marked "(transient)".  Claims about
+    the decay of transients rest on the large-start simulations.
+    """
     s = sr.study
     lab = s.series[0][1]
     P = sr.prediction[lab]
     S = sr.simulation[(lab, s.starts[0])]
     pp = [(c, v) for c, v in s.paper_points]
-    a_sim, f_sim, tr = S.amplitude_deg, S.frequency_hz, S.transient_s
+    tr = S.transient_s
     a_pre = P.amplitude_deg
 
     def at(res, arr, v):
         return float(arr[_at(res, v)])
 
+    def sim_txt(res, v):
+        i = _at(res, v)
+        if res.status[i] and res.status[i] != "ok":
+            return res.status[i]
+        a = float(res.amplitude_deg[i])
+        return _fmt(a) + ("" if res.periodic[i] else " (transient)")
+
+    def sims(res, vals):
+        return ", ".join(sim_txt(res, v) for v in vals)
+
+    def preds(res, vals):
+        return ", ".join(_fmt(at(res, res.amplitude_deg, v)) for v in vals)
+
     if s.key == "i":
         vals = [v for _, v in pp]
-        amps = [at(S, a_sim, v) for v in vals]
+        amps = [at(P, a_pre, v) for v in vals]
         trs = [at(S, tr, v) for v in vals]
         best = vals[int(np.nanargmin(amps))]
         quick = vals[int(np.nanargmin(trs))]
         ok_amp = best == 25.0
         ok_tr = quick in (14.83, 20.0)
-        txt = (f"Simulated steady amplitudes (half peak-to-peak) at alpha = "
+        txt = (f"Steady amplitude (half peak-to-peak, sliding-aware orbit) at alpha = "
                f"{', '.join(f'{v:g}' for v in vals)} deg: {', '.join(_fmt(a) for a in amps)} deg "
-               f"(lowest at {best:g} deg; paper: lowest, 3.6 deg, at 25 deg); orbit prediction "
-               f"{', '.join(_fmt(at(P, a_pre, v)) for v in vals)} deg. Transients last "
+               f"(lowest at {best:g} deg; paper: lowest, 3.6 deg, at 25 deg); simulated from the "
+               f"large start {sims(S, vals)} deg. Transients last "
                f"{', '.join(_fmt(t) for t in trs)} s (shortest at {quick:g} deg; paper: 15-20 deg).")
         return ("agrees" if ok_amp and ok_tr else "partly" if ok_amp or ok_tr else "disagrees"), txt
     if s.key in ("ii", "iii", "ix", "x"):
         (c0, v0), (c1, v1) = pp[0], pp[1]
         t0, t1 = at(S, tr, v0), at(S, tr, v1)
         want = {"ii": t1 < t0, "iii": t0 > t1, "ix": t1 < t0, "x": t1 > t0}[s.key]
-        a0, a1 = at(S, a_sim, v0), at(S, a_sim, v1)
         txt = (f"Transient from the large start: {_fmt(t0)} s at {s.axis} = {v0:g} (case {c0}) "
-               f"vs {_fmt(t1)} s at {v1:g} (case {c1}); steady amplitude {_fmt(a0)} vs "
-               f"{_fmt(a1)} deg (simulation), {_fmt(at(P, a_pre, v0))} vs "
-               f"{_fmt(at(P, a_pre, v1))} deg (orbit prediction).")
+               f"vs {_fmt(t1)} s at {v1:g} (case {c1}); steady amplitude "
+               f"{_fmt(at(P, a_pre, v0))} vs {_fmt(at(P, a_pre, v1))} deg (orbit prediction), "
+               f"{sim_txt(S, v0)} vs {sim_txt(S, v1)} deg simulated.")
         return ("agrees" if want else "disagrees"), txt
     if s.key == "iv":
-        a05, a1 = at(S, a_sim, 0.5), at(S, a_sim, 1.0)
         p05, p1 = at(P, a_pre, 0.5), at(P, a_pre, 1.0)
-        ok = a05 < a1
-        txt = (f"Steady amplitude at mu = 0.5 (case 8): {_fmt(a05)} deg simulated, {_fmt(p05)} "
-               f"deg predicted; at mu = 1 (case 5): {_fmt(a1)} / {_fmt(p1)} deg "
-               f"(ratio {_fmt(a05 / a1)}).")
+        ok = p05 < p1
+        txt = (f"Steady amplitude at mu = 0.5 (case 8): {_fmt(p05)} deg predicted, "
+               f"{sim_txt(S, 0.5)} deg simulated; at mu = 1 (case 5): {_fmt(p1)} / "
+               f"{sim_txt(S, 1.0)} deg (ratio {_fmt(p05 / p1)}: the amplitude scales with the "
+               f"friction force mu R).")
         return ("agrees" if ok else "disagrees"), txt
     if s.key == "v":
         vals = [625.0, 1250.0, 2500.0]
-        amps = [at(S, a_sim, v) for v in vals]
+        amps = [at(P, a_pre, v) for v in vals]
         trs = [at(S, tr, v) for v in vals]
         ok_a = amps[2] > amps[1] > amps[0]
         ok_t = trs[2] < trs[1]
-        txt = (f"Simulated amplitude at R = 625, 1250, 2500 N (cases 10, 5, 9): "
-               f"{', '.join(_fmt(a) for a in amps)} deg (orbit prediction "
-               f"{', '.join(_fmt(at(P, a_pre, v)) for v in vals)} deg); transients "
-               f"{', '.join(_fmt(t) for t in trs)} s.")
+        txt = (f"Steady amplitude at R = 625, 1250, 2500 N (cases 10, 5, 9): "
+               f"{', '.join(_fmt(a) for a in amps)} deg predicted ({sims(S, vals)} deg "
+               f"simulated from the large start); transients {', '.join(_fmt(t) for t in trs)} s.")
         return ("agrees" if ok_a and ok_t else "partly" if ok_a or ok_t else "disagrees"), txt
     if s.key in ("vi", "xi"):
         vals = [10.0, 20.0, 30.0, 40.0]
-        amps = [at(S, a_sim, v) for v in vals]
+        amps = [at(P, a_pre, v) for v in vals]
         tsy = [at(P, P.tsypkin_amplitude_deg, v) for v in vals]
         mono = all(amps[i + 1] < amps[i] for i in range(3))
-        txt = (f"Simulated amplitude at v = 10, 20, 30, 40 m/s: {', '.join(_fmt(a) for a in amps)} "
-               f"deg (orbit prediction {', '.join(_fmt(at(P, a_pre, v)) for v in vals)} deg), "
-               f"falling with v; the oscillation persists at 40 m/s (no transition to "
-               f"stability in this undamped model). The symmetric Tsypkin cycle is "
-               f"v-independent ({', '.join(_fmt(a) for a in tsy)} deg): v acts only through "
-               f"sliding.")
+        txt = (f"Steady amplitude (sliding-aware orbit) at v = 10, 20, 30, 40 m/s: "
+               f"{', '.join(_fmt(a) for a in amps)} deg, simulated {sims(S, vals)} deg; "
+               f"{'falling' if mono else 'not monotone'} with v, and the oscillation persists "
+               f"at 40 m/s (no transition to stability in this undamped model). The symmetric "
+               f"Tsypkin cycle is v-independent ({', '.join(_fmt(a) for a in tsy)} deg): v acts "
+               f"only through sliding.")
         if s.key == "xi":
             L = sr.simulation[(lab, "large")]
-            al = [at(L, L.amplitude_deg, v) for v in vals]
-            diff = max(abs(a - b) / b for a, b in zip(amps, al))
-            txt = (f"From 1e-5 (cases 22-25) the steady amplitude at v = 10, 20, 30, 40 m/s is "
-                   f"{', '.join(_fmt(a) for a in amps)} deg, from the large start "
-                   f"{', '.join(_fmt(a) for a in al)} deg (largest relative difference "
-                   f"{100 * diff:.2g} %; asymmetric orbits come in mirror pairs, so the mean "
-                   f"may flip sign).")
-            ok = mono and diff < 0.02
+            both = [(at(S, S.amplitude_deg, v), at(L, L.amplitude_deg, v)) for v in vals
+                    if S.periodic[_at(S, v)] and L.periodic[_at(L, v)]]
+            diff = max((abs(a - b) / b for a, b in both), default=np.nan)
+            txt += (f" From 1e-5 (cases 22-25) the simulated steady amplitudes are "
+                    f"{sims(S, vals)} deg, from the large start {sims(L, vals)} deg; where both "
+                    f"runs settled ({len(both)} of 4 speeds) they differ by at most "
+                    f"{_fmt(100 * diff, 2)} % (asymmetric orbits come in mirror pairs, so the "
+                    f"mean may flip sign).")
+            ok = mono and len(both) > 0 and diff < 0.02
             return ("agrees" if ok else "partly"), txt
         return ("agrees" if mono else "disagrees"), txt
     if s.key == "vii":
@@ -267,11 +286,17 @@ def _verdict(sr: StudyResult):
         for (lab2, ck) in ((s.series[0][1], (0.07678, 0.15)), (s.series[1][1], (0.07678, 0.20357))):
             S2 = sr.simulation[(lab2, "large")]
             P2 = sr.prediction[lab2]
-            a0, a1 = at(S2, S2.amplitude_deg, ck[0]), at(S2, S2.amplitude_deg, ck[1])
-            ok &= a1 < a0
-            out.append(f"{lab2}: t' = {ck[0]:g} -> {ck[1]:g} m gives {_fmt(a0)} -> {_fmt(a1)} deg "
-                       f"simulated ({_fmt(at(P2, P2.amplitude_deg, ck[0]))} -> "
-                       f"{_fmt(at(P2, P2.amplitude_deg, ck[1]))} deg predicted)")
+            p0, p1 = at(P2, P2.amplitude_deg, ck[0]), at(P2, P2.amplitude_deg, ck[1])
+            # no stable sliding orbit at the larger trail counts as "smaller" only if the
+            # simulation settles lower; otherwise the claim is not shown
+            if np.isfinite(p0) and np.isfinite(p1):
+                ok &= p1 < p0
+            else:
+                i1 = _at(S2, ck[1])
+                a1 = float(S2.amplitude_deg[i1])
+                ok &= bool(S2.periodic[i1]) and np.isfinite(a1) and np.isfinite(p0) and a1 < p0
+            out.append(f"{lab2}: t' = {ck[0]:g} -> {ck[1]:g} m gives {_fmt(p0)} -> {_fmt(p1)} deg "
+                       f"predicted ({sim_txt(S2, ck[0])} -> {sim_txt(S2, ck[1])} deg simulated)")
         return ("agrees" if ok else "disagrees"), "; ".join(out) + "."
     if s.key == "viii":
         out = []
@@ -279,43 +304,54 @@ def _verdict(sr: StudyResult):
         for lab2 in (s.series[0][1], s.series[1][1]):
             S2 = sr.simulation[(lab2, "large")]
             P2 = sr.prediction[lab2]
-            amps = [at(S2, S2.amplitude_deg, k) for k in (1e4, 1e5, 1e6)]
-            pr = [at(P2, P2.amplitude_deg, k) for k in (1e4, 1e5, 1e6)]
-            # a diverged run or no bounded predicted oscillation at low k is the worst case
-            am = [np.inf if not np.isfinite(a) else a for a in amps]
+            ks = (1e4, 1e5, 1e6)
+            pr = [at(P2, P2.amplitude_deg, k) for k in ks]
+            # no bounded orbit at low k (the run diverges) is the worst case
             pm = [np.inf if not np.isfinite(a) else a for a in pr]
-            ok &= (am[0] > am[1] > am[2]) and (pm[0] > pm[1] > pm[2])
-            out.append(f"{lab2}: k = 1e4, 1e5, 1e6 N/m give {', '.join(_fmt(a) for a in amps)} deg "
-                       f"simulated ({', '.join(_fmt(a) for a in pr)} deg predicted; n/a = the "
-                       f"run diverges past 1 rad / no bounded orbit), a factor "
-                       f"{_fmt(amps[1] / amps[2])} from 1e5 to 1e6 N/m in simulation and "
-                       f"{_fmt(pr[1] / pr[2])} in prediction")
+            ok &= pm[0] > pm[1] > pm[2]
+            out.append(f"{lab2}: k = 1e4, 1e5, 1e6 N/m give {', '.join(_fmt(a) for a in pr)} deg "
+                       f"predicted ({sims(S2, ks)} deg simulated; n/a = no bounded orbit), "
+                       f"a factor {_fmt(pr[1] / pr[2])} from 1e5 to 1e6 N/m")
         return ("agrees" if ok else "disagrees"), "; ".join(out) + ". No other parameter in the studies changes the amplitude as much."
     raise KeyError(s.key)
 
 
 def _attractor_note(sr: StudyResult):
-    """Points where the large-start simulation settles away from the predicted orbit."""
+    """Points where the simulation does not end on the predicted orbit, and why.
+
+    A run that has not become periodic (to ``periodic_rtol``) by its end is still in
+    its transient: the large start of several cases wanders irregularly for tens of
+    seconds before it locks on to the sliding orbit (case 1 does so after about 100 s).
+    A run that is periodic but differs from the prediction has settled on another
+    attractor.  The two are reported separately.
+    """
     s = sr.study
-    out = []
+    unsettled, other, diverged = [], [], []
     for case, lab in s.series:
         P = sr.prediction[lab]
         for start in s.starts:
             S = sr.simulation[(lab, start)]
             for i, v in enumerate(sr.values):
                 a_p, a_s = P.amplitude_deg[i], S.amplitude_deg[i]
+                where = f"{s.axis} = {v:g} ({lab}, {start} start)"
                 if S.status[i] and S.status[i] != "ok":
-                    out.append(f"{s.axis} = {v:g} ({lab}, {start} start): simulation {S.status[i]} "
-                               f"(|theta| > 1 rad)")
+                    diverged.append(f"{where}: {S.status[i]}")
                 elif np.isfinite(a_s) and (not np.isfinite(a_p) or abs(a_s - a_p) > 0.1 * a_p):
-                    out.append(f"{s.axis} = {v:g} ({lab}, {start} start): simulated "
-                               f"{a_s:.3g} deg at {S.frequency_hz[i]:.3g} Hz vs predicted "
-                               + (f"{a_p:.3g} deg" if np.isfinite(a_p) else "none"))
-    if not out:
-        return ""
-    return (" Where simulation and prediction differ, the simulation settled on another "
-            "attractor (often a slow oscillation below the 1 Hz band, or divergence): "
-            + "; ".join(out) + ".")
+                    txt = (f"{where}: {a_s:.3g} deg at {S.frequency_hz[i]:.3g} Hz vs predicted "
+                           + (f"{a_p:.3g} deg" if np.isfinite(a_p) else "none"))
+                    (other if S.periodic[i] else unsettled).append(txt)
+    parts = []
+    if unsettled:
+        parts.append("Simulations still in their transient at the end of the run (not periodic "
+                     "to 1e-6; the large start can wander irregularly for tens of seconds "
+                     "before it settles): " + "; ".join(unsettled) + ".")
+    if other:
+        parts.append("Simulations that settled on another attractor than the predicted "
+                     "orbit: " + "; ".join(other) + ".")
+    if diverged:
+        parts.append("Runs that left the small-angle range (|theta| > 1 rad): "
+                     + "; ".join(diverged) + ".")
+    return (" " + " ".join(parts)) if parts else ""
 
 
 def run_study(study: Study, quick=False, executor=None, progress=None, duration_s=None):
