@@ -196,13 +196,18 @@ def _fig10_explanation(rows, N, trunc):
              f"{pt['frequency_hz'] - ex['frequency_hz']:+.3f} Hz, "
              f"{pt['amplitude_deg'] - ex['amplitude_deg']:+.3f} deg from exact). Truncating at "
              f"N = {N} gives {tr['frequency_hz']:.4f} Hz, {tr['amplitude_deg']:.3f} deg: a shift of "
-             f"{tr['frequency_hz'] - ex['frequency_hz']:+.3f} Hz, i.e. "
-             f"{_share(pt['frequency_hz'], ex['frequency_hz'], tr['frequency_hz'])} of the paper's "
-             f"deviation in frequency. ")
+             f"{tr['frequency_hz'] - ex['frequency_hz']:+.3f} Hz"
+             + (f", i.e. {_share(pt['frequency_hz'], ex['frequency_hz'], tr['frequency_hz'])} of "
+                f"the paper's deviation in frequency. "
+                if abs(pt['frequency_hz'] - ex['frequency_hz']) > 0.2 else
+                f"; the paper's value is within {abs(pt['frequency_hz'] - ex['frequency_hz']):.2f} Hz "
+                f"of the exact crossing (it quotes 0.1 Hz), so truncation does not explain it: it "
+                f"matches a converged sum. "))
         t += (f"The exact symmetric cycle {'slides at the switch by (32)' if ex['sliding_at_switch'] else 'does not slide'} "
-              f"(margin q^T A x - q^T u = {ex['switch_margin']:.3f} 1/s), so it is not a solution of "
-              f"the relay system: the paper's theory column is a cycle that does not exist as "
-              f"computed. ")
+              f"(margin q^T A x - q^T u = {ex['switch_margin']:.3f} 1/s), so the symmetric cycle "
+              f"behind the theory column is not a solution of the relay system; the paper "
+              f"anticipates this in sect. 9 (a long sliding time makes the prediction "
+              f"approximate). ")
         if o is not None:
             t += (f"The motion settles on the Filippov orbit at {o['frequency_hz']:.4f} Hz with "
                   f"{o['amplitude_deg']:.3f} deg half peak-to-peak, {o['sliding_percent']:.1f} % "
@@ -221,9 +226,12 @@ def _fig10_explanation(rows, N, trunc):
                   f"{s['sliding_percent'] - ps['sliding_percent']:+.0f} points. ")
             if o is not None:
                 t += (f"Orbit and simulation agree to {abs(o['frequency_hz'] - s['frequency_hz']):.1e} Hz "
-                      f"and {abs(o['amplitude_deg'] - s['amplitude_deg']):.1e} deg, so the remaining "
-                      f"difference from the paper's simulation is the paper's numerics (fixed-step "
-                      f"Adams predictor-corrector with a 1e-5 switching band, sect. 8), not the model.")
+                      f"and {abs(o['amplitude_deg'] - s['amplitude_deg']):.1e} deg: two independent "
+                      f"methods give the same motion of this model, so the remaining difference "
+                      f"from the paper's simulation lies outside our numerics. The likely sources "
+                      f"are the paper's own integration (a variable-step Adams predictor-corrector "
+                      f"with 1e-5 truncation tolerance and |q^T x| < 1e-5 taken as the switching "
+                      f"surface, sect. 8) and details of its model that the scan does not show.")
         out.append(t)
     return "\n\n".join(out)
 
