@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 
 __all__ = ["main", "build_parser", "UsageError", "COMMANDS"]
@@ -56,6 +57,12 @@ def main(argv=None) -> int:
     try:
         args = parser.parse_args(argv)
         status = args.func(args)
+    except BrokenPipeError:  # e.g. `castor-tsypkin cases --json | head`: not an error
+        try:
+            sys.stdout = open(os.devnull, "w")
+        except OSError:  # pragma: no cover
+            pass
+        return 0
     except UsageError as exc:
         print(f"{PROG}: error: {_one_line(exc)}", file=sys.stderr)
         return 2

@@ -390,11 +390,7 @@ def _float_repr(text):
         return text
 
 
-@pytest.mark.parametrize("value", [pytest.param(v, marks=pytest.mark.xfail(
-    strict=True, reason="relay/locus.py parse_harmonics converts a numeric string to float "
-    "before formatting the message: the API says got 2.5 / got 0.0 where the CLI "
-    "(commands/common.py) says got '2.5' / got '0'")) if v in ("0", "-3", "2.5", "1e-3", "nan")
-    else v for v in HARMONICS])
+@pytest.mark.parametrize("value", HARMONICS)
 def test_bad_harmonics_same_text_as_cli(run_cli, value):
     from castor_tsypkin.analysis.prediction import predict
 
@@ -435,16 +431,14 @@ def test_bad_duration(run_cli, command, text, value, fragments):
 @pytest.mark.parametrize("command", _commands_with("--duration"))
 def test_non_numeric_duration_names_parameter_and_value(run_cli, command):
     msg = cli_error(run_cli, _command_argv(command, ["--case", "5", "--duration", "abc"]))
-    assert "--duration" in msg and "'abc'" in msg
+    assert "duration" in msg and "'abc'" in msg
     from castor_tsypkin.relay.filippov import simulate
 
-    assert api_error(simulate, paper_case(5), duration="abc") == \
-        "duration must be a number of seconds, got 'abc' [s]"
+    api = api_error(simulate, paper_case(5), duration="abc")
+    assert api == "duration must be a number of seconds, got 'abc' [s]"
+    assert msg == api  # the CLI hands the text to the API, one message for both
 
 
-@pytest.mark.xfail(strict=True, reason="commands/simulate.py declares --duration type=float, so "
-                   "argparse reports 'invalid float value' without the unit [s]; the API "
-                   "says 'duration must be a number of seconds, got 'abc' [s]'")
 def test_non_numeric_duration_has_unit(run_cli):
     msg = cli_error(run_cli, ["simulate", "--case", "5", "--duration", "abc"])
     assert "[s]" in msg

@@ -152,15 +152,22 @@ def test_double_integrator_simulation_period():
     assert np.max(np.abs(res.x[:, 0])) == pytest.approx(a, rel=1e-12)
 
 
-@pytest.mark.xfail(strict=True, reason="relay/steady.py scales the periodicity mismatch per "
-                   "component by its largest value at the section; for a --tf loop with a "
-                   "constant numerator x1 = y = 0 there (round-off), so one period never "
-                   "'repeats' and a multiple is reported (here 1/5 of the frequency)")
 def test_double_integrator_steady_frequency():
+    """The steady analysis of a --tf loop whose first state is y itself (zero at the
+    switching section): period 4 sqrt(2a/d) (closed form), and the third-order lag's
+    simulated cycle equals the exact Tsypkin crossing (second method)."""
     a, d = 0.3, 2.0
     rs = tf_relay_system("1", "1 0 0", relay_height=d)
-    res = simulate(rs, initial=[a, 0.0], duration=5.0)
+    res = simulate(rs, initial=[a, 0.0], duration=20.0)   # ~9 periods of 2.19 s
+    assert res.steady.periodic
+    # event times exact to ~1e-15 s: the period to 1e-9 relative is generous
     assert res.steady.frequency_hz == pytest.approx(1 / (4 * np.sqrt(2 * a / d)), rel=1e-9)
+    lag = tf_relay_system("1", "1 3 3 1")
+    st = simulate(lag, initial="small", duration=60.0).steady
+    (cr,) = limit_cycles(lag, (0.01, 2.0))
+    # the cycle is stable (multiplier 0.147 per period): after ~16 periods of settling
+    # the state is within 0.147^16 ~ 1e-13 of it; 1e-8 on the frequency is generous
+    assert st.periodic and st.frequency_hz == pytest.approx(cr.frequency_hz, rel=1e-8)
 
 
 def test_integrator_with_lag_locus_closed_form_and_no_cycle(run_cli):
@@ -292,14 +299,16 @@ def test_unstable_oscillatory_plant_has_no_cycle():
     assert np.all(exact_locus(rs, w)[0].imag > 0)
 
 
-@pytest.mark.xfail(strict=True, reason="G = 1/(p^2-1) is even in p, so Im F = 0 identically "
-                   "(a continuum of periodic orbits, the loop is conservative); the crossing "
-                   "search reports round-off sign changes as crossings and at a low one "
-                   "e^{Ah} overflows: cycles.symmetric_start raises LinAlgError 'Singular "
-                   "matrix' (CLI: 'castor-tsypkin: error: Singular matrix', exit 2)")
-def test_even_unstable_plant_does_not_crash():
-    rs = tf_relay_system("1", "1 0 -1")
-    predict(rs, band_hz=None)
+def test_even_plant_reports_no_crossings():
+    """G = 1/(p^2-1) and 1/p^2 are even in p: G(ikw) is real, so Im F = 0 identically
+    (a conservative loop with a continuum of orbits, not isolated limit cycles).  The
+    crossing search must not report rounding noise as crossings, nor crash."""
+    for den in ("1 0 -1", "1 0 0"):
+        rs = tf_relay_system("1", den)
+        w = 2 * np.pi * np.geomspace(0.01, 10, 50)
+        F, _ = exact_locus(rs, w)
+        assert np.max(np.abs(F.imag)) < 1e-12 * np.max(np.abs(F))   # the premise
+        assert predict(rs, band_hz=None).limit_cycles == []
 
 
 # ============================================================ no crossing in the band
@@ -343,12 +352,15 @@ def test_extreme_scales(k, v):
     assert time.perf_counter() - t0 < 30
 
 
-@pytest.mark.xfail(strict=True, reason="predict with sliding orbits at k = 1e8 N/m, v = 0.5 m/s "
-                   "raises ValueError('mode +1 is inconsistent with the state: guard relay = "
-                   "-3.09e-14 < 0 (use initial_mode(x))') from the Filippov kernel: a round-off "
-                   "sign of y at the seed is not tolerated")
 def test_extreme_scale_with_sliding_orbits():
-    predict(paper_case(5).replace(k=1e8, v=0.5), band_hz=(1, 3))
+    """k = 1e8 N/m, v = 0.5 m/s: every cycle in 1-3 Hz is built, and where the Filippov
+    orbit search cannot proceed (|y| ~ 1e-14 at the seed) it says so in the cycle's notes
+    instead of failing the whole prediction."""
+    pred = predict(paper_case(5).replace(k=1e8, v=0.5), band_hz=(1, 3))
+    assert pred.limit_cycles
+    for lc in pred.limit_cycles:
+        assert lc.valid or lc.sliding_orbit is not None or lc.unstable_sliding_orbit is not None \
+            or lc.notes
 
 
 # ================================================ describing function vs exact locus

@@ -83,16 +83,11 @@ def add_band_arguments(parser):
 
 
 def parse_harmonics(text):
-    """``"exact"`` or a positive integer number of odd harmonics."""
-    if isinstance(text, str) and text.strip().lower() in ("exact", "inf", "infinity"):
-        return "exact"
-    try:
-        value = float(text)
-    except (TypeError, ValueError):
-        raise ValueError(f"harmonics must be a positive integer or 'exact', got {text!r}") from None
-    if not math.isfinite(value) or value != int(value) or value <= 0:
-        raise ValueError(f"harmonics must be a positive integer or 'exact', got {text!r}")
-    return int(value)
+    """``"exact"`` or a positive integer number of odd harmonics (the API's own check,
+    :func:`castor_tsypkin.relay.locus.parse_harmonics`, so both give the same message)."""
+    from ..relay.locus import parse_harmonics as _parse
+
+    return _parse(text)
 
 
 def add_harmonics_argument(parser, default="exact"):

@@ -186,13 +186,18 @@ def limit_cycles(sys, band_hz=(1.0, 40.0), harmonics="exact", relay_height=None,
     gap = np.searchsorted(poles, grid)
 
     roots = []
-    exact_hits = np.flatnonzero(ok & (g == 0))
-    roots.extend(grid[exact_hits])
-    sg = np.sign(g)
-    brackets = np.flatnonzero(ok[:-1] & ok[1:] & (gap[:-1] == gap[1:])
-                              & (sg[:-1] * sg[1:] < 0))
-    for i in brackets:
-        a, b = grid[i], grid[i + 1]
+    # a sign change is trusted only if both samples stand clear of rounding: for a G that
+    # is even in p (a conservative loop, e.g. 1/p^2) Im F vanishes identically and its
+    # samples are pure rounding noise, which must not be reported as crossings
+    fin = np.abs(F[ok])
+    noise = 1e-12 * (float(np.max(fin.real + np.abs(fin.imag))) if fin.size else 0.0)
+    sg = np.where(np.abs(g) > noise, np.sign(g), 0.0)
+    # consecutive trusted samples (a sample at a root itself is skipped over)
+    idx = np.flatnonzero(ok & (sg != 0))
+    j = np.flatnonzero((gap[idx[:-1]] == gap[idx[1:]]) & (sg[idx[:-1]] * sg[idx[1:]] < 0))
+    pairs = list(zip(idx[j], idx[j + 1]))
+    for i, k in pairs:
+        a, b = grid[i], grid[k]
         roots.append(brentq(g1, a, b, xtol=OMEGA_RTOL * a * 0.1, rtol=4 * np.finfo(float).eps,
                             maxiter=200))
     out = []

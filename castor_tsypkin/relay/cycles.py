@@ -242,32 +242,44 @@ def exact_waveform(rs: RelaySystem, omega, n_points=401, x0=None):
 
 
 def harmonic_waveform(rs: RelaySystem, omega, harmonics, n_points=401):
-    """Waveforms from the harmonic sums (42) with ``N`` odd harmonics."""
+    """Waveforms from the harmonic sums (42) with ``N`` odd harmonics.
+
+    The harmonic state vectors ``(ik omega I - A)^{-1} B`` come from one eigen-solve;
+    the sum is accumulated over blocks of harmonics, so memory stays bounded for
+    large ``N``.
+    """
     N = int(harmonics)
     k = np.arange(1, 2 * N, 2, dtype=float)
-    n = rs.n_states
-    V = np.empty((k.size, n), complex)
-    eye = np.eye(n)
-    for i, kk in enumerate(k):
-        V[i] = np.linalg.solve(1j * kk * omega * eye - rs.A, rs.B)
+    V = _harmonic_vectors(rs, omega, k)
     h = np.pi / omega
     t = np.linspace(0.0, 2 * h, int(n_points))
-    phase = np.exp(1j * np.multiply.outer(t, k) * omega)  # (T, K)
-    X = -(4 * rs.relay_height / np.pi) * np.imag(phase @ (V / k[:, None]))
+    X = np.zeros((t.size, rs.n_states))
+    block = max(1, 2_000_000 // max(t.size, 1))
+    for start in range(0, k.size, block):
+        kk = k[start:start + block]
+        phase = np.exp(1j * np.multiply.outer(t, kk) * omega)  # (T, K)
+        X += np.imag(phase @ (V[start:start + block] / kk[:, None]))
+    X *= -(4 * rs.relay_height / np.pi)
     w = np.where(t < h, -rs.relay_height, rs.relay_height)
     return Waveforms(t, X, X @ rs.C, w, f"harmonic {N}", rs.state_names)
 
 
+def _harmonic_vectors(rs: RelaySystem, omega, k):
+    """``(i k omega I - A)^{-1} B`` for every harmonic ``k`` (rows)."""
+    n = rs.n_states
+    lam, Vm = np.linalg.eig(rs.A)
+    if np.isfinite(np.linalg.cond(Vm)) and np.linalg.cond(Vm) < 1e7:
+        cb = np.linalg.solve(Vm, rs.B.astype(complex))
+        return (cb[None, :] / (1j * omega * k[:, None] - lam[None, :])) @ Vm.T
+    eye = np.eye(n)
+    return np.array([np.linalg.solve(1j * kk * omega * eye - rs.A, rs.B) for kk in k])
+
+
 def _harmonic_start(rs: RelaySystem, omega, harmonics):
     """State at t = 0 from the harmonic sums (the Fourier series converges there)."""
-    N = int(harmonics)
-    k = np.arange(1, 2 * N, 2, dtype=float)
-    n = rs.n_states
-    acc = np.zeros(n)
-    eye = np.eye(n)
-    for kk in k:
-        acc += np.imag(np.linalg.solve(1j * kk * omega * eye - rs.A, rs.B)) / kk
-    return -(4 * rs.relay_height / np.pi) * acc
+    k = np.arange(1, 2 * int(harmonics), 2, dtype=float)
+    V = _harmonic_vectors(rs, omega, k)
+    return -(4 * rs.relay_height / np.pi) * np.imag(V / k[:, None]).sum(axis=0)
 
 
 # ---------------------------------------------------------------- stability
@@ -523,7 +535,11 @@ def build_limit_cycle(rs: RelaySystem, crossing: LocusCrossing) -> LimitCycle:
     else:
         # the paper's method: everything from the harmonic sums with the locus' N
         x0 = _harmonic_start(rs, omega, N)
-        wf = harmonic_waveform(rs, omega, N, n_points=max(801, 16 * (2 * N - 1) + 1))
+        # 16 samples per period of the highest harmonic, but at most ~2e7 terms in all:
+        # beyond a few hundred harmonics the state waveforms (relative degree >= 1) are
+        # smooth at the sampling scale and 801 samples resolve their peaks
+        n_pts = int(min(max(801, 16 * (2 * N - 1) + 1), max(801, 2e7 // N)))
+        wf = harmonic_waveform(rs, omega, N, n_points=n_pts)
         half = wf.t <= h
         yh = wf.y[half]
         scale = max(np.max(np.abs(wf.y)), 1e-300)

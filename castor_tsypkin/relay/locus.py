@@ -67,30 +67,41 @@ MODAL_COND_MAX = 1e7
 _CHUNK = 2_000_000
 
 
+#: largest number of odd harmonics accepted (the sums are vectorised over k; beyond this
+#: the exact locus is the right tool and memory would run out)
+MAX_HARMONICS = 1_000_000
+
+
 def parse_harmonics(harmonics):
-    """Validate ``harmonics``: ``"exact"`` or a positive integer ``N``.
+    """Validate ``harmonics``: ``"exact"`` or a positive integer ``N <= 10**6``.
 
     Returns
     -------
     "exact" or int
     """
+    def bad():
+        return ValueError(f"harmonics must be a positive integer or 'exact', got {harmonics!r}")
+
     if isinstance(harmonics, str):
-        if harmonics.strip().lower() in ("exact", "inf", "infinity"):
+        text = harmonics.strip().lower()
+        if text in ("exact", "inf", "infinity"):
             return "exact"
         try:
-            harmonics = float(harmonics)
+            value = float(text)
         except ValueError:
-            raise ValueError(
-                f"harmonics must be a positive integer or 'exact', got {harmonics!r}") from None
-    if isinstance(harmonics, bool):
-        raise ValueError(f"harmonics must be a positive integer or 'exact', got {harmonics!r}")
-    try:
-        value = float(harmonics)
-    except (TypeError, ValueError):
-        raise ValueError(
-            f"harmonics must be a positive integer or 'exact', got {harmonics!r}") from None
+            raise bad() from None
+    elif isinstance(harmonics, bool) or harmonics is None:
+        raise bad()
+    else:
+        try:
+            value = float(harmonics)
+        except (TypeError, ValueError):
+            raise bad() from None
     if not np.isfinite(value) or value != int(value) or value <= 0:
-        raise ValueError(f"harmonics must be a positive integer or 'exact', got {harmonics!r}")
+        raise bad()
+    if value > MAX_HARMONICS:
+        raise ValueError(f"harmonics must be at most {MAX_HARMONICS} (use 'exact' for the "
+                         f"N -> infinity locus), got {harmonics!r}")
     return int(value)
 
 

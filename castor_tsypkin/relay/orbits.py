@@ -449,7 +449,9 @@ def attach_sliding_orbits(lc, settle_periods=2, flow=None):
     try:
         orb = find_periodic_orbit(rs, lc.x0, lc.period_s, settle_periods=settle_periods,
                                   flow=flow)
-    except (RuntimeError, np.linalg.LinAlgError) as exc:
+    except (RuntimeError, ValueError, np.linalg.LinAlgError) as exc:
+        # ValueError: the kernel refuses a state whose mode is ambiguous at rounding level
+        # (tiny loops, |y| ~ 1e-14 at the seed); the search is abandoned, not the prediction
         lc.notes.append(f"sliding orbit: {exc}")
         return lc
     if orb.orbitally_stable:
@@ -458,7 +460,7 @@ def attach_sliding_orbits(lc, settle_periods=2, flow=None):
     lc.unstable_sliding_orbit = orb
     try:
         other = _settle_asymmetric(rs, orb, flow=flow)
-    except (RuntimeError, np.linalg.LinAlgError) as exc:
+    except (RuntimeError, ValueError, np.linalg.LinAlgError) as exc:
         lc.notes.append(f"asymmetric orbit: {exc}")
         return lc
     if other.orbitally_stable:

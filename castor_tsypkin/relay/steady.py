@@ -230,8 +230,11 @@ def analyse_steady(flow, segments, steady_fraction=0.3, castor=False, periodic_r
         return None
     X = np.array([segments[i].x1 for i in same_win])
     T = np.array([segments[i].t1 for i in same_win])
+    # per-component scale: the component's size at the section, floored at 1e-3 of the
+    # largest component so that a component that is zero there by construction (y = 0 on
+    # a switching section, x1 = y for a --tf loop) does not turn rounding into mismatch
     scale = np.max(np.abs(X), axis=0)
-    scale = np.where(scale > 0, scale, 1.0)
+    scale = np.maximum(scale, 1e-3 * max(float(np.max(scale)), 1e-300))
     L = len(same_win) - 1
     mism = [float(np.max(np.abs(X[L] - X[L - m]) / scale)) for m in range(1, L + 1)]
     good = [m for m in range(1, L + 1) if mism[m - 1] <= periodic_rtol]
