@@ -271,7 +271,26 @@ def exact_evaluator(rs: RelaySystem):
     """
     md = _modal_for(rs)
     if md.ok:
-        return lambda w: _exact_modal(md, np.asarray(w, float))
+        lam, r = md.lam, md.r
+        small = np.abs(lam) == 0
+
+        def one(w):
+            half_h = np.pi / (2.0 * w)
+            z = lam * half_h
+            t = np.tanh(z)
+            with np.errstate(all="ignore"):
+                tc = t / z
+            if small.any() or np.any(np.abs(z) < 1e-4):
+                tc = np.where(np.abs(z) < 1e-4, 1.0 - z * z / 3.0 + 2.0 * z ** 4 / 15.0, tc)
+            return -(np.pi / 4.0) * complex((t @ r).real / w, half_h * (tc @ r).real)
+
+        def fast(w):
+            w = np.asarray(w, float)
+            if w.size == 1:
+                return np.array([one(float(w.reshape(-1)[0]))])
+            return _exact_modal(md, w)
+
+        return fast
     return lambda w: _exact_expm(rs, np.atleast_1d(np.asarray(w, float)))
 
 
