@@ -16,11 +16,12 @@ from .analysis.prediction import Prediction, predict
 from .castor import CastorParameters, paper_case
 from .relay import (LimitCycle, LocusResponse, PeriodicOrbit, RelaySystem, SimulationResult,
                     limit_cycles, simulate, tf_relay_system, tsypkin_locus)
+from .studies import SweepResult, sweep
 
 __version__ = "0.1.0"
 
 __all__ = [
     "CastorParameters", "paper_case", "RelaySystem", "tf_relay_system", "tsypkin_locus",
     "LocusResponse", "limit_cycles", "LimitCycle", "PeriodicOrbit", "predict", "Prediction",
-    "simulate", "SimulationResult", "__version__",
+    "simulate", "SimulationResult", "sweep", "SweepResult", "__version__",
 ]

@@ -102,7 +102,7 @@ def sweep_plot(result, ax=None, quantity="amplitude_deg", title=None, cmap="viri
     if np.any(none):
         Xc, Yc = np.meshgrid(x, y)
         hatch = ax.plot(Xc[none], Yc[none], "x", color="0.35", ms=8,
-                        label="no steady oscillation")[0]
+                        label="no stable oscillation predicted (|theta| <= 30 deg)")[0]
         ax.legend(loc="upper left", fontsize=8, framealpha=0.8)
     cb = ax.figure.colorbar(mesh, ax=ax)
     cb.set_label({"amplitude_deg": "theta amplitude [deg]",
@@ -113,5 +113,5 @@ def sweep_plot(result, ax=None, quantity="amplitude_deg", title=None, cmap="viri
         ax.set_xscale("log")
     if _is_log(y):
         ax.set_yscale("log")
-    ax.set_title(title + "\n(grey with x: no steady oscillation)")
+    ax.set_title(title + "\n(grey with x: no stable small-angle oscillation predicted)")
     return {"mesh": mesh, "colorbar": cb, "hatch": hatch}

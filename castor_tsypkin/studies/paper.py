@@ -345,6 +345,7 @@ def build_report(out_dir="paper-results", quick=False, progress=True, workers=2)
     from ..relay.filippov import simulate
     from .design_maps import alpha_trail_map, kv_map, stiffness_summary
     from .parameter_studies import run_studies
+    from .sweep import sweep
 
     t0 = time.perf_counter()
     out = Path(out_dir)
@@ -476,8 +477,9 @@ def build_report(out_dir="paper-results", quick=False, progress=True, workers=2)
     summ = stiffness_summary(kv)
     md += ["## Design maps for case 5", "",
            "Sliding-aware prediction (`sweep(..., what='orbits')`) over two planes; colour = "
-           "theta amplitude, grey/hatched = no steady oscillation (no stable cycle or orbit "
-           "with peak |theta| <= 30 deg).", ""]
+           "theta amplitude, grey/hatched = no stable small-angle oscillation predicted (no "
+           "stable cycle or orbit with peak |theta| <= 30 deg; see below for what the motion "
+           "does there).", ""]
     for dm, fname in ((kv, "map_k_v.png"), (at, "map_alpha_tprime.png")):
         fig, ax = plt.subplots(figsize=(8.5, 6))
         sweep_plot(dm.result, ax=ax, title=dm.title)
@@ -488,6 +490,28 @@ def build_report(out_dir="paper-results", quick=False, progress=True, workers=2)
                f"{np.nanmin(np.where(r.has_oscillation, r.amplitude_deg, np.nan)):.3g} to "
                f"{np.nanmax(np.where(r.has_oscillation, r.amplitude_deg, np.nan)):.3g} deg.", ""]
     md += ["**Lateral stiffness.** " + summ["text"], ""]
+    # what the grey cells of the (k, v) map are: simulate the softest fork at every speed
+    say("design maps: simulating the softest fork")
+    k_axis = np.asarray(kv.result.axes["k"], float)
+    v_axis = np.asarray(kv.result.axes["v"], float)
+    soft = sweep(paper_case(5).replace(k=float(k_axis[0])), {"v": v_axis}, what="simulate",
+                 executor="serial", simulate_kwargs={"initial": [1e-5, 0.0, 1e-5, 0.0],
+                                                     "duration": 4.0 if quick else 20.0})
+    cells = []
+    for i, v in enumerate(v_axis):
+        st = soft.status[i]
+        if st and st != "ok":
+            cells.append(f"v = {v:.3g} m/s: {st}")
+        else:
+            cells.append(f"v = {v:.3g} m/s: {soft.amplitude_deg[i]:.3g} deg at "
+                         f"{soft.frequency_hz[i]:.3g} Hz"
+                         + ("" if soft.periodic[i] else " (not yet periodic)"))
+    md += [f"**What the grey cells mean.** Grey means that no stable small-angle oscillation "
+           f"is predicted; it does not mean that the fork is stable. At the softest fork on "
+           f"the map (k = {k_axis[0]:.3g} N/m) the Filippov simulation from 1e-5 gives: "
+           + "; ".join(cells) + ". A soft fork is the worst case: the motion grows past the "
+           "small-angle range or settles on a large oscillation, in line with the paper's "
+           "conclusion (viii).", ""]
     elapsed = time.perf_counter() - t0
     md += ["## Conclusion verdicts", "", "| conclusion | verdict |", "|---|---|"]
     md += [f"| ({sr.study.key}) {sr.study.title} | {sr.agrees} |" for sr in studies]
