@@ -101,13 +101,14 @@ def stiffness_summary(kv: DesignMap) -> dict:
     for j, v in enumerate(vs):
         a0, a1, a5, aN = amp[i0, j], amp[i1, j], amp[i5, j], amp[-1, j]
         lines.append(
-            f"v = {v:.3g} m/s: {_f(a0)} deg at k = {ks[i0]:.3g}, {_f(a1)} deg at k = "
-            f"{ks[i1]:.3g}, {_f(a5)} deg at k = {ks[i5]:.3g} N/m (x{ks[i5] / ks[i1]:.2g} stiffer: "
-            f"ratio {_f(ratio[j])}), {_f(aN)} deg at k = {ks[-1]:.3g}; "
+            f"v = {v:.3g} m/s: {_deg(a0)} at k = {ks[i0]:.3g}, {_deg(a1)} at k = "
+            f"{ks[i1]:.3g}, {_deg(a5)} at k = {ks[i5]:.3g} N/m (x{ks[i5] / ks[i1]:.2g} stiffer: "
+            f"ratio {_f(ratio[j], 'n/a')}), {_deg(aN)} at k = {ks[-1]:.3g}; "
             + (f"no oscillation from k = {cure[j]:.3g} N/m" if np.isfinite(cure[j])
                else "an oscillation persists up to the stiffest k"))
     none_low = int(np.sum(~r.has_oscillation[0]))
-    text = ("Per speed: " + "; ".join(lines) + ". "
+    text = ("Per speed (theta amplitude; 'none' = no stable small-angle oscillation "
+            "predicted): " + "; ".join(lines) + ". "
             + (f"At the softest k the map shows no bounded oscillation at {none_low} of "
                f"{vs.size} speeds (amplitude beyond the 30 deg small-angle limit or no "
                f"stable orbit). " if none_low else ""))
@@ -115,5 +116,9 @@ def stiffness_summary(kv: DesignMap) -> dict:
             "i_1e5": i1, "i_5e5": i5, "text": text}
 
 
-def _f(x):
-    return "none" if not np.isfinite(x) else f"{x:.3g}"
+def _f(x, missing="none"):
+    return missing if not np.isfinite(x) else f"{x:.3g}"
+
+
+def _deg(x):
+    return "none" if not np.isfinite(x) else f"{x:.3g} deg"

@@ -279,7 +279,10 @@ def _verdict(sr: StudyResult):
                     f"mean may flip sign).")
             ok = mono and len(both) > 0 and diff < 0.02
             return ("agrees" if ok else "partly"), txt
-        return ("agrees" if mono else "disagrees"), txt
+        # the paper sees a drift *to stability* between 20 and 30 m/s; a falling amplitude
+        # with the oscillation still there at 30 and 40 m/s only half-confirms it
+        gone = not np.isfinite(amps[2]) and not np.isfinite(amps[3])
+        return ("agrees" if mono and gone else "partly" if mono else "disagrees"), txt
     if s.key == "vii":
         out = []
         ok = True
