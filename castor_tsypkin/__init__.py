@@ -14,8 +14,17 @@ Layers (each imports only the ones above it):
 """
 from .analysis.prediction import Prediction, predict
 from .castor import CastorParameters, paper_case
-from .relay import (LimitCycle, LocusResponse, PeriodicOrbit, RelaySystem, SimulationResult,
-                    limit_cycles, simulate, tf_relay_system, tsypkin_locus)
+from .relay import (
+                    LimitCycle,
+                    LocusResponse,
+                    PeriodicOrbit,
+                    RelaySystem,
+                    SimulationResult,
+                    limit_cycles,
+                    simulate,
+                    tf_relay_system,
+                    tsypkin_locus,
+)
 from .studies import SweepResult, sweep
 
 __version__ = "0.1.0"

@@ -1,6 +1,7 @@
 """Generate notebooks/01-04 (stored without outputs)."""
-import nbformat as nbf
 from pathlib import Path
+
+import nbformat as nbf
 
 HEAD = ("import matplotlib\nmatplotlib.use('Agg')  # inline-safe: figures are rendered, never shown interactively\n"
         "import matplotlib.pyplot as plt\nimport numpy as np\n")

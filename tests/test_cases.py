@@ -8,8 +8,7 @@ import re
 import numpy as np
 import pytest
 
-from castor_tsypkin.castor import (FIG10, PAPER_CASES, CastorParameters, initial_condition,
-                                   paper_case)
+from castor_tsypkin.castor import FIG10, PAPER_CASES, CastorParameters, initial_condition, paper_case
 
 FIELDS_12 = ("I_s", "I_wo", "M_s", "M_w", "k", "alpha_deg", "s", "v", "mu", "R", "g", "h")
 

@@ -19,9 +19,14 @@ from castor_tsypkin.analysis import predict
 from castor_tsypkin.castor import paper_case
 from castor_tsypkin.relay import tf_relay_system
 from castor_tsypkin.relay.crossings import LocusCrossing, limit_cycles
-from castor_tsypkin.relay.cycles import (affine_flow, build_limit_cycle, exact_waveform,
-                                         half_period_jacobian, half_period_map,
-                                         harmonic_waveform, symmetric_start)
+from castor_tsypkin.relay.cycles import (
+    affine_flow,
+    build_limit_cycle,
+    exact_waveform,
+    half_period_jacobian,
+    half_period_map,
+    harmonic_waveform,
+)
 from castor_tsypkin.relay.locus import exact_locus, switching_bound
 
 CASES = range(1, 26)

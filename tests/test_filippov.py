@@ -8,7 +8,7 @@ import pytest
 from scipy.integrate import quad_vec
 from scipy.linalg import expm
 
-from castor_tsypkin.relay.filippov import FilippovFlow, Section, Segment
+from castor_tsypkin.relay.filippov import FilippovFlow, Section
 from castor_tsypkin.relay.system import RelaySystem, tf_relay_system
 
 

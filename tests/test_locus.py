@@ -20,9 +20,16 @@ from scipy.integrate import quad_vec, solve_ivp
 from castor_tsypkin.castor import paper_case
 from castor_tsypkin.relay import RelaySystem, tf_relay_system
 from castor_tsypkin.relay.crossings import limit_cycles
-from castor_tsypkin.relay.locus import (_exact_expm, _exact_modal, _modal_for, exact_locus,
-                                        locus_poles, switching_bound, truncated_locus,
-                                        tsypkin_locus)
+from castor_tsypkin.relay.locus import (
+    _exact_expm,
+    _exact_modal,
+    _modal_for,
+    exact_locus,
+    locus_poles,
+    switching_bound,
+    truncated_locus,
+    tsypkin_locus,
+)
 
 TWO_PI = 2 * np.pi
 
@@ -410,7 +417,7 @@ def test_every_paper_case_has_valid_exact_crossings(case):
 def test_locus_plot_breaks_at_poles_and_marks_crossings(monkeypatch):
     import matplotlib.pyplot as plt
 
-    from castor_tsypkin.plotting.locus_plot import locus_plot, locus_segments
+    from castor_tsypkin.plotting.locus_plot import locus_segments
 
     monkeypatch.setattr(plt, "show", lambda *a, **k: pytest.fail("plt.show() called"))
     rs = castor(5)

@@ -4,7 +4,7 @@
 >>> round(paper_case(5).t_prime, 5)
 0.07679
 """
-from .cases import FIG10, FIG7_ROWS, PAPER_CASES, initial_condition, paper_case
+from .cases import FIG7_ROWS, FIG10, PAPER_CASES, initial_condition, paper_case
 from .model import LinearPart, control_coefficients, linear_part
 from .parameters import PARAMETER_DOCS, PARAMETER_UNITS, CastorParameters
 from .symbolic import CastorDerivation, derive_model

@@ -21,8 +21,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .common import (add_band_arguments, add_harmonics_argument, add_system_arguments,
-                     parse_harmonics, print_json, resolve_band, resolve_system)
+from .common import (
+    add_band_arguments,
+    add_harmonics_argument,
+    add_system_arguments,
+    parse_harmonics,
+    print_json,
+    resolve_band,
+    resolve_system,
+)
 
 __all__ = ["register", "run", "locus_grid", "crossing_records", "predicted_markers"]
 

@@ -1,8 +1,15 @@
 """``castor-tsypkin predict``: every limit cycle in a band, with checks and stability."""
 from __future__ import annotations
 
-from .common import (add_band_arguments, add_harmonics_argument, add_system_arguments,
-                     parse_harmonics, print_json, resolve_band, resolve_system)
+from .common import (
+    add_band_arguments,
+    add_harmonics_argument,
+    add_system_arguments,
+    parse_harmonics,
+    print_json,
+    resolve_band,
+    resolve_system,
+)
 
 __all__ = ["register", "run"]
 

@@ -32,7 +32,7 @@ def study_plot(sr, fig=None):
         fig = plt.figure(figsize=(11, 4.6))
     axa, axf = fig.subplots(1, 2)
     x = sr.values
-    for ci, (case, lab) in enumerate(s.series):
+    for ci, (_case, lab) in enumerate(s.series):
         col = _COLORS[ci % len(_COLORS)]
         P = sr.prediction[lab]
         osc = P.has_oscillation

@@ -4,8 +4,7 @@ Nothing in this sub-package knows about castors; it works on a :class:`RelaySyst
 """
 from .crossings import LocusCrossing, limit_cycles
 from .cycles import LimitCycle, Waveforms, build_limit_cycle
-from .filippov import (DEFAULT_DURATION_S, FilippovFlow, Section, Segment, SimulationResult,
-                       simulate)
+from .filippov import DEFAULT_DURATION_S, FilippovFlow, Section, Segment, SimulationResult, simulate
 from .locus import LocusResponse, exact_locus, truncated_locus, tsypkin_locus
 from .orbits import PeriodicOrbit, attach_sliding_orbits, find_periodic_orbit
 from .steady import SteadyState, analyse_steady

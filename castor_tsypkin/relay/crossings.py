@@ -12,8 +12,15 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import brentq
 
-from .locus import (UNDAMPED_RTOL, exact_evaluator, exact_locus, locus_poles,
-                    parse_harmonics, switching_bound, truncated_locus)
+from .locus import (
+    UNDAMPED_RTOL,
+    exact_evaluator,
+    exact_locus,
+    locus_poles,
+    parse_harmonics,
+    switching_bound,
+    truncated_locus,
+)
 from .system import RelaySystem, _finite_positive, as_relay_system
 
 __all__ = ["LocusCrossing", "limit_cycles", "check_band", "crossing_grid", "default_band_hz"]

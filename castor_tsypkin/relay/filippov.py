@@ -892,7 +892,7 @@ class FilippovFlow:
         J = np.eye(self.n)
         if segments[0].mode == 0:
             J = self.P.copy()
-        for s, seg in enumerate(segments):
+        for _, seg in enumerate(segments):
             J = self.transition_matrix(seg.mode, seg.t1 - seg.t0) @ J
             if seg.end in EVENT_KINDS and seg.next_mode is not None:
                 J = self.saltation(seg.mode, seg.next_mode, seg.x1, seg.end) @ J

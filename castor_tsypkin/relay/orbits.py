@@ -405,7 +405,6 @@ def _settle_asymmetric(rs, orbit: PeriodicOrbit, chunk_periods=8, max_periods=16
         raise _OrbitFailure("no unstable direction to follow")
     scale = max(np.max(np.abs(orbit.x_section)), 1e-300)
     x = orbit.x_section + kick * scale * v / np.max(np.abs(v))
-    sym = orbit.x_section
     done = 0
     while done < max_periods:
         segs = flow.advance(x, flow.initial_mode(x), chunk_periods * T)

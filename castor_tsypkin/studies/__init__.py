@@ -9,6 +9,6 @@
 Computation only: plotting lives in :mod:`castor_tsypkin.plotting` and imports from here,
 never the reverse (``SweepResult.plot`` imports the plotting module lazily).
 """
-from .sweep import SweepResult, sweep, sweep_axis, SWEEP_ALIASES
+from .sweep import SWEEP_ALIASES, SweepResult, sweep, sweep_axis
 
 __all__ = ["sweep", "SweepResult", "sweep_axis", "SWEEP_ALIASES"]

@@ -20,7 +20,6 @@ the rounding is the only change (frequencies to 4 decimals, amplitudes to 3).
 from __future__ import annotations
 
 import html
-import os
 import re
 import sys
 import time
@@ -178,7 +177,7 @@ def _fig10_explanation(rows, N, trunc):
         f"is reproduced best by N = {N} ({trunc[N][1][0]:.4f} Hz); the table uses that N. For "
         f"the other cases the paper's theory frequencies lie close to the exact values, and the "
         f"best N is " + ", ".join(f"{per[n]} (case {n})" for n in FIG10_CASES if n != 1)
-        + f". The rms deviation from the five theory frequencies falls monotonically with N ("
+        + ". The rms deviation from the five theory frequencies falls monotonically with N ("
         + ", ".join(f"N={k}: {trunc[k]['rms_hz']:.3f} Hz" for k in Ns) + "), because the sums "
         "of (44) converge like 1/N (G(p)H(p) has relative degree one). So the paper's case 1 "
         "value looks like a sum of a few harmonics, its other values like a converged sum.")
@@ -203,7 +202,8 @@ def _fig10_explanation(rows, N, trunc):
                 f"; the paper's value is within {abs(pt['frequency_hz'] - ex['frequency_hz']):.2f} Hz "
                 f"of the exact crossing (it quotes 0.1 Hz), so truncation does not explain it: it "
                 f"matches a converged sum. "))
-        t += (f"The exact symmetric cycle {'slides at the switch by (32)' if ex['sliding_at_switch'] else 'does not slide'} "
+        slides = 'slides at the switch by (32)' if ex['sliding_at_switch'] else 'does not slide'
+        t += (f"The exact symmetric cycle {slides} "
               f"(margin q^T A x - q^T u = {ex['switch_margin']:.3f} 1/s), so the symmetric cycle "
               f"behind the theory column is not a solution of the relay system; the paper "
               f"anticipates this in sect. 9 (a long sliding time makes the prediction "
@@ -359,7 +359,7 @@ def build_report(out_dir="paper-results", quick=False, progress=True, workers=2)
         def say(msg):
             pass
     figs = []
-    md = [f"# Reproduction of *The Oscillations of a Flexible Castor* (castor-tsypkin)", "",
+    md = ["# Reproduction of *The Oscillations of a Flexible Castor* (castor-tsypkin)", "",
           f"Grid: {'quick (reduced grids, short simulations)' if quick else 'full'}. "
           "Every number below is formatted from the values the castor_tsypkin API returns "
           "(`predict`, `simulate`, `sweep`).", ""]
@@ -413,7 +413,7 @@ def build_report(out_dir="paper-results", quick=False, progress=True, workers=2)
            f"Exact Filippov simulations over {dur:g} s (cases 1-21 from theta = 0.2 rad, "
            "delta = 0.01 m; 22-25 from 1e-5). Panel titles give the steady state of the last "
            "30 % of the run.", ""]
-    for part, cases in enumerate((range(1, 10), range(10, 19), range(19, 26)), start=1):
+    for cases in (range(1, 10), range(10, 19), range(19, 26)):
         fig = fig11_grid({n: sims[n] for n in cases}, max_time_s=min(dur, 5.0))
         fig.suptitle(f"Fig. 11 analogue, cases {cases[0]}-{cases[-1]}: theta(t)", y=1.01)
         figs.append(_save(fig, out / f"fig11_theta_cases_{cases[0]}_{cases[-1]}.png"))
@@ -465,7 +465,7 @@ def build_report(out_dir="paper-results", quick=False, progress=True, workers=2)
                f"![study {s.key}]({figs[-1]})", ""]
         hdr = "| series | value | pred amp [deg] | pred f [Hz] | sim amp [deg] | sim f [Hz] | transient [s] |"
         md += [hdr, "|---|---|---|---|---|---|---|"]
-        for case, lab in s.series:
+        for _case, lab in s.series:
             P = sr.prediction[lab]
             S = sr.simulation[(lab, s.starts[0])]
             for i, v in enumerate(sr.values):

@@ -315,7 +315,8 @@ def _verdict(sr: StudyResult):
             out.append(f"{lab2}: k = 1e4, 1e5, 1e6 N/m give {', '.join(_fmt(a) for a in pr)} deg "
                        f"predicted ({sims(S2, ks)} deg simulated; n/a = no bounded orbit), "
                        f"a factor {_fmt(pr[1] / pr[2])} from 1e5 to 1e6 N/m")
-        return ("agrees" if ok else "disagrees"), "; ".join(out) + ". No other parameter in the studies changes the amplitude as much."
+        return (("agrees" if ok else "disagrees"),
+                "; ".join(out) + ". No other parameter in the studies changes the amplitude as much.")
     raise KeyError(s.key)
 
 
@@ -330,7 +331,7 @@ def _attractor_note(sr: StudyResult):
     """
     s = sr.study
     unsettled, other, diverged = [], [], []
-    for case, lab in s.series:
+    for _case, lab in s.series:
         P = sr.prediction[lab]
         for start in s.starts:
             S = sr.simulation[(lab, start)]
