@@ -367,13 +367,19 @@ def find_periodic_orbit(rs: RelaySystem, x_seed, period_guess_s, settle_periods=
 
 
 def _level_from_run(flow, rs, segs, t_from):
-    """Half the largest ``y`` reached after ``t_from`` (for the section ``C x = level``)."""
+    """Half the largest ``y`` reached after ``t_from``, for the section ``C x = level``.
+
+    Only a section level is needed: any level between 0 and the peak of ``y`` that the
+    orbit crosses upwards once per period will do.  The peak is therefore estimated
+    from the exact states at three interior points of each segment.
+    """
     ymax = -np.inf
     for s in segs:
         if s.t1 <= t_from:
             continue
-        ts = np.linspace(0.0, s.t1 - s.t0, 12)
-        ymax = max(ymax, float(np.max(np.asarray(flow.flow(s.mode, s.x0, ts)) @ rs.C)))
+        tau = s.t1 - s.t0
+        for f in (0.25, 0.5, 0.75):
+            ymax = max(ymax, float(rs.C @ flow.flow(s.mode, s.x0, f * tau)))
     if not ymax > 0:
         raise _OrbitFailure("the trajectory has no positive excursion of y")
     return 0.5 * ymax
@@ -412,8 +418,9 @@ def _settle_asymmetric(rs, orbit: PeriodicOrbit, chunk_periods=8, max_periods=16
         if segs[-1].end in ("diverged", "zeno"):
             raise _OrbitFailure(f"the perturbed trajectory ended: {segs[-1].end}")
         level = _level_from_run(flow, rs, segs, (chunk_periods - 2) * T)
-        x = _run_to_section(flow, segs[-1].x1, _section(rs.C, level, +1), 4 * T)[-1].x1
-        Px, _, _ = _map(flow, rs, x, level, False, 4 * T)
+        sec = _section(rs.C, level, +1)
+        x = _run_to_section(flow, segs[-1].x1, sec, 4 * T)[-1].x1
+        Px = _run_to_section(flow, x, sec, 4 * T)[-1].x1   # one full period, no Jacobian
         if np.max(np.abs(Px - x)) < 3e-2 * scale:
             try:
                 xn, J, segs_n, it, res = _newton(flow, rs, x, level, False, 4 * T)
