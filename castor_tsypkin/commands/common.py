@@ -15,7 +15,7 @@ import numpy as np
 __all__ = [
     "add_system_arguments", "add_band_arguments", "add_harmonics_argument",
     "resolve_system", "resolve_band", "parse_harmonics", "SystemChoice", "print_json",
-    "jsonable",
+    "jsonable", "save_plot",
 ]
 
 
@@ -164,3 +164,19 @@ def jsonable(obj):
 def print_json(obj):
     """Print ``obj`` as strict JSON (no NaN/Infinity) on stdout."""
     print(json.dumps(jsonable(obj), indent=2, allow_nan=False))
+
+
+def save_plot(result, path, figsize=(9, 6), dpi=120):
+    """Draw ``result.plot(ax=...)`` on a new figure (Agg backend), save it to ``path``
+    and close it."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=figsize)
+    try:
+        result.plot(ax=ax)
+        fig.savefig(path, dpi=dpi, bbox_inches="tight")
+    finally:
+        plt.close(fig)

@@ -9,6 +9,7 @@ from .common import (
     print_json,
     resolve_band,
     resolve_system,
+    save_plot,
 )
 
 __all__ = ["register", "run"]
@@ -44,15 +45,7 @@ def run(args):
                    hysteresis=choice.system.hysteresis,
                    sliding_orbits=not args.no_sliding_orbits)
     if args.plot:
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-
-        fig, ax = plt.subplots(figsize=(9, 6.5))
-        pred.plot(ax=ax)
-        fig.savefig(args.plot, dpi=130, bbox_inches="tight")
-        plt.close(fig)
+        save_plot(pred, args.plot, figsize=(9, 6.5), dpi=130)
     if args.json:
         d = pred.to_dict()
         d["case"] = choice.case

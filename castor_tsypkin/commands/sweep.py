@@ -33,7 +33,7 @@ def register(sub):
 def run(args):
     from ..castor import CastorParameters, paper_case
     from ..studies.sweep import parse_axis_spec, sweep
-    from .common import print_json, resolve_band
+    from .common import print_json, resolve_band, save_plot
 
     axes = {}
     for name, spec in args.param:
@@ -58,15 +58,7 @@ def run(args):
         if hasattr(executor, "shutdown"):
             executor.shutdown()
     if args.output:
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-
-        fig, ax = plt.subplots(figsize=(9, 6))
-        res.plot(ax=ax)
-        fig.savefig(args.output, dpi=120, bbox_inches="tight")
-        plt.close(fig)
+        save_plot(res, args.output)
     if args.json:
         print_json(res.to_dict())
     else:
