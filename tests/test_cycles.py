@@ -279,3 +279,10 @@ def test_prediction_report_is_readable():
     assert lines[0].startswith("Prediction for case 5") and "8 limit cycle" in lines[0]
     assert any("8.7475" in ln and "sliding" in ln for ln in lines)
     assert "asymmetric" in text  # the settled orbit of the wobble cycle is asymmetric
+
+
+def test_predict_cli_plot_writes_png(run_cli, tmp_path):
+    out = tmp_path / "cycles.png"
+    status, _, err = run_cli(["predict", "--case", "13", "--no-sliding-orbits", "--plot", out])
+    assert status == 0, err
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and out.stat().st_size > 20_000
