@@ -91,6 +91,7 @@ class Prediction:
             "orbitally_stable": lc.orbitally_stable,
             "sliding_orbit": None,
             "unstable_sliding_orbit": None,
+            "notes": list(lc.notes),
         }
         if self.is_castor:
             d["amplitude_deg"] = float(np.degrees(lc.state_amplitude("theta")))

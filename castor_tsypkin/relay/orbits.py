@@ -358,6 +358,9 @@ def find_periodic_orbit(rs: RelaySystem, x_seed, period_guess_s, settle_periods=
     if segs[-1].end in ("diverged", "zeno"):
         raise _OrbitFailure(f"the seed trajectory ended: {segs[-1].end}")
     x_end = segs[-1].x1
+    if segs[-1].mode == 0 and segs[-1].t1 - segs[-1].t0 >= T:
+        raise _OrbitFailure("no periodic orbit near the candidate: the motion enters sliding "
+                            "for good and slides towards rest")
     # level: halfway up the positive excursion of y over the last period
     level = _level_from_run(flow, rs, segs, (settle_periods - 1) * T)
     first = _run_to_section(flow, x_end, _section(rs.C, level, +1), 4 * T)
