@@ -12,15 +12,19 @@ as a fixed point of an exact Poincare map, built on the event-exact kernel of
   the mirror section ``C x = -c`` crossed downwards; asymmetric orbits use the
   full-period map;
 * the Jacobian is exact.  It is the product of saltation matrices and mode
-  exponentials along the segments (:meth:`.filippov.FilippovFlow.segment_jacobian`), so Newton
-  converges quadratically.
+  exponentials along the segments (:meth:`.filippov.FilippovFlow.segment_jacobian`),
+  so Newton converges quadratically.
 
-The seed is the Tsypkin candidate, run for a few periods of the Filippov dynamics.
-If the symmetric orbit Newton finds is unstable, we follow its unstable direction
-by iterating the full-period map to the stable orbit nearby.  That orbit is
+The seed is the Tsypkin candidate, run for a few periods of the Filippov dynamics
+(:func:`attach_sliding_orbits` uses 2).  If the symmetric orbit Newton finds is
+unstable, we kick the state by 30 % of the orbit size along its unstable direction
+and run the exact flow in chunks of 8 periods.  Once one period moves the state by
+less than 3 %, Newton on the full-period map finishes the job.  The orbit reached is
 typically one of a mirror-image pair of asymmetric orbits, and it is the one a
 simulation settles on.  The unstable symmetric orbit is kept as
-``unstable_sliding_orbit``.
+``unstable_sliding_orbit``.  A search that fails (the motion diverges, slides to
+rest, or finds no stable orbit within 160 periods) is recorded in the cycle's
+``notes``.
 
 Floquet multipliers: the eigenvalues of the full-period Jacobian, without the
 structural zeros.  There is one zero for the section, and one more when the orbit
@@ -393,8 +397,8 @@ def _settle_asymmetric(rs, orbit: PeriodicOrbit, chunk_periods=8, max_periods=16
     """Follow the unstable direction of ``orbit`` to a nearby stable orbit.
 
     The symmetric orbit is perturbed along the dominant eigenvector of its full-period
-    Jacobian, by ``kick`` (30 %) of the orbit size, and the exact Filippov flow is run in chunks of
-    ``chunk_periods`` periods.  After each chunk we try Newton on the full-period map,
+    Jacobian, by ``kick`` (30 %) of the orbit size, and the exact Filippov flow is run in
+    chunks of ``chunk_periods`` periods.  After each chunk we try Newton on the full-period map,
     once one period moves the state by less than 3 % of the orbit size.  We accept
     the result if Newton converges to an orbit other than the symmetric one.
     Otherwise the run goes on, up to ``max_periods``.  A weak instability (multiplier
