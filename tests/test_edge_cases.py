@@ -23,7 +23,7 @@ import warnings
 import control
 import numpy as np
 import pytest
-from scipy.integrate import solve_ivp
+from reference import G_of, half_period_closure, sums
 
 from castor_tsypkin.analysis.prediction import predict
 from castor_tsypkin.castor import paper_case
@@ -36,22 +36,8 @@ TWO_PI = 2 * np.pi
 
 
 # ----------------------------------------------------------------- independent helpers
-def G_of(rs, s):
-    """``C (sI - A)^-1 B`` at the complex points ``s`` (numpy only)."""
-    n = rs.n_states
-    s = np.atleast_1d(s)
-    M = s[:, None, None] * np.eye(n) - rs.A[None]
-    return np.linalg.solve(M, np.broadcast_to(rs.B, (s.size, n))[..., None])[..., 0] @ rs.C
 
 
-def sums(rs, w, N):
-    """Truncated Tsypkin sums (44) over k = 1, 3, ..., 2N-1, computed here."""
-    k = np.arange(1, 2 * N, 2, dtype=float)
-    out = np.empty(np.size(w), complex)
-    for i, wi in enumerate(np.atleast_1d(w)):
-        g = G_of(rs, 1j * k * wi)
-        out[i] = g.real.sum() + 1j * (g.imag / k).sum()
-    return out
 
 
 def richardson(rs, w, N):
@@ -59,14 +45,6 @@ def richardson(rs, w, N):
     return 2 * sums(rs, w, 2 * N) - sums(rs, w, N)
 
 
-def half_period_closure(rs, omega, x0):
-    """``|x(T/2) + x(0)| / |x(0)|`` with ``x' = A x - d B`` integrated by solve_ivp."""
-    h = np.pi / omega
-    d = rs.relay_height
-    sol = solve_ivp(lambda t, x: rs.A @ x - d * rs.B, (0, h), x0, method="DOP853",
-                    rtol=1e-12, atol=1e-14 * max(np.max(np.abs(x0)), 1e-300))
-    xh = sol.y[:, -1]
-    return float(np.max(np.abs(xh + x0)) / np.max(np.abs(x0)))
 
 
 @contextlib.contextmanager

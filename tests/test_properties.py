@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
-from scipy.integrate import solve_ivp
+from reference import G_of, half_period_closure, sums
 
 from castor_tsypkin.analysis.prediction import predict
 from castor_tsypkin.relay.crossings import default_band_hz
@@ -67,27 +67,10 @@ def relay_loops(draw, max_zeros=None, hysteresis=True):
 
 
 # ------------------------------------------------------------------ independent numerics
-def G_of(rs, s):
-    n = rs.n_states
-    s = np.atleast_1d(s)
-    M = s[:, None, None] * np.eye(n) - rs.A[None]
-    return np.linalg.solve(M, np.broadcast_to(rs.B, (s.size, n))[..., None])[..., 0] @ rs.C
 
 
-def sums(rs, w, N):
-    k = np.arange(1, 2 * N, 2, dtype=float)
-    out = np.empty(np.size(w), complex)
-    for i, wi in enumerate(np.atleast_1d(w)):
-        g = G_of(rs, 1j * k * wi)
-        out[i] = g.real.sum() + 1j * (g.imag / k).sum()
-    return out
 
 
-def half_period_closure(rs, omega, x0):
-    h = np.pi / omega
-    sol = solve_ivp(lambda t, x: rs.A @ x - rs.relay_height * rs.B, (0, h), x0,
-                    method="DOP853", rtol=1e-12, atol=1e-14 * np.max(np.abs(x0)))
-    return float(np.max(np.abs(sol.y[:, -1] + x0)) / np.max(np.abs(x0)))
 
 
 def band(rs):
