@@ -142,6 +142,13 @@ class Prediction:
                 f"  {lc.frequency_hz:9.4f} {a:10.4g} {('stable' if lc.tsypkin_stable else 'unstable'):>8} "
                 f"{str(lc.simple):>6} {str(lc.sliding_at_switch):>5} {lc.switch_margin:+9.3g} "
                 f"{mm:>9} {ost:>8}  {sot}")
+        for lc in self.limit_cycles:
+            uso = lc.unstable_sliding_orbit
+            if uso is not None:
+                lines.append(f"  {lc.frequency_hz:9.4f} Hz: unstable symmetric sliding orbit "
+                             f"{uso.summary(castor=self.is_castor)}")
+            for note in lc.notes:
+                lines.append(f"  {lc.frequency_hz:9.4f} Hz: note: {note}")
         return "\n".join(lines)
 
 
