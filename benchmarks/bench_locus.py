@@ -20,25 +20,14 @@ import argparse
 import cProfile
 import io
 import pstats
-import time
 
 import numpy as np
+from _common import timeit
 
 __all__ = ["run", "bench_locus_values", "bench_crossings"]
 
 TARGET_SPEEDUP = 10.0
 TARGET_CROSSINGS_MS = 5.0
-
-
-def _timeit(fn, repeats):
-    """Median and minimum wall time [s] of ``fn()`` over ``repeats`` runs (after one warm-up)."""
-    fn()
-    ts = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        ts.append(time.perf_counter() - t0)
-    return float(np.median(ts)), float(np.min(ts))
 
 
 def _pole_distance(rs, w):
@@ -82,9 +71,9 @@ def bench_locus_values(n_freq=10_000, harmonics=1000, repeats=5, case=5):
             F += g.real + 1j * g.imag / kk
         return F
 
-    t_exact, t_exact_min = _timeit(lambda: exact_locus(rs, w), 4 * repeats)
-    t_trunc, t_trunc_min = _timeit(lambda: truncated_locus(rs, w, harmonics), repeats)
-    t_base, _ = _timeit(baseline, 1)
+    t_exact, t_exact_min = timeit(lambda: exact_locus(rs, w), 4 * repeats)
+    t_trunc, t_trunc_min = timeit(lambda: truncated_locus(rs, w, harmonics), repeats)
+    t_base, _ = timeit(baseline, 1)
 
     F_ex, sing = exact_locus(rs, w)
     F_tr, _ = truncated_locus(rs, w, harmonics)
@@ -121,7 +110,7 @@ def bench_crossings(repeats=50, cases=(5, 1), band_hz=(1.0, 40.0)):
     out = {}
     for case in cases:
         rs = paper_case(case).relay_system()
-        med, mn = _timeit(lambda: limit_cycles(rs, band_hz), repeats)
+        med, mn = timeit(lambda: limit_cycles(rs, band_hz), repeats)
         cr = limit_cycles(rs, band_hz)
         out[f"case{case}"] = {
             "median_ms": 1e3 * med, "min_ms": 1e3 * mn, "n_crossings": len(cr),

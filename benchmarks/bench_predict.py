@@ -41,6 +41,7 @@ import pstats
 import time
 
 import numpy as np
+from _common import solve_ivp_filippov, timeit
 
 __all__ = ["run", "solve_ivp_filippov", "TARGETS"]
 
@@ -48,78 +49,6 @@ __all__ = ["run", "solve_ivp_filippov", "TARGETS"]
 TARGETS = {"no_sliding_orbits": (5.0, 500.0), "with_sliding_orbits": (20.0, 150.0)}
 SIM_DURATION_S = 5.0
 STEADY_DURATION_S = 20.0
-
-
-def _timeit(fn, repeats):
-    """(median, min) wall time [s] of ``fn()`` over ``repeats`` runs, after one warm-up."""
-    fn()
-    ts = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        ts.append(time.perf_counter() - t0)
-    return float(np.median(ts)), float(np.min(ts))
-
-
-def solve_ivp_filippov(sysm, x0, t_end, rtol=1e-10, atol=1e-12, max_step=1e-3,
-                       method="DOP853"):
-    """Filippov run with ``solve_ivp`` and terminal events, restarted at each event.
-
-    Returns ``(x_end, events)`` with ``events`` a list of ``(time, kind)``.
-    """
-    from scipy.integrate import solve_ivp
-
-    A, B, C, d = sysm.A, sysm.B, sysm.C, sysm.relay_height
-    CB = float(C @ B)
-    CA = C @ A
-    S = A - np.outer(B, CA) / CB
-    t, x = 0.0, np.array(x0, float)
-    y = C @ x
-    mode = 1 if y > 0 else (-1 if y < 0 else 0)
-    events = []
-    while t < t_end:
-        if mode == 0:
-            def rhs(tt, xx):
-                return S @ xx
-
-            def up(tt, xx):
-                return d * CB - CA @ xx
-
-            def dn(tt, xx):
-                return d * CB + CA @ xx
-
-            up.terminal = dn.terminal = True
-            up.direction = dn.direction = -1
-            evs = [up, dn]
-        else:
-            def rhs(tt, xx, r=mode):
-                return A @ xx - r * d * B
-
-            def sw(tt, xx):
-                return C @ xx
-
-            sw.terminal = True
-            sw.direction = -mode
-            evs = [sw]
-        sol = solve_ivp(rhs, (t, t_end), x, method=method, rtol=rtol, atol=atol,
-                        max_step=max_step, events=evs)
-        hit = [(te[0], k) for k, te in enumerate(sol.t_events) if te.size]
-        if not hit:
-            return sol.y[:, -1], events
-        te, k = min(hit)
-        xe = sol.y_events[k][0]
-        if mode == 0:
-            events.append((te, "exit_sliding"))
-            mode = 1 if k == 0 else -1
-        elif abs(CA @ xe) < d * CB:
-            events.append((te, "enter_sliding"))
-            mode = 0
-            xe = xe - B * (C @ xe) / CB   # project onto the surface
-        else:
-            events.append((te, "switch"))
-            mode = -mode
-        t, x = te, xe
-    return x, events
 
 
 def _profile(fn, runs=20, top=12) -> str:
@@ -156,8 +85,8 @@ def bench_predict_cases(cases=(5, 1, 13), repeats=30):
     out = {}
     for case in cases:
         p = paper_case(case)
-        med0, min0 = _timeit(lambda: predict(p, sliding_orbits=False), repeats)
-        med1, min1 = _timeit(lambda: predict(p), max(5, repeats // 3))
+        med0, min0 = timeit(lambda: predict(p, sliding_orbits=False), repeats)
+        med1, min1 = timeit(lambda: predict(p), max(5, repeats // 3))
         pred = predict(p)
         out[case] = {"no_sliding_median_s": med0, "no_sliding_min_s": min0,
                      "sliding_median_s": med1, "sliding_min_s": min1,
@@ -177,10 +106,10 @@ def run(quick=False) -> dict:
     sysm = paper_case(5).relay_system()
     x0 = np.array([1e-5, 0.0, 1e-5, 0.0])
     t0 = time.perf_counter()
-    _, ev = solve_ivp_filippov(sysm, x0, SIM_DURATION_S)
+    _, ev, _ = solve_ivp_filippov(sysm, x0, SIM_DURATION_S)
     t_ivp = time.perf_counter() - t0
     p5 = paper_case(5)
-    t_sim, t_sim_min = _timeit(lambda: simulate(p5, initial="small",
+    t_sim, t_sim_min = timeit(lambda: simulate(p5, initial="small",
                                                 duration=STEADY_DURATION_S), 1 if quick else 3)
     sim = simulate(p5, initial="small", duration=STEADY_DURATION_S)
     pred = predict(p5)

@@ -30,6 +30,7 @@ import argparse
 import time
 
 import numpy as np
+from _common import solve_ivp_filippov
 
 __all__ = ["run", "scipy_filippov", "mp_reference", "TARGET_SPEEDUP"]
 
@@ -40,53 +41,10 @@ def scipy_filippov(sysm, x0, t_end, rtol=1e-10, atol=1e-14, max_step=1e-3):
     """Filippov simulation with ``solve_ivp(DOP853)`` and events, restarted at each event.
 
     Returns ``(pieces, events)``: ``pieces`` is a list of ``(t0, t1, OdeSolution)`` and
-    ``events`` a list of ``(time, kind)``.
+    ``events`` a list of ``(time, kind)`` (see :func:`_common.solve_ivp_filippov`).
     """
-    from scipy.integrate import solve_ivp
-
-    A, B, C, d = sysm.A, sysm.B, sysm.C, sysm.relay_height
-    CB = float(C @ B)
-    CA = C @ A
-    S = A - np.outer(B, CA) / CB
-    t, x = 0.0, np.array(x0, dtype=float)
-    y = C @ x
-    mode = 1 if y > 0 else (-1 if y < 0 else 0)
-    pieces, events = [], []
-    while t < t_end:
-        if mode == 0:
-            rhs = (lambda tt, xx: S @ xx)
-            up = (lambda tt, xx: d * CB - CA @ xx)
-            dn = (lambda tt, xx: d * CB + CA @ xx)
-            up.terminal = dn.terminal = True
-            up.direction = dn.direction = -1
-            evs = [up, dn]
-        else:
-            r = mode
-            rhs = (lambda tt, xx, r=r: A @ xx - r * d * B)
-            sw = (lambda tt, xx: C @ xx)
-            sw.terminal = True
-            sw.direction = -r
-            evs = [sw]
-        sol = solve_ivp(rhs, (t, t_end), x, method="DOP853", rtol=rtol, atol=atol,
-                        max_step=max_step, events=evs, dense_output=True)
-        hit = [(te[0], k) for k, te in enumerate(sol.t_events) if te.size]
-        if not hit:
-            pieces.append((t, t_end, sol.sol))
-            break
-        te, k = min(hit)
-        xe = sol.y_events[k][0]
-        pieces.append((t, te, sol.sol))
-        if mode == 0:
-            events.append((te, "exit_sliding"))
-            mode = 1 if k == 0 else -1
-        elif abs(CA @ xe) < d * CB:
-            events.append((te, "enter_sliding"))
-            mode = 0
-            xe = xe - B * (C @ xe) / CB
-        else:
-            events.append((te, "switch"))
-            mode = -mode
-        t, x = te, xe
+    _, events, pieces = solve_ivp_filippov(sysm, x0, t_end, rtol=rtol, atol=atol,
+                                           max_step=max_step, dense_output=True)
     return pieces, events
 
 
