@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..relay.crossings import check_band, default_band_hz, limit_cycles
-from ..relay.cycles import LimitCycle, build_limit_cycle
+from ..relay.cycles import LimitCycle, build_limit_cycles
 from ..relay.locus import parse_harmonics
 from ..relay.system import RelaySystem, as_relay_system
 
@@ -182,7 +182,7 @@ def predict(params_or_sys, harmonics="exact", band_hz=(1.0, 40.0), relay_height=
     band = check_band(band_hz)
     N = parse_harmonics(harmonics)
     crossings = limit_cycles(rs, band, harmonics=N)
-    cycles = [build_limit_cycle(rs, c) for c in crossings]
+    cycles = build_limit_cycles(rs, crossings)
     if sliding_orbits and any(not lc.valid for lc in cycles):
         from ..relay.filippov import FilippovFlow
         from ..relay.orbits import attach_sliding_orbits

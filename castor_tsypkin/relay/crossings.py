@@ -14,6 +14,8 @@ from scipy.optimize import brentq
 
 from .locus import (
     UNDAMPED_RTOL,
+    _modal_for,
+    _singular_mask,
     exact_evaluator,
     exact_locus,
     locus_poles,
@@ -192,7 +194,6 @@ def limit_cycles(sys, band_hz=(1.0, 40.0), harmonics="exact", relay_height=None,
     # through infinity and is not a crossing
     gap = np.searchsorted(poles, grid)
 
-    roots = []
     # a sign change is trusted only if both samples stand clear of rounding: for a G that
     # is even in p (a conservative loop, e.g. 1/p^2) Im F vanishes identically and its
     # samples are pure rounding noise, which must not be reported as crossings
@@ -202,24 +203,90 @@ def limit_cycles(sys, band_hz=(1.0, 40.0), harmonics="exact", relay_height=None,
     # consecutive trusted samples (a sample at a root itself is skipped over)
     idx = np.flatnonzero(ok & (sg != 0))
     j = np.flatnonzero((gap[idx[:-1]] == gap[idx[1:]]) & (sg[idx[:-1]] * sg[idx[1:]] < 0))
-    pairs = list(zip(idx[j], idx[j + 1]))
-    for i, k in pairs:
-        a, b = grid[i], grid[k]
-        roots.append(brentq(g1, a, b, xtol=OMEGA_RTOL * a * 0.1, rtol=4 * np.finfo(float).eps,
-                            maxiter=200))
+    lo_i, hi_i = idx[j], idx[j + 1]
+    md = _modal_for(rs) if N == "exact" else None
+    if md is not None and md.ok and lo_i.size:
+        # all brackets at once: safeguarded Newton with the analytic d Im F / d omega
+        w, re, slope = _refine_modal(md, grid[lo_i], grid[hi_i], g[lo_i], g[hi_i], level)
+        sing = _singular_mask(rs, w)
+        keep = np.isfinite(re) & np.isfinite(slope) & ~sing
+        found = [(float(a), float(b), float(c)) for a, b, c in zip(w[keep], re[keep],
+                                                                   slope[keep])]
+    else:
+        found = []
+        for i, k in zip(lo_i, hi_i):
+            a, b = grid[i], grid[k]
+            root = brentq(g1, a, b, xtol=OMEGA_RTOL * a * 0.1, rtol=4 * np.finfo(float).eps,
+                          maxiter=200)
+            dw = 1e-6 * root
+            Fw, sw = evaluate(np.array([root, root - dw, root + dw]))
+            if np.any(sw) or not np.all(np.isfinite(Fw)):
+                continue
+            found.append((float(root), float(Fw[0].real),
+                          float((Fw[2].imag - Fw[1].imag) / (2 * dw))))
     out = []
-    for w in sorted(set(roots)):
-        dw = 1e-6 * w
-        Fw, sw = evaluate(np.array([w, w - dw, w + dw]))
-        if np.any(sw) or not np.all(np.isfinite(Fw)):
+    seen = set()
+    for w, re, slope in sorted(found):
+        if w in seen:
             continue
-        re = float(Fw[0].real)
-        bound = float(switching_bound(rs, w))
+        seen.add(w)
+        bound = float(np.pi * rs.CB / (4.0 * w))      # switching_bound, eq. (46)
         if not re < bound:
             continue
-        slope = float((Fw[2].imag - Fw[1].imag) / (2 * dw))
         out.append(LocusCrossing(
-            omega=float(w), frequency_hz=float(w / (2 * np.pi)), period_s=float(2 * np.pi / w),
+            omega=w, frequency_hz=w / (2 * np.pi), period_s=2 * np.pi / w,
             re_F=re, bound=bound, on_negative_real_axis=bool(re < 0), slope=slope,
             tsypkin_stable=bool(slope > 0), harmonics=N))
     return out
+
+
+def _refine_modal(md, a, b, g_a, g_b, level, max_iter=100):
+    """Roots of ``Im F(omega) = level`` in the brackets ``[a_i, b_i]``, all at once.
+
+    ``Im F = -(pi/4) Re sum_k r_k (h/2) tanhc(lambda_k h/2)`` with ``h = pi/omega``
+    (:func:`castor_tsypkin.relay.locus._exact_modal`), whose derivative is exact:
+    ``d Im F/d omega = (pi^2 / (8 omega^2)) Re sum_k r_k sech^2(lambda_k h/2)``.
+    Newton starts from the secant of the bracketing samples ``g_a``, ``g_b``
+    (``Im F - level`` there); steps that leave the current bracket are replaced by
+    bisection, and the
+    bracket shrinks with every evaluation, so each root converges (quadratically once
+    Newton takes over) to ``OMEGA_RTOL / 10`` relative, the tolerance Brent's method
+    is given on the scalar path.
+
+    Returns
+    -------
+    omega, re_F, slope : ndarray
+        Roots [rad/s], ``Re F`` there and ``d Im F / d omega`` there [s/rad].
+    """
+    def evaluate(w):
+        return md.sums(w, derivative=True)
+
+    lo, hi = np.array(a, float), np.array(b, float)
+    s_lo = np.sign(g_a)
+    # regula falsi start from the bracketing samples
+    w = lo - g_a * (hi - lo) / (g_b - g_a)
+    w = np.where((w > lo) & (w < hi), w, 0.5 * (lo + hi))
+    tol = OMEGA_RTOL * 0.1 * lo
+    active = np.ones(w.shape, bool)
+    re, im, d_im = evaluate(w)
+    for _ in range(max_iter):
+        g = im - level
+        # shrink the brackets around the sign change
+        left = np.sign(g) == s_lo
+        lo = np.where(active & left, w, lo)
+        hi = np.where(active & ~left & (g != 0), w, hi)
+        with np.errstate(all="ignore"):
+            newton = -g / d_im
+        # converged: the Newton correction is below the tolerance (at rounding level it
+        # may point just outside the bracket), or the bracket itself is that small
+        done = (g == 0) | (np.abs(newton) <= tol) | (hi - lo <= tol)
+        w_new = w + newton
+        bad = ~(w_new > lo) | ~(w_new < hi) | ~np.isfinite(w_new)
+        w_new = np.where(bad, 0.5 * (lo + hi), w_new)
+        w = np.where(active & ~done, w_new, w)
+        active &= ~done
+        if not active.any():
+            break
+        re, im, d_im = evaluate(w)
+    re, im, d_im = evaluate(w)
+    return w, re, d_im

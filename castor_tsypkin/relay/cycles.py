@@ -30,6 +30,7 @@ structural zero that comes from the section.
 """
 from __future__ import annotations
 
+import cmath
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -40,7 +41,8 @@ from .crossings import LocusCrossing
 from .system import RelaySystem
 
 __all__ = [
-    "LimitCycle", "Waveforms", "build_limit_cycle", "symmetric_start", "exact_waveform",
+    "LimitCycle", "Waveforms", "build_limit_cycle", "build_limit_cycles", "symmetric_start",
+    "exact_waveform",
     "harmonic_waveform", "half_period_jacobian", "half_period_map", "affine_flow",
 ]
 
@@ -68,10 +70,13 @@ def affine_flow(A, b, x0, t):
 class _Propagator:
     """Exact affine flows of one matrix ``A`` (modal when well conditioned)."""
 
-    def __init__(self, A):
+    def __init__(self, A, eig=None):
         self.A = np.array(A, float)
-        lam, V = np.linalg.eig(self.A)
-        cond = np.linalg.cond(V)
+        if eig is None:
+            lam, V = np.linalg.eig(self.A)
+            cond = np.linalg.cond(V)
+        else:
+            lam, V, cond = eig
         self.modal = bool(np.isfinite(cond) and cond < 1e7)
         if self.modal:
             self.lam, self.V, self.Vinv = lam, V, np.linalg.inv(V)
@@ -94,6 +99,39 @@ class _Propagator:
             return (V @ (np.exp(z) * c0 + s * phi * cb)).real
 
         return x_of
+
+    def scalar(self, x0, b, row):
+        """Exact ``s -> (row . x(s), row . x'(s))`` along ``x' = A x + b`` from ``x0``.
+
+        Modal systems only.  With ``c0 = V^-1 x0``, ``cb = V^-1 b`` and ``w = row V``,
+        ``row . x(s) = Re sum_k w_k (e^{lambda_k s} c0_k + s phi1(lambda_k s) cb_k)`` and
+        ``row . x'(s) = Re sum_k w_k e^{lambda_k s} (lambda_k c0_k + cb_k)``, evaluated
+        in scalar complex arithmetic (a few microseconds for a handful of modes, against
+        tens for the array expression); ``phi1`` is summed as a series for
+        ``|lambda s| < 0.01`` (truncation below 1e-19), so zero eigenvalues are exact.
+        """
+        wv = np.asarray(row, float) @ self.V
+        a = (wv * (self.Vinv @ x0)).tolist()
+        c = (wv * (self.Vinv @ b)).tolist()
+        terms = list(zip(self.lam.tolist(), a, c))
+        cexp = cmath.exp
+
+        def f(s):
+            val = 0j
+            der = 0j
+            for lam, ak, ck in terms:
+                z = lam * s
+                e = cexp(z)
+                if abs(z) < 1e-2:
+                    phi = 1.0 + z * (0.5 + z * (1 / 6 + z * (1 / 24 + z * (
+                        1 / 120 + z * (1 / 720 + z * (1 / 5040 + z / 40320))))))
+                else:
+                    phi = (e - 1.0) / z
+                val += e * ak + s * phi * ck
+                der += e * (lam * ak + ck)
+            return val.real, der.real
+
+        return f
 
     def affine(self, x0, b, t):
         if self.modal and np.ndim(t) == 0:
@@ -126,6 +164,15 @@ def _propagator(A) -> _Propagator:
         if len(_PROPAGATORS) > 512:
             _PROPAGATORS.clear()
         prop = _PROPAGATORS[key] = _Propagator(A)
+    return prop
+
+
+def system_propagator(rs: RelaySystem) -> _Propagator:
+    """The propagator of ``rs.A``, built once per system from its eigendecomposition."""
+    prop = rs.__dict__.get("_propagator")
+    if prop is None:
+        prop = _Propagator(rs.A, rs.eigendecomposition)
+        rs.__dict__["_propagator"] = prop      # frozen dataclass: a per-object cache
     return prop
 
 
@@ -164,35 +211,57 @@ def _refine_stationary(A, b, xk, dt, drow, dconst, x_hi=None):
     ``x' = A x + b`` from ``xk``, where ``f'`` changes sign over the step.
 
     Secant start, then safeguarded Newton with the exact ``f''``; every iterate uses
-    the exact flow, so the result is exact to rounding (``|ds| < 1e-14 dt``).
+    the exact flow, so the result is exact to rounding (``|ds| < 1e-14 dt``).  For a
+    diagonalisable ``A`` the iterates use the scalar modal expression
+    (:meth:`_Propagator.scalar`); the returned state is the full exact flow.
     """
-    d2row = drow @ A
-    d2c = float(drow @ b)
-    x_of = _propagator(A).local(xk, b)
-    lo, hi = 0.0, dt
-    f_lo = float(drow @ xk) + dconst
+    prop = _propagator(A)
     if x_hi is None:
-        x_hi = x_of(dt)
+        x_hi = prop.affine(xk, b, float(dt))
+    f_lo = float(drow @ xk) + dconst
     f_hi = float(drow @ x_hi) + dconst
-    s = lo - f_lo * (hi - lo) / (f_hi - f_lo) if f_hi != f_lo else 0.5 * dt
-    for _ in range(30):
-        x = x_of(s)
-        f1 = float(drow @ x) + dconst
+    if prop.modal:
+        fd = prop.scalar(xk, b, drow)
+
+        def f_and_d(s):
+            v, d = fd(s)
+            return v + dconst, d
+    else:
+        d2row = drow @ A
+        d2c = float(drow @ b)
+        x_of = prop.local(xk, b)
+
+        def f_and_d(s):
+            x = x_of(s)
+            return float(drow @ x) + dconst, float(d2row @ x) + d2c
+    s = _safeguarded_newton(f_and_d, 0.0, dt, f_lo, f_hi, 1e-14 * dt)
+    return s, prop.affine(xk, b, s)
+
+
+def _safeguarded_newton(f_and_d, lo, hi, f_lo, f_hi, tol, max_iter=60):
+    """Root of ``f`` in ``[lo, hi]`` where ``f(lo)``, ``f(hi)`` differ in sign.
+
+    Secant start; Newton steps that leave the shrinking bracket become bisections.
+    """
+    s = lo - f_lo * (hi - lo) / (f_hi - f_lo) if f_hi != f_lo else 0.5 * (lo + hi)
+    if not lo < s < hi:
+        s = 0.5 * (lo + hi)
+    neg_lo = f_lo < 0
+    for _ in range(max_iter):
+        f1, f2 = f_and_d(s)
         if f1 == 0.0:
-            return s, x
-        if np.sign(f1) == np.sign(f_lo):
-            lo, f_lo = s, f1
+            return s
+        if (f1 < 0) == neg_lo:
+            lo = s
         else:
             hi = s
-        f2 = float(d2row @ x) + d2c
-        step = -f1 / f2 if f2 != 0 else np.inf
-        s_new = s + step
-        if not (lo < s_new < hi):
+        s_new = s - f1 / f2 if f2 != 0 else hi + 1.0
+        if not lo < s_new < hi:
             s_new = 0.5 * (lo + hi)
-        if abs(s_new - s) <= 1e-14 * dt:
-            return s_new, x_of(s_new)
+        if abs(s_new - s) <= tol or hi - lo <= tol:
+            return s_new
         s = s_new
-    return s, x_of(s)
+    return s
 
 
 @dataclass(frozen=True)
@@ -567,3 +636,248 @@ def build_limit_cycle(rs: RelaySystem, crossing: LocusCrossing) -> LimitCycle:
         first_sign_change_s=first, switch_direction_ok=bool(direction_ok),
         sliding_at_switch=sliding, switch_margin=margin, multipliers=multipliers,
         orbitally_stable=stable)
+
+
+# ------------------------------------------------------------- batched build
+def _phi1(z, ez):
+    """``(e^z - 1)/z`` with its series where ``|z| < 1e-5`` (as :class:`_Propagator`)."""
+    with np.errstate(all="ignore"):
+        out = (ez - 1.0) / z
+    small = np.abs(z) < 1e-5
+    if np.any(small):
+        zs = z[small]
+        out[small] = 1.0 + zs / 2.0 + zs * zs / 6.0
+    return out
+
+
+def _newton_batch(fun, lo, hi, f_lo, f_hi, tol, max_iter=60):
+    """Roots of ``fun`` in the brackets ``[lo_j, hi_j]`` (sign change), all at once.
+
+    ``fun(s, idx) -> (f, f')`` for the still-active elements ``idx``.  Secant start;
+    Newton steps that leave the shrinking bracket become bisections; an element stops
+    when its Newton correction or its bracket is below ``tol_j`` (plus four units in
+    the last place of ``s``, the resolution of the iterate itself).
+    """
+    lo = np.array(lo, float)
+    hi = np.array(hi, float)
+    f_lo = np.asarray(f_lo, float)
+    f_hi = np.asarray(f_hi, float)
+    tol = np.broadcast_to(np.asarray(tol, float), lo.shape)
+    with np.errstate(all="ignore"):
+        s = lo - f_lo * (hi - lo) / (f_hi - f_lo)
+    s = np.where((s > lo) & (s < hi), s, 0.5 * (lo + hi))
+    neg_lo = f_lo < 0
+    # no sign change (rounding-level ends): the end with the smaller |f|
+    same = (f_lo < 0) == (f_hi < 0)
+    s = np.where(same, np.where(np.abs(f_lo) <= np.abs(f_hi), lo, hi), s)
+    act = np.flatnonzero(~same)
+    for _ in range(max_iter):
+        if act.size == 0:
+            break
+        f1, f2 = fun(s[act], act)
+        left = (f1 < 0) == neg_lo[act]
+        lo[act] = np.where(left, s[act], lo[act])
+        hi[act] = np.where(left, hi[act], s[act])
+        with np.errstate(all="ignore"):
+            step = -f1 / f2
+        # the tolerance cannot be finer than the spacing of doubles at s
+        tl = tol[act] + 4 * np.finfo(float).eps * np.abs(s[act])
+        done = (f1 == 0) | (np.abs(step) <= tl) | (hi[act] - lo[act] <= tl)
+        s_new = s[act] + np.where(done, 0.0, step)
+        la, ha = lo[act], hi[act]
+        # a Newton target just beyond an end of the bracket (a root at the end itself, up
+        # to rounding) is clipped to that end; one further beyond means bisection
+        width = ha - la
+        s_new = np.where((s_new > ha) & (s_new < ha + width), ha, s_new)
+        s_new = np.where((s_new < la) & (s_new > la - width), la, s_new)
+        bad = ~done & (~(s_new >= la) | ~(s_new <= ha) | ~np.isfinite(s_new))
+        s_new = np.where(bad, 0.5 * (la + ha), s_new)
+        # clipped onto the end that was just evaluated: the root is there
+        done |= s_new == s[act]
+        s[act] = np.where(f1 == 0, s[act], s_new)
+        act = act[~done]
+    return s
+
+
+def build_limit_cycles(rs: RelaySystem, crossings) -> list:
+    """:func:`build_limit_cycle` for many crossings of one loop, vectorised.
+
+    For the exact locus on a diagonalisable ``A`` (eigenvector condition below 1e7)
+    every crossing is handled in one pass of array operations in modal coordinates:
+
+    * the start ``x0 = d V diag(tanh(lambda h/2)/lambda) V^-1 B`` (the closed form of
+      ``d (I + e^{Ah})^-1 Gamma(h) B``);
+    * exact samples of every state and of ``y`` on the same grid as the serial build
+      (0.2 rad of the fastest mode per step, at least 64 steps per half period);
+    * the one-switch check, where every interior sign change of ``y`` and every dip of
+      ``y`` between samples is located by safeguarded Newton on the exact modal
+      expression (the same candidates as the serial :func:`_dips`);
+    * the peak ``|x_i|`` and ``|y|``, refined at every interior stationary point whose
+      neighbouring samples can beat the sampled maximum (as :func:`_extreme_abs`);
+    * ``W = (I - v C/(C v)) e^{Ah}`` and its eigenvalues for the valid cycles.
+
+    The result equals the serial build to rounding (tested for every paper case).
+    Other loops (defective ``A``, a truncated locus) use the serial build per crossing.
+
+    Returns
+    -------
+    list of LimitCycle
+        In the order of ``crossings``; the state amplitudes are already computed.
+    """
+    crossings = list(crossings)
+    if not crossings:
+        return []
+    prop = system_propagator(rs)
+    if not prop.modal or any(c.harmonics != "exact" for c in crossings):
+        return [build_limit_cycle(rs, c) for c in crossings]
+    n = rs.n_states
+    d = rs.relay_height
+    eps = rs.hysteresis
+    lam, V, Vinv = prop.lam, prop.V, prop.Vinv
+    omega = np.array([c.omega for c in crossings])
+    m = omega.size
+    h = np.pi / omega
+    cB = Vinv @ rs.B.astype(complex)
+    zq = np.multiply.outer(h / 2, lam)
+    with np.errstate(all="ignore"):
+        tq = np.tanh(zq)
+        fz = np.where(np.abs(zq) < 1e-4, (h / 2)[:, None] * (1.0 - zq * zq / 3.0),
+                      tq / lam[None, :])
+    x0 = d * ((fz * cB) @ V.T).real                       # (m, n)
+    c0 = x0.astype(complex) @ Vinv.T                       # modal coordinates of x0
+    beta = -d * cB                                         # modal coordinates of b = -d B
+    rows = np.vstack([rs.C[None, :], np.eye(n)])           # y, then every state
+    WR = rows @ V                                          # (n + 1, n)
+    # grid: the serial build's number of steps per cycle, all cycles flattened
+    rho = float(np.max(np.abs(rs.eigenvalues)))
+    steps = np.maximum(64, np.ceil(h * rho / 0.2)).astype(int)
+    cyc = np.repeat(np.arange(m), steps + 1)
+    start = np.concatenate(([0], np.cumsum(steps + 1)[:-1]))
+    k = np.arange(cyc.size) - start[cyc]
+    dt = h / steps
+    t = k * dt[cyc]
+    z = t[:, None] * lam[None, :]
+    ez = np.exp(z)
+    xi = ez * c0[cyc] + t[:, None] * _phi1(z, ez) * beta     # modal states
+    xid = ez * (lam * c0[cyc] + beta)                         # modal velocities
+    vals = (xi @ WR.T).real                                   # (T, n + 1): y, x_0..
+    ders = (xid @ WR.T).real
+    last = k == steps[cyc]
+    # pairs of consecutive samples within one cycle
+    pair = np.flatnonzero(~last)
+    pc = cyc[pair]
+    # --- the one-switch check on y (row 0): f = y + eps must stay > 0 inside (0, h)
+    y = vals[:, 0]
+    scale = np.maximum(np.maximum.reduceat(np.abs(y), start), abs(eps))
+    scale = np.maximum(scale, 1e-300)
+    tol = 1e-10 * scale
+    f = y + eps
+    fd = ders[:, 0]
+    interior = (k > 0) & ~last
+    first_change = np.full(m, np.nan)
+
+    def val_fun(rws, cj, shift=0.0):
+        def fun(s, j):
+            v, dv = y_of(s, None, rws[j], cj[j])
+            return v + shift, dv
+        return fun
+
+    def y_of(s, j, rws, cj):
+        zz = s[:, None] * lam[None, :]
+        e = np.exp(zz)
+        val = ((e * c0[cj] + s[:, None] * _phi1(zz, e) * beta) * WR[rws]).sum(axis=1).real
+        der = ((e * (lam * c0[cj] + beta)) * WR[rws]).sum(axis=1).real
+        return val, der
+
+    def d_of(s, j, rws, cj):
+        e = np.exp(s[:, None] * lam[None, :])
+        P = (lam * c0[cj] + beta) * WR[rws]
+        return (e * P).sum(axis=1).real, (e * (lam * P)).sum(axis=1).real
+
+    neg = np.flatnonzero(interior & (f < -tol[cyc]))
+    if neg.size:
+        # the first negative interior sample of each cycle; its zero is in the step before
+        cn, first_idx = np.unique(cyc[neg], return_index=True)
+        i1 = neg[first_idx]
+        i0 = i1 - 1
+        # the zero is inside the step when the sample before is clearly positive, else
+        # (rounding-level f there, e.g. at the switch itself) at that sample
+        root = f[i0] > tol[cn]
+        times = t[i0].copy()
+        if np.any(root):
+            r0, r1, rc = i0[root], i1[root], cn[root]
+            rws = np.zeros(rc.size, int)
+            times[root] = _newton_batch(val_fun(rws, rc, eps), t[r0], t[r1], f[r0], f[r1],
+                                        1e-14 * dt[rc])
+        first_change[cn] = times
+    # dips between samples (f' from < 0 to > 0 inside a step, low enough to reach 0)
+    fa, fb, da, db = f[pair], f[pair + 1], fd[pair], fd[pair + 1]
+    dip = np.flatnonzero((da < 0) & (db > 0)
+                         & (np.minimum(fa, fb) <= 0.5 * dt[pc] * np.maximum(np.abs(da),
+                                                                             np.abs(db))
+                            + tol[pc]))
+    if dip.size:
+        dc = pc[dip]
+        rws = np.zeros(dc.size, int)
+        ta, tb = t[pair[dip]], t[pair[dip] + 1]
+        ts_ = _newton_batch(lambda s, j: d_of(s, j, rws[j], dc[j]), ta, tb, da[dip], db[dip],
+                            1e-14 * dt[dc])
+        fmin = y_of(ts_, None, rws, dc)[0] + eps
+        inside = (ts_ > 1e-9 * dt[dc]) & (ts_ < h[dc] - 1e-9 * dt[dc]) & (fmin < -tol[dc])
+        if np.any(inside):
+            sel = np.flatnonzero(inside)
+            sc, sa, sb, fs = dc[sel], ta[sel], ts_[sel], fmin[sel]
+            rz = np.zeros(sc.size, int)
+            f_at_a = f[pair[dip][sel]]
+            zero = _newton_batch(val_fun(rz, sc, eps), sa, sb, f_at_a, fs, 1e-14 * dt[sc])
+            zero = np.where(f_at_a > tol[sc], zero, sa)
+            for c_, z_ in zip(sc, zero):
+                if not (first_change[c_] <= z_):
+                    first_change[c_] = z_
+    # --- peaks of |y| and |x_i|: sampled maximum, refined at stationary points
+    av = np.abs(vals)                                        # (T, n + 1)
+    best = np.maximum.reduceat(av, start, axis=0)            # (m, n + 1)
+    va, vb_ = av[pair], av[pair + 1]
+    da2, db2 = ders[pair], ders[pair + 1]
+    slack = 0.5 * dt[pc][:, None] * np.maximum(np.abs(da2), np.abs(db2))
+    cand = ((np.sign(da2) * np.sign(db2) < 0)
+            & (np.maximum(va, vb_) + slack >= best[pc]))
+    ci, ri = np.nonzero(cand)
+    if ci.size:
+        cc = pc[ci]
+        ts_ = _newton_batch(lambda s, j: d_of(s, j, ri[j], cc[j]), t[pair[ci]], t[pair[ci] + 1],
+                            da2[ci, ri], db2[ci, ri], 1e-14 * dt[cc])
+        v = np.abs(y_of(ts_, None, ri, cc)[0])
+        np.maximum.at(best, (cc, ri), v)
+    # --- switch conditions and multipliers
+    ca_x0 = x0 @ rs.CA
+    slope_before = ca_x0 + d * rs.CB
+    margin = ca_x0 - d * rs.CB
+    direction_ok = slope_before > 0
+    sliding = (eps == 0) & (rs.CB > 0) & (np.abs(ca_x0) < d * rs.CB)
+    simple = np.isnan(first_change) & ~sliding
+    first_change = np.where(sliding & np.isnan(first_change), 0.0, first_change)
+    has_mult = simple & ~sliding & direction_ok
+    mult = [None] * m
+    stable = [None] * m
+    if np.any(has_mult):
+        mi = np.flatnonzero(has_mult)
+        E = np.einsum("ij,mj,jk->mik", V, np.exp(np.multiply.outer(h[mi], lam)), Vinv).real
+        vv = -x0[mi] @ rs.A.T - d * rs.B
+        Cv = vv @ rs.C
+        P = np.eye(n)[None] - vv[:, :, None] * rs.C[None, None, :] / Cv[:, None, None]
+        ev = np.linalg.eigvals(P @ E)
+        full = np.sort(np.abs(ev) ** 2, axis=1)[:, 1:]
+        for j, i in enumerate(mi):
+            mult[i] = full[j]
+            stable[i] = bool(np.all(full[j] < 1.0))
+    out = []
+    for i, c in enumerate(crossings):
+        fc = first_change[i]
+        out.append(LimitCycle(
+            system=rs, crossing=c, x0=x0[i], amplitude_output=float(best[i, 0]),
+            _amplitude_source=best[i, 1:].copy(), simple=bool(simple[i]),
+            first_sign_change_s=None if np.isnan(fc) else float(fc),
+            switch_direction_ok=bool(direction_ok[i]), sliding_at_switch=bool(sliding[i]),
+            switch_margin=float(margin[i]), multipliers=mult[i], orbitally_stable=stable[i]))
+    return out

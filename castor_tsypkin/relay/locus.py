@@ -132,6 +132,17 @@ def _undamped_frequencies(rs: RelaySystem) -> np.ndarray:
 
 @lru_cache(maxsize=256)
 def _undamped_cached(rs: RelaySystem) -> np.ndarray:
+    md = _modal_for(rs)
+    if md.ok:
+        # diagonalisable A: a mode is a pole of G exactly when its residue
+        # r_k = (C v_k)(w_k B) is non-zero, which is the PBH test mode by mode (the modes
+        # with a negligible residue were dropped by _Modal)
+        lam = md.lam
+        mag = np.maximum(np.abs(lam), 1e-300)
+        und = (np.abs(lam.real) <= UNDAMPED_RTOL * mag) & (lam.imag > 0)
+        out = np.unique(lam.imag[und]).astype(float)
+        out.setflags(write=False)
+        return out
     lam = rs.eigenvalues
     mag = np.maximum(np.abs(lam), 1e-300)
     und = (np.abs(lam.real) <= UNDAMPED_RTOL * mag) & (lam.imag > 0)
@@ -204,11 +215,29 @@ def switching_bound(sys, omega):
 
 # --------------------------------------------------------------------------- exact
 class _Modal:
-    """Residues and eigenvalues for the tanh formula (cached per system)."""
+    """Residues and eigenvalues for the tanh formula (cached per system).
+
+    ``G(p) = sum_k r_k / (p - lambda_k)`` for a diagonalisable ``A``.  Real modes and
+    one member of each complex-conjugate pair are kept apart (the partner's term is the
+    conjugate), so the sums below need real ``tanh`` for real modes and half the
+    complex ones.
+
+    Attributes
+    ----------
+    ok : bool
+        ``A`` is diagonalisable with eigenvector condition number below
+        ``MODAL_COND_MAX``.
+    lam, r : ndarray of complex
+        Every kept eigenvalue and its residue (uncontrollable or unobservable modes
+        dropped).
+    lam_real, r_real : ndarray of float
+        The real modes.
+    lam_pair, r_pair : ndarray of complex
+        The modes with ``Im lambda > 0``; each stands for itself and its conjugate.
+    """
 
     def __init__(self, rs: RelaySystem):
-        lam, V = np.linalg.eig(rs.A)
-        cond = np.linalg.cond(V)
+        lam, V, cond = rs.eigendecomposition
         self.ok = bool(np.isfinite(cond) and cond < MODAL_COND_MAX)
         if self.ok:
             left = np.linalg.solve(V, rs.B.astype(complex))
@@ -218,6 +247,51 @@ class _Modal:
             keep = np.abs(r) > 1e-13 * scale
             self.lam = lam[keep]
             self.r = r[keep]
+            # LAPACK returns real eigenvalues with an exactly zero imaginary part and
+            # complex ones in exactly conjugate pairs
+            real = self.lam.imag == 0
+            self.lam_real = self.lam.real[real]
+            self.r_real = self.r.real[real]
+            self.lam_pair = self.lam[self.lam.imag > 0]
+            self.r_pair = self.r[self.lam.imag > 0]
+            # a complex mode without its partner (not from a real A) is summed alone
+            lone = ~real & (self.lam.imag < 0)
+            n_pos = int(np.count_nonzero(self.lam.imag > 0))
+            self.paired = n_pos == int(np.count_nonzero(lone))
+
+    def sums(self, omega, derivative=False):
+        """``(Re F, Im F[, d Im F / d omega])`` of the exact locus at ``omega`` (rad/s).
+
+        ``F = -(pi/4) [ (1/omega) sum_k r_k tanh(z_k) + j (h/2) sum_k r_k tanhc(z_k) ]``
+        with ``z_k = lambda_k h/2``, ``h = pi/omega`` and ``tanhc(z) = tanh(z)/z``;
+        ``d Im F/d omega = (pi^2/(8 omega^2)) sum_k r_k sech^2(z_k)`` because
+        ``(h/2) tanhc(z_k) = tanh(z_k)/lambda_k``.  All sums are real.
+        """
+        w = np.asarray(omega, float)
+        half_h = np.pi / (2.0 * w)
+        with np.errstate(all="ignore"):
+            if self.paired:
+                parts = ((self.lam_real, self.r_real, 1.0), (self.lam_pair, self.r_pair, 2.0))
+            else:
+                parts = ((self.lam, self.r, 1.0),)
+            s_t = np.zeros(w.shape)
+            s_tc = np.zeros(w.shape)
+            s_d = np.zeros(w.shape) if derivative else None
+            for lam, r, weight in parts:
+                if lam.size == 0:
+                    continue
+                z = np.multiply.outer(half_h, lam)
+                t = np.tanh(z)
+                tc = _tanhc(z) if np.any(np.abs(z) < 1e-4) else t / z
+                s_t += weight * (t @ r).real
+                s_tc += weight * (tc @ r).real
+                if derivative:
+                    s_d += weight * ((1.0 - t * t) @ r).real
+        re = -(np.pi / 4.0) * s_t / w
+        im = -(np.pi / 4.0) * half_h * s_tc
+        if derivative:
+            return re, im, (np.pi ** 2 / (8.0 * w * w)) * s_d
+        return re, im
 
 
 @lru_cache(maxsize=256)
@@ -226,6 +300,7 @@ def _modal_for(rs: RelaySystem) -> _Modal:
 
 
 def _tanhc(z):
+    z = np.asarray(z)
     out = np.empty_like(z)
     small = np.abs(z) < 1e-4
     zs = z[small]
@@ -236,14 +311,8 @@ def _tanhc(z):
 
 
 def _exact_modal(md: _Modal, omega):
-    half_h = np.pi / (2.0 * omega)  # h/2 with h = pi/omega
-    z = np.multiply.outer(half_h, md.lam)
-    with np.errstate(all="ignore"):
-        t = np.tanh(z)
-        tc = _tanhc(z)
-        re = (t @ md.r).real / omega
-        im = half_h * (tc @ md.r).real
-    return -(np.pi / 4.0) * (re + 1j * im)
+    re, im = md.sums(omega)
+    return re + 1j * im
 
 
 def _exact_expm(rs: RelaySystem, omega):

@@ -127,9 +127,22 @@ class RelaySystem:
         return r
 
     @cached_property
+    def eigendecomposition(self):
+        """``(lambda, V, cond)``: eigenvalues, eigenvectors and ``cond(V)`` of ``A``.
+
+        Computed once per system and shared by the locus, the limit cycles and the
+        kernels, which use the modal form when ``cond`` is small.
+        """
+        lam, V = np.linalg.eig(self.A)
+        cond = float(np.linalg.cond(V))
+        for M in (lam, V):
+            M.setflags(write=False)
+        return lam, V, cond
+
+    @cached_property
     def eigenvalues(self) -> np.ndarray:
         """Eigenvalues of ``A``."""
-        return np.linalg.eigvals(self.A)
+        return self.eigendecomposition[0]
 
     @cached_property
     def lti(self):
