@@ -20,7 +20,6 @@ from .locus import (
     exact_locus,
     locus_poles,
     parse_harmonics,
-    switching_bound,
     truncated_locus,
 )
 from .system import RelaySystem, _finite_positive, as_relay_system
