@@ -147,10 +147,42 @@ class _Propagator:
                 phi = np.where(np.abs(z) < 1e-5, 1.0 + z / 2.0 + z * z / 6.0, (ez - 1.0) / z)
             X = ((ez * c0 + ts[:, None] * phi * cb) @ self.V.T).real
         else:
-            n = self.A.shape[0]
-            E = sla.expm(_aug(self.A, b)[None] * ts[:, None, None])
-            X = E[:, :n, :n] @ x0 + E[:, :n, n]
+            X = self._augmented_flow(x0, b, ts)
         return X[0] if scalar else X
+
+    def _augmented_flow(self, x0, b, ts, block=32):
+        """States from exponentials of ``[[A, b], [0, 0]]`` (any ``A``).
+
+        A uniform grid ``t_k = t_0 + k h`` uses the powers of one exponential,
+        ``Phi(h)^j`` for ``j < block`` applied to the state at the start of each block
+        (the rounding error grows like ``k`` units in the last place, as in
+        :meth:`castor_tsypkin.relay.filippov.FilippovFlow.flow`); other grids one
+        exponential per time.
+        """
+        n = self.A.shape[0]
+        M = _aug(self.A, b)
+        xa = np.append(np.asarray(x0, float), 1.0)
+        m = ts.size
+        if m >= 8:
+            h = (ts[-1] - ts[0]) / (m - 1)
+            if h > 0 and np.allclose(np.diff(ts), h, rtol=1e-9, atol=0):
+                step = sla.expm(M * h)
+                P = np.empty((block, n + 1, n + 1))
+                P[0] = np.eye(n + 1)
+                for j in range(1, block):
+                    P[j] = step @ P[j - 1]
+                big = step @ P[-1]
+                cur = sla.expm(M * ts[0]) @ xa if ts[0] != 0 else xa
+                out = np.empty((m, n + 1))
+                i = 0
+                while i < m:
+                    k = min(block, m - i)
+                    out[i:i + k] = P[:k] @ cur
+                    i += k
+                    cur = big @ cur
+                return out[:, :n]
+        E = sla.expm(M[None] * ts[:, None, None])
+        return E[:, :n, :n] @ x0 + E[:, :n, n]
 
 
 _PROPAGATORS: dict = {}

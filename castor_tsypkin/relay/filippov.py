@@ -39,10 +39,11 @@ guard is an affine function of the state, ``g = c x + k`` with derivative
 
 *Bracketing.*  A guard event is taken in the first step where ``g`` goes from ``>= 0``
 to ``< 0``; a step where ``g > 0`` at both ends but ``g'`` goes from negative to positive
-holds a minimum, which is located by Brent's method on ``g'`` (exact flow) and tested:
-this catches a double crossing inside one step.  The event time is then refined by
-Brent's method (``xtol`` about ``1e-16 dt``, ``rtol = 4 eps``) on the exact flow from the
-last grid point.
+holds a minimum (unless both samples stand higher than ``h max|g'|`` plus 1e-3 of the
+guard's scale, which such a minimum cannot undercut), which is located by safeguarded Newton on ``g'`` (exact flow) and
+tested: this catches a double crossing inside one step.  The event time is then refined
+by safeguarded Newton (step below ``1e-16 dt`` plus 4 ulp) on the exact flow from the
+last grid point, written as its Taylor polynomial over the step.
 
 *Why no crossing is missed.*  ``dt = 0.2 / rho`` where ``rho`` is the largest eigenvalue
 modulus of the mode matrices, so within one step every modal component
@@ -79,7 +80,6 @@ from collections import deque
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.optimize import brentq
 
 from .system import RelaySystem, as_relay_system
 
@@ -93,7 +93,6 @@ END_KINDS = ("switch", "enter_sliding", "exit_sliding", "section", "end", "diver
 #: ends that change the mode
 EVENT_KINDS = ("switch", "enter_sliding", "exit_sliding")
 
-_RTOL_ROOT = 8.9e-16          # brentq's smallest admissible rtol (4 * machine eps)
 _SURFACE_RTOL = 1e-12         # |g| below this times its scale counts as "on the surface"
 _TAU0_LEVELS = (1e-6, 1e-4, 1e-2)
 _TIE_RTOL = 1e-10             # events closer than this * dt are simultaneous
@@ -244,6 +243,42 @@ def _taylor_stack(Mh, max_terms=40):
             small = 0
     T = np.array(terms)
     return T * (sc[None, :, None] / sc[None, None, :])
+
+
+def _newton_root(f_and_d, lo, hi, f_lo, f_hi, xtol, max_iter=100):
+    """Root of a scalar ``f`` on ``[lo, hi]`` with ``f(lo) >= 0 > f(hi)`` or the reverse.
+
+    Newton's method from the secant point, safeguarded by bisection: a step that leaves
+    the current bracket, or does not halve it within two iterations, is replaced by
+    the bracket's midpoint.  Stops when the step is below ``xtol + 4 eps |u|``.
+    """
+    eps4 = 4 * np.finfo(float).eps
+    u = lo - f_lo * (hi - lo) / (f_hi - f_lo) if f_hi != f_lo else 0.5 * (lo + hi)
+    if not lo < u < hi:
+        u = 0.5 * (lo + hi)
+    neg_lo = f_lo < 0
+    width = hi - lo
+    for it in range(max_iter):
+        f, df = f_and_d(u)
+        if f == 0.0:
+            return u
+        if (f < 0) == neg_lo:
+            lo = u
+        else:
+            hi = u
+        step = -f / df if df != 0.0 else np.inf
+        tol = xtol + eps4 * abs(u)
+        if abs(step) <= tol:
+            return min(max(u + step, lo), hi)
+        u_new = u + step
+        if not lo <= u_new <= hi or (it % 2 == 1 and hi - lo > 0.5 * width):
+            u_new = 0.5 * (lo + hi)
+        if it % 2 == 1:
+            width = hi - lo
+        if hi - lo <= tol:
+            return u_new
+        u = u_new
+    return u
 
 
 class _Mode:
@@ -720,6 +755,14 @@ class FilippovFlow:
             Gl, Gr, Dl, Dr = Gv[:-1], Gv[1:], Dv[:-1], Dv[1:]
             cross = (Gl >= 0) & (Gr < 0)
             dip = (Gl > 0) & (Gr >= 0) & (Dl < 0) & (Dr > 0)
+            if np.any(dip):
+                # a minimum inside a step lies below the lower sample by at most
+                # (h/2) max|g'| while |g'| stays below its end values; steps whose samples
+                # stand higher than twice that (plus 1e-3 of the guard's scale, the size
+                # of the beyond-quadratic part, see above) cannot reach the surface
+                hstep = np.diff(taus)[:, None]
+                reach = hstep * np.maximum(-Dl, Dr) + 1e-3 * scale[None, :]
+                dip &= np.minimum(Gl, Gr) <= reach
             if section is not None:
                 # sections need a crossing beyond round-off (sliding keeps y ~ 0)
                 tol = _SURFACE_RTOL * scale[None, :]
@@ -754,29 +797,41 @@ class FilippovFlow:
 
         Returns ``(s, x_aug(s))``, or ``None`` when ``g`` stays ``>= -tol`` (a dip that
         does not reach the surface).  ``g`` is the exact flow written as its Taylor
-        polynomial in ``u = s/h`` (``V``, see :meth:`_step_taylor`), so each Brent
-        iteration costs a few flops; ``expm`` is used when ``V`` is ``None``.
+        polynomial in ``u = s/h`` (``V``, see :meth:`_step_taylor`), so each iteration
+        costs a few flops; the roots of ``g`` (and, for a dip, of ``g'``) are found by
+        Newton's method safeguarded by bisection on the shrinking bracket, to
+        ``|du| <= 1e-16 dt/h + 4 eps u`` (``expm`` is used when ``V`` is ``None``).
         """
         n = self.n
         xtol = 1e-16 * self.dt / h
         if V is not None:
             a = V[:, :n] @ c
             a[0] += k
-            a = a[::-1].copy()                     # highest power first
-            da = np.polyder(a).tolist()
-            a = a.tolist()                         # python floats: fast Horner loops
+            coef = a[::-1].tolist()                # highest power first
+            deg = len(coef) - 1
+            dcoef = [ai * (deg - i) for i, ai in enumerate(coef[:-1])]
 
             def g(u):
                 r = 0.0
-                for ai in a:
+                for ai in coef:
                     r = r * u + ai
                 return r
 
-            def gd(u):
+            def g_and_d(u):
                 r = 0.0
-                for ai in da:
+                dr = 0.0
+                for ai in coef:
+                    dr = dr * u + r
                     r = r * u + ai
-                return r
+                return r, dr
+
+            def gd_and_d2(u):
+                r = 0.0
+                dr = 0.0
+                for ai in dcoef:
+                    dr = dr * u + r
+                    r = r * u + ai
+                return r, dr
 
             def state(u):
                 return _poly_state(V, u)
@@ -787,28 +842,37 @@ class FilippovFlow:
             def g(u):
                 return float(c @ state(u)[:n] + k)
 
-            def gd(u):
+            def g_and_d(u):
                 xs = state(u)[:n]
-                return float(c @ (md.M @ xs + md.b))
+                return float(c @ xs + k), float(c @ (md.M @ xs + md.b)) * h
+
+            def gd_and_d2(u):
+                xs = state(u)[:n]
+                v = md.M @ xs + md.b
+                return float(c @ v) * h, float(c @ (md.M @ v)) * h * h
 
         if crossing:
             lo, hi = u_lo, 1.0
         else:
-            try:
-                ue = brentq(gd, u_lo, 1.0, xtol=xtol, rtol=_RTOL_ROOT)
-            except ValueError:
+            d_lo, _ = gd_and_d2(u_lo)
+            d_hi, _ = gd_and_d2(1.0)
+            if not (d_lo < 0 < d_hi):
                 return None
+            ue = _newton_root(gd_and_d2, u_lo, 1.0, d_lo, d_hi, xtol)
             if not (g(ue) < -tol):
                 return None
             lo, hi = u_lo, ue
-        if g(lo) < 0:
+        g_lo = g(lo)
+        if g_lo < 0:
             u = lo
-        elif g(hi) >= 0:        # grid and local evaluation disagree at round-off level
-            if not crossing:
-                return None
-            u = hi
         else:
-            u = brentq(g, lo, hi, xtol=xtol, rtol=_RTOL_ROOT)
+            g_hi = g(hi)
+            if g_hi >= 0:        # grid and local evaluation disagree at round-off level
+                if not crossing:
+                    return None
+                u = hi
+            else:
+                u = _newton_root(g_and_d, lo, hi, g_lo, g_hi, xtol)
         return u * h, state(u)
 
     def _event(self, mode, kind, t, x, section):

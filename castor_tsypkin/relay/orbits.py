@@ -392,24 +392,45 @@ def _level_from_run(flow, rs, segs, t_from):
     return 0.5 * ymax
 
 
-def _settle_asymmetric(rs, orbit: PeriodicOrbit, chunk_periods=8, max_periods=160, flow=None,
-                       kick=0.3):
+def _approaches(flow, x, x_fixed, sec, t_max, periods=2):
+    """True if ``periods`` returns of the motion from ``x`` to ``sec`` each come closer
+    to the fixed point ``x_fixed`` of that return map."""
+    d = float(np.max(np.abs(x - x_fixed)))
+    for _ in range(periods):
+        try:
+            x = _run_to_section(flow, x, sec, t_max)[-1].x1
+        except _OrbitFailure:
+            return False
+        d_new = float(np.max(np.abs(x - x_fixed)))
+        if not d_new < d:
+            return d_new == 0.0
+        d = d_new
+    return True
+
+
+def _settle_asymmetric(rs, orbit: PeriodicOrbit, max_periods=160, flow=None, kick=0.3,
+                       newton_below=3e-2):
     """Follow the unstable direction of ``orbit`` to a nearby stable orbit.
 
     The symmetric orbit is perturbed along the dominant eigenvector of its full-period
-    Jacobian, by ``kick`` (30 %) of the orbit size, and the exact Filippov flow is run in
-    chunks of ``chunk_periods`` periods.  After each chunk we try Newton on the full-period map,
-    once one period moves the state by less than 3 % of the orbit size.  We accept
-    the result if Newton converges to an orbit other than the symmetric one.
-    Otherwise the run goes on, up to ``max_periods``.  A weak instability (multiplier
-    1.06 in case 3) needs many periods to leave the symmetric orbit.
+    Jacobian, by ``kick`` (30 %) of the orbit size, and the exact Filippov return map
+    of a section ``y = level`` is iterated period by period (``level`` is half the
+    peak of ``y`` over the last periods, re-taken whenever the motion stops crossing
+    it).  Once one period moves the state by less than ``newton_below`` (3 %) of the
+    orbit size and the motion is contracting (the move shrinks from one period to the
+    next), Newton on the full-period map is tried; a failed try is repeated only after
+    the move has halved.  The result is accepted if Newton converges to a stable
+    orbit other than the symmetric one and two more periods of the motion bring the
+    iterate closer to it each time (so it is the orbit the motion is approaching, not
+    another attractor Newton jumped to); otherwise the iteration goes on, up to
+    ``max_periods``.  A weak instability (multiplier 1.06 in case 3) needs many
+    periods to leave the symmetric orbit.
     """
     from .filippov import FilippovFlow
 
     flow = flow if flow is not None else FilippovFlow(rs)
-    level = orbit.section_level
     T = orbit.period_s
-    _, J, _ = _map(flow, rs, orbit.x_section, level, True, 4 * T)
+    _, J, _ = _map(flow, rs, orbit.x_section, orbit.section_level, True, 4 * T)
     ev, V = np.linalg.eig(J @ J)
     i = int(np.argmax(np.abs(ev)))
     v = np.real(V[:, i])
@@ -418,27 +439,44 @@ def _settle_asymmetric(rs, orbit: PeriodicOrbit, chunk_periods=8, max_periods=16
         raise _OrbitFailure("no unstable direction to follow")
     scale = max(np.max(np.abs(orbit.x_section)), 1e-300)
     x = orbit.x_section + kick * scale * v / np.max(np.abs(v))
-    done = 0
-    while done < max_periods:
-        segs = flow.advance(x, flow.initial_mode(x), chunk_periods * T)
-        done += chunk_periods
-        if segs[-1].end in ("diverged", "zeno"):
-            raise _OrbitFailure(f"the perturbed trajectory ended: {segs[-1].end}")
-        level = _level_from_run(flow, rs, segs, (chunk_periods - 2) * T)
-        sec = _section(rs.C, level, +1)
-        x = _run_to_section(flow, segs[-1].x1, sec, 4 * T)[-1].x1
-        Px = _run_to_section(flow, x, sec, 4 * T)[-1].x1   # one full period, no Jacobian
-        if np.max(np.abs(Px - x)) < 3e-2 * scale:
+    t_done = 0.0
+    sec = None
+    prev = np.inf
+    last_try = np.inf
+    while t_done < max_periods * T:
+        if sec is None:
+            segs = flow.advance(x, flow.initial_mode(x), 2 * T)
+            if segs[-1].end in ("diverged", "zeno"):
+                raise _OrbitFailure(f"the perturbed trajectory ended: {segs[-1].end}")
+            t_done += segs[-1].t1
+            level = _level_from_run(flow, rs, segs, 0.5 * T)
+            sec = _section(rs.C, level, +1)
+            first = _run_to_section(flow, segs[-1].x1, sec, 4 * T)
+            t_done += first[-1].t1
+            x = first[-1].x1
+            prev = np.inf
+        try:
+            run = _run_to_section(flow, x, sec, 4 * T)
+        except _OrbitFailure:
+            sec = None                       # the motion no longer reaches the level
+            continue
+        t_done += run[-1].t1
+        Px = run[-1].x1
+        move = float(np.max(np.abs(Px - x))) / scale
+        if move < newton_below and move < prev and move < 0.5 * last_try:
+            last_try = move
             try:
-                xn, J, segs_n, it, res = _newton(flow, rs, x, level, False, 4 * T)
+                xn, Jn, segs_n, it, res = _newton(flow, rs, Px, level, False, 4 * T)
             except _OrbitFailure:
                 xn = None
             if xn is not None:
-                cand = _build(flow, rs, xn, level, False, J, segs_n, it, res)
+                cand = _build(flow, rs, xn, level, False, Jn, segs_n, it, res)
                 same = (abs(cand.period_s - orbit.period_s) < 1e-6 * orbit.period_s
                         and abs(cand.state_mean @ cand.state_mean) < 1e-12 * scale ** 2)
-                if not same:
+                if not same and cand.orbitally_stable and _approaches(flow, Px, xn, sec,
+                                                                      4 * T):
                     return cand
+        prev = move
         x = Px
     raise _OrbitFailure(f"no other orbit reached within {max_periods} periods")
 
