@@ -334,10 +334,17 @@ def exact_waveform(rs: RelaySystem, omega, n_points=401, x0=None):
         x0, _ = symmetric_start(rs, omega)
     t = np.linspace(0.0, 2 * h, int(n_points))
     first = t < h
-    X = np.empty((t.size, rs.n_states))
     b = -rs.relay_height * rs.B
-    X[first] = affine_flow(rs.A, b, x0, t[first])
-    X[~first] = -affine_flow(rs.A, b, x0, t[~first] - h)
+    prop = system_propagator(rs)
+    if prop.modal:
+        # one flow call: the second half period is the mirror image of the first
+        X = prop.affine(x0, b, np.where(first, t, t - h))
+        X[~first] *= -1.0
+    else:
+        # two uniform grids (powers of one exponential each)
+        X = np.empty((t.size, rs.n_states))
+        X[first] = prop.affine(x0, b, t[first])
+        X[~first] = -prop.affine(x0, b, t[~first] - h)
     w = np.where(first, -rs.relay_height, rs.relay_height)
     return Waveforms(t, X, X @ rs.C, w, "exact", rs.state_names)
 
@@ -423,8 +430,36 @@ def _multipliers(W):
 
 
 # ------------------------------------------------------------------ checks
+def _zero_in_step(rs, x_k, w, level, sign, t_a, t_b, f_a, f_b, dt):
+    """Root in ``[t_a, t_b]`` of ``sign*(y - level)`` along the exact flow from ``x_k``
+    (the state at ``t_a``), where it falls from ``f_a > 0`` to ``f_b < 0``."""
+    b = w * rs.B
+    prop = system_propagator(rs)
+    if prop.modal:
+        fy = prop.scalar(x_k, b, rs.C)
+
+        def f_and_d(s):
+            v, d = fy(s)
+            return sign * (v - level), sign * d
+    else:
+        x_of = prop.local(x_k, b)
+
+        def f_and_d(s):
+            x = x_of(s)
+            return (sign * (float(rs.C @ x) - level),
+                    sign * (float(rs.CA @ x) + rs.CB * w))
+    return t_a + _safeguarded_newton(f_and_d, 0.0, t_b - t_a, f_a, f_b, 1e-14 * dt)
+
+
 def _dips(rs, ts, X, w, level, sign):
-    """Times in (0, h) where ``sign*(y - level)`` becomes <= 0 (first one), exactly."""
+    """First time in (0, h) where ``sign*(y - level)`` becomes <= 0, located exactly.
+
+    Candidates: the first interior sample below ``-tol`` and every dip between samples
+    (``f'`` from < 0 to > 0 inside a step, low enough to reach zero).  The zero itself is
+    then found by Newton on the exact flow, in the step before the negative sample or
+    between the step start and the dip's minimum; it is the step start when ``f`` is
+    already at rounding level there (e.g. the switching instant itself).
+    """
     y = X @ rs.C
     f = sign * (y - level)
     yd = sign * (X @ rs.CA + rs.CB * w)  # derivative of f
@@ -432,10 +467,16 @@ def _dips(rs, ts, X, w, level, sign):
     tol = 1e-10 * scale
     dt = ts[1] - ts[0]
     b = w * rs.B
+    found = []
     # interior samples (exclude both switching instants)
     neg = np.flatnonzero(f[1:-1] < -tol)
     if neg.size:
-        return float(ts[1 + neg[0]])
+        k = 1 + int(neg[0])
+        if f[k - 1] > tol:
+            found.append(_zero_in_step(rs, X[k - 1], w, level, sign, ts[k - 1], ts[k],
+                                       f[k - 1], f[k], dt))
+        else:
+            found.append(float(ts[k - 1]))
     # a dip between samples: f' goes from < 0 to > 0 inside a step, and the step's
     # samples are low enough for the dip to reach zero (the dip below the lower sample
     # is at most |f'| dt / 2 for a step this short)
@@ -443,13 +484,21 @@ def _dips(rs, ts, X, w, level, sign):
                           & (np.minimum(f[:-1], f[1:]) <= 0.5 * dt * np.maximum(
                               np.abs(yd[:-1]), np.abs(yd[1:])) + tol))
     for k in cand:
+        if found and ts[k] >= found[0]:
+            break
         s, xs = _refine_stationary(rs.A, b, X[k], dt, rs.CA, rs.CB * w, X[k + 1])
         tm = ts[k] + s
         if tm <= ts[0] + 1e-9 * dt or tm >= ts[-1] - 1e-9 * dt:
             continue
-        if sign * (float(rs.C @ xs) - level) < -tol:
-            return float(tm)
-    return None
+        f_min = sign * (float(rs.C @ xs) - level)
+        if f_min < -tol:
+            if f[k] > tol:
+                found.append(_zero_in_step(rs, X[k], w, level, sign, ts[k], tm, f[k],
+                                           f_min, dt))
+            else:
+                found.append(float(ts[k]))
+            break
+    return min(found) if found else None
 
 
 def _extreme_abs(rs, ts, X, w, row, drow, dconst):
@@ -596,7 +645,9 @@ class LimitCycle:
         if method is None:
             method = "exact" if self.harmonics == "exact" else "harmonic"
         if method == "exact":
-            return exact_waveform(self.system, self.omega, n_points)
+            # the exact start when the cycle has it (exact locus), else recomputed
+            x0 = self.x0 if self.harmonics == "exact" else None
+            return exact_waveform(self.system, self.omega, n_points, x0=x0)
         if method == "harmonic":
             N = 1000 if self.harmonics == "exact" else self.harmonics
             return harmonic_waveform(self.system, self.omega, N, n_points)
