@@ -6,20 +6,29 @@
   once with ``sliding_orbits=False`` and once with the Filippov periodic orbits (the
   default).  Cases 1 and 13 are timed too, for information.  Median and minimum of
   repeated runs after one warm-up.
-* **solve_ivp**: scipy ``solve_ivp(DOP853, rtol=1e-10, atol=1e-12, max_step=1e-3)``
-  simulating the same case for 5 s from the small start (theta = delta = 1e-5), with a
-  terminal event on the switching surface ``sigma = q^T x = 0``, restarted at every
-  event.  An ODE solver cannot slide, so it is given the Filippov logic (sliding field
-  ``(I - B C/(C B)) A x`` and exit events ``C A x = +-d C B``, entry by (32)); without
-  it the run chatters and never finishes.  ``max_step = 1e-3 s`` keeps it from
-  stepping over a short excursion of ``sigma``.  Timed once (it takes seconds).
+* **solve_ivp**: scipy ``solve_ivp`` simulating the same case for 5 s from the small
+  start (theta = delta = 1e-5) at ``rtol = 1e-10`` (``atol = 1e-12``, so that ``rtol``
+  governs: the states are ~1e-2), with a terminal event on the switching surface
+  ``sigma = q^T x = 0``, restarted at every event.  An ODE solver cannot slide, so it
+  is given the Filippov logic (sliding field ``(I - B C/(C B)) A x`` and exit events
+  ``C A x = +-d C B``, entry by (32)); without it the run chatters and never finishes.
+  Three settings are timed once each (they take 0.1-0.7 s): **RK45**, solve_ivp's
+  default method (the issue names no method: this is the baseline of the targets);
+  **DOP853**, the high-order method a careful user would pick at this tolerance; and
+  DOP853 with ``max_step = 1e-3 s`` (half our grid step, so that it cannot step over a
+  short excursion of ``sigma``).  Every ratio is printed.
 * **simulate to steady state**: our own exact :func:`simulate` of case 5 from the small
   start for 20 s (the documented default; case 5 is periodic to 1e-6 after 5-10 s),
   which is what a user would otherwise run to learn where the motion settles.
 
-Targets (issue 4): predict <= 5 ms and >= 500x faster than that solve_ivp run without
-the sliding orbits; <= 20 ms and >= 150x with them.  If a target is missed the report
-carries the top of a cProfile of the slow call.
+The timed call is a full prediction: ``predict`` plus the peak of every state of every
+cycle and its exact waveforms (401 points), from a fresh :class:`RelaySystem` each
+time and with the content-keyed propagator cache cleared, so nothing is reused from an
+earlier call.
+
+Targets (issue 4): predict <= 5 ms and >= 500x faster than the solve_ivp run (RK45)
+without the sliding orbits; <= 20 ms and >= 150x with them.  If a target is missed the
+report carries the top of a cProfile of the slow call.
 
 Run ``python benchmarks/bench_predict.py [--quick] [--profile]``.
 """
@@ -47,6 +56,12 @@ __all__ = ["run", "solve_ivp_filippov", "TARGETS"]
 
 #: (max median ms, min speed-up vs solve_ivp)
 TARGETS = {"no_sliding_orbits": (5.0, 500.0), "with_sliding_orbits": (20.0, 150.0)}
+#: solve_ivp settings timed (rtol 1e-10, atol 1e-12, terminal events, restarts)
+BASELINES = {"RK45": {"method": "RK45", "max_step": np.inf},
+             "DOP853": {"method": "DOP853", "max_step": np.inf},
+             "DOP853 max_step 1e-3": {"method": "DOP853", "max_step": 1e-3}}
+#: the setting the targets are judged against: solve_ivp's default method
+PRIMARY = "RK45"
 SIM_DURATION_S = 5.0
 STEADY_DURATION_S = 20.0
 
@@ -77,16 +92,29 @@ def _cycle_summary(pred):
     return out
 
 
+def full_predict(params, sliding_orbits=True):
+    """The timed call: predict, every state's peak and the exact waveforms, cold."""
+    from castor_tsypkin.analysis.prediction import predict
+    from castor_tsypkin.relay import cycles
+
+    cycles._PROPAGATORS.clear()
+    pred = predict(params, sliding_orbits=sliding_orbits)
+    for lc in pred.limit_cycles:
+        _ = lc.state_amplitudes
+        lc.waveforms(401)
+    return pred
+
+
 def bench_predict_cases(cases=(5, 1, 13), repeats=30):
-    """Median/min time of predict with and without the sliding orbits, per case."""
+    """Median/min time of the full predict with and without the sliding orbits, per case."""
     from castor_tsypkin.analysis.prediction import predict
     from castor_tsypkin.castor import paper_case
 
     out = {}
     for case in cases:
         p = paper_case(case)
-        med0, min0 = timeit(lambda: predict(p, sliding_orbits=False), repeats)
-        med1, min1 = timeit(lambda: predict(p), max(5, repeats // 3))
+        med0, min0 = timeit(lambda: full_predict(p, sliding_orbits=False), repeats)
+        med1, min1 = timeit(lambda: full_predict(p), max(5, repeats // 3))
         pred = predict(p)
         out[case] = {"no_sliding_median_s": med0, "no_sliding_min_s": min0,
                      "sliding_median_s": med1, "sliding_min_s": min1,
@@ -105,10 +133,16 @@ def run(quick=False) -> dict:
     cases = bench_predict_cases(repeats=repeats)
     sysm = paper_case(5).relay_system()
     x0 = np.array([1e-5, 0.0, 1e-5, 0.0])
-    t0 = time.perf_counter()
-    _, ev, _ = solve_ivp_filippov(sysm, x0, SIM_DURATION_S)
-    t_ivp = time.perf_counter() - t0
+    baselines = {}
+    for name, kw in BASELINES.items():
+        t0 = time.perf_counter()
+        x_end, ev, _ = solve_ivp_filippov(sysm, x0, SIM_DURATION_S, **kw)
+        baselines[name] = {"seconds": time.perf_counter() - t0, "events": len(ev),
+                           "x_end": x_end.tolist()}
+    t_ivp = baselines[PRIMARY]["seconds"]
+    ev = [None] * baselines[PRIMARY]["events"]
     p5 = paper_case(5)
+    c5 = cases[5]
     t_sim, t_sim_min = timeit(lambda: simulate(p5, initial="small",
                                                 duration=STEADY_DURATION_S), 1 if quick else 3)
     sim = simulate(p5, initial="small", duration=STEADY_DURATION_S)
@@ -126,12 +160,17 @@ def run(quick=False) -> dict:
             "sim_sliding_percent": st.sliding_percent,
             "orbit_sliding_percent": so.sliding_percent, "sim_periodic": st.periodic,
             "rel_frequency_diff": abs(so.frequency_hz / st.frequency_hz - 1)}
-    c5 = cases[5]
     res = {
         "case": 5, "band_hz": [1.0, 40.0], "cases": cases,
         "solve_ivp_s": t_ivp, "solve_ivp_events": len(ev),
-        "solve_ivp_setup": "DOP853 rtol 1e-10 atol 1e-12 max_step 1e-3, terminal events, "
-                           f"restarted at each event, {SIM_DURATION_S:g} s from 1e-5",
+        "solve_ivp_setup": f"{PRIMARY} (solve_ivp's default method) rtol 1e-10 atol 1e-12, "
+                           f"terminal events, restarted at each event, {SIM_DURATION_S:g} s "
+                           "from 1e-5",
+        "baselines": baselines,
+        "ratios_by_baseline": {
+            name: {"no_sliding": b["seconds"] / c5["no_sliding_median_s"],
+                   "sliding": b["seconds"] / c5["sliding_median_s"]}
+            for name, b in baselines.items()},
         "simulate_steady_s": t_sim, "simulate_steady_min_s": t_sim_min,
         "simulate_steady_duration_s": STEADY_DURATION_S,
         "steady_vs_sliding_orbit": agreement,
@@ -152,9 +191,9 @@ def run(quick=False) -> dict:
                                 >= TARGETS["with_sliding_orbits"][1])
     res["profiles"] = {}
     if not res["meets_no_sliding"]:
-        res["profiles"]["no_sliding"] = _profile(lambda: predict(p5, sliding_orbits=False))
+        res["profiles"]["no_sliding"] = _profile(lambda: full_predict(p5, sliding_orbits=False))
     if not res["meets_sliding"]:
-        res["profiles"]["sliding"] = _profile(lambda: predict(p5), runs=5)
+        res["profiles"]["sliding"] = _profile(lambda: full_predict(p5), runs=5)
     return res
 
 
@@ -168,6 +207,10 @@ def report(r, profiles=True):
               f"with {1e3 * c['sliding_median_s']:7.2f} / {1e3 * c['sliding_min_s']:.2f} ms{tag}")
     print(f"  solve_ivp ({r['solve_ivp_setup']}): {r['solve_ivp_s']:.3f} s, "
           f"{r['solve_ivp_events']} events")
+    for name, b in r["baselines"].items():
+        q = r["ratios_by_baseline"][name]
+        print(f"    solve_ivp {name}: {b['seconds']:.3f} s, {b['events']} events; predict "
+              f"{q['no_sliding']:.0f}x faster without sliding orbits, {q['sliding']:.1f}x with")
     t0, t1 = r["targets"]["no_sliding_orbits"], r["targets"]["with_sliding_orbits"]
     print(f"  ratio predict (no sliding orbits) vs solve_ivp: "
           f"{r['ratio_no_sliding_vs_solve_ivp']:.0f}x (of minima "

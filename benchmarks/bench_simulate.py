@@ -3,7 +3,7 @@
 Problem: paper case 5 for 5 s from the small initial condition (theta = delta = 1e-5),
 which grows into a sliding limit cycle (about 30 % of the time sliding).
 
-* **ours**: :meth:`FilippovFlow.advance` (exact matrix-exponential flow, Brent roots).
+* **ours**: :meth:`FilippovFlow.advance` (exact matrix-exponential flow, Newton roots).
 * **scipy**: ``solve_ivp(method="DOP853", rtol=1e-10, atol=1e-14, max_step=1e-3)`` with
   terminal events, restarted at every event.  A plain ODE solver cannot slide (with
   ``sgn`` it would chatter), so the baseline is given the same Filippov logic: it
@@ -17,7 +17,8 @@ Accuracy of each is measured against three references: the main one is an indepe
 **mpmath re-run at 32 digits** (:func:`mp_reference`: the same event sequence, every
 event time re-solved by Newton on the high-precision exponential flow), free of either
 code's double-precision rounding; for information also our kernel with a 4x finer
-bracketing grid (``dt/4``) and the scipy baseline at ``rtol = 1e-13``.  Reported: the largest state error over 501 times (every 10 ms),
+bracketing grid (``dt/4``) and the scipy baseline at ``rtol = 1e-13``.  Reported: the
+largest state error over 501 times (every 10 ms),
 per component relative to that component's largest magnitude, and the largest error of
 the event times.  Simulated seconds per wall-clock second and their ratio are printed.
 Target: ours >= 20x faster, at equal or better accuracy.

@@ -173,7 +173,8 @@ def markdown(mach, results, quick):
            f"Measured with `python benchmarks/run.py{' --quick' if quick else ''}` on "
            f"{mach['cpu']}, {mach['cores']} cores; Python {mach['python']}, numpy "
            f"{mach['numpy']}, scipy {mach['scipy']}, python-control {mach['control']} "
-           f"({mach['platform']}), OPENBLAS_NUM_THREADS={mach['blas_threads']}.  The machine is shared: timings are medians of repeated "
+           f"({mach['platform']}), OPENBLAS_NUM_THREADS={mach['blas_threads']}.  "
+           f"The machine is shared: timings are medians of repeated "
            f"runs and the load average is listed per benchmark.", "",
            "| benchmark | what | times | ratio | target | met |",
            "|---|---|---|---|---|---|"]

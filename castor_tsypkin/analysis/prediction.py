@@ -188,6 +188,7 @@ def predict(params_or_sys, harmonics="exact", band_hz=(1.0, 40.0), relay_height=
         from ..relay.orbits import attach_sliding_orbits
 
         flow = FilippovFlow(rs)  # one kernel for every orbit of this loop
-        for lc in cycles:
-            attach_sliding_orbits(lc, flow=flow)
+        known = []               # orbits found so far, shared between the crossings
+        for lc in sorted(cycles, key=lambda c: -c.frequency_hz):
+            attach_sliding_orbits(lc, flow=flow, known=known)
     return Prediction(system=rs, params=params, harmonics=N, band_hz=band, limit_cycles=cycles)

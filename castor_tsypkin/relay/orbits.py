@@ -392,6 +392,32 @@ def _level_from_run(flow, rs, segs, t_from):
     return 0.5 * ymax
 
 
+def _mirrored(orbit: PeriodicOrbit) -> PeriodicOrbit:
+    """The mirror image ``x -> -x`` of an orbit (also an orbit of the symmetric loop)."""
+    from dataclasses import replace
+
+    return replace(orbit, x_section=-orbit.x_section, section_level=-orbit.section_level,
+                   segments=_mirror(orbit.segments), state_max=-orbit.state_min,
+                   state_min=-orbit.state_max, state_mean=-orbit.state_mean,
+                   output_max=-orbit.output_min, output_min=-orbit.output_max,
+                   output_mean=-orbit.output_mean, notes=list(orbit.notes))
+
+
+def _known_on_section(flow, known, sec):
+    """Where each known orbit (and the mirror of an asymmetric one) crosses ``sec``
+    upwards: a list of ``(state, orbit)``, the orbit mirrored where it applies."""
+    out = []
+    for orb in known:
+        variants = [orb] if orb.symmetric else [orb, _mirrored(orb)]
+        for o in variants:
+            try:
+                segs = _run_to_section(flow, o.x_section, sec, 1.5 * o.period_s)
+            except (_OrbitFailure, ValueError):
+                continue
+            out.append((segs[-1].x1, o))
+    return out
+
+
 def _approaches(flow, x, x_fixed, sec, t_max, periods=2):
     """True if ``periods`` returns of the motion from ``x`` to ``sec`` each come closer
     to the fixed point ``x_fixed`` of that return map."""
@@ -409,7 +435,7 @@ def _approaches(flow, x, x_fixed, sec, t_max, periods=2):
 
 
 def _settle_asymmetric(rs, orbit: PeriodicOrbit, max_periods=160, flow=None, kick=0.3,
-                       newton_below=3e-2):
+                       newton_below=3e-2, known=()):
     """Follow the unstable direction of ``orbit`` to a nearby stable orbit.
 
     The symmetric orbit is perturbed along the dominant eigenvector of its full-period
@@ -425,6 +451,12 @@ def _settle_asymmetric(rs, orbit: PeriodicOrbit, max_periods=160, flow=None, kic
     another attractor Newton jumped to); otherwise the iteration goes on, up to
     ``max_periods``.  A weak instability (multiplier 1.06 in case 3) needs many
     periods to leave the symmetric orbit.
+
+    ``known`` orbits (found at other crossings of the same loop) are used twice: when
+    the motion comes within 5 % of a known *stable* orbit on the section and two more
+    periods bring it closer, that orbit (or its mirror image) is returned without a
+    new Newton solve; while it is within 5 % of a known *unstable* orbit, no Newton is
+    tried (Newton would return that orbit).
     """
     from .filippov import FilippovFlow
 
@@ -440,6 +472,7 @@ def _settle_asymmetric(rs, orbit: PeriodicOrbit, max_periods=160, flow=None, kic
     scale = max(np.max(np.abs(orbit.x_section)), 1e-300)
     x = orbit.x_section + kick * scale * v / np.max(np.abs(v))
     t_done = 0.0
+    ratios = []
     sec = None
     prev = np.inf
     last_try = np.inf
@@ -455,6 +488,7 @@ def _settle_asymmetric(rs, orbit: PeriodicOrbit, max_periods=160, flow=None, kic
             t_done += first[-1].t1
             x = first[-1].x1
             prev = np.inf
+            marks = _known_on_section(flow, known, sec) if known else []
         try:
             run = _run_to_section(flow, x, sec, 4 * T)
         except _OrbitFailure:
@@ -463,10 +497,31 @@ def _settle_asymmetric(rs, orbit: PeriodicOrbit, max_periods=160, flow=None, kic
         t_done += run[-1].t1
         Px = run[-1].x1
         move = float(np.max(np.abs(Px - x))) / scale
-        if move < newton_below and move < prev and move < 0.5 * last_try:
+        near_unstable = False
+        for xk, ok in marks:
+            if float(np.max(np.abs(Px - xk))) < 0.05 * scale:
+                if not ok.orbitally_stable:
+                    near_unstable = True
+                elif _approaches(flow, Px, xk, sec, 4 * T):
+                    return ok
+        q_now = move / prev if np.isfinite(prev) and prev > 0 else np.inf
+        q_last = ratios[-1] if ratios else np.inf
+        # a steady contraction (two equal ratios q < 1): Aitken's estimate of the fixed
+        # point, Px + q/(1 - q) (Px - x), lets Newton start earlier and closer
+        steady = (0.05 < q_now < 0.95 and 0.05 < q_last < 0.95
+                  and abs(q_now - q_last) < 0.2 * q_now)
+        start = Px
+        threshold = newton_below
+        if steady:
+            start = Px + (q_now / (1.0 - q_now)) * (Px - x)
+            threshold = 5 * newton_below
+        if move > 4 * last_try:
+            last_try = np.inf                # the motion has moved on since that try
+        if (move < threshold and q_now < 1 and move < 0.5 * last_try
+                and not near_unstable):
             last_try = move
             try:
-                xn, Jn, segs_n, it, res = _newton(flow, rs, Px, level, False, 4 * T)
+                xn, Jn, segs_n, it, res = _newton(flow, rs, start, level, False, 4 * T)
             except _OrbitFailure:
                 xn = None
             if xn is not None:
@@ -476,12 +531,28 @@ def _settle_asymmetric(rs, orbit: PeriodicOrbit, max_periods=160, flow=None, kic
                 if not same and cand.orbitally_stable and _approaches(flow, Px, xn, sec,
                                                                       4 * T):
                     return cand
+        if np.isfinite(prev) and prev > 0:
+            ratios.append(move / prev)
+            q = ratios[-2:]
+            if len(q) == 2 and min(q) > 1.02 and max(q) < 1.5 * min(q) and move < 0.1:
+                # a steady escape: the moves grow by q per period along the unstable
+                # manifold, so the deviation from the unstable orbit is about
+                # q move / (q - 1); double it, by at most 0.1 of the orbit size (the
+                # move, and so the jump, lies in the section plane)
+                qq = float(np.mean(q))
+                jump = (qq / (qq - 1.0)) * (Px - x)
+                size = float(np.max(np.abs(jump))) / scale
+                if size > 0.1:
+                    jump *= 0.1 / size
+                Px = Px + jump
+                ratios.clear()
+                move = np.inf
         prev = move
         x = Px
     raise _OrbitFailure(f"no other orbit reached within {max_periods} periods")
 
 
-def attach_sliding_orbits(lc, settle_periods=2, flow=None):
+def attach_sliding_orbits(lc, settle_periods=2, flow=None, known=None):
     """Fill ``lc.sliding_orbit`` / ``lc.unstable_sliding_orbit`` where needed.
 
     Done only when the symmetric Tsypkin cycle is invalid (not simple, wrong switch
@@ -505,12 +576,16 @@ def attach_sliding_orbits(lc, settle_periods=2, flow=None):
         # (tiny loops, |y| ~ 1e-14 at the seed); the search is abandoned, not the prediction
         lc.notes.append(f"sliding orbit: {exc}")
         return lc
+    if known is None:
+        known = []
     if orb.orbitally_stable:
         lc.sliding_orbit = orb
+        known.append(orb)
         return lc
     lc.unstable_sliding_orbit = orb
+    known.append(orb)
     try:
-        other = _settle_asymmetric(rs, orb, flow=flow)
+        other = _settle_asymmetric(rs, orb, flow=flow, known=[k for k in known if k is not orb])
     except (RuntimeError, ValueError, np.linalg.LinAlgError) as exc:
         lc.notes.append(f"asymmetric orbit: {exc}")
         return lc
@@ -521,6 +596,8 @@ def attach_sliding_orbits(lc, settle_periods=2, flow=None):
                                            atol=1e-7 * size)
                                and np.allclose(other.state_mean, 0, atol=1e-7 * size))
         lc.sliding_orbit = other
+        if all(other is not k for k in known):
+            known.append(other)
     else:
         lc.notes.append("no stable orbit found near the unstable symmetric sliding orbit")
     return lc
