@@ -245,6 +245,9 @@ def _taylor_stack(Mh, max_terms=40):
     return T * (sc[None, :, None] / sc[None, None, :])
 
 
+_EPS4 = 4 * float(np.finfo(float).eps)
+
+
 def _newton_root(f_and_d, lo, hi, f_lo, f_hi, xtol, max_iter=100):
     """Root of a scalar ``f`` on ``[lo, hi]`` with ``f(lo) >= 0 > f(hi)`` or the reverse.
 
@@ -252,7 +255,7 @@ def _newton_root(f_and_d, lo, hi, f_lo, f_hi, xtol, max_iter=100):
     the current bracket, or does not halve it within two iterations, is replaced by
     the bracket's midpoint.  Stops when the step is below ``xtol + 4 eps |u|``.
     """
-    eps4 = 4 * np.finfo(float).eps
+    eps4 = _EPS4
     u = lo - f_lo * (hi - lo) / (f_hi - f_lo) if f_hi != f_lo else 0.5 * (lo + hi)
     if not lo < u < hi:
         u = 0.5 * (lo + hi)
@@ -486,7 +489,7 @@ class FilippovFlow:
         kinds = out[4]
         div = np.array([i for i, kd_ in enumerate(kinds) if kd_ == "diverged"])
         secmask = np.array([kd_ == "section" for kd_ in kinds])
-        out = out + (div, secmask)
+        out = out + (div, secmask, np.abs(out[0]).sum(axis=1))
         if len(cache) > 64:
             cache.clear()
         cache[key] = (section, out)
@@ -666,7 +669,7 @@ class FilippovFlow:
                 return V.sum(axis=0)
         return md.phi(s) @ xa
 
-    def _start_points(self, md, x, G0, scale, guards_rows, guards_k, Gd, kd, h0):
+    def _start_points(self, md, x, G0, scale, guards_rows, guards_k, Gd, kd, h0, absG=None):
         """For guards on their surface at the segment start, the shifted left points.
 
         Returns ``({guard: (tau0, x(tau0), g, g')}, V0)`` with ``V0`` the Taylor terms of
@@ -685,7 +688,8 @@ class FilippovFlow:
             else:
                 xs = self._local_state(md, xa, tau0)[:self.n]
             g = guards_rows[on] @ xs + guards_k[on]
-            sc = np.abs(guards_rows[on]).sum(axis=1) * np.max(np.abs(xs)) + np.abs(guards_k[on])
+            rowsum = absG[on] if absG is not None else np.abs(guards_rows[on]).sum(axis=1)
+            sc = rowsum * np.max(np.abs(xs)) + np.abs(guards_k[on])
             good = np.abs(g) > _SURFACE_RTOL * sc
             for i, gi, ok in zip(on, g, good):
                 if ok or lev == _TAU0_LEVELS[-1]:
@@ -700,14 +704,15 @@ class FilippovFlow:
         md = self._mode(mode)
         n = self.n
         dt = self.dt
-        G, k, Gd, kd, kinds, prio, pos, div, secmask = self._guards(mode, section, limit)
+        G, k, Gd, kd, kinds, prio, pos, div, secmask, absG = self._guards(mode, section, limit)
         # size of the terms of each guard: |c|_1 |x|_inf + |k| (round-off reference)
-        scale = np.abs(G).sum(axis=1) * np.max(np.abs(x)) + np.abs(k)
+        scale = absG * np.max(np.abs(x)) + np.abs(k)
         G0 = G @ x + k
         # start checks
         if np.any(G0[div] < 0) or not np.all(np.isfinite(x)):
             return t_start, x, "diverged", None, False
-        start, V0 = self._start_points(md, x, G0, scale, G, k, Gd, kd, min(dt, t_end - t_start))
+        start, V0 = self._start_points(md, x, G0, scale, G, k, Gd, kd, min(dt, t_end - t_start),
+                                       absG)
         bad = pos & (G0 < 0)
         if np.any(bad):
             for i in np.nonzero(bad)[0]:
