@@ -109,11 +109,11 @@ def rows_locus(r):
 def rows_predict(r):
     c5 = r["cases"][5] if 5 in r["cases"] else r["cases"]["5"]
     rows = [("predict vs solve_ivp",
-             "predict case 5 without sliding orbits vs solve_ivp 5 s",
+             "full predict case 5 without sliding orbits vs solve_ivp RK45 5 s",
              f"{1e3 * c5['no_sliding_median_s']:.2f} ms vs {r['solve_ivp_s']:.3f} s",
              _x(r["ratio_no_sliding_vs_solve_ivp"]), "<= 5 ms, >= 500x", r["meets_no_sliding"]),
             ("predict vs solve_ivp",
-             "predict case 5 with sliding orbits vs solve_ivp 5 s",
+             "full predict case 5 with sliding orbits vs solve_ivp RK45 5 s",
              f"{1e3 * c5['sliding_median_s']:.2f} ms vs {r['solve_ivp_s']:.3f} s",
              _x(r["ratio_sliding_vs_solve_ivp"]), "<= 20 ms, >= 150x", r["meets_sliding"]),
             ("predict vs simulate-to-steady-state",
@@ -121,6 +121,15 @@ def rows_predict(r):
              f"{r['simulate_steady_duration_s']:g} s",
              f"{1e3 * c5['sliding_median_s']:.2f} ms vs {r['simulate_steady_s']:.3f} s",
              _x(r["ratio_sliding_vs_simulate_steady"]), "", None)]
+    for name, b in r.get("baselines", {}).items():
+        if name == "RK45":
+            continue
+        q = r["ratios_by_baseline"][name]
+        rows.append(("predict vs solve_ivp (information)",
+                     f"full predict case 5 vs solve_ivp {name} 5 s ({b['seconds']:.3f} s)",
+                     f"{1e3 * c5['no_sliding_median_s']:.2f} / "
+                     f"{1e3 * c5['sliding_median_s']:.2f} ms without / with orbits",
+                     f"{_x(q['no_sliding'])} / {_x(q['sliding'])}", "", None))
     a = r.get("steady_vs_sliding_orbit")
     if a:
         rows.append(("predict vs simulate-to-steady-state", "sliding orbit vs simulated steady "

@@ -382,3 +382,34 @@ def test_stays_on_simple_cycle():
         assert np.isclose(run[-1].t1, o.period_s, rtol=1e-10)
         x = run[-1].x1
     assert np.allclose(x, o.x_section, rtol=1e-10, atol=1e-10 * np.max(np.abs(o.x_section)))
+
+
+def _mp_expm(M, dps=40):
+    """expm of a float matrix in mpmath (40 digits), rounded to float."""
+    mp = pytest.importorskip("mpmath").mp
+    with mp.workdps(dps):
+        E = mp.expm(mp.matrix(M.tolist()))
+        return np.array([[float(E[i, j]) for j in range(M.shape[1])]
+                         for i in range(M.shape[0])])
+
+
+@pytest.mark.parametrize("mode", [1, 0])
+def test_step_maps_and_long_exponentials_against_mpmath(mode):
+    """The one-step maps Phi(j dt) are reused at every grid step, so their rounding
+    accumulates like a frequency error; they are built in extended precision.  Long
+    exponentials are composed from them.  Both against a 40-digit mpmath expm."""
+    F = FilippovFlow(CASE5)
+    md = F._mode(mode)
+    for j in (1, 7, 32):
+        ref = _mp_expm(md.aug * (j * F.dt))
+        # rounded once from a 64-bit-mantissa product: within an ulp or two of each
+        # entry's row scale (a double-precision Pade/squaring result is ~10x worse)
+        rows = np.max(np.abs(ref), axis=1, keepdims=True)
+        assert np.max(np.abs(md.stack[j] - ref) / rows) < 1e-15
+    for t in (0.05, 0.4, 1.3):
+        ref = _mp_expm(md.aug * t)
+        rows = np.max(np.abs(ref), axis=1, keepdims=True)
+        # t/(32 dt) products of stack matrices and one short Pade step; measured up to
+        # 9e-15 of the row scale (0.4 s), where the direct Pade approximant of the long
+        # step is 3e-11 off (non-normal matrix, many squarings): allow 3e-14
+        assert np.max(np.abs(md.phi(t) - ref) / rows) < 3e-14

@@ -32,7 +32,9 @@ Exactness
 Inside a mode the flow is computed exactly from the matrix exponential of the augmented
 matrix ``[[A_m, b_m], [0, 0]]`` (this handles singular and defective ``A``: the sliding
 matrix is always singular, paper case 1 has a Jordan block at 0).  Each mode has a fixed
-grid step ``dt`` with the exact one-step maps ``Phi(j dt)``, ``j = 1..K`` precomputed, so
+grid step ``dt`` with the exact one-step maps ``Phi(j dt)``, ``j = 1..K`` precomputed (in
+extended precision, rounded once: they are reused at every step, so their rounding
+would otherwise accumulate like a frequency error), so
 the states at the ``K`` grid points of a block are one batched matrix product.  Every
 guard is an affine function of the state, ``g = c x + k`` with derivative
 ``g' = c (A_m x + b_m)``; both are evaluated at the grid points.
@@ -206,6 +208,25 @@ def _expm(M):
     return R
 
 
+def _expm_extended(M, terms=30):
+    """``expm(M)`` in ``np.longdouble``: Taylor series after scaling to norm <= 1/4,
+    then squaring.  With 30 terms the series is exact to far below the long-double
+    epsilon (1e-19 on x86; where long double is plain double this is a double-precision
+    exponential, as accurate as :func:`_expm`)."""
+    A = np.asarray(M, dtype=np.longdouble)
+    nrm = float(np.max(np.sum(np.abs(A), axis=0))) if A.size else 0.0
+    sq = max(0, int(np.ceil(np.log2(nrm / 0.25)))) if nrm > 0.25 else 0
+    A = A / (np.longdouble(2) ** sq)
+    R = np.eye(A.shape[0], dtype=np.longdouble)
+    T = np.eye(A.shape[0], dtype=np.longdouble)
+    for j in range(1, terms):
+        T = (T @ A) / j
+        R = R + T
+    for _ in range(sq):
+        R = R @ R
+    return R
+
+
 def _poly_state(V, u):
     """``sum_j V_j u^j``: the state at ``u`` of a step from its Taylor terms."""
     w = np.empty(V.shape[0])
@@ -270,7 +291,7 @@ def _newton_root(f_and_d, lo, hi, f_lo, f_hi, xtol, max_iter=100):
         else:
             hi = u
         step = -f / df if df != 0.0 else np.inf
-        tol = xtol + eps4 * abs(u)
+        tol = 1e-4 * xtol + eps4 * abs(u)
         if abs(step) <= tol:
             return min(max(u + step, lo), hi)
         u_new = u + step
@@ -291,22 +312,45 @@ class _Mode:
         n = M.shape[0]
         self.M = M
         self.b = b
+        self.dt = dt
         aug = np.zeros((n + 1, n + 1))
         aug[:n, :n] = M
         aug[:n, n] = b
         self.aug = aug
-        # each power from its own exponential (no error growth along the block)
+        # the one-step maps Phi(j dt), j <= K, are applied at every grid step of every
+        # segment, so any error in them is systematic: it accumulates along a run like
+        # a frequency error (case 5, 5 s: 2e-13 s on the event times with double-
+        # precision exponentials).  They are formed in extended precision (long double,
+        # 64-bit mantissa on x86) as powers of one exponential and rounded once
         stack = np.empty((K + 1, n + 1, n + 1))
+        step = _expm_extended(aug * dt)
+        P = np.eye(n + 1, dtype=step.dtype)
         stack[0] = np.eye(n + 1)
         for j in range(1, K + 1):
-            stack[j] = _expm(aug * (j * dt))
+            P = step @ P
+            stack[j] = P.astype(float)
         self.stack = stack
         self._cache = {}
         self.taylor = _taylor_stack(aug * dt)
 
     def phi(self, t):
-        """Augmented exponential ``expm(aug t)``."""
-        return _expm(self.aug * t)
+        """Augmented exponential ``expm(aug t)``.
+
+        Up to one grid step directly; beyond, as ``Phi(dt)^k expm(aug r)`` with
+        ``t = k dt + r`` and the extended-precision powers of :attr:`stack` (a direct
+        Pade approximant of a long step loses accuracy in the squarings, by the
+        non-normality of the castor's matrix: 1e-11 relative on delta' over 0.05 s).
+        """
+        t = float(t)
+        if t <= self.dt * (1 + 1e-12):
+            return _expm(self.aug * t)
+        k = int(t // self.dt)
+        r = t - k * self.dt
+        K = self.stack.shape[0] - 1
+        P = self.stack[k % K] if k % K else np.eye(self.aug.shape[0])
+        for _ in range(k // K):
+            P = self.stack[K] @ P
+        return P @ _expm(self.aug * r) if r > 0 else P
 
     def powers(self, h, count=64):
         """``expm(aug h)^j`` for ``j = 0..count-1`` (cached by ``h``)."""
