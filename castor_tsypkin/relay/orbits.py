@@ -18,12 +18,16 @@ as a fixed point of an exact Poincare map, built on the event-exact kernel of
 The seed is the Tsypkin candidate, run for a few periods of the Filippov dynamics
 (:func:`attach_sliding_orbits` uses 2).  If the symmetric orbit Newton finds is
 unstable, we kick the state by 30 % of the orbit size along its unstable direction
-and run the exact flow in chunks of 8 periods.  Once one period moves the state by
-less than 3 %, Newton on the full-period map finishes the job.  The orbit reached is
-typically one of a mirror-image pair of asymmetric orbits, and it is the one a
-simulation settles on.  The unstable symmetric orbit is kept as
-``unstable_sliding_orbit``.  A search that fails (the motion diverges, slides to
-rest, or finds no stable orbit within 160 periods) is recorded in the cycle's
+and iterate the exact return map period by period (a steady escape is sped up by
+doubling the deviation along the move).  Once the motion contracts below 3 % of the
+orbit size per period (15 % with Aitken's estimate of the fixed point as the start),
+Newton on the full-period map finishes the job, and the orbit is accepted only if
+two more periods of the motion approach it.  Orbits found at other crossings of the
+same loop are reused when the motion comes near them (:func:`attach_sliding_orbits`,
+``known``).  The orbit reached is typically one of a mirror-image pair of asymmetric
+orbits, and it is the one a simulation settles on.  The unstable symmetric orbit is
+kept as ``unstable_sliding_orbit``.  A search that fails (the motion diverges, slides
+to rest, or finds no stable orbit within 160 periods) is recorded in the cycle's
 ``notes``.
 
 Floquet multipliers: the eigenvalues of the full-period Jacobian, without the
