@@ -274,11 +274,14 @@ def _safeguarded_newton(f_and_d, lo, hi, f_lo, f_hi, tol, max_iter=60):
     """Root of ``f`` in ``[lo, hi]`` where ``f(lo)``, ``f(hi)`` differ in sign.
 
     Secant start; Newton steps that leave the shrinking bracket become bisections.
+    Stops at ``tol``, or when an iterate repeats the one before last (the rounding
+    floor of ``f``: Newton flips between two neighbouring points).
     """
     s = lo - f_lo * (hi - lo) / (f_hi - f_lo) if f_hi != f_lo else 0.5 * (lo + hi)
     if not lo < s < hi:
         s = 0.5 * (lo + hi)
     neg_lo = f_lo < 0
+    before = None
     for _ in range(max_iter):
         f1, f2 = f_and_d(s)
         if f1 == 0.0:
@@ -290,9 +293,9 @@ def _safeguarded_newton(f_and_d, lo, hi, f_lo, f_hi, tol, max_iter=60):
         s_new = s - f1 / f2 if f2 != 0 else hi + 1.0
         if not lo < s_new < hi:
             s_new = 0.5 * (lo + hi)
-        if abs(s_new - s) <= tol or hi - lo <= tol:
+        if abs(s_new - s) <= tol or hi - lo <= tol or s_new == before:
             return s_new
-        s = s_new
+        before, s = s, s_new
     return s
 
 
@@ -733,19 +736,22 @@ def _phi1(z, ez):
     return out
 
 
-def _newton_batch(fun, lo, hi, f_lo, f_hi, tol, max_iter=60):
+def _newton_batch(fun, lo, hi, f_lo, f_hi, tol, ftol=0.0, max_iter=60):
     """Roots of ``fun`` in the brackets ``[lo_j, hi_j]`` (sign change), all at once.
 
     ``fun(s, idx) -> (f, f')`` for the still-active elements ``idx``.  Secant start;
-    Newton steps that leave the shrinking bracket become bisections; an element stops
-    when its Newton correction or its bracket is below ``tol_j`` (plus four units in
-    the last place of ``s``, the resolution of the iterate itself).
+    Newton steps that leave the shrinking bracket become bisections (targets just
+    beyond an end are clipped to it, so a root at an end converges in a step or two);
+    an element stops when its Newton correction or its bracket is below ``tol_j`` (plus
+    four units in the last place of ``s``), or when ``|f| <= ftol_j``, the rounding
+    floor of ``f`` (below it Newton only flips between neighbouring points).
     """
     lo = np.array(lo, float)
     hi = np.array(hi, float)
     f_lo = np.asarray(f_lo, float)
     f_hi = np.asarray(f_hi, float)
     tol = np.broadcast_to(np.asarray(tol, float), lo.shape)
+    ftol = np.broadcast_to(np.asarray(ftol, float), lo.shape)
     with np.errstate(all="ignore"):
         s = lo - f_lo * (hi - lo) / (f_hi - f_lo)
     s = np.where((s > lo) & (s < hi), s, 0.5 * (lo + hi))
@@ -765,7 +771,8 @@ def _newton_batch(fun, lo, hi, f_lo, f_hi, tol, max_iter=60):
             step = -f1 / f2
         # the tolerance cannot be finer than the spacing of doubles at s
         tl = tol[act] + 4 * np.finfo(float).eps * np.abs(s[act])
-        done = (f1 == 0) | (np.abs(step) <= tl) | (hi[act] - lo[act] <= tl)
+        done = ((np.abs(f1) <= ftol[act]) | (np.abs(step) <= tl)
+                | (hi[act] - lo[act] <= tl))
         s_new = s[act] + np.where(done, 0.0, step)
         la, ha = lo[act], hi[act]
         # a Newton target just beyond an end of the bracket (a root at the end itself, up
@@ -846,6 +853,9 @@ def build_limit_cycles(rs: RelaySystem, crossings) -> list:
     vals = (xi @ WR.T).real                                   # (T, n + 1): y, x_0..
     ders = (xid @ WR.T).real
     last = k == steps[cyc]
+    # per cycle and row, the size of the derivatives: the rounding floor of f' is
+    # ~1e-16 of it (used to stop Newton on f')
+    dscale = np.maximum(np.maximum.reduceat(np.abs(ders), start, axis=0), 1e-300)
     # pairs of consecutive samples within one cycle
     pair = np.flatnonzero(~last)
     pc = cyc[pair]
@@ -891,7 +901,7 @@ def build_limit_cycles(rs: RelaySystem, crossings) -> list:
             r0, r1, rc = i0[root], i1[root], cn[root]
             rws = np.zeros(rc.size, int)
             times[root] = _newton_batch(val_fun(rws, rc, eps), t[r0], t[r1], f[r0], f[r1],
-                                        1e-14 * dt[rc])
+                                        1e-14 * dt[rc], ftol=1e-15 * scale[rc])
         first_change[cn] = times
     # dips between samples (f' from < 0 to > 0 inside a step, low enough to reach 0)
     fa, fb, da, db = f[pair], f[pair + 1], fd[pair], fd[pair + 1]
@@ -904,7 +914,7 @@ def build_limit_cycles(rs: RelaySystem, crossings) -> list:
         rws = np.zeros(dc.size, int)
         ta, tb = t[pair[dip]], t[pair[dip] + 1]
         ts_ = _newton_batch(lambda s, j: d_of(s, j, rws[j], dc[j]), ta, tb, da[dip], db[dip],
-                            1e-14 * dt[dc])
+                            1e-14 * dt[dc], ftol=1e-15 * dscale[dc, 0])
         fmin = y_of(ts_, None, rws, dc)[0] + eps
         inside = (ts_ > 1e-9 * dt[dc]) & (ts_ < h[dc] - 1e-9 * dt[dc]) & (fmin < -tol[dc])
         if np.any(inside):
@@ -912,7 +922,8 @@ def build_limit_cycles(rs: RelaySystem, crossings) -> list:
             sc, sa, sb, fs = dc[sel], ta[sel], ts_[sel], fmin[sel]
             rz = np.zeros(sc.size, int)
             f_at_a = f[pair[dip][sel]]
-            zero = _newton_batch(val_fun(rz, sc, eps), sa, sb, f_at_a, fs, 1e-14 * dt[sc])
+            zero = _newton_batch(val_fun(rz, sc, eps), sa, sb, f_at_a, fs, 1e-14 * dt[sc],
+                                 ftol=1e-15 * scale[sc])
             zero = np.where(f_at_a > tol[sc], zero, sa)
             for c_, z_ in zip(sc, zero):
                 if not (first_change[c_] <= z_):
@@ -929,7 +940,8 @@ def build_limit_cycles(rs: RelaySystem, crossings) -> list:
     if ci.size:
         cc = pc[ci]
         ts_ = _newton_batch(lambda s, j: d_of(s, j, ri[j], cc[j]), t[pair[ci]], t[pair[ci] + 1],
-                            da2[ci, ri], db2[ci, ri], 1e-14 * dt[cc])
+                            da2[ci, ri], db2[ci, ri], 1e-14 * dt[cc],
+                            ftol=1e-15 * dscale[cc, ri])
         v = np.abs(y_of(ts_, None, ri, cc)[0])
         np.maximum.at(best, (cc, ri), v)
     # --- switch conditions and multipliers

@@ -242,9 +242,8 @@ def orbit_statistics(flow, rs: RelaySystem, segments):
     are exact: ``int_0^tau x dt`` is read off one exponential of the doubly augmented
     matrix ``[[M_aug, I], [0, 0]] tau``.
     """
-    import scipy.linalg as sla
-
     from .cycles import _refine_stationary
+    from .filippov import _expm
 
     n = rs.n_states
     rho = float(np.max(np.abs(rs.eigenvalues)))
@@ -284,7 +283,7 @@ def orbit_statistics(flow, rs: RelaySystem, segments):
         Z = np.zeros((2 * n + 2, 2 * n + 2))
         Z[:n + 1, :n + 1] = Ma
         Z[:n + 1, n + 1:] = np.eye(n + 1)
-        Ez = sla.expm(Z * tau)
+        Ez = _expm(Z * tau)
         integral += (Ez[:n + 1, n + 1:] @ np.append(s.x0, 1.0))[:n]
     # refine the global extremes where they are interior stationary points
     for j in range(n + 1):
@@ -314,7 +313,17 @@ def orbit_statistics(flow, rs: RelaySystem, segments):
 
 def _build(flow, rs, x, level, symmetric, J, segs, it, res):
     full = segs + _mirror(segs) if symmetric else segs
-    stats = orbit_statistics(flow, rs, full)
+    if symmetric:
+        # x(t + T/2) = -x(t): the second half mirrors the first, so the extremes over the
+        # period are max(max, -min) of the half, and the mean is zero
+        half = orbit_statistics(flow, rs, segs)
+        hi = np.maximum(half["state_max"], -half["state_min"])
+        yhi = max(half["output_max"], -half["output_min"])
+        stats = dict(period_s=2 * half["period_s"], sliding_percent=half["sliding_percent"],
+                     state_max=hi, state_min=-hi, state_mean=np.zeros(rs.n_states),
+                     output_max=yhi, output_min=-yhi, output_mean=0.0)
+    else:
+        stats = orbit_statistics(flow, rs, full)
     ev = np.linalg.eigvals(J)
     mags = np.sort(np.abs(ev) ** (2 if symmetric else 1))
     slides = any(s.mode == 0 for s in segs)
@@ -492,7 +501,7 @@ def _settle_asymmetric(rs, orbit: PeriodicOrbit, max_periods=160, flow=None, kic
             t_done += first[-1].t1
             x = first[-1].x1
             prev = np.inf
-            marks = _known_on_section(flow, known, sec) if known else []
+            marks = None                     # known orbits on this section: when needed
         try:
             run = _run_to_section(flow, x, sec, 4 * T)
         except _OrbitFailure:
@@ -502,7 +511,10 @@ def _settle_asymmetric(rs, orbit: PeriodicOrbit, max_periods=160, flow=None, kic
         Px = run[-1].x1
         move = float(np.max(np.abs(Px - x))) / scale
         near_unstable = False
-        for xk, ok in marks:
+        if marks is None and known and move < 0.1:
+            # only a motion that has slowed down can be near a known orbit
+            marks = _known_on_section(flow, known, sec)
+        for xk, ok in marks or ():
             if float(np.max(np.abs(Px - xk))) < 0.05 * scale:
                 if not ok.orbitally_stable:
                     near_unstable = True
