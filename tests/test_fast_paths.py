@@ -17,7 +17,8 @@ import pytest
 
 from castor_tsypkin.analysis import predict
 from castor_tsypkin.castor import paper_case
-from castor_tsypkin.relay.crossings import limit_cycles
+from castor_tsypkin.relay import tf_relay_system
+from castor_tsypkin.relay.crossings import default_band_hz, limit_cycles
 from castor_tsypkin.relay.cycles import (
     _newton_batch,
     _safeguarded_newton,
@@ -77,6 +78,40 @@ def test_batched_build_equals_serial_build(n, crossings):
             # both locate the zero of y exactly (Newton to 1e-14 of a grid step)
             assert a.first_sign_change_s == pytest.approx(b.first_sign_change_s,
                                                           abs=1e-9 * b.period_s)
+
+
+LOOPS = {
+    "third-order lag": ("1", "1 3 3 1", 1.0, 0.0),
+    "lag with hysteresis": ("1", "1 3 3 1", 2.0, 0.05),
+    "integrator": ("1", "1 2 1 0", 1.0, 0.0),
+    "lightly damped, zero": ("1 0.5", "1 0.2 9 0.5", 1.0, 0.0),
+    "relative degree one, sliding at the switch": ("1 -2 1", "1 3 3 1", 1.0, 0.0),
+    "relative degree one, two crossings": ("0.1 0 1", "1 0.2 1 0", 1.0, 0.0),
+    "non-minimum phase, C B < 0": ("-0.2 1 1", "1 2 2 1", 1.0, 0.0),
+}
+
+
+@pytest.mark.parametrize("name", sorted(LOOPS))
+def test_batched_build_equals_serial_build_for_generic_loops(name):
+    """The same agreement for --tf loops: hysteresis, an integrator (a zero eigenvalue
+    in the modal formulas), lightly damped poles, relative degree one."""
+    num, den, d, eps = LOOPS[name]
+    rs = tf_relay_system(num, den, relay_height=d, hysteresis=eps)
+    cr = limit_cycles(rs, default_band_hz(rs))
+    assert cr, "each of these loops oscillates"
+    fast = build_limit_cycles(rs, cr)
+    slow = [build_limit_cycle(rs, c) for c in cr]
+    for a, b in zip(fast, slow):
+        scale = np.max(np.abs(b.x0))
+        # as for the castor: both exact to rounding, times the conditioning
+        assert np.max(np.abs(a.x0 - b.x0)) <= 1e-9 * scale
+        assert (a.simple, a.switch_direction_ok, a.sliding_at_switch) == \
+            (b.simple, b.switch_direction_ok, b.sliding_at_switch)
+        assert a.amplitude_output == pytest.approx(b.amplitude_output, rel=1e-8)
+        assert a.state_amplitudes == pytest.approx(b.state_amplitudes, rel=1e-8)
+        if b.multipliers is not None:
+            assert np.max(np.abs(a.multipliers - b.multipliers)) <= \
+                1e-8 * max(1.0, float(np.max(b.multipliers)))
 
 
 @pytest.mark.parametrize("n", [1, 5, 13, 17, 19, 25])
