@@ -15,12 +15,17 @@ Validity, as in the paper's sect. 9 plus the checks it left out:
 
 * ``simple``: ``y = C x`` stays above ``-eps`` on the open half period, so the relay
   switches once per half period.  Interior sign changes and dips are found on a grid
-  fine enough for the fastest mode, and each dip is refined by root-finding ``y'``.
+  fine enough for the fastest mode, each dip is refined by root-finding ``y'``, and the
+  first zero of ``y`` itself (``first_sign_change_s``) by Newton on the exact flow.
 * ``switch_direction_ok``: ``y'(0-) = C A x0 + d C B > 0``, so ``y`` really rises
   through ``+eps`` at the switch.
 * ``sliding_at_switch``: eq. (32), ``|C A x0| < d C B`` with ``eps = 0``.  The margin is
   ``switch_margin = C A x0 - d C B``, which is ``q^T A x - q^T u`` for the castor and
   the slope ``y'(0+)`` just after the switch.
+
+:func:`build_limit_cycles` does all the crossings of a loop at once in modal
+coordinates (a diagonalisable ``A``, exact locus) and :func:`build_limit_cycle` one at a
+time with matrix exponentials (any ``A``); they agree to rounding.
 
 Orbital stability of a simple, non-sliding cycle: the Jacobian of the half-period
 switching map is ``W = (I - v C / (C v)) e^{Ah}``, where ``v = -A x0 - d B`` is the
