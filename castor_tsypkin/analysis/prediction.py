@@ -170,7 +170,9 @@ def predict(params_or_sys, harmonics="exact", band_hz=(1.0, 40.0), relay_height=
         Hysteresis half-width ``eps >= 0``; default the system's own (0 for the castor).
     sliding_orbits : bool, default True
         Also compute the Filippov periodic orbit (bang-bang + sliding) where the simple
-        cycle is invalid or sliding starts.
+        cycle is invalid or sliding starts.  The crossings are searched from the highest
+        frequency down, and the orbits found are shared between them (a search that
+        reaches an orbit already found stops there; the result is the same orbit).
 
     Returns
     -------
