@@ -3,14 +3,15 @@
 :func:`limit_cycles` brackets every crossing on a grid that resolves the locus poles
 (``omega_n / k`` for every undamped pole and odd ``k``; the grid never straddles one,
 so a pole, where ``Im F`` changes sign through infinity, is never reported), refines
-each with Brent's method to ``1e-12`` relative in ``omega`` and judges it by (45)-(47).
+all brackets at once (Newton with the analytic slope for a diagonalisable ``A``,
+Chandrupatla's method otherwise) to ``1e-12`` relative in ``omega`` and judges each
+crossing by (45)-(47).
 """
 from __future__ import annotations
 
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import brentq
 
 from .locus import (
     UNDAMPED_RTOL,
@@ -22,6 +23,7 @@ from .locus import (
     parse_harmonics,
     truncated_locus,
 )
+from .roots import chandrupatla
 from .system import RelaySystem, _finite_positive, as_relay_system
 
 __all__ = ["LocusCrossing", "limit_cycles", "check_band", "crossing_grid", "default_band_hz"]
@@ -182,11 +184,11 @@ def limit_cycles(sys, band_hz=(1.0, 40.0), harmonics="exact", relay_height=None,
     if N == "exact":
         fast = exact_evaluator(rs)  # grid points and brackets avoid the poles
 
-        def g1(w):
-            return float(fast(np.array([w]))[0].imag) - level
+        def g_many(w):
+            return fast(np.asarray(w, float)).imag
     else:
-        def g1(w):
-            return float(truncated_locus(rs, np.array([w]), N)[0][0].imag) - level
+        def g_many(w):
+            return truncated_locus(rs, np.asarray(w, float), N)[0].imag
     g = F.imag - level
     ok = np.isfinite(g) & ~sing
     # pole index of each sample: a sign change between samples in different gaps goes
@@ -211,18 +213,25 @@ def limit_cycles(sys, band_hz=(1.0, 40.0), harmonics="exact", relay_height=None,
         keep = np.isfinite(re) & np.isfinite(slope) & ~sing
         found = [(float(a), float(b), float(c)) for a, b, c in zip(w[keep], re[keep],
                                                                    slope[keep])]
+    elif lo_i.size:
+        # all brackets at once (one batched evaluation per iteration): Chandrupatla's
+        # inverse quadratic interpolation, to OMEGA_RTOL / 10 like the modal path
+        def fun(w, idx):
+            return g_many(w) - level
+
+        roots = chandrupatla(fun, grid[lo_i], grid[hi_i], g[lo_i], g[hi_i],
+                             rtol=0.1 * OMEGA_RTOL)
+        dw = 1e-6 * roots
+        Fw, sw = evaluate(np.concatenate([roots, roots - dw, roots + dw]))
+        m = roots.size
+        F0, Fm, Fp = Fw[:m], Fw[m:2 * m], Fw[2 * m:]
+        bad = sw[:m] | sw[m:2 * m] | sw[2 * m:] | ~np.isfinite(F0) | ~np.isfinite(Fm) \
+            | ~np.isfinite(Fp)
+        slope = (Fp.imag - Fm.imag) / (2 * dw)
+        found = [(float(w), float(f.real), float(sl))
+                 for w, f, sl, b in zip(roots, F0, slope, bad) if not b]
     else:
         found = []
-        for i, k in zip(lo_i, hi_i):
-            a, b = grid[i], grid[k]
-            root = brentq(g1, a, b, xtol=OMEGA_RTOL * a * 0.1, rtol=4 * np.finfo(float).eps,
-                          maxiter=200)
-            dw = 1e-6 * root
-            Fw, sw = evaluate(np.array([root, root - dw, root + dw]))
-            if np.any(sw) or not np.all(np.isfinite(Fw)):
-                continue
-            found.append((float(root), float(Fw[0].real),
-                          float((Fw[2].imag - Fw[1].imag) / (2 * dw))))
     out = []
     seen = set()
     for w, re, slope in sorted(found):

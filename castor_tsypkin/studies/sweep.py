@@ -90,6 +90,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..relay.roots import chandrupatla
+
 __all__ = ["sweep", "SweepResult", "sweep_axis", "SWEEP_ALIASES", "KNOWN_AXES",
            "parse_axis_spec", "point_changes", "KIND_NAMES", "AXIS_UNITS", "transient_time"]
 
@@ -234,63 +236,6 @@ def _phi1(z, ez=None):
     return out
 
 
-def _chandrupatla(f, a, b, fa, fb, rtol=1e-13, max_iter=100):
-    """Vectorised bracketed root finding (Chandrupatla 1997), element-wise convergence.
-
-    ``f(x, idx)`` evaluates the functions of the still-active elements ``idx``.
-    Converged elements are frozen, so each result depends on its own bracket only.
-    """
-    a = np.array(a, float)
-    b = np.array(b, float)
-    fa = np.array(fa, float)
-    fb = np.array(fb, float)
-    c, fc = a.copy(), fa.copy()
-    t = np.full(a.shape, 0.5)
-    xtol = rtol * np.minimum(np.abs(a), np.abs(b))
-    res = np.where(np.abs(fa) < np.abs(fb), a, b)
-    act = np.arange(a.size)
-    done0 = (fa == 0) | (fb == 0)
-    res[done0] = np.where(fa[done0] == 0, a[done0], b[done0])
-    act = act[~done0]
-    eps = np.finfo(float).eps
-    for _ in range(max_iter):
-        if act.size == 0:
-            break
-        xt = a[act] + t[act] * (b[act] - a[act])
-        ft = f(xt, act)
-        same = np.sign(ft) == np.sign(fa[act])
-        # shift the bracket
-        ca = np.where(same, a[act], b[act])
-        cfa = np.where(same, fa[act], fb[act])
-        nb = np.where(same, b[act], a[act])
-        nfb = np.where(same, fb[act], fa[act])
-        c[act], fc[act] = ca, cfa
-        b[act], fb[act] = nb, nfb
-        a[act], fa[act] = xt, ft
-        am, bm, cm = a[act], b[act], c[act]
-        fam, fbm, fcm = fa[act], fb[act], fc[act]
-        xm = np.where(np.abs(fam) < np.abs(fbm), am, bm)
-        fm = np.where(np.abs(fam) < np.abs(fbm), fam, fbm)
-        tol = 2 * eps * np.abs(xm) + 0.5 * xtol[act]
-        with np.errstate(all="ignore"):
-            tlim = tol / np.abs(bm - cm)
-        fin = (tlim > 0.5) | (fm == 0) | ~np.isfinite(tlim)
-        res[act[fin]] = xm[fin]
-        with np.errstate(all="ignore"):
-            xi = (am - bm) / (cm - bm)
-            phi = (fam - fbm) / (fcm - fbm)
-            iqi = (phi * phi < xi) & ((1 - phi) ** 2 < 1 - xi)
-            tn = (fam / (fbm - fam) * fcm / (fbm - fcm)
-                  + (cm - am) / (bm - am) * fam / (fcm - fam) * fbm / (fcm - fbm))
-        tn = np.where(iqi & np.isfinite(tn), tn, 0.5)
-        tn = np.clip(tn, tlim, 1 - tlim)
-        t[act] = tn
-        act = act[~fin]
-    if act.size:
-        res[act] = np.where(np.abs(fa[act]) < np.abs(fb[act]), a[act], b[act])
-    return res
-
-
 class _Batch:
     """Modal data of a chunk of castor points (the well-conditioned ones)."""
 
@@ -400,7 +345,7 @@ def _crossings_batched(batch, pts, band):
     def f(x, act):
         return batch.imF(x, pidx[act])
 
-    roots = _chandrupatla(f, a, b, fa, fb) if a.size else np.empty(0)
+    roots = chandrupatla(f, a, b, fa, fb) if a.size else np.empty(0)
     all_p = np.concatenate([np.asarray(pts)[hits_r], pidx])
     all_w = np.concatenate([W[hits_r, hits_c], roots])
     # unique per point, sorted by frequency
@@ -443,7 +388,7 @@ def _extreme_batched(batch, cp, X, ts, smask, dt, c0, beta, t_of, rows, drows, d
             x = t_of(m, t)
             return np.einsum("mn,mn->m", x, drows[m]) + dconst[m]
 
-        tr = _chandrupatla(dfun, ta, tb, der[ci, ki], der[ci, ki + 1], rtol=1e-15)
+        tr = chandrupatla(dfun, ta, tb, der[ci, ki], der[ci, ki + 1], rtol=1e-15)
         xr = t_of(ci, tr)
         v = np.abs(np.einsum("mn,mn->m", xr, rows[ci]))
         np.maximum.at(best, ci, v)
