@@ -19,15 +19,10 @@ from castor_tsypkin.analysis import predict
 from castor_tsypkin.castor import paper_case
 from castor_tsypkin.relay import tf_relay_system
 from castor_tsypkin.relay.crossings import default_band_hz, limit_cycles
-from castor_tsypkin.relay.cycles import (
-    _newton_batch,
-    _safeguarded_newton,
-    affine_flow,
-    build_limit_cycle,
-    build_limit_cycles,
-)
-from castor_tsypkin.relay.filippov import _newton_root, simulate
+from castor_tsypkin.relay.cycles import affine_flow, build_limit_cycle, build_limit_cycles
+from castor_tsypkin.relay.filippov import simulate
 from castor_tsypkin.relay.locus import exact_locus
+from castor_tsypkin.relay.roots import newton_bracketed, newton_bracketed_batch
 
 CASES = range(1, 26)
 
@@ -158,20 +153,20 @@ def test_scalar_root_finders_against_closed_forms():
         return np.cos(u) - 0.3, -np.sin(u)
 
     # the step tolerance (1e-15) plus a few ulps; Newton's last step is far smaller
-    assert _safeguarded_newton(f, 0.0, 2.0, f(0.0)[0], f(2.0)[0], 1e-15) == \
+    assert newton_bracketed(f, 0.0, 2.0, f(0.0)[0], f(2.0)[0], 1e-15) == \
         pytest.approx(root, abs=2e-15)
-    assert _newton_root(f, 0.0, 2.0, f(0.0)[0], f(2.0)[0], 1e-16) == \
+    assert newton_bracketed(f, 0.0, 2.0, f(0.0)[0], f(2.0)[0], 1e-16) == \
         pytest.approx(root, abs=2e-15)
     # a root at the end of the bracket (Newton keeps pointing outside)
     def g(u):
         return (1.0 - u) * (2.0 + u), -1.0 - 2.0 * u
 
-    assert _newton_root(g, 0.0, 1.0, g(0.0)[0], g(1.0)[0], 1e-16) == pytest.approx(1.0, abs=1e-15)
+    assert newton_bracketed(g, 0.0, 1.0, g(0.0)[0], g(1.0)[0], 1e-16) == pytest.approx(1.0, abs=1e-15)
     # a flat-bottomed function: bisection takes over where Newton stalls
     def h(u):
         return (u - 0.7) ** 3, 3 * (u - 0.7) ** 2
 
-    assert _newton_root(h, 0.0, 1.0, h(0.0)[0], h(1.0)[0], 1e-16) == pytest.approx(0.7, abs=1e-5)
+    assert newton_bracketed(h, 0.0, 1.0, h(0.0)[0], h(1.0)[0], 1e-16) == pytest.approx(0.7, abs=1e-5)
 
 
 def test_batched_newton_against_closed_forms():
@@ -186,7 +181,7 @@ def test_batched_newton_against_closed_forms():
     hi = np.array([1.0, 1.5, 1.2, 1.0])
     f_lo, _ = fun(lo, np.arange(4))
     f_hi, _ = fun(hi, np.arange(4))
-    out = _newton_batch(fun, lo, hi, f_lo, f_hi, 1e-15)
+    out = newton_bracketed_batch(fun, lo, hi, f_lo, f_hi, 1e-15)
     assert out[:3] == pytest.approx(targets[:3], abs=1e-14)
     # the last bracket holds no root: its right end is closer to one
     assert out[3] == 1.0

@@ -43,6 +43,7 @@ import scipy.linalg as sla
 from scipy.optimize import brentq
 
 from .crossings import LocusCrossing
+from .roots import newton_bracketed, newton_bracketed_batch
 from .system import RelaySystem
 
 __all__ = [
@@ -271,37 +272,8 @@ def _refine_stationary(A, b, xk, dt, drow, dconst, x_hi=None):
         def f_and_d(s):
             x = x_of(s)
             return float(drow @ x) + dconst, float(d2row @ x) + d2c
-    s = _safeguarded_newton(f_and_d, 0.0, dt, f_lo, f_hi, 1e-14 * dt)
+    s = newton_bracketed(f_and_d, 0.0, dt, f_lo, f_hi, 1e-14 * dt)
     return s, prop.affine(xk, b, s)
-
-
-def _safeguarded_newton(f_and_d, lo, hi, f_lo, f_hi, tol, max_iter=60):
-    """Root of ``f`` in ``[lo, hi]`` where ``f(lo)``, ``f(hi)`` differ in sign.
-
-    Secant start; Newton steps that leave the shrinking bracket become bisections.
-    Stops at ``tol``, or when an iterate repeats the one before last (the rounding
-    floor of ``f``: Newton flips between two neighbouring points).
-    """
-    s = lo - f_lo * (hi - lo) / (f_hi - f_lo) if f_hi != f_lo else 0.5 * (lo + hi)
-    if not lo < s < hi:
-        s = 0.5 * (lo + hi)
-    neg_lo = f_lo < 0
-    before = None
-    for _ in range(max_iter):
-        f1, f2 = f_and_d(s)
-        if f1 == 0.0:
-            return s
-        if (f1 < 0) == neg_lo:
-            lo = s
-        else:
-            hi = s
-        s_new = s - f1 / f2 if f2 != 0 else hi + 1.0
-        if not lo < s_new < hi:
-            s_new = 0.5 * (lo + hi)
-        if abs(s_new - s) <= tol or hi - lo <= tol or s_new == before:
-            return s_new
-        before, s = s, s_new
-    return s
 
 
 @dataclass(frozen=True)
@@ -456,7 +428,7 @@ def _zero_in_step(rs, x_k, w, level, sign, t_a, t_b, f_a, f_b, dt):
             x = x_of(s)
             return (sign * (float(rs.C @ x) - level),
                     sign * (float(rs.CA @ x) + rs.CB * w))
-    return t_a + _safeguarded_newton(f_and_d, 0.0, t_b - t_a, f_a, f_b, 1e-14 * dt)
+    return t_a + newton_bracketed(f_and_d, 0.0, t_b - t_a, f_a, f_b, 1e-14 * dt)
 
 
 def _dips(rs, ts, X, w, level, sign):
@@ -741,59 +713,6 @@ def _phi1(z, ez):
     return out
 
 
-def _newton_batch(fun, lo, hi, f_lo, f_hi, tol, ftol=0.0, max_iter=60):
-    """Roots of ``fun`` in the brackets ``[lo_j, hi_j]`` (sign change), all at once.
-
-    ``fun(s, idx) -> (f, f')`` for the still-active elements ``idx``.  Secant start;
-    Newton steps that leave the shrinking bracket become bisections (targets just
-    beyond an end are clipped to it, so a root at an end converges in a step or two);
-    an element stops when its Newton correction or its bracket is below ``tol_j`` (plus
-    four units in the last place of ``s``), or when ``|f| <= ftol_j``, the rounding
-    floor of ``f`` (below it Newton only flips between neighbouring points).
-    """
-    lo = np.array(lo, float)
-    hi = np.array(hi, float)
-    f_lo = np.asarray(f_lo, float)
-    f_hi = np.asarray(f_hi, float)
-    tol = np.broadcast_to(np.asarray(tol, float), lo.shape)
-    ftol = np.broadcast_to(np.asarray(ftol, float), lo.shape)
-    with np.errstate(all="ignore"):
-        s = lo - f_lo * (hi - lo) / (f_hi - f_lo)
-    s = np.where((s > lo) & (s < hi), s, 0.5 * (lo + hi))
-    neg_lo = f_lo < 0
-    # no sign change (rounding-level ends): the end with the smaller |f|
-    same = (f_lo < 0) == (f_hi < 0)
-    s = np.where(same, np.where(np.abs(f_lo) <= np.abs(f_hi), lo, hi), s)
-    act = np.flatnonzero(~same)
-    for _ in range(max_iter):
-        if act.size == 0:
-            break
-        f1, f2 = fun(s[act], act)
-        left = (f1 < 0) == neg_lo[act]
-        lo[act] = np.where(left, s[act], lo[act])
-        hi[act] = np.where(left, hi[act], s[act])
-        with np.errstate(all="ignore"):
-            step = -f1 / f2
-        # the tolerance cannot be finer than the spacing of doubles at s
-        tl = tol[act] + 4 * np.finfo(float).eps * np.abs(s[act])
-        done = ((np.abs(f1) <= ftol[act]) | (np.abs(step) <= tl)
-                | (hi[act] - lo[act] <= tl))
-        s_new = s[act] + np.where(done, 0.0, step)
-        la, ha = lo[act], hi[act]
-        # a Newton target just beyond an end of the bracket (a root at the end itself, up
-        # to rounding) is clipped to that end; one further beyond means bisection
-        width = ha - la
-        s_new = np.where((s_new > ha) & (s_new < ha + width), ha, s_new)
-        s_new = np.where((s_new < la) & (s_new > la - width), la, s_new)
-        bad = ~done & (~(s_new >= la) | ~(s_new <= ha) | ~np.isfinite(s_new))
-        s_new = np.where(bad, 0.5 * (la + ha), s_new)
-        # clipped onto the end that was just evaluated: the root is there
-        done |= s_new == s[act]
-        s[act] = np.where(f1 == 0, s[act], s_new)
-        act = act[~done]
-    return s
-
-
 def build_limit_cycles(rs: RelaySystem, crossings) -> list:
     """:func:`build_limit_cycle` for many crossings of one loop, vectorised.
 
@@ -905,7 +824,7 @@ def build_limit_cycles(rs: RelaySystem, crossings) -> list:
         if np.any(root):
             r0, r1, rc = i0[root], i1[root], cn[root]
             rws = np.zeros(rc.size, int)
-            times[root] = _newton_batch(val_fun(rws, rc, eps), t[r0], t[r1], f[r0], f[r1],
+            times[root] = newton_bracketed_batch(val_fun(rws, rc, eps), t[r0], t[r1], f[r0], f[r1],
                                         1e-14 * dt[rc], ftol=1e-15 * scale[rc])
         first_change[cn] = times
     # dips between samples (f' from < 0 to > 0 inside a step, low enough to reach 0)
@@ -918,7 +837,7 @@ def build_limit_cycles(rs: RelaySystem, crossings) -> list:
         dc = pc[dip]
         rws = np.zeros(dc.size, int)
         ta, tb = t[pair[dip]], t[pair[dip] + 1]
-        ts_ = _newton_batch(lambda s, j: d_of(s, j, rws[j], dc[j]), ta, tb, da[dip], db[dip],
+        ts_ = newton_bracketed_batch(lambda s, j: d_of(s, j, rws[j], dc[j]), ta, tb, da[dip], db[dip],
                             1e-14 * dt[dc], ftol=1e-15 * dscale[dc, 0])
         fmin = y_of(ts_, None, rws, dc)[0] + eps
         inside = (ts_ > 1e-9 * dt[dc]) & (ts_ < h[dc] - 1e-9 * dt[dc]) & (fmin < -tol[dc])
@@ -927,7 +846,7 @@ def build_limit_cycles(rs: RelaySystem, crossings) -> list:
             sc, sa, sb, fs = dc[sel], ta[sel], ts_[sel], fmin[sel]
             rz = np.zeros(sc.size, int)
             f_at_a = f[pair[dip][sel]]
-            zero = _newton_batch(val_fun(rz, sc, eps), sa, sb, f_at_a, fs, 1e-14 * dt[sc],
+            zero = newton_bracketed_batch(val_fun(rz, sc, eps), sa, sb, f_at_a, fs, 1e-14 * dt[sc],
                                  ftol=1e-15 * scale[sc])
             zero = np.where(f_at_a > tol[sc], zero, sa)
             for c_, z_ in zip(sc, zero):
@@ -944,7 +863,7 @@ def build_limit_cycles(rs: RelaySystem, crossings) -> list:
     ci, ri = np.nonzero(cand)
     if ci.size:
         cc = pc[ci]
-        ts_ = _newton_batch(lambda s, j: d_of(s, j, ri[j], cc[j]), t[pair[ci]], t[pair[ci] + 1],
+        ts_ = newton_bracketed_batch(lambda s, j: d_of(s, j, ri[j], cc[j]), t[pair[ci]], t[pair[ci] + 1],
                             da2[ci, ri], db2[ci, ri], 1e-14 * dt[cc],
                             ftol=1e-15 * dscale[cc, ri])
         v = np.abs(y_of(ts_, None, ri, cc)[0])

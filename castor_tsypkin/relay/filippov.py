@@ -83,6 +83,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .roots import newton_bracketed
 from .system import RelaySystem, as_relay_system
 
 __all__ = ["FilippovFlow", "Segment", "Section", "SimulationResult", "simulate", "MODES",
@@ -227,6 +228,17 @@ def _expm_extended(M, terms=30):
     return R
 
 
+def _horner(coef, u):
+    """``(p(u), p'(u))`` of the polynomial with coefficients ``coef`` (highest power
+    first, Python floats: a plain loop is faster than numpy for ~20 terms)."""
+    r = 0.0
+    dr = 0.0
+    for ai in coef:
+        dr = dr * u + r
+        r = r * u + ai
+    return r, dr
+
+
 def _poly_state(V, u):
     """``sum_j V_j u^j``: the state at ``u`` of a step from its Taylor terms."""
     w = np.empty(V.shape[0])
@@ -264,45 +276,6 @@ def _taylor_stack(Mh, max_terms=40):
             small = 0
     T = np.array(terms)
     return T * (sc[None, :, None] / sc[None, None, :])
-
-
-_EPS4 = 4 * float(np.finfo(float).eps)
-
-
-def _newton_root(f_and_d, lo, hi, f_lo, f_hi, xtol, max_iter=100):
-    """Root of a scalar ``f`` on ``[lo, hi]`` with ``f(lo) >= 0 > f(hi)`` or the reverse.
-
-    Newton's method from the secant point, safeguarded by bisection: a step that leaves
-    the current bracket, or does not halve it within two iterations, is replaced by
-    the bracket's midpoint.  Stops when the step is below ``xtol + 4 eps |u|``.
-    """
-    eps4 = _EPS4
-    u = lo - f_lo * (hi - lo) / (f_hi - f_lo) if f_hi != f_lo else 0.5 * (lo + hi)
-    if not lo < u < hi:
-        u = 0.5 * (lo + hi)
-    neg_lo = f_lo < 0
-    width = hi - lo
-    for it in range(max_iter):
-        f, df = f_and_d(u)
-        if f == 0.0:
-            return u
-        if (f < 0) == neg_lo:
-            lo = u
-        else:
-            hi = u
-        step = -f / df if df != 0.0 else np.inf
-        tol = 1e-4 * xtol + eps4 * abs(u)
-        if abs(step) <= tol:
-            return min(max(u + step, lo), hi)
-        u_new = u + step
-        if not lo <= u_new <= hi or (it % 2 == 1 and hi - lo > 0.5 * width):
-            u_new = 0.5 * (lo + hi)
-        if it % 2 == 1:
-            width = hi - lo
-        if hi - lo <= tol:
-            return u_new
-        u = u_new
-    return u
 
 
 class _Mode:
@@ -861,26 +834,13 @@ class FilippovFlow:
             dcoef = [ai * (deg - i) for i, ai in enumerate(coef[:-1])]
 
             def g(u):
-                r = 0.0
-                for ai in coef:
-                    r = r * u + ai
-                return r
+                return _horner(coef, u)[0]
 
             def g_and_d(u):
-                r = 0.0
-                dr = 0.0
-                for ai in coef:
-                    dr = dr * u + r
-                    r = r * u + ai
-                return r, dr
+                return _horner(coef, u)
 
             def gd_and_d2(u):
-                r = 0.0
-                dr = 0.0
-                for ai in dcoef:
-                    dr = dr * u + r
-                    r = r * u + ai
-                return r, dr
+                return _horner(dcoef, u)
 
             def state(u):
                 return _poly_state(V, u)
@@ -907,7 +867,7 @@ class FilippovFlow:
             d_hi, _ = gd_and_d2(1.0)
             if not (d_lo < 0 < d_hi):
                 return None
-            ue = _newton_root(gd_and_d2, u_lo, 1.0, d_lo, d_hi, xtol)
+            ue = newton_bracketed(gd_and_d2, u_lo, 1.0, d_lo, d_hi, xtol)
             if not (g(ue) < -tol):
                 return None
             lo, hi = u_lo, ue
@@ -921,7 +881,7 @@ class FilippovFlow:
                     return None
                 u = hi
             else:
-                u = _newton_root(g_and_d, lo, hi, g_lo, g_hi, xtol)
+                u = newton_bracketed(g_and_d, lo, hi, g_lo, g_hi, xtol)
         return u * h, state(u)
 
     def _event(self, mode, kind, t, x, section):

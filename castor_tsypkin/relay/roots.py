@@ -1,9 +1,20 @@
-"""Vectorised bracketed root finding shared by the locus and the sweeps."""
+"""Bracketed root finding shared by the locus, the limit cycles, the Filippov kernel
+and the sweeps.
+
+* :func:`newton_bracketed`: one root of a scalar function with its derivative;
+* :func:`newton_bracketed_batch`: many such roots at once (array operations);
+* :func:`chandrupatla`: many roots at once without derivatives.
+
+Every method keeps a bracket with a sign change, so it cannot leave it or fail to
+converge; Newton's quadratic convergence does the work where it applies.
+"""
 from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["chandrupatla"]
+__all__ = ["chandrupatla", "newton_bracketed", "newton_bracketed_batch"]
+
+_EPS4 = 4 * float(np.finfo(float).eps)
 
 
 def chandrupatla(f, a, b, fa, fb, rtol=1e-13, max_iter=100):
@@ -76,3 +87,108 @@ def chandrupatla(f, a, b, fa, fb, rtol=1e-13, max_iter=100):
     if act.size:
         res[act] = np.where(np.abs(fa[act]) < np.abs(fb[act]), a[act], b[act])
     return res
+
+
+def newton_bracketed(f_and_d, lo, hi, f_lo, f_hi, xtol, max_iter=100):
+    """Root of a scalar ``f`` on ``[lo, hi]``, where ``f(lo)`` and ``f(hi)`` differ in sign.
+
+    Parameters
+    ----------
+    f_and_d : callable
+        ``u -> (f(u), f'(u))``.
+    lo, hi, f_lo, f_hi : float
+        The bracket and the values of ``f`` at its ends.
+    xtol : float
+        Absolute tolerance on the root (four units in the last place of ``u`` are added).
+    max_iter : int
+
+    Returns
+    -------
+    float
+        Newton's method from the secant point, safeguarded by bisection: a step that
+        leaves the current bracket, or a bracket that has not halved within two
+        iterations, is replaced by the midpoint.  Stops when the Newton step is below
+        the tolerance (returning the corrected point), when the bracket is that small,
+        or when an iterate repeats the one before last (the rounding floor of ``f``,
+        where Newton flips between two neighbouring points).
+    """
+    u = lo - f_lo * (hi - lo) / (f_hi - f_lo) if f_hi != f_lo else 0.5 * (lo + hi)
+    if not lo < u < hi:
+        u = 0.5 * (lo + hi)
+    neg_lo = f_lo < 0
+    width = hi - lo
+    before = None
+    for it in range(max_iter):
+        f, df = f_and_d(u)
+        if f == 0.0:
+            return u
+        if (f < 0) == neg_lo:
+            lo = u
+        else:
+            hi = u
+        step = -f / df if df != 0.0 else np.inf
+        tol = xtol + _EPS4 * abs(u)
+        if abs(step) <= tol:
+            return min(max(u + step, lo), hi)
+        u_new = u + step
+        if not lo <= u_new <= hi or (it % 2 == 1 and hi - lo > 0.5 * width):
+            u_new = 0.5 * (lo + hi)
+        if it % 2 == 1:
+            width = hi - lo
+        if hi - lo <= tol or u_new == before:
+            return u_new
+        before, u = u, u_new
+    return u
+
+
+def newton_bracketed_batch(fun, lo, hi, f_lo, f_hi, tol, ftol=0.0, max_iter=60):
+    """Roots of ``fun`` in the brackets ``[lo_j, hi_j]`` (sign change), all at once.
+
+    ``fun(s, idx) -> (f, f')`` for the still-active elements ``idx``.  Secant start;
+    Newton steps that leave the shrinking bracket become bisections (targets just
+    beyond an end are clipped to it, so a root at an end converges in a step or two);
+    an element stops when its Newton correction or its bracket is below ``tol_j`` (plus
+    four units in the last place of ``s``), or when ``|f| <= ftol_j``, the rounding
+    floor of ``f`` (below it Newton only flips between neighbouring points).
+    """
+    lo = np.array(lo, float)
+    hi = np.array(hi, float)
+    f_lo = np.asarray(f_lo, float)
+    f_hi = np.asarray(f_hi, float)
+    tol = np.broadcast_to(np.asarray(tol, float), lo.shape)
+    ftol = np.broadcast_to(np.asarray(ftol, float), lo.shape)
+    with np.errstate(all="ignore"):
+        s = lo - f_lo * (hi - lo) / (f_hi - f_lo)
+    s = np.where((s > lo) & (s < hi), s, 0.5 * (lo + hi))
+    neg_lo = f_lo < 0
+    # no sign change (rounding-level ends): the end with the smaller |f|
+    same = (f_lo < 0) == (f_hi < 0)
+    s = np.where(same, np.where(np.abs(f_lo) <= np.abs(f_hi), lo, hi), s)
+    act = np.flatnonzero(~same)
+    for _ in range(max_iter):
+        if act.size == 0:
+            break
+        f1, f2 = fun(s[act], act)
+        left = (f1 < 0) == neg_lo[act]
+        lo[act] = np.where(left, s[act], lo[act])
+        hi[act] = np.where(left, hi[act], s[act])
+        with np.errstate(all="ignore"):
+            step = -f1 / f2
+        # the tolerance cannot be finer than the spacing of doubles at s
+        tl = tol[act] + 4 * np.finfo(float).eps * np.abs(s[act])
+        done = ((np.abs(f1) <= ftol[act]) | (np.abs(step) <= tl)
+                | (hi[act] - lo[act] <= tl))
+        s_new = s[act] + np.where(done, 0.0, step)
+        la, ha = lo[act], hi[act]
+        # a Newton target just beyond an end of the bracket (a root at the end itself, up
+        # to rounding) is clipped to that end; one further beyond means bisection
+        width = ha - la
+        s_new = np.where((s_new > ha) & (s_new < ha + width), ha, s_new)
+        s_new = np.where((s_new < la) & (s_new > la - width), la, s_new)
+        bad = ~done & (~(s_new >= la) | ~(s_new <= ha) | ~np.isfinite(s_new))
+        s_new = np.where(bad, 0.5 * (la + ha), s_new)
+        # clipped onto the end that was just evaluated: the root is there
+        done |= s_new == s[act]
+        s[act] = np.where(f1 == 0, s[act], s_new)
+        act = act[~done]
+    return s

@@ -90,6 +90,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..relay.cycles import _phi1
 from ..relay.roots import chandrupatla
 
 __all__ = ["sweep", "SweepResult", "sweep_axis", "SWEEP_ALIASES", "KNOWN_AXES",
@@ -221,19 +222,6 @@ def _tanhc(z):
     from ..relay.locus import _tanhc as tc
 
     return tc(z)
-
-
-def _phi1(z, ez=None):
-    """``(e^z - 1)/z`` with the series below ``|z| < 1e-5`` (as the serial propagator)."""
-    if ez is None:
-        ez = np.exp(z)
-    with np.errstate(all="ignore"):
-        out = (ez - 1.0) / z
-    small = np.abs(z) < 1e-5
-    if np.any(small):
-        zs = z[small]
-        out[small] = 1.0 + zs / 2.0 + zs * zs / 6.0
-    return out
 
 
 class _Batch:
