@@ -251,13 +251,15 @@ def _refine_stationary(A, b, xk, dt, drow, dconst, x_hi=None):
     Secant start, then safeguarded Newton with the exact ``f''``; every iterate uses
     the exact flow, so the result is exact to rounding (``|ds| < 1e-14 dt``).  For a
     diagonalisable ``A`` the iterates use the scalar modal expression
-    (:meth:`_Propagator.scalar`); the returned state is the full exact flow.
+    (:meth:`_Propagator.scalar`), otherwise the Taylor polynomial of the augmented flow
+    over the step (:func:`_taylor_terms`); the returned state is exact too.
     """
     prop = _propagator(A)
     if x_hi is None:
         x_hi = prop.affine(xk, b, float(dt))
     f_lo = float(drow @ xk) + dconst
     f_hi = float(drow @ x_hi) + dconst
+    V = None
     if prop.modal:
         fd = prop.scalar(xk, b, drow)
 
@@ -265,15 +267,63 @@ def _refine_stationary(A, b, xk, dt, drow, dconst, x_hi=None):
             v, d = fd(s)
             return v + dconst, d
     else:
-        d2row = drow @ A
-        d2c = float(drow @ b)
-        x_of = prop.local(xk, b)
+        V = _taylor_terms(A, b, xk, dt)
+        if V is not None:
+            # f'(u dt) as a polynomial in u (the exact flow to rounding over the step)
+            coef = (V @ np.append(np.asarray(drow, float), 0.0))[::-1].tolist()
+            coef[-1] += dconst
+            dcoef = [c * (len(coef) - 1 - i) / dt for i, c in enumerate(coef[:-1])]
 
-        def f_and_d(s):
-            x = x_of(s)
-            return float(drow @ x) + dconst, float(d2row @ x) + d2c
+            def f_and_d(s):
+                u = s / dt
+                v = 0.0
+                d = 0.0
+                for c in coef:
+                    v = v * u + c
+                for c in dcoef:
+                    d = d * u + c
+                return v, d
+        else:
+            d2row = drow @ A
+            d2c = float(drow @ b)
+            x_of = prop.local(xk, b)
+
+            def f_and_d(s):
+                x = x_of(s)
+                return float(drow @ x) + dconst, float(d2row @ x) + d2c
     s = newton_bracketed(f_and_d, 0.0, dt, f_lo, f_hi, 1e-14 * dt)
+    if not prop.modal and V is not None:
+        w = (s / dt) ** np.arange(V.shape[0])
+        return s, (w @ V)[:-1]
     return s, prop.affine(xk, b, s)
+
+
+def _taylor_terms(A, b, x0, h, max_terms=64, block=8):
+    """Terms ``V_j = (h M)^j xa / j!`` (rows) of the augmented flow along
+    ``x' = A x + b`` from ``x0`` over a step ``h``, ``M = [[A, b], [0, 0]]``, so that
+    ``(x(u h), 1) = sum_j V_j u^j``.
+
+    Terms are added in blocks of ``block`` until the last two fall below 1e-18 of the
+    largest.  ``None`` if that takes more than ``max_terms``, or if the terms grow
+    beyond 1e4 times the state (a non-normal transient; the caller then uses
+    exponentials).
+    """
+    Mh = _aug(A, b) * h
+    V = np.empty((max_terms, Mh.shape[0]))
+    V[0] = np.append(np.asarray(x0, float), 1.0)
+    m = 1
+    while m < max_terms:
+        stop = min(m + block, max_terms)
+        for j in range(m, stop):
+            V[j] = (Mh @ V[j - 1]) / j
+        m = stop
+        mags = np.max(np.abs(V[:m]), axis=1)
+        peak = float(np.max(mags))
+        if mags[m - 1] <= 1e-18 * peak and mags[m - 2] <= 1e-18 * peak:
+            if peak > 1e4 * max(float(mags[0]), 1e-300):
+                return None
+            return V[:m]
+    return None
 
 
 @dataclass(frozen=True)
