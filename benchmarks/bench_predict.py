@@ -245,10 +245,11 @@ if __name__ == "__main__":
     a = ap.parse_args()
     result = run(quick=a.quick)
     if a.profile:
-        from castor_tsypkin.analysis.prediction import predict
         from castor_tsypkin.castor import paper_case
 
+        # profile the same call that is timed
+        p5 = paper_case(5)
         result["profiles"].setdefault(
-            "no_sliding", _profile(lambda: predict(paper_case(5), sliding_orbits=False)))
-        result["profiles"].setdefault("sliding", _profile(lambda: predict(paper_case(5)), 5))
+            "no_sliding", _profile(lambda: full_predict(p5, sliding_orbits=False)))
+        result["profiles"].setdefault("sliding", _profile(lambda: full_predict(p5), 5))
     report(result)
