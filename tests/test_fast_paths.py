@@ -219,3 +219,42 @@ def test_no_orbit_is_reported_that_the_motion_does_not_reach():
     else:
         assert lc.sliding_orbit.frequency_hz == pytest.approx(sim.steady.frequency_hz,
                                                               rel=1e-6)
+
+
+@pytest.mark.parametrize("eigs", [
+    (-1.0, -3.0, -0.5 + 20j, -0.5 - 20j, -2 + 7j, -2 - 7j),   # real modes and two pairs
+    (0.0, -1.0 + 4j, -1.0 - 4j),                              # an integrator and a pair
+    (2.0, -8.0, 0.1 + 50j, 0.1 - 50j),                        # unstable modes
+])
+def test_modal_grid_flow_equals_augmented_exponential(eigs):
+    """The modal sample grid (one member of each conjugate pair, weight 2) against
+    ``expm`` of the augmented matrix, on a random non-normal realisation."""
+    from castor_tsypkin.relay.cycles import _Propagator
+
+    rng = np.random.default_rng(7)
+    n = len(eigs)
+    D = np.zeros((n, n))
+    i = 0
+    while i < n:           # real block-diagonal form of the eigenvalues
+        lam = eigs[i]
+        if np.imag(lam) == 0:
+            D[i, i] = np.real(lam)
+            i += 1
+        else:
+            D[i:i + 2, i:i + 2] = [[lam.real, lam.imag], [-lam.imag, lam.real]]
+            i += 2
+    T = rng.normal(size=(n, n)) + 2 * np.eye(n)
+    A = T @ D @ np.linalg.inv(T)
+    x0, b = rng.normal(size=n), rng.normal(size=n)
+    t = np.linspace(0.0, 0.7, 57)
+    prop = _Propagator(A)
+    assert prop.modal
+    modal = prop.affine(x0, b, t)
+    ref = prop._augmented_flow(x0, b, t)
+    # both exact to rounding: e^{lambda t} up to e^{1.4} and cond(T) ~ 10 amplify eps
+    # by ~1e2; 1e-11 of the largest state is a margin of ~10x over that
+    scale = np.max(np.abs(ref))
+    assert np.max(np.abs(modal - ref)) <= 1e-11 * scale
+    # scalar path and array path agree too
+    assert np.allclose(prop.affine(x0, b, 0.31), prop.affine(x0, b, np.array([0.31]))[0],
+                       rtol=0, atol=1e-13 * scale)

@@ -86,6 +86,18 @@ class _Propagator:
         self.modal = bool(np.isfinite(cond) and cond < 1e7)
         if self.modal:
             self.lam, self.V, self.Vinv = lam, V, np.linalg.inv(V)
+            # sample grids need one member of each complex-conjugate pair only: for a
+            # real A, LAPACK returns conjugate eigenvalues with conjugate eigenvectors,
+            # so for real x0 and b the partner's term is the conjugate (weight 2)
+            up, lo = lam.imag > 0, lam.imag < 0
+            if np.count_nonzero(up) == np.count_nonzero(lo):
+                keep = np.flatnonzero(~lo)
+            else:
+                keep = np.arange(lam.size)
+                up = np.zeros(lam.size, bool)
+            self._lam_k = lam[keep]
+            self._Vinv_k = self.Vinv[keep]
+            self._VwT = (V[:, keep] * np.where(up[keep], 2.0, 1.0)).T
 
     def local(self, x0, b):
         """Cheap exact ``s -> x(s)`` from ``x0`` for repeated scalar evaluation."""
@@ -145,13 +157,22 @@ class _Propagator:
         scalar = np.ndim(t) == 0
         ts = np.atleast_1d(np.asarray(t, float))
         if self.modal:
-            c0 = self.Vinv @ x0
-            cb = self.Vinv @ b
-            z = np.multiply.outer(ts, self.lam)
+            c0 = self._Vinv_k @ x0
+            cb = self._Vinv_k @ b
+            z = np.multiply.outer(ts, self._lam_k)
             ez = np.exp(z)
             with np.errstate(all="ignore"):
-                phi = np.where(np.abs(z) < 1e-5, 1.0 + z / 2.0 + z * z / 6.0, (ez - 1.0) / z)
-            X = ((ez * c0 + ts[:, None] * phi * cb) @ self.V.T).real
+                phi = ez - 1.0
+                phi /= z
+            tiny = np.abs(z) < 1e-5
+            if tiny.any():
+                zt = z[tiny]
+                phi[tiny] = 1.0 + zt / 2.0 + zt * zt / 6.0
+            phi *= ts[:, None]
+            phi *= cb
+            ez *= c0
+            ez += phi
+            X = (ez @ self._VwT).real
         else:
             X = self._augmented_flow(x0, b, ts)
         return X[0] if scalar else X
