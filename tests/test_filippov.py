@@ -413,3 +413,53 @@ def test_step_maps_and_long_exponentials_against_mpmath(mode):
         # 9e-15 of the row scale (0.4 s), where the direct Pade approximant of the long
         # step is 3e-11 off (non-normal matrix, many squarings): allow 3e-14
         assert np.max(np.abs(md.phi(t) - ref) / rows) < 3e-14
+
+
+def test_steady_window_skips_the_transient():
+    # case 3 from 1e-3 off its unstable symmetric sliding orbit (8.70 Hz crossing): the
+    # motion passes a 7.20 Hz transient and settles on the asymmetric 7.5732 Hz orbit,
+    # on which the section event (+1 -> 0) happens twice per loop.  The analysed window
+    # of a 40 s run used to start inside the transient and counted 86 "periods" of
+    # 7.2026 Hz; the independent references are a 120 s run from the same start and the
+    # Newton fixed point of the exact return map, which agree to 1e-12 (both exact to
+    # round-off, converged to mismatch 0): 1e-9 leaves a wide margin
+    from castor_tsypkin.analysis.prediction import predict
+    from castor_tsypkin.castor import paper_case
+    from castor_tsypkin.relay.filippov import simulate
+
+    p = paper_case(3)
+    x0 = [0.07051129912584538, 0.6614873743959757, 0.02294667514548537, 0.4734234407668146]
+    st40 = simulate(p, initial=x0, duration=40.0).steady
+    st120 = simulate(p, initial=x0, duration=120.0).steady
+    assert st40.periodic and st120.periodic
+    assert st40.frequency_hz == pytest.approx(st120.frequency_hz, rel=1e-9)
+    assert st40.amplitude_deg == pytest.approx(st120.amplitude_deg, rel=1e-9)
+    lc = min(predict(p).limit_cycles, key=lambda c: abs(c.frequency_hz - 8.70))
+    assert lc.sliding_orbit.frequency_hz == pytest.approx(st40.frequency_hz, rel=1e-9)
+    assert np.degrees(lc.sliding_orbit.amplitude("theta")) == pytest.approx(
+        st40.amplitude_deg, rel=1e-9)
+
+
+def test_unconverged_motion_is_not_a_multi_loop_orbit():
+    # case 19, 1e-3 off its stable symmetric sliding orbit at 8.934362 Hz, whose
+    # multipliers are a complex pair of modulus 0.976: after 40 s the motion misses
+    # by ~1e-6 after one loop and slightly less after ten, and used to be reported as
+    # a periodic 0.8934 Hz (ten-loop) orbit.  It is a one-loop orbit not converged to
+    # 1e-6; by 160 s the run repeats to 1e-13 at the Newton orbit's frequency (the
+    # independent reference).  The unconverged run's frequency comes from the crossing
+    # period of theta, off the limit by the ~1e-6 transient: 1e-5 relative
+    from castor_tsypkin.analysis.prediction import predict
+    from castor_tsypkin.castor import paper_case
+    from castor_tsypkin.relay.filippov import simulate
+
+    p = paper_case(19)
+    x0 = [0.025274118777587555, 2.6829411003235792, 0.0026888867165605133,
+          0.021447279542557922]
+    lc = min(predict(p).limit_cycles, key=lambda c: abs(c.frequency_hz - 9.10))
+    f_orbit = lc.sliding_orbit.frequency_hz
+    st40 = simulate(p, initial=x0, duration=40.0).steady
+    assert not st40.periodic
+    assert st40.frequency_hz == pytest.approx(f_orbit, rel=1e-5)
+    st160 = simulate(p, initial=x0, duration=160.0).steady
+    assert st160.periodic
+    assert st160.frequency_hz == pytest.approx(f_orbit, rel=1e-9)

@@ -5,9 +5,14 @@ successive events of one kind (the same ``(mode before, mode after)`` pair, e.g.
 entry into sliding from the ``+1`` side).  With ``X_i`` those states, the period is
 ``t_L - t_{L-m}`` for the smallest ``m >= 1`` such that ``X_L`` and ``X_{L-m}`` coincide;
 this handles asymmetric orbits (``m = 1`` at one event kind out of several) and
-period-doubled ones (``m = 2``).  The measures are then taken over the largest *whole*
-number of periods inside the last ``steady_fraction`` of the run, which starts and ends
-at events, so every quantity is computed from whole segments of the exact flow:
+period-doubled ones (``m = 2``).  A repeat after ``m > 1`` counts only if every shorter
+repeat misses by at least 1e-3 relative: a motion still converging to a one-loop cycle
+with rotating multipliers can repeat slightly better after ten loops than after one,
+and is reported as not converged rather than as a ten-loop orbit.  The measures are
+then taken over the largest *whole* number of periods inside the last
+``steady_fraction`` of the run that repeat to ``1e-3 periodic_rtol`` (at least the last
+one; the start of the window may still be transient), which starts and ends at events,
+so every quantity is computed from whole segments of the exact flow:
 
 * extrema: the derivative's sign at sub-steps of at most ``dt``, refined by Brent's method on the derivative of the
   exact (Taylor-polynomial) flow between samples, plus the segment ends;
@@ -33,6 +38,10 @@ from scipy.optimize import brentq
 __all__ = ["SteadyState", "analyse_steady"]
 
 _EVENTS = ("switch", "enter_sliding", "exit_sliding")
+#: smallest relative miss of the shorter repeats for a multi-loop (period-m) orbit
+_SUBHARMONIC_MIN = 1e-3
+#: the analysed periods repeat to this fraction of ``periodic_rtol``
+_WINDOW_RTOL = 1e-3
 
 
 @dataclass
@@ -238,6 +247,13 @@ def analyse_steady(flow, segments, steady_fraction=0.3, castor=False, periodic_r
     L = len(same_win) - 1
     mism = [float(np.max(np.abs(X[L] - X[L - m]) / scale)) for m in range(1, L + 1)]
     good = [m for m in range(1, L + 1) if mism[m - 1] <= periodic_rtol]
+    if good and good[0] > 1 and min(mism[:good[0] - 1]) < _SUBHARMONIC_MIN:
+        # a repeat after m > 1 events of the kind is a genuine multi-loop orbit only if
+        # the shorter repeats miss by a macroscopic amount; a motion still converging
+        # (to a cycle whose multipliers rotate, e.g. 0.976 e^{+-0.2j pi} in case 19)
+        # can miss by 1.1e-6 after one loop and by 0.9e-6 after ten, which is not a
+        # ten-loop orbit but an unconverged one-loop orbit
+        good = []
     if good:
         m = good[0]
         periodic = True
@@ -248,6 +264,17 @@ def analyse_steady(flow, segments, steady_fraction=0.3, castor=False, periodic_r
         m = 1
         periodic = False
     p = L // m
+    if periodic:
+        # whole periods only as far back as the motion repeats to 1e-3 periodic_rtol
+        # (or to the last loop's miss, if larger): the start of the window may still be
+        # transient (case 3: a 7.20 Hz transient before the 7.57 Hz orbit), and its loops
+        # are not periods of the orbit; within the window the measures are converged to
+        # ~1e-9 for the default tolerance
+        tight = max(_WINDOW_RTOL * periodic_rtol, mism[m - 1])
+        k = 1
+        while k < p and float(np.max(np.abs(X[L] - X[L - (k + 1) * m]) / scale)) <= tight:
+            k += 1
+        p = k
     period = (T[L] - T[L - p * m]) / p
     i_a = same_win[L - p * m]
     i_b = same_win[L]
