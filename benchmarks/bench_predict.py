@@ -13,7 +13,8 @@
   is given the Filippov logic (sliding field ``(I - B C/(C B)) A x`` and exit events
   ``C A x = +-d C B``, entry by (32)); without it the run chatters and never finishes.
   Three settings are timed once each (they take 0.1-0.7 s): **RK45**, solve_ivp's
-  default method (the issue names no method: this is the baseline of the targets);
+  default method (the issue names no method: this is the baseline of the targets;
+  cases 1 and 13 are also compared with their own RK45 run);
   **DOP853**, the high-order method a careful user would pick at this tolerance; and
   DOP853 with ``max_step = 1e-3 s`` (half our grid step, so that it cannot step over a
   short excursion of ``sigma``).  Every ratio is printed.
@@ -116,8 +117,15 @@ def bench_predict_cases(cases=(5, 1, 13), repeats=30):
         med0, min0 = timeit(lambda: full_predict(p, sliding_orbits=False), repeats)
         med1, min1 = timeit(lambda: full_predict(p), max(5, repeats // 3))
         pred = predict(p)
+        # this case's own baseline: solve_ivp (PRIMARY method) for 5 s from the small start
+        t0 = time.perf_counter()
+        _, ev, _ = solve_ivp_filippov(p.relay_system(), np.array([1e-5, 0.0, 1e-5, 0.0]),
+                                      SIM_DURATION_S, **BASELINES[PRIMARY])
+        t_ivp = time.perf_counter() - t0
         out[case] = {"no_sliding_median_s": med0, "no_sliding_min_s": min0,
                      "sliding_median_s": med1, "sliding_min_s": min1,
+                     "solve_ivp_s": t_ivp, "solve_ivp_events": len(ev),
+                     "ratio_no_sliding": t_ivp / med0, "ratio_sliding": t_ivp / med1,
                      "n_cycles": len(pred.limit_cycles), "cycles": _cycle_summary(pred)}
     return out
 
@@ -205,6 +213,9 @@ def report(r, profiles=True):
         print(f"  case {case:2d}: {c['n_cycles']} cycle(s); without sliding orbits "
               f"{1e3 * c['no_sliding_median_s']:7.2f} / {1e3 * c['no_sliding_min_s']:.2f} ms, "
               f"with {1e3 * c['sliding_median_s']:7.2f} / {1e3 * c['sliding_min_s']:.2f} ms{tag}")
+        print(f"           its own solve_ivp {PRIMARY} 5 s: {c['solve_ivp_s']:.3f} s "
+              f"({c['solve_ivp_events']} events): {c['ratio_no_sliding']:.0f}x without, "
+              f"{c['ratio_sliding']:.1f}x with sliding orbits")
     print(f"  solve_ivp ({r['solve_ivp_setup']}): {r['solve_ivp_s']:.3f} s, "
           f"{r['solve_ivp_events']} events")
     for name, b in r["baselines"].items():
