@@ -119,3 +119,51 @@ def test_find_periodic_orbit_reports_failure_cleanly():
     rs = paper_case(18).relay_system()
     with pytest.raises(RuntimeError):
         find_periodic_orbit(rs, np.array([0.2, 0, 0.01, 0]), 0.3, settle_periods=20)
+
+
+def test_two_dimensional_unstable_manifold_is_noted():
+    """Case 9 at 4.35 Hz: the unstable symmetric sliding orbit (25.8 deg) has a complex
+    pair of unstable multipliers, so where the motion goes depends on the perturbation.
+    Independent evidence from the simulator: 1e-3 off the orbit along the real part of
+    the dominant eigenvector of the exact map's Jacobian (finite differences here, not
+    the Newton Jacobian) the motion diverges (theta beyond 1 rad), along the opposite
+    direction it settles on the reported 7.1045 Hz orbit (to 1e-9: both exact and
+    converged).  The cycle says so in its notes; a one-direction case does not."""
+    from castor_tsypkin.relay import orbits
+
+    pred = predict(paper_case(9))
+    lc = min(pred.limit_cycles, key=lambda c: abs(c.frequency_hz - 4.35))
+    o = lc.unstable_sliding_orbit
+    assert np.count_nonzero(o.multipliers > 1) == 2
+    assert any("2 unstable multipliers" in note for note in lc.notes)
+    rs = pred.system
+    flow = FilippovFlow(rs)
+    T = o.period_s
+    x = o.x_section
+    scale = np.max(np.abs(x))
+
+    def half_map(xx):
+        return orbits._map(flow, rs, xx, o.section_level, True, 4 * T)[0]
+
+    # central differences in the section plane (C x = level): step 1e-6 of the state
+    # size, truncation ~1e-12 and rounding ~1e-10 relative, ample for an eigenvector
+    basis = np.linalg.svd(rs.C[None, :])[2][1:]
+    J = np.column_stack([(half_map(x + 1e-6 * scale * e) - half_map(x - 1e-6 * scale * e))
+                         / (2e-6 * scale) for e in basis])
+    Jr = basis @ J                      # the map in section coordinates
+    ev, V = np.linalg.eig(Jr @ Jr)
+    v = basis.T @ np.real(V[:, np.argmax(np.abs(ev))])
+    v /= np.max(np.abs(v))
+    outcomes = []
+    for sign in (+1, -1):
+        sim = simulate(rs, initial=x + sign * 1e-3 * scale * v, duration=60.0)
+        outcomes.append(sim)
+    diverged = [s for s in outcomes if s.status == "diverged"]
+    settled = [s for s in outcomes if s.steady is not None and s.steady.periodic]
+    assert len(diverged) == 1 and len(settled) == 1
+    assert settled[0].steady.frequency_hz == pytest.approx(lc.sliding_orbit.frequency_hz,
+                                                           rel=1e-9)
+    # case 5 at 8.75 Hz: one unstable multiplier, no such note
+    lc5 = predict(paper_case(5)).limit_cycles[-1]
+    assert np.count_nonzero(lc5.unstable_sliding_orbit.multipliers > 1) == 1
+    assert not any("unstable multipliers" in note for note in lc5.notes)

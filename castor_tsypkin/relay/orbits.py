@@ -565,7 +565,10 @@ def _settle_asymmetric(rs, orbit: PeriodicOrbit, max_periods=160, flow=None, kic
                 move = np.inf
         prev = move
         x = Px
-    raise _OrbitFailure(f"no other orbit reached within {max_periods} periods")
+    raise _OrbitFailure(
+        f"the motion from near the unstable symmetric orbit did not settle on a one-loop "
+        f"periodic orbit within {max_periods} periods (it may be quasi-periodic, chaotic "
+        f"or a multi-loop orbit; simulate to see)")
 
 
 def attach_sliding_orbits(lc, settle_periods=2, flow=None, known=None):
@@ -575,7 +578,9 @@ def attach_sliding_orbits(lc, settle_periods=2, flow=None, known=None):
     direction, or sliding at the switch).  The orbit reported as ``sliding_orbit`` is
     the one the motion settles on: the symmetric Filippov orbit if it is stable, else
     the stable orbit reached along its unstable direction, with the unstable symmetric
-    orbit kept as ``unstable_sliding_orbit``.  A failure is recorded in ``lc.notes``.
+    orbit kept as ``unstable_sliding_orbit``.  A failure is recorded in ``lc.notes``,
+    and so is an unstable orbit with two or more unstable multipliers, from which the
+    motion can go to different places depending on the perturbation.
     """
     if lc.valid:
         return lc
@@ -600,6 +605,18 @@ def attach_sliding_orbits(lc, settle_periods=2, flow=None, known=None):
         return lc
     lc.unstable_sliding_orbit = orb
     known.append(orb)
+    n_unstable = int(np.count_nonzero(np.asarray(orb.multipliers) > 1.0))
+    if n_unstable >= 2:
+        # one unstable direction has two branches; in every paper case its half-period
+        # multiplier is negative (symmetry-breaking), so the branches are mirror images
+        # and the motion settles on one orbit or its mirror.  With a 2-D unstable
+        # manifold (a complex pair, or two real multipliers as in cases 11 and 22 at
+        # 2.13 Hz) the outcome can depend on the perturbation (case 9 at 4.35 Hz: along
+        # some directions the motion diverges)
+        lc.notes.append(
+            f"the unstable symmetric sliding orbit has {n_unstable} unstable multipliers: "
+            "the motion near it may settle elsewhere, or diverge, depending on the "
+            "perturbation; sliding_orbit is where its dominant unstable direction leads")
     try:
         other = _settle_asymmetric(rs, orb, flow=flow, known=[k for k in known if k is not orb])
     except (RuntimeError, ValueError, np.linalg.LinAlgError) as exc:
