@@ -612,11 +612,16 @@ def attach_sliding_orbits(lc, settle_periods=2, flow=None, known=None):
         # and the motion settles on one orbit or its mirror.  With a 2-D unstable
         # manifold (a complex pair, or two real multipliers as in cases 11 and 22 at
         # 2.13 Hz) the outcome can depend on the perturbation (case 9 at 4.35 Hz: along
-        # some directions the motion diverges)
+        # some directions the motion diverges; case 19 at 6.79 Hz: the two branches of
+        # the dominant direction, kicked by 1e-3, settle on 8.93 and 12.58 Hz).  Following
+        # the other branch too was tried: in no paper case did it add an orbit, and it
+        # made case 5 (58 -> 80 ms) and case 19 (0.78 -> 1.26 s) slower, so it is noted
+        # instead
         lc.notes.append(
             f"the unstable symmetric sliding orbit has {n_unstable} unstable multipliers: "
             "the motion near it may settle elsewhere, or diverge, depending on the "
-            "perturbation; sliding_orbit is where its dominant unstable direction leads")
+            "perturbation (simulate to check); a sliding_orbit reported here is where "
+            "one branch of its dominant unstable direction leads")
     try:
         other = _settle_asymmetric(rs, orb, flow=flow, known=[k for k in known if k is not orb])
     except (RuntimeError, ValueError, np.linalg.LinAlgError) as exc:
