@@ -139,9 +139,12 @@ def rows_predict(r):
     for case, c in r["cases"].items():
         if int(case) == 5:
             continue
-        rows.append(("predict (information)", f"predict case {case}: {c['n_cycles']} cycles",
+        rows.append(("predict (information)",
+                     f"predict case {case}: {c['n_cycles']} cycles, vs its own solve_ivp "
+                     f"RK45 5 s ({c['solve_ivp_s']:.3f} s)",
                      f"{1e3 * c['no_sliding_median_s']:.2f} ms / "
-                     f"{1e3 * c['sliding_median_s']:.2f} ms with orbits", "", "", None))
+                     f"{1e3 * c['sliding_median_s']:.2f} ms with orbits",
+                     f"{c['ratio_no_sliding']:.0f}x / {c['ratio_sliding']:.1f}x", "", None))
     return rows
 
 
