@@ -443,7 +443,7 @@ def test_steady_window_skips_the_transient():
 def test_unconverged_motion_is_not_a_multi_loop_orbit():
     # case 19, 1e-3 off its stable symmetric sliding orbit at 8.934362 Hz, whose
     # multipliers are a complex pair of modulus 0.976: after 40 s the motion misses
-    # by ~1e-6 after one loop and slightly less after ten, and used to be reported as
+    # by 7.8e-6 after one loop and by 7.5e-7 after ten, and used to be reported as
     # a periodic 0.8934 Hz (ten-loop) orbit.  It is a one-loop orbit not converged to
     # 1e-6; by 160 s the run repeats to 1e-13 at the Newton orbit's frequency (the
     # independent reference).  The unconverged run's frequency comes from the crossing

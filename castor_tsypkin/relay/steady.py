@@ -7,7 +7,7 @@ entry into sliding from the ``+1`` side).  With ``X_i`` those states, the period
 this handles asymmetric orbits (``m = 1`` at one event kind out of several) and
 period-doubled ones (``m = 2``).  A repeat after ``m > 1`` counts only if every shorter
 repeat misses by at least 1e-3 relative: a motion still converging to a one-loop cycle
-with rotating multipliers can repeat slightly better after ten loops than after one,
+with rotating multipliers can repeat ten times better after ten loops than after one,
 and is reported as not converged rather than as a ten-loop orbit.  The measures are
 then taken over the largest *whole* number of periods inside the last
 ``steady_fraction`` of the run that repeat to ``1e-3 periodic_rtol`` (at least the last
@@ -250,9 +250,9 @@ def analyse_steady(flow, segments, steady_fraction=0.3, castor=False, periodic_r
     if good and good[0] > 1 and min(mism[:good[0] - 1]) < _SUBHARMONIC_MIN:
         # a repeat after m > 1 events of the kind is a genuine multi-loop orbit only if
         # the shorter repeats miss by a macroscopic amount; a motion still converging
-        # (to a cycle whose multipliers rotate, e.g. 0.976 e^{+-0.2j pi} in case 19)
-        # can miss by 1.1e-6 after one loop and by 0.9e-6 after ten, which is not a
-        # ten-loop orbit but an unconverged one-loop orbit
+        # to a cycle whose multipliers rotate (a complex pair of modulus 0.976 in case
+        # 19 at 8.93 Hz) missed by 7.8e-6 after one loop and by 7.5e-7 after ten at
+        # 40 s: not a ten-loop orbit but an unconverged one-loop orbit
         good = []
     if good:
         m = good[0]
