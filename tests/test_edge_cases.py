@@ -395,3 +395,13 @@ def test_relative_degree_two_is_zeno_not_a_hang(den):
     assert np.max(np.abs(res.x[-1])) < 1e-3
     # no periodic orbit is claimed
     assert res.steady is None
+
+
+@pytest.mark.parametrize("gain", [5.0, np.float64(-2.5), 3])
+def test_scalar_numerator_is_a_constant_polynomial(gain):
+    # a gain given as a bare number (as np.poly([]) * k returns) is the constant
+    # polynomial [k]: the realisation equals the one from the one-element list exactly
+    ref = tf_relay_system([gain], [1, 2, 3, 1])
+    rs = tf_relay_system(gain, [1, 2, 3, 1])
+    assert np.array_equal(rs.A, ref.A) and np.array_equal(rs.B, ref.B)
+    assert np.array_equal(rs.C, ref.C)

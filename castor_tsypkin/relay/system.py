@@ -185,7 +185,8 @@ class RelaySystem:
 
 
 def parse_coefficients(text, name="coefficients"):
-    """Parse polynomial coefficients given as a string ("1 2 3", "1,2,3") or a sequence.
+    """Parse polynomial coefficients given as a string ("1 2 3", "1,2,3"), a sequence or
+    a single number (a constant polynomial).
 
     Raises
     ------
@@ -194,6 +195,8 @@ def parse_coefficients(text, name="coefficients"):
     """
     if isinstance(text, str):
         parts = [p for p in text.replace(",", " ").split() if p]
+    elif np.ndim(text) == 0:
+        parts = [text]                 # a constant, e.g. a gain as the numerator
     else:
         parts = []
         for item in text:
