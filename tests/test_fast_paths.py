@@ -187,7 +187,8 @@ def test_batched_newton_against_closed_forms():
     assert out[3] == 1.0
 
 
-@pytest.mark.parametrize("n, f_cycle_hz", [(5, 8.7475), (7, 4.3436), (11, 2.8691)])
+@pytest.mark.parametrize("n, f_cycle_hz", [(5, 8.7475), (7, 4.3436), (11, 2.8691),
+                                          (11, 2.1335)])  # 43 deg: the 30 % kick diverges
 def test_settled_orbit_is_where_a_simulation_from_the_unstable_orbit_goes(n, f_cycle_hz):
     """The sliding orbit reported next to an unstable symmetric one is the steady state of
     a simulation started 0.1 % off the unstable orbit (30 s, periodic to 1e-6)."""

@@ -167,3 +167,35 @@ def test_two_dimensional_unstable_manifold_is_noted():
     lc5 = predict(paper_case(5)).limit_cycles[-1]
     assert np.count_nonzero(lc5.unstable_sliding_orbit.multipliers > 1) == 1
     assert not any("unstable multipliers" in note for note in lc5.notes)
+
+
+def test_hysteresis_orbit_carries_the_relay_mode():
+    """Relative degree one with hysteresis eps: y bounces between the thresholds.
+
+    With hysteresis the relay mode is a memory: inside |y| < eps either mode is
+    possible.  The orbit search used to take the mode from sign(y) at its section and
+    so "found" symmetric orbits at 2.2-3.2 kHz with max |y| = 0.0052 < eps, along
+    which the relay never switched.  Independent checks:
+    * a physical identity: the relay switches only at |y| = eps, and here the output
+      rate C A x +- d C B keeps the sign of the relay term (d C B = 66 against
+      |C A x| < 10), so y peaks exactly at the switches: max |y| = eps;
+    * a 20 s simulation from 1e-3 off the orbit settles on it: the weakest multiplier
+      is 0.9974, so after ~16000 periods the transient is ~1e-18; both are exact to
+      round-off: 1e-9 on the frequency.
+    """
+    from castor_tsypkin.relay import tf_relay_system
+
+    eps = 0.0208
+    rs = tf_relay_system([66.0569, 135.8121], [1, 1.1239, 350.6498], hysteresis=eps)
+    pred = predict(rs, band_hz=None)
+    orbits_found = [lc.sliding_orbit for lc in pred.limit_cycles if lc.sliding_orbit]
+    assert orbits_found
+    for o in orbits_found:
+        assert o.output_max == pytest.approx(eps, rel=1e-12)
+        assert o.output_min == pytest.approx(-eps, rel=1e-12)
+    o = orbits_found[-1]
+    x0 = o.x_section * (1 + 1e-3 * np.array([0.7, -0.4]))
+    st = simulate(rs, initial=x0, duration=20.0).steady
+    assert st.periodic
+    assert st.frequency_hz == pytest.approx(o.frequency_hz, rel=1e-9)
+    assert st.amplitude_output == pytest.approx(eps, rel=1e-9)

@@ -168,9 +168,16 @@ def _section(normal, level, direction):
     return Section(np.asarray(normal, float), float(level), int(direction))
 
 
-def _run_to_section(flow, x, section, t_max):
-    """Segments from ``x`` (on or off the section) to the next section event."""
-    mode = flow.initial_mode(x)
+def _run_to_section(flow, x, section, t_max, mode=None):
+    """Segments from ``x`` (on or off the section) to the next section event.
+
+    ``mode`` is the relay mode at ``x``; by default :meth:`FilippovFlow.initial_mode`.
+    With hysteresis the mode is a memory (inside the band ``|y| < eps`` either mode is
+    possible), so a motion continued from a section point must pass the mode it had
+    there: the last segment's mode.
+    """
+    if mode is None:
+        mode = flow.initial_mode(x)
     segs = flow.advance(x, mode, t_max, section=section)
     if not segs or segs[-1].end != "section":
         end = segs[-1].end if segs else "none"
@@ -182,27 +189,44 @@ class _OrbitFailure(RuntimeError):
     pass
 
 
-def _map(flow, rs, x, level, symmetric, t_max):
+class _KickDiverged(_OrbitFailure):
+    """The perturbed motion left the divergence bound (the kick may have been too big)."""
+
+
+def _map(flow, rs, x, level, symmetric, t_max, mode=None):
     """Poincare map and its exact Jacobian.
 
-    Returns ``(P(x), J, segments)``; for the symmetric map ``P(x) = -phi(x)``.
+    Returns ``(P(x), J, segments)``; for the symmetric map ``P(x) = -phi(x)``.  The
+    relay mode is part of the state: the symmetric map must end in the mirror mode
+    ``-mode`` and the full map in ``mode`` (they always do without hysteresis, where the
+    mode at the section is ``sign(level)``); otherwise :class:`_OrbitFailure`.
     """
+    if mode is None:
+        mode = flow.initial_mode(x)
     if symmetric:
-        segs = _run_to_section(flow, x, _section(rs.C, -level, -1), t_max)
+        segs = _run_to_section(flow, x, _section(rs.C, -level, -1), t_max, mode)
+        if segs[-1].mode != -mode:
+            raise _OrbitFailure("the half-period map does not reverse the relay (no "
+                                "symmetric orbit through this section)")
         return -segs[-1].x1, -flow.segment_jacobian(segs), segs
     # full period: pass the mirror section, then come back up through +level
-    segs = _run_to_section(flow, x, _section(rs.C, level, +1), t_max)
+    segs = _run_to_section(flow, x, _section(rs.C, level, +1), t_max, mode)
+    if segs[-1].mode != mode:
+        raise _OrbitFailure("the return map changes the relay mode (no periodic orbit "
+                            "through this section)")
     return segs[-1].x1, flow.segment_jacobian(segs), segs
 
 
-def _newton(flow, rs, x, level, symmetric, t_max, max_iter=30):
+def _newton(flow, rs, x, level, symmetric, t_max, max_iter=30, mode=None):
     n = rs.n_states
+    if mode is None:
+        mode = flow.initial_mode(x)
     normal = rs.C
     scale = max(np.max(np.abs(x)), 1e-300)
     it = 0
     res = np.inf
     for it in range(1, max_iter + 1):
-        Px, J, segs = _map(flow, rs, x, level, symmetric, t_max)
+        Px, J, segs = _map(flow, rs, x, level, symmetric, t_max, mode)
         r = Px - x
         res = np.max(np.abs(r)) / scale
         if res < NEWTON_RTOL:
@@ -218,6 +242,16 @@ def _newton(flow, rs, x, level, symmetric, t_max, max_iter=30):
         # stay exactly on the section
         x = x + normal * (level - normal @ x) / (normal @ normal)
     raise _OrbitFailure(f"Newton did not converge (residual {res:.2e} after {it} steps)")
+
+
+#: mode changes after which the settling run before Newton stops (see find_periodic_orbit)
+SETTLE_MAX_EVENTS = 200
+
+
+def _mode_after(segs):
+    """The relay mode at the end of a run (the next mode after an event)."""
+    last = segs[-1]
+    return last.mode if last.end in ("end", "section") else last.next_mode
 
 
 def _mirror(segs):
@@ -371,18 +405,26 @@ def find_periodic_orbit(rs: RelaySystem, x_seed, period_guess_s, settle_periods=
     flow = flow if flow is not None else FilippovFlow(rs)
     T = float(period_guess_s)
     x = np.asarray(x_seed, float)
-    segs = flow.advance(x, flow.initial_mode(x), settle_periods * T)
+    # settle for ``settle_periods`` periods of the seed, or SETTLE_MAX_EVENTS mode changes
+    # if the motion is much faster than the seed (a 0.1 Hz crossing of a loop whose
+    # motion is a 794 Hz bounce between the hysteresis thresholds: 16000 periods)
+    segs = flow.advance(x, flow.initial_mode(x), settle_periods * T,
+                        max_events=SETTLE_MAX_EVENTS)
     if segs[-1].end in ("diverged", "zeno"):
         raise _OrbitFailure(f"the seed trajectory ended: {segs[-1].end}")
     x_end = segs[-1].x1
     if segs[-1].mode == 0 and segs[-1].t1 - segs[-1].t0 >= T:
         raise _OrbitFailure("no periodic orbit near the candidate: the motion enters sliding "
                             "for good and slides towards rest")
-    # level: halfway up the positive excursion of y over the last period
-    level = _level_from_run(flow, rs, segs, (settle_periods - 1) * T)
-    first = _run_to_section(flow, x_end, _section(rs.C, level, +1), 4 * T)
+    # level: halfway up the positive excursion of y over the last period (or the last
+    # half of a run cut short by the event cap)
+    level = _level_from_run(flow, rs, segs, min((settle_periods - 1) * T,
+                                                0.5 * segs[-1].t1))
+    first = _run_to_section(flow, x_end, _section(rs.C, level, +1), 4 * T,
+                            _mode_after(segs))
     x = first[-1].x1
-    x, J, segs, it, res = _newton(flow, rs, x, level, symmetric, 4 * T, max_iter)
+    x, J, segs, it, res = _newton(flow, rs, x, level, symmetric, 4 * T, max_iter,
+                                  first[-1].mode)
     return _build(flow, rs, x, level, symmetric, J, segs, it, res)
 
 
@@ -418,28 +460,31 @@ def _mirrored(orbit: PeriodicOrbit) -> PeriodicOrbit:
 
 def _known_on_section(flow, known, sec):
     """Where each known orbit (and the mirror of an asymmetric one) crosses ``sec``
-    upwards: a list of ``(state, orbit)``, the orbit mirrored where it applies."""
+    upwards: a list of ``(state, relay mode, orbit)``, the orbit mirrored where it
+    applies."""
     out = []
     for orb in known:
         variants = [orb] if orb.symmetric else [orb, _mirrored(orb)]
         for o in variants:
             try:
-                segs = _run_to_section(flow, o.x_section, sec, 1.5 * o.period_s)
+                segs = _run_to_section(flow, o.x_section, sec, 1.5 * o.period_s,
+                                       o.segments[0].mode)
             except (_OrbitFailure, ValueError):
                 continue
-            out.append((segs[-1].x1, o))
+            out.append((segs[-1].x1, segs[-1].mode, o))
     return out
 
 
-def _approaches(flow, x, x_fixed, sec, t_max, periods=2):
-    """True if ``periods`` returns of the motion from ``x`` to ``sec`` each come closer
-    to the fixed point ``x_fixed`` of that return map."""
+def _approaches(flow, x, x_fixed, sec, t_max, periods=2, mode=None):
+    """True if ``periods`` returns of the motion from ``x`` (in relay ``mode``) to
+    ``sec`` each come closer to the fixed point ``x_fixed`` of that return map."""
     d = float(np.max(np.abs(x - x_fixed)))
     for _ in range(periods):
         try:
-            x = _run_to_section(flow, x, sec, t_max)[-1].x1
+            run = _run_to_section(flow, x, sec, t_max, mode)
         except _OrbitFailure:
             return False
+        x, mode = run[-1].x1, run[-1].mode
         d_new = float(np.max(np.abs(x - x_fixed)))
         if not d_new < d:
             return d_new == 0.0
@@ -475,7 +520,8 @@ def _settle_asymmetric(rs, orbit: PeriodicOrbit, max_periods=160, flow=None, kic
 
     flow = flow if flow is not None else FilippovFlow(rs)
     T = orbit.period_s
-    _, J, _ = _map(flow, rs, orbit.x_section, orbit.section_level, True, 4 * T)
+    mode = orbit.segments[0].mode           # the relay mode at the section point
+    _, J, _ = _map(flow, rs, orbit.x_section, orbit.section_level, True, 4 * T, mode)
     ev, V = np.linalg.eig(J @ J)
     i = int(np.argmax(np.abs(ev)))
     v = np.real(V[:, i])
@@ -491,34 +537,36 @@ def _settle_asymmetric(rs, orbit: PeriodicOrbit, max_periods=160, flow=None, kic
     last_try = np.inf
     while t_done < max_periods * T:
         if sec is None:
-            segs = flow.advance(x, flow.initial_mode(x), 2 * T)
+            segs = flow.advance(x, mode, 2 * T)
             if segs[-1].end in ("diverged", "zeno"):
-                raise _OrbitFailure(f"the perturbed trajectory ended: {segs[-1].end}")
+                cls = _KickDiverged if segs[-1].end == "diverged" else _OrbitFailure
+                raise cls(f"the perturbed trajectory ended: {segs[-1].end}")
             t_done += segs[-1].t1
             level = _level_from_run(flow, rs, segs, 0.5 * T)
             sec = _section(rs.C, level, +1)
-            first = _run_to_section(flow, segs[-1].x1, sec, 4 * T)
+            first = _run_to_section(flow, segs[-1].x1, sec, 4 * T, _mode_after(segs))
             t_done += first[-1].t1
-            x = first[-1].x1
+            x, mode = first[-1].x1, first[-1].mode
             prev = np.inf
             marks = None                     # known orbits on this section: when needed
         try:
-            run = _run_to_section(flow, x, sec, 4 * T)
+            run = _run_to_section(flow, x, sec, 4 * T, mode)
         except _OrbitFailure:
             sec = None                       # the motion no longer reaches the level
             continue
         t_done += run[-1].t1
         Px = run[-1].x1
+        mode = run[-1].mode
         move = float(np.max(np.abs(Px - x))) / scale
         near_unstable = False
         if marks is None and known and move < 0.1:
             # only a motion that has slowed down can be near a known orbit
             marks = _known_on_section(flow, known, sec)
-        for xk, ok in marks or ():
-            if float(np.max(np.abs(Px - xk))) < 0.05 * scale:
+        for xk, mk, ok in marks or ():
+            if mk == mode and float(np.max(np.abs(Px - xk))) < 0.05 * scale:
                 if not ok.orbitally_stable:
                     near_unstable = True
-                elif _approaches(flow, Px, xk, sec, 4 * T):
+                elif _approaches(flow, Px, xk, sec, 4 * T, mode=mode):
                     return ok
         q_now = move / prev if np.isfinite(prev) and prev > 0 else np.inf
         q_last = ratios[-1] if ratios else np.inf
@@ -537,7 +585,8 @@ def _settle_asymmetric(rs, orbit: PeriodicOrbit, max_periods=160, flow=None, kic
                 and not near_unstable):
             last_try = move
             try:
-                xn, Jn, segs_n, it, res = _newton(flow, rs, start, level, False, 4 * T)
+                xn, Jn, segs_n, it, res = _newton(flow, rs, start, level, False, 4 * T,
+                                                  mode=mode)
             except _OrbitFailure:
                 xn = None
             if xn is not None:
@@ -545,7 +594,7 @@ def _settle_asymmetric(rs, orbit: PeriodicOrbit, max_periods=160, flow=None, kic
                 same = (abs(cand.period_s - orbit.period_s) < 1e-6 * orbit.period_s
                         and abs(cand.state_mean @ cand.state_mean) < 1e-12 * scale ** 2)
                 if not same and cand.orbitally_stable and _approaches(flow, Px, xn, sec,
-                                                                      4 * T):
+                                                                      4 * T, mode=mode):
                     return cand
         if np.isfinite(prev) and prev > 0:
             ratios.append(move / prev)
@@ -622,8 +671,15 @@ def attach_sliding_orbits(lc, settle_periods=2, flow=None, known=None):
             "the motion near it may settle elsewhere, or diverge, depending on the "
             "perturbation (simulate to check); a sliding_orbit reported here is where "
             "one branch of its dominant unstable direction leads")
+    others = [k for k in known if k is not orb]
     try:
-        other = _settle_asymmetric(rs, orb, flow=flow, known=[k for k in known if k is not orb])
+        try:
+            other = _settle_asymmetric(rs, orb, flow=flow, known=others)
+        except _KickDiverged:
+            # a kick of 30 % of a large orbit can carry the motion past the divergence
+            # bound (case 11 at 2.13 Hz: a 43 deg orbit against a 57 deg bound); a
+            # tenth of it follows the unstable direction more closely
+            other = _settle_asymmetric(rs, orb, flow=flow, known=others, kick=0.03)
     except (RuntimeError, ValueError, np.linalg.LinAlgError) as exc:
         lc.notes.append(f"asymmetric orbit: {exc}")
         return lc
