@@ -199,3 +199,30 @@ def test_hysteresis_orbit_carries_the_relay_mode():
     assert st.periodic
     assert st.frequency_hz == pytest.approx(o.frequency_hz, rel=1e-9)
     assert st.amplitude_output == pytest.approx(eps, rel=1e-9)
+
+
+def test_far_escape_unconfirmed_by_a_smaller_kick_is_noted():
+    """A castor off the paper grid where the 30 % kick off the unstable 1.44 Hz, 25.4 deg
+    symmetric sliding orbit reaches a 1.94 Hz, 14.3 deg orbit, far from it.  A 3 % kick
+    does not settle within 160 periods, so the result is reported with a note.  The
+    independent evidence that the note is needed: a 200 s simulation from 1e-3 off the
+    unstable orbit settles on a different orbit, 1.4318 Hz (periodic to 1e-6; both
+    frequencies are exact to far better than the 1 % that separates them).  Case 11 at
+    4.34 Hz is far too (4.17 -> 6.17 Hz) but the smaller kick confirms it: no note."""
+    import dataclasses
+
+    p = dataclasses.replace(paper_case(5), k=729336.0984605608, alpha_deg=8.28764672324005,
+                            s=0.026018039957068584, v=15.52284980761184,
+                            mu=0.9675810120623973, name="off-grid")
+    pred = predict(p)
+    lc = min(pred.limit_cycles, key=lambda c: abs(c.frequency_hz - 1.4459))
+    assert lc.unstable_sliding_orbit is not None
+    assert np.count_nonzero(lc.unstable_sliding_orbit.multipliers > 1) == 1
+    assert any("far from the unstable" in note for note in lc.notes)
+    x0 = lc.unstable_sliding_orbit.x_section * (1 + 1e-3 * np.array([0.3, -0.2, 0.5, 0.1]))
+    st = simulate(p, initial=x0, duration=200.0).steady
+    assert st.periodic
+    assert abs(st.frequency_hz / lc.sliding_orbit.frequency_hz - 1) > 0.1
+    lc11 = min(predict(paper_case(11)).limit_cycles, key=lambda c: abs(c.frequency_hz - 4.342))
+    assert lc11.sliding_orbit is not None
+    assert not any("far from the unstable" in note for note in lc11.notes)

@@ -620,6 +620,60 @@ def _settle_asymmetric(rs, orbit: PeriodicOrbit, max_periods=160, flow=None, kic
         f"or a multi-loop orbit; simulate to see)")
 
 
+def _far_apart(unstable: PeriodicOrbit, settled: PeriodicOrbit) -> bool:
+    """The settled orbit differs from the unstable one by more than 10 % in period or
+    30 % in the peak-to-peak of the output: not "the stable orbit nearby".
+
+    Where they are this far apart the outcome of the escape can depend on the size of
+    the kick: in a random castor (k = 7.29e5 N/m, alpha = 8.29 deg, s = 0.026 m,
+    v = 15.5 m/s, mu = 0.968) the 30 % kick off a 1.44 Hz, 25.4 deg unstable orbit
+    reaches a 1.94 Hz, 14.3 deg orbit, while a 1e-3 perturbation settles, after some
+    100 s, on a 1.43 Hz, 25.7 deg asymmetric one.
+    """
+    if abs(settled.period_s / unstable.period_s - 1.0) > 0.1:
+        return True
+    pp_u = unstable.output_max - unstable.output_min
+    pp_s = settled.output_max - settled.output_min
+    return not (0.7 < pp_s / max(pp_u, 1e-300) < 1.0 / 0.7)
+
+
+def _label_symmetry(orbit: PeriodicOrbit) -> None:
+    """Set ``orbit.symmetric``: the flow may have come back to a symmetric orbit."""
+    size = max(np.max(np.abs(orbit.state_max)), 1e-300)
+    orbit.symmetric = bool(np.allclose(orbit.state_max, -orbit.state_min, rtol=0,
+                                       atol=1e-7 * size)
+                           and np.allclose(orbit.state_mean, 0, atol=1e-7 * size))
+
+
+def _same_orbit(a: PeriodicOrbit, b: PeriodicOrbit, rtol=1e-7) -> bool:
+    """The same orbit, or mirror images (period, extremes and mean to ``rtol``)."""
+    if abs(a.period_s - b.period_s) > rtol * b.period_s:
+        return False
+    size = max(float(np.max(b.state_max - b.state_min)), 1e-300)
+    same = (np.allclose(a.state_max, b.state_max, rtol=0, atol=rtol * size)
+            and np.allclose(a.state_mean, b.state_mean, rtol=0, atol=rtol * size))
+    mirror = (np.allclose(a.state_max, -b.state_min, rtol=0, atol=rtol * size)
+              and np.allclose(a.state_mean, -b.state_mean, rtol=0, atol=rtol * size))
+    return bool(same or mirror)
+
+
+def _far_apart(unstable: PeriodicOrbit, settled: PeriodicOrbit) -> bool:
+    """The settled orbit differs from the unstable one by more than 10 % in period or
+    30 % in the peak-to-peak of the output: not "the stable orbit nearby".
+
+    Where they are this far apart the outcome of the escape can depend on the size of
+    the kick: in a random castor (k = 7.29e5 N/m, alpha = 8.29 deg, s = 0.026 m,
+    v = 15.5 m/s, mu = 0.968) the 30 % kick off a 1.44 Hz, 25.4 deg unstable orbit
+    reaches a 1.94 Hz, 14.3 deg orbit, while a 1e-3 perturbation settles, after some
+    100 s, on a 1.43 Hz, 25.7 deg asymmetric one (as does a 3 % kick).
+    """
+    if abs(settled.period_s / unstable.period_s - 1.0) > 0.1:
+        return True
+    pp_u = unstable.output_max - unstable.output_min
+    pp_s = settled.output_max - settled.output_min
+    return not (0.7 < pp_s / max(pp_u, 1e-300) < 1.0 / 0.7)
+
+
 def attach_sliding_orbits(lc, settle_periods=2, flow=None, known=None):
     """Fill ``lc.sliding_orbit`` / ``lc.unstable_sliding_orbit`` where needed.
 
@@ -684,11 +738,26 @@ def attach_sliding_orbits(lc, settle_periods=2, flow=None, known=None):
         lc.notes.append(f"asymmetric orbit: {exc}")
         return lc
     if other.orbitally_stable:
-        # the flow may have come back to a symmetric orbit: say which it is
-        size = max(np.max(np.abs(other.state_max)), 1e-300)
-        other.symmetric = bool(np.allclose(other.state_max, -other.state_min, rtol=0,
-                                           atol=1e-7 * size)
-                               and np.allclose(other.state_mean, 0, atol=1e-7 * size))
+        _label_symmetry(other)
+        if n_unstable == 1 and _far_apart(orb, other):
+            # not "the stable orbit nearby": check with a kick of a tenth, which follows
+            # the unstable direction more closely, and prefer its orbit if it differs
+            try:
+                near = _settle_asymmetric(rs, orb, flow=flow, known=others, kick=0.03)
+            except (RuntimeError, ValueError, np.linalg.LinAlgError):
+                near = None
+            if near is not None and near.orbitally_stable and not _same_orbit(near, other):
+                _label_symmetry(near)
+                castor = "theta" in rs.state_names
+                lc.notes.append(f"a kick of 30 % along the unstable direction leads to "
+                                f"another orbit instead: {other.summary(castor=castor)}")
+                other = near
+            elif near is None or not near.orbitally_stable:
+                lc.notes.append(
+                    f"the sliding orbit ({other.frequency_hz:.4g} Hz) is far from the "
+                    f"unstable symmetric one ({orb.frequency_hz:.4g} Hz) and a smaller kick "
+                    "did not confirm it: smaller perturbations may settle elsewhere after "
+                    "a long transient (simulate to check)")
         lc.sliding_orbit = other
         if all(other is not k for k in known):
             known.append(other)
