@@ -51,11 +51,33 @@ def _one_line(exc) -> str:
     return " ".join(text.split())
 
 
+#: commands that run the Filippov kernel (orbit search or simulation)
+_KERNEL_COMMANDS = ("predict", "simulate", "paper", "sweep")
+
+
+def _compile_notice(args):
+    """Say so on stderr before the one-time compilation of the event kernel (the first
+    run after installing: 20-30 s without output otherwise)."""
+    if getattr(args, "command", None) not in _KERNEL_COMMANDS:
+        return
+    from .relay import _kernel
+
+    if not _kernel.is_compiled():
+        print(f"{PROG}: compiling the event kernel (first run after installing, about "
+              "30 s; cached afterwards)", file=sys.stderr, flush=True)
+        # compile here, once, before any worker processes are forked
+        from .relay.filippov import FilippovFlow
+        from .relay.system import tf_relay_system
+
+        FilippovFlow(tf_relay_system([1.0], [1.0, 1.0])).advance([0.5], 1, 0.1)
+
+
 def main(argv=None) -> int:
     """Run the CLI; returns the exit status (also used by the console script)."""
     parser = build_parser()
     try:
         args = parser.parse_args(argv)
+        _compile_notice(args)
         status = args.func(args)
     except BrokenPipeError:  # e.g. `castor-tsypkin cases --json | head`: not an error
         try:

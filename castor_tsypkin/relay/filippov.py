@@ -78,11 +78,13 @@ Guards
 """
 from __future__ import annotations
 
+import os
 from collections import deque
 from dataclasses import dataclass, field
 
 import numpy as np
 
+from . import _kernel
 from .roots import newton_bracketed
 from .system import RelaySystem, as_relay_system
 
@@ -137,6 +139,14 @@ class Section:
     def value(self, x):
         """``normal . x - offset`` (x may be ``(n,)`` or ``(k, n)``)."""
         return np.asarray(x) @ self.normal - self.offset
+
+
+def _section_key(section, limit):
+    """Content key of the guards of ``(section, limit)`` (a return map makes a new
+    :class:`Section` for every call, with the same content)."""
+    if section is None:
+        return (None, limit)
+    return (section.normal.tobytes(), section.offset, section.direction, limit)
 
 
 @dataclass(eq=False)
@@ -281,8 +291,9 @@ def _taylor_stack(Mh, max_terms=40):
 class _Mode:
     """Precomputed data of one mode: ``x' = M x + b``, augmented exponentials."""
 
-    def __init__(self, M, b, dt, K):
+    def __init__(self, M, b, dt, K, compiled=False):
         n = M.shape[0]
+        self.compiled = compiled
         self.M = M
         self.b = b
         self.dt = dt
@@ -315,6 +326,8 @@ class _Mode:
         non-normality of the castor's matrix: 1e-11 relative on delta' over 0.05 s).
         """
         t = float(t)
+        if self.compiled:
+            return _kernel.phi_compiled(self.stack, self.aug, self.dt, t)
         if t <= self.dt * (1 + 1e-12):
             return _expm(self.aug * t)
         k = int(t // self.dt)
@@ -362,6 +375,12 @@ class FilippovFlow:
         Zeno guard: more than this many mode changes within ``zeno_window_s`` -> ``"zeno"``.
     zeno_window_s : float, optional
         Window of the Zeno guard [s]; default ``dt``.
+    kernel : {"auto", "compiled", "numpy"}, optional
+        Event kernel of :meth:`advance`: the numba-compiled port
+        (:mod:`castor_tsypkin.relay._kernel`, ~20-30x faster per segment) or the numpy
+        reference it is tested against.  ``"auto"`` is the compiled one when numba
+        imports.  Default: the environment variable ``CASTOR_TSYPKIN_KERNEL``, else
+        ``"auto"``.
 
     Attributes
     ----------
@@ -375,8 +394,16 @@ class FilippovFlow:
     """
 
     def __init__(self, system, *, dt=None, block_steps=32, divergence_limit=None,
-                 max_switches=200, zeno_window_s=None):
+                 max_switches=200, zeno_window_s=None, kernel=None):
         sysm = as_relay_system(system)
+        if kernel is None:
+            kernel = os.environ.get("CASTOR_TSYPKIN_KERNEL", "auto")
+        if kernel not in ("auto", "compiled", "numpy"):
+            raise ValueError(f"kernel (or CASTOR_TSYPKIN_KERNEL) must be 'auto', 'compiled' or 'numpy', got {kernel!r}")
+        if kernel == "compiled" and not _kernel.HAVE_NUMBA:
+            raise ValueError("kernel='compiled' needs numba, which is not installed")
+        self.kernel = "compiled" if kernel == "auto" and _kernel.HAVE_NUMBA else (
+            "numpy" if kernel == "auto" else kernel)
         self.system = sysm
         A, B, C = sysm.A, sysm.B, sysm.C
         n = sysm.n_states
@@ -409,7 +436,9 @@ class FilippovFlow:
         self.K = int(block_steps)
         if self.K < 1:
             raise ValueError(f"block_steps must be >= 1, got {block_steps!r}")
-        self._modes = {m: _Mode(mats[m], vecs[m], dt, self.K) for m in mats}
+        self._modes = {m: _Mode(mats[m], vecs[m], dt, self.K, self.kernel == "compiled")
+                       for m in mats}
+        self._pack = self._pack_modes() if self.kernel == "compiled" else None
         self.divergence_limit = divergence_limit
         self.max_switches = int(max_switches)
         if self.max_switches < 1:
@@ -417,6 +446,97 @@ class FilippovFlow:
         self.zeno_window_s = float(zeno_window_s) if zeno_window_s is not None else dt
         if not (self.zeno_window_s > 0):
             raise ValueError(f"zeno_window_s must be > 0, got {zeno_window_s!r} [s]")
+
+    def _pack_modes(self):
+        """The mode data as stacked arrays for the compiled kernel (index 0: mode +1,
+        1: mode -1, 2: sliding; a mode the loop cannot have is zeros, never used)."""
+        n1 = self.n + 1
+        K = self.K
+        tays = [self._modes[m].taylor if m in self._modes else None for m in MODES]
+        tmax = max([t.shape[0] for t in tays if t is not None] + [1])
+        stacks = np.zeros((3, K + 1, n1, n1))
+        taylors = np.zeros((3, tmax, n1, n1))
+        ntay = np.zeros(3, dtype=np.int64)
+        augs = np.zeros((3, n1, n1))
+        Ms = np.zeros((3, self.n, self.n))
+        bs = np.zeros((3, self.n))
+        for i, m in enumerate(MODES):
+            md = self._modes.get(m)
+            if md is None:
+                continue
+            stacks[i] = md.stack
+            augs[i] = md.aug
+            Ms[i] = md.M
+            bs[i] = md.b
+            if tays[i] is not None:
+                taylors[i, :tays[i].shape[0]] = tays[i]
+                ntay[i] = tays[i].shape[0]
+        # writable contiguous copies (numba compiles a separate version for read-only
+        # arrays, and the system's arrays are frozen)
+        self._CA_w = np.array(self.CA, dtype=float).reshape(-1)
+        self._C_w = np.array(self.system.C, dtype=float).reshape(-1)
+        self._B_w = np.array(self.system.B, dtype=float).reshape(-1)
+        return stacks, taylors, ntay, augs, Ms, bs, self.dt, K
+
+    def _pack_guards(self, section, limit):
+        """The guards of every mode for ``(section, limit)`` as stacked arrays (cached)."""
+        key = _section_key(section, limit)
+        cache = self.__dict__.setdefault("_pack_cache", {})
+        hit = cache.get(key)
+        if hit is not None:
+            return hit
+        n = self.n
+        codes = {"section": 0, "diverged": 1, "relay": 2, "exit_up": 3, "exit_dn": 4}
+        ngmax = 6
+        Gs = np.zeros((3, ngmax, n))
+        ks = np.zeros((3, ngmax))
+        Gds = np.zeros((3, ngmax, n))
+        kds = np.zeros((3, ngmax))
+        kinds = np.zeros((3, ngmax), dtype=np.int64)
+        prios = np.zeros((3, ngmax), dtype=np.int64)
+        poss = np.zeros((3, ngmax), dtype=np.bool_)
+        secs = np.zeros((3, ngmax), dtype=np.bool_)
+        absGs = np.zeros((3, ngmax))
+        ngs = np.zeros(3, dtype=np.int64)
+        for i, m in enumerate(MODES):
+            if m not in self._modes:
+                continue
+            G, k, Gd, kd, kinds_m, prio, pos, _, secmask, absG = self._guards(m, section, limit)
+            g = G.shape[0]
+            ngs[i] = g
+            Gs[i, :g] = G
+            ks[i, :g] = k
+            Gds[i, :g] = Gd
+            kds[i, :g] = kd
+            kinds[i, :g] = [codes[c] for c in kinds_m]
+            prios[i, :g] = prio
+            poss[i, :g] = pos
+            secs[i, :g] = secmask
+            absGs[i, :g] = absG
+        out = (Gs, ks, Gds, kds, kinds, prios, poss, secs, absGs, ngs)
+        if len(cache) > 64:
+            cache.clear()
+        cache[key] = out
+        return out
+
+    def _advance_compiled(self, x, mode, t_end, section, limit, max_events):
+        (n_seg, modes, t0s, t1s, X0, X1, ends, nexts, bad_i, bad_v) = _kernel.advance_compiled(
+            x, mode, t_end, self._pack, self._pack_guards(section, limit), self.can_slide,
+            self._CA_w, self.d * self.CB, self._C_w, self._B_w,
+            self.CB if self.CB != 0 else 1.0,
+            self.max_switches, self.zeno_window_s, max_events)
+        if ends[-1] == _kernel.END_INCONSISTENT:
+            kinds = self._guards(int(modes[-1]), section, limit)[4]
+            raise ValueError(
+                f"mode {int(modes[-1]):+d} is inconsistent with the state: guard "
+                f"{kinds[bad_i]} = {bad_v:.3g} < 0 (use initial_mode(x))")
+        segments = []
+        for i in range(n_seg):
+            end = END_KINDS[ends[i]]
+            nxt = int(nexts[i]) if end in EVENT_KINDS or end == "section" else None
+            segments.append(Segment(int(modes[i]), float(t0s[i]), float(t1s[i]), X0[i],
+                                    X1[i], end, nxt, section if end == "section" else None))
+        return segments
 
     # ------------------------------------------------------------------ basic maps
     def _mode(self, mode) -> _Mode:
@@ -613,6 +733,8 @@ class FilippovFlow:
         mode = int(mode)
         self._mode(mode)
         limit = self._limit(x)
+        if self._pack is not None:
+            return self._advance_compiled(x, mode, t_end, section, limit, max_events)
         segments = []
         t = 0.0
         recent = deque()

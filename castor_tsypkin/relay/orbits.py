@@ -458,6 +458,34 @@ def _mirrored(orbit: PeriodicOrbit) -> PeriodicOrbit:
                    output_mean=-orbit.output_mean, notes=list(orbit.notes))
 
 
+def _canonical(flow, rs, orbit: PeriodicOrbit) -> PeriodicOrbit:
+    """Of an asymmetric orbit and its mirror image, the one with mean output ``>= 0``,
+    on its own section (``y`` rising through half its peak, as :func:`find_periodic_orbit`
+    puts it).
+
+    Which member of the pair an escape reaches depends on the rounding of the kick
+    direction, and an orbit recognised as the mirror of a known one comes as a mirrored
+    copy (section below zero, crossed downwards); this gives one representation.
+    """
+    target = orbit if orbit.output_mean >= 0 else _mirrored(orbit)
+    if target is orbit and orbit.section_level > 0:
+        return orbit
+    level = 0.5 * target.output_max
+    if not level > 0:
+        return target
+    try:
+        first = _run_to_section(flow, target.x_section, _section(rs.C, level, +1),
+                                1.5 * target.period_s, target.segments[0].mode)
+        x, J, segs, it, res = _newton(flow, rs, first[-1].x1, level, False,
+                                      4 * target.period_s, mode=first[-1].mode)
+    except _OrbitFailure:
+        return target
+    out = _build(flow, rs, x, level, False, J, segs, it, res)
+    out.notes = list(orbit.notes)
+    _label_symmetry(out)
+    return out
+
+
 def _known_on_section(flow, known, sec):
     """Where each known orbit (and the mirror of an asymmetric one) crosses ``sec``
     upwards: a list of ``(state, relay mode, orbit)``, the orbit mirrored where it
@@ -683,7 +711,9 @@ def attach_sliding_orbits(lc, settle_periods=2, flow=None, known=None):
     the stable orbit reached along its unstable direction, with the unstable symmetric
     orbit kept as ``unstable_sliding_orbit``.  A failure is recorded in ``lc.notes``,
     and so is an unstable orbit with two or more unstable multipliers, from which the
-    motion can go to different places depending on the perturbation.
+    motion can go to different places depending on the perturbation.  Of a mirror
+    pair of asymmetric orbits (``x`` and ``-x``) the one with mean output ``>= 0`` is
+    reported.
     """
     if lc.valid:
         return lc
@@ -758,9 +788,11 @@ def attach_sliding_orbits(lc, settle_periods=2, flow=None, known=None):
                     f"unstable symmetric one ({orb.frequency_hz:.4g} Hz) and a smaller kick "
                     "did not confirm it: smaller perturbations may settle elsewhere after "
                     "a long transient (simulate to check)")
-        lc.sliding_orbit = other
         if all(other is not k for k in known):
             known.append(other)
+        if not other.symmetric:
+            other = _canonical(flow, rs, other)
+        lc.sliding_orbit = other
     else:
         lc.notes.append("no stable orbit found near the unstable symmetric sliding orbit")
     return lc

@@ -1,0 +1,906 @@
+"""Compiled event kernel of :class:`~castor_tsypkin.relay.filippov.FilippovFlow`.
+
+A line-by-line port of ``FilippovFlow._segment`` (and the helpers it calls:
+the start-point shift, the Taylor terms of a step, the bracketed Newton root, the Padé
+exponential) and of the ``advance`` loop, compiled with numba.  The numpy version stays
+in :mod:`.filippov` as the reference: the tests run both kernels on the same motions and
+compare every event (``tests/test_kernel.py``).  The numerics are the same; only the
+summation order of the small matrix products differs, so event times agree to
+rounding (~1e-15 s), not bit for bit.
+
+Why compiled: a segment of the numpy kernel costs ~150 us, nearly all of it numpy call
+overhead on 5-element vectors; the periodic-orbit search of a paper case runs ~300 of
+them.  Here a segment costs a few microseconds.
+
+Encoding (shared with :mod:`.filippov`)
+----------------------------------------
+mode index ``mi``: 0 for mode +1, 1 for mode -1, 2 for sliding (mode 0).
+guard kinds: 0 section, 1 diverged, 2 relay, 3 exit_up, 4 exit_dn.
+end codes: the index in ``END_KINDS`` (0 switch, 1 enter_sliding, 2 exit_sliding,
+3 section, 4 end, 5 diverged, 6 zeno); -1 means "mode inconsistent with the state" (the
+caller raises the ``ValueError`` of the numpy kernel).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+try:                                    # pragma: no cover - exercised by the import
+    import numba
+    HAVE_NUMBA = True
+except ImportError:                     # pragma: no cover
+    numba = None
+    HAVE_NUMBA = False
+
+__all__ = ["HAVE_NUMBA", "advance_compiled", "phi_compiled", "is_compiled", "END_SWITCH",
+           "END_ENTER", "END_EXIT", "END_SECTION", "END_END", "END_DIVERGED", "END_ZENO",
+           "END_INCONSISTENT"]
+
+END_SWITCH, END_ENTER, END_EXIT, END_SECTION, END_END, END_DIVERGED, END_ZENO = range(7)
+END_INCONSISTENT = -1
+
+_SURFACE_RTOL = 1e-12
+_TAU0_LEVELS = (1e-6, 1e-4, 1e-2)
+_TIE_RTOL = 1e-10
+_EPS4 = 4 * np.finfo(float).eps
+_PADE13 = np.array((64764752532480000.0, 32382376266240000.0, 7771770303897600.0,
+                    1187353796428800.0, 129060195264000.0, 10559470521600.0, 670442572800.0,
+                    33522128640.0, 1323241920.0, 40840800.0, 960960.0, 16380.0, 182.0, 1.0))
+_THETA13 = 5.371920351148152
+
+
+def _njit(fn):
+    if numba is None:                   # pragma: no cover
+        return fn
+    return numba.njit(cache=True, nogil=True)(fn)
+
+
+# ---------------------------------------------------------------- small linear algebra
+@_njit
+def _mm(A, B):
+    n, m = A.shape
+    p = B.shape[1]
+    out = np.zeros((n, p))
+    for i in range(n):
+        for k in range(m):
+            a = A[i, k]
+            if a != 0.0:
+                for j in range(p):
+                    out[i, j] += a * B[k, j]
+    return out
+
+
+@_njit
+def _mm_into(A, B, out):
+    n, m = A.shape
+    p = B.shape[1]
+    for i in range(n):
+        for j in range(p):
+            out[i, j] = 0.0
+        for k in range(m):
+            a = A[i, k]
+            if a != 0.0:
+                for j in range(p):
+                    out[i, j] += a * B[k, j]
+
+
+@_njit
+def _mv(A, x):
+    n, m = A.shape
+    out = np.empty(n)
+    for i in range(n):
+        s = 0.0
+        for k in range(m):
+            s += A[i, k] * x[k]
+        out[i] = s
+    return out
+
+
+@_njit
+def _dot(a, b, n):
+    s = 0.0
+    for i in range(n):
+        s += a[i] * b[i]
+    return s
+
+
+@_njit
+def _maxabs(x, n):
+    m = 0.0
+    for i in range(n):
+        v = abs(x[i])
+        if v > m:
+            m = v
+    return m
+
+
+@_njit
+def _solve(A, B):
+    """``A^-1 B`` by Gaussian elimination with partial pivoting (LAPACK's ``gesv``
+    algorithm; ``A`` is the well-conditioned Padé denominator)."""
+    n = A.shape[0]
+    p = B.shape[1]
+    A = A.copy()
+    X = B.copy()
+    for c in range(n):
+        piv = c
+        big = abs(A[c, c])
+        for r in range(c + 1, n):
+            if abs(A[r, c]) > big:
+                big = abs(A[r, c])
+                piv = r
+        if piv != c:
+            for j in range(n):
+                tmp = A[c, j]
+                A[c, j] = A[piv, j]
+                A[piv, j] = tmp
+            for j in range(p):
+                tmp = X[c, j]
+                X[c, j] = X[piv, j]
+                X[piv, j] = tmp
+        d = A[c, c]
+        for r in range(c + 1, n):
+            f = A[r, c] / d
+            if f != 0.0:
+                for j in range(c + 1, n):
+                    A[r, j] -= f * A[c, j]
+                for j in range(p):
+                    X[r, j] -= f * X[c, j]
+    for c in range(n - 1, -1, -1):
+        d = A[c, c]
+        for j in range(p):
+            s = X[c, j]
+            for q in range(c + 1, n):
+                s -= A[c, q] * X[q, j]
+            X[c, j] = s / d
+    return X
+
+
+@_njit
+def _comb(P, c0, c1, c2, c3):
+    """``c0 I + c1 A^2 + c2 A^4 + c3 A^6`` from the stack ``P``."""
+    n = P.shape[1]
+    out = np.empty((n, n))
+    for i in range(n):
+        for j in range(n):
+            out[i, j] = c0 * P[0, i, j] + c1 * P[1, i, j] + c2 * P[2, i, j] + c3 * P[3, i, j]
+    return out
+
+
+@_njit
+def _expm(M):
+    """Padé(13) with scaling and squaring (the algorithm of ``filippov._expm``)."""
+    n = M.shape[0]
+    nrm = 0.0
+    for j in range(n):
+        s = 0.0
+        for i in range(n):
+            s += abs(M[i, j])
+        if s > nrm:
+            nrm = s
+    R = np.zeros((n, n))
+    if nrm == 0.0:
+        for i in range(n):
+            R[i, i] = 1.0
+        return R
+    sq = 0
+    if nrm > _THETA13:
+        sq = max(0, int(math.ceil(math.log2(nrm / _THETA13))))
+    # powers I, A^2, A^4, A^6 of A = M / 2^sq as one stack
+    A = np.empty((n, n))
+    f = 0.5 ** sq
+    for i in range(n):
+        for j in range(n):
+            A[i, j] = M[i, j] * f
+    P = np.zeros((4, n, n))
+    for i in range(n):
+        P[0, i, i] = 1.0
+    _mm_into(A, A, P[1])
+    _mm_into(P[1], P[1], P[2])
+    _mm_into(P[2], P[1], P[3])
+    b = _PADE13
+    W1 = _comb(P, 0.0, b[9], b[11], b[13])
+    W2 = _comb(P, b[1], b[3], b[5], b[7])
+    U = _mm(A, _mm(P[3], W1) + W2)
+    Z1 = _comb(P, 0.0, b[8], b[10], b[12])
+    Z2 = _comb(P, b[0], b[2], b[4], b[6])
+    V = _mm(P[3], Z1) + Z2
+    R = _solve(V - U, V + U)
+    for _ in range(sq):
+        R = _mm(R, R)
+    return R
+
+
+@_njit
+def _phi(stack, aug, dt, t):
+    """``expm(aug t)`` as in ``_Mode.phi``: direct up to one grid step, beyond it the
+    extended-precision powers of the step times the remainder's exponential."""
+    if t <= dt * (1 + 1e-12):
+        return _expm(aug * t)
+    k = int(t // dt)
+    r = t - k * dt
+    K = stack.shape[0] - 1
+    n1 = aug.shape[0]
+    if k % K:
+        P = stack[k % K].copy()
+    else:
+        P = np.eye(n1)
+    for _ in range(k // K):
+        P = _mm(stack[K], P)
+    if r > 0:
+        return _mm(P, _expm(aug * r))
+    return P
+
+
+def phi_compiled(stack, aug, dt, t):
+    """``expm(aug t)`` of a mode (see ``_Mode.phi``), compiled."""
+    return _phi(stack, aug, float(dt), float(t))
+
+
+if HAVE_NUMBA:
+    phi_compiled = _phi  # noqa: F811  (the dispatcher itself: no wrapper overhead)
+
+
+@_njit
+def _krylov(aug, xa, h, V):
+    """Taylor terms ``(h aug)^j xa / j!`` into ``V`` (60 rows); returns the count, or 0
+    when the terms show transient growth or do not converge (see ``_krylov``)."""
+    n1 = xa.size
+    nt = 18
+    for i in range(n1):
+        V[0, i] = xa[i]
+    Mh = aug * h
+    for j in range(1, nt):
+        for i in range(n1):
+            s = 0.0
+            for k in range(n1):
+                s += Mh[i, k] * V[j - 1, k]
+            V[j, i] = s / j
+    while True:
+        peak = 0.0
+        for j in range(nt):
+            m = _maxabs(V[j], n1)
+            if m > peak:
+                peak = m
+        if (_maxabs(V[nt - 1], n1) <= 1e-18 * peak
+                and _maxabs(V[nt - 2], n1) <= 1e-18 * peak):
+            break
+        if nt >= 60:
+            return 0
+        for i in range(n1):
+            s = 0.0
+            for k in range(n1):
+                s += Mh[i, k] * V[nt - 1, k]
+            V[nt, i] = s / nt
+        nt += 1
+    tot = 0.0
+    for i in range(n1):
+        s = 0.0
+        for j in range(nt):
+            s += V[j, i]
+        if abs(s) > tot:
+            tot = abs(s)
+    if peak > 1e4 * max(tot, 1e-300):
+        return 0
+    return nt
+
+
+@_njit
+def _step_taylor(taylor, ntay, aug, dt, xa, h, V):
+    """Taylor terms of a step of length ``h`` into ``V``; the count (0: none)."""
+    n1 = xa.size
+    if ntay > 0 and abs(h - dt) <= 1e-12 * dt:
+        for j in range(ntay):
+            for i in range(n1):
+                s = 0.0
+                for k in range(n1):
+                    s += taylor[j, i, k] * xa[k]
+                V[j, i] = s
+        return ntay
+    return _krylov(aug, xa, h, V)
+
+
+@_njit
+def _poly_state(V, nt, u, out):
+    n1 = V.shape[1]
+    for i in range(n1):
+        out[i] = V[0, i]
+    w = 1.0
+    for j in range(1, nt):
+        w *= u
+        for i in range(n1):
+            out[i] += w * V[j, i]
+
+
+@_njit
+def _local_state(stack, aug, dt, xa, s, Vtmp, out):
+    n1 = xa.size
+    if s == 0:
+        for i in range(n1):
+            out[i] = xa[i]
+        return
+    if s <= dt * (1 + 1e-12):
+        nt = _krylov(aug, xa, s, Vtmp)
+        if nt > 0:
+            for i in range(n1):
+                acc = 0.0
+                for j in range(nt):
+                    acc += Vtmp[j, i]
+                out[i] = acc
+            return
+    P = _phi(stack, aug, dt, s)
+    for i in range(n1):
+        acc = 0.0
+        for k in range(n1):
+            acc += P[i, k] * xa[k]
+        out[i] = acc
+
+
+# ---------------------------------------------------------------- root of one guard
+@_njit
+def _horner(coef, nc, u):
+    r = 0.0
+    dr = 0.0
+    for i in range(nc):
+        dr = dr * u + r
+        r = r * u + coef[i]
+    return r, dr
+
+
+@_njit
+def _flow_state(u, stack, aug, dt, xa, h, n):
+    P = _phi(stack, aug, dt, u * h)
+    return _mv(P, xa)
+
+
+@_njit
+def _g_gd(u, use_poly, coef, nc, stack, aug, M, bvec, dt, xa, h, c, kc, n):
+    """``(g, dg/du)`` at ``u``: the Taylor polynomial, or the exact flow (fallback)."""
+    if use_poly:
+        return _horner(coef, nc, u)
+    xs = _flow_state(u, stack, aug, dt, xa, h, n)
+    s = 0.0
+    for i in range(n):
+        v = bvec[i]
+        for q in range(n):
+            v += M[i, q] * xs[q]
+        s += c[i] * v
+    return _dot(c, xs, n) + kc, s * h
+
+
+@_njit
+def _gd_gdd(u, use_poly, dcoef, ndc, stack, aug, M, bvec, dt, xa, h, c, kc, n):
+    """``(dg/du, d2g/du2)`` at ``u``."""
+    if use_poly:
+        return _horner(dcoef, ndc, u)
+    xs = _flow_state(u, stack, aug, dt, xa, h, n)
+    v = np.empty(n)
+    for i in range(n):
+        s = bvec[i]
+        for q in range(n):
+            s += M[i, q] * xs[q]
+        v[i] = s
+    s2 = 0.0
+    for i in range(n):
+        s = 0.0
+        for q in range(n):
+            s += M[i, q] * v[q]
+        s2 += c[i] * s
+    return _dot(c, v, n) * h, s2 * h * h
+
+
+@_njit
+def _g_val(u, use_poly, coef, nc, stack, aug, dt, xa, h, c, kc, n):
+    if use_poly:
+        return _horner(coef, nc, u)[0]
+    xs = _flow_state(u, stack, aug, dt, xa, h, n)
+    return _dot(c, xs, n) + kc
+
+
+@_njit
+def _secant_start(lo, hi, f_lo, f_hi):
+    if f_hi != f_lo:
+        u = lo - f_lo * (hi - lo) / (f_hi - f_lo)
+    else:
+        u = 0.5 * (lo + hi)
+    if not (lo < u < hi):
+        u = 0.5 * (lo + hi)
+    return u
+
+
+@_njit
+def _newton_step(it, u, f, df, lo, hi, neg_lo, width, before, xtol):
+    """One step of ``roots.newton_bracketed`` after evaluating ``(f, df)`` at ``u``.
+
+    Returns ``(done, u_next, lo, hi, width)``: ``u_next`` is the root when ``done``.
+    """
+    if f == 0.0:
+        return True, u, lo, hi, width
+    if (f < 0) == neg_lo:
+        lo = u
+    else:
+        hi = u
+    step = -f / df if df != 0.0 else np.inf
+    tol = xtol + _EPS4 * abs(u)
+    if abs(step) <= tol:
+        return True, min(max(u + step, lo), hi), lo, hi, width
+    u_new = u + step
+    if not (lo <= u_new <= hi) or (it % 2 == 1 and hi - lo > 0.5 * width):
+        u_new = 0.5 * (lo + hi)
+    if it % 2 == 1:
+        width = hi - lo
+    if hi - lo <= tol or u_new == before:
+        return True, u_new, lo, hi, width
+    return False, u_new, lo, hi, width
+
+
+@_njit
+def _newton_g(lo, hi, f_lo, f_hi, xtol, use_poly, coef, nc, stack, aug, M, bvec, dt, xa,
+              h, c, kc, n):
+    """Zero of ``g`` in the bracket (``roots.newton_bracketed`` on ``(g, g')``)."""
+    u = _secant_start(lo, hi, f_lo, f_hi)
+    neg_lo = f_lo < 0
+    width = hi - lo
+    before = np.nan
+    for it in range(100):
+        f, df = _g_gd(u, use_poly, coef, nc, stack, aug, M, bvec, dt, xa, h, c, kc, n)
+        done, u_new, lo, hi, width = _newton_step(it, u, f, df, lo, hi, neg_lo, width,
+                                                  before, xtol)
+        if done:
+            return u_new
+        before = u
+        u = u_new
+    return u
+
+
+@_njit
+def _newton_gd(lo, hi, f_lo, f_hi, xtol, use_poly, dcoef, ndc, stack, aug, M, bvec, dt,
+               xa, h, c, kc, n):
+    """Zero of ``g'`` in the bracket (``roots.newton_bracketed`` on ``(g', g'')``)."""
+    u = _secant_start(lo, hi, f_lo, f_hi)
+    neg_lo = f_lo < 0
+    width = hi - lo
+    before = np.nan
+    for it in range(100):
+        f, df = _gd_gdd(u, use_poly, dcoef, ndc, stack, aug, M, bvec, dt, xa, h, c, kc, n)
+        done, u_new, lo, hi, width = _newton_step(it, u, f, df, lo, hi, neg_lo, width,
+                                                  before, xtol)
+        if done:
+            return u_new
+        before = u
+        u = u_new
+    return u
+
+
+@_njit
+def _root(V, nt, stack, aug, M, bvec, dt, xa, h, c, kc, u_lo, crossing, tol, n, out):
+    """First zero of ``c x(s) + kc`` on ``[u_lo h, h]`` (``FilippovFlow._root``).
+
+    Returns ``s`` (``-1.0`` for none) and writes the augmented state there to ``out``.
+    """
+    xtol = 1e-16 * dt / h
+    use_poly = nt > 0
+    coef = np.zeros(max(nt, 1))
+    dcoef = np.zeros(max(nt, 1))
+    nc = nt
+    ndc = max(nt - 1, 0)
+    if use_poly:
+        for j in range(nt):
+            s = 0.0
+            for i in range(n):
+                s += V[j, i] * c[i]
+            coef[nt - 1 - j] = s        # highest power first
+        coef[nt - 1] += kc
+        deg = nt - 1
+        for i in range(nt - 1):
+            dcoef[i] = coef[i] * (deg - i)
+    if crossing:
+        lo = u_lo
+        hi = 1.0
+    else:
+        d_lo = _gd_gdd(u_lo, use_poly, dcoef, ndc, stack, aug, M, bvec, dt, xa, h, c, kc,
+                       n)[0]
+        d_hi = _gd_gdd(1.0, use_poly, dcoef, ndc, stack, aug, M, bvec, dt, xa, h, c, kc,
+                       n)[0]
+        if not (d_lo < 0 < d_hi):
+            return -1.0
+        ue = _newton_gd(u_lo, 1.0, d_lo, d_hi, xtol, use_poly, dcoef, ndc, stack, aug, M,
+                        bvec, dt, xa, h, c, kc, n)
+        ge = _g_val(ue, use_poly, coef, nc, stack, aug, dt, xa, h, c, kc, n)
+        if not (ge < -tol):
+            return -1.0
+        lo = u_lo
+        hi = ue
+    g_lo = _g_val(lo, use_poly, coef, nc, stack, aug, dt, xa, h, c, kc, n)
+    if g_lo < 0:
+        u = lo
+    else:
+        g_hi = _g_val(hi, use_poly, coef, nc, stack, aug, dt, xa, h, c, kc, n)
+        if g_hi >= 0:
+            if not crossing:
+                return -1.0
+            u = hi
+        else:
+            u = _newton_g(lo, hi, g_lo, g_hi, xtol, use_poly, coef, nc, stack, aug, M, bvec,
+                          dt, xa, h, c, kc, n)
+    if use_poly:
+        _poly_state(V, nt, u, out)
+    else:
+        res = _flow_state(u, stack, aug, dt, xa, h, n)
+        for i in range(out.size):
+            out[i] = res[i]
+    return u * h
+
+
+# ---------------------------------------------------------------- one segment
+@_njit
+def _event(mode, kind, can_slide, CA, dCB, x, n):
+    """(end code, next mode) of a guard hit (``FilippovFlow._event``)."""
+    if kind == 0:
+        return END_SECTION, mode
+    if kind == 1:
+        return END_DIVERGED, 0
+    if kind == 3:
+        return END_EXIT, 1
+    if kind == 4:
+        return END_EXIT, -1
+    if can_slide and abs(_dot(CA, x, n)) < dCB:
+        return END_ENTER, 0
+    return END_SWITCH, -mode
+
+
+@_njit
+def _segment(mode, mi, x, t_start, t_end, stacks, taylors, ntay, augs, Ms, bs, dt, K,
+             Gs, ks, Gds, kds, kinds, prios, poss, secs, absGs, ngs, can_slide, CA, dCB, n,
+             x_out):
+    """One segment; returns (t1, end, next_mode, bad_guard, bad_value); ``x_out`` <- x1."""
+    n1 = n + 1
+    stack = stacks[mi]
+    taylor = taylors[mi]
+    nty = ntay[mi]
+    aug = augs[mi]
+    M = Ms[mi]
+    bvec = bs[mi]
+    ng = ngs[mi]
+    G = Gs[mi]
+    k = ks[mi]
+    Gd = Gds[mi]
+    kd = kds[mi]
+    kind = kinds[mi]
+    prio = prios[mi]
+    pos = poss[mi]
+    sec = secs[mi]
+    absG = absGs[mi]
+    xmax = _maxabs(x, n)
+    scale = np.empty(ng)
+    G0 = np.empty(ng)
+    finite = True
+    for i in range(n):
+        if not np.isfinite(x[i]):
+            finite = False
+    for i in range(ng):
+        scale[i] = absG[i] * xmax + abs(k[i])
+        G0[i] = _dot(G[i], x, n) + k[i]
+    div_bad = False
+    for i in range(ng):
+        if kind[i] == 1 and G0[i] < 0:
+            div_bad = True
+    if div_bad or not finite:
+        for i in range(n):
+            x_out[i] = x[i]
+        return t_start, END_DIVERGED, 0, -1, 0.0
+    # ---- start points: guards on their surface at the start
+    rem = t_end - t_start
+    h0 = min(dt, rem)
+    st_has = np.zeros(ng, dtype=np.bool_)
+    st_tau = np.zeros(ng)
+    st_x = np.zeros((ng, n))
+    st_g = np.zeros(ng)
+    st_d = np.zeros(ng)
+    on = np.zeros(ng, dtype=np.bool_)
+    any_on = False
+    for i in range(ng):
+        if abs(G0[i]) <= _SURFACE_RTOL * scale[i]:
+            on[i] = True
+            any_on = True
+    xa = np.empty(n1)
+    for i in range(n):
+        xa[i] = x[i]
+    xa[n] = 1.0
+    V0 = np.empty((60, n1))
+    nt0 = -1                      # -1: no first-step terms computed
+    Vtmp = np.empty((60, n1))
+    xs_a = np.empty(n1)
+    if any_on:
+        nt0 = _step_taylor(taylor, nty, aug, dt, xa, h0, V0)
+        for lev_i in range(3):
+            tau0 = _TAU0_LEVELS[lev_i] * dt
+            if nt0 > 0 and tau0 <= h0:
+                _poly_state(V0, nt0, tau0 / h0, xs_a)
+            else:
+                _local_state(stack, aug, dt, xa, tau0, Vtmp, xs_a)
+            xsm = _maxabs(xs_a, n)
+            still = False
+            for i in range(ng):
+                if not on[i]:
+                    continue
+                g = _dot(G[i], xs_a, n) + k[i]
+                sc = absG[i] * xsm + abs(k[i])
+                good = abs(g) > _SURFACE_RTOL * sc
+                if good or lev_i == 2:
+                    st_has[i] = True
+                    st_tau[i] = tau0
+                    for q in range(n):
+                        st_x[i, q] = xs_a[q]
+                    st_g[i] = g
+                    st_d[i] = _dot(Gd[i], xs_a, n) + kd[i]
+                if good:
+                    on[i] = False
+                else:
+                    still = True
+            if not still:
+                break
+    for i in range(ng):
+        if pos[i] and G0[i] < 0 and kind[i] != 1 and not st_has[i]:
+            return t_start, END_INCONSISTENT, 0, i, G0[i]
+    # ---- march over blocks of grid steps
+    tau = 0.0
+    first_block = True
+    Xg = np.empty((K + 2, n1))
+    taus = np.empty(K + 2)
+    Gv = np.empty((K + 2, ng))
+    Dv = np.empty((K + 2, ng))
+    V = np.empty((60, n1))
+    root_x = np.empty(n1)
+    fr_ok = np.zeros(ng, dtype=np.bool_)
+    fr_t = np.zeros(ng)
+    fr_x = np.zeros((ng, n1))
+    while True:
+        left = rem - tau
+        if left <= 0:
+            for i in range(n):
+                x_out[i] = xa[i]
+            return t_start + rem, END_END, 0, -1, 0.0
+        nfull = min(K, int(left / dt))
+        if nfull >= 1:
+            m = nfull + 1
+            for j in range(m):
+                Sj = stack[j]
+                for i in range(n1):
+                    s = 0.0
+                    for q in range(n1):
+                        s += Sj[i, q] * xa[q]
+                    Xg[j, i] = s
+                taus[j] = tau + dt * j
+            if nfull < K and tau + nfull * dt < rem:
+                P = _phi(stack, aug, dt, rem - taus[m - 1])
+                last = _mv(P, Xg[m - 1])
+                for i in range(n1):
+                    Xg[m, i] = last[i]
+                taus[m] = rem
+                m += 1
+        else:
+            m = 2
+            for i in range(n1):
+                Xg[0, i] = xa[i]
+            P = _phi(stack, aug, dt, left)
+            last = _mv(P, xa)
+            for i in range(n1):
+                Xg[1, i] = last[i]
+            taus[0] = tau
+            taus[1] = rem
+        for j in range(m):
+            for i in range(n):
+                if not np.isfinite(Xg[j, i]):
+                    jj = max(j - 1, 0)
+                    for q in range(n):
+                        x_out[q] = Xg[jj, q]
+                    return t_start + taus[jj], END_DIVERGED, 0, -1, 0.0
+        for j in range(m):
+            for i in range(ng):
+                Gv[j, i] = _dot(G[i], Xg[j], n) + k[i]
+                Dv[j, i] = _dot(Gd[i], Xg[j], n) + kd[i]
+        use_left = first_block and any_on
+        if use_left:
+            for i in range(ng):
+                if st_has[i]:
+                    Gv[0, i] = st_g[i]
+                    Dv[0, i] = st_d[i]
+            # the field points out of the mode right away: event at tau0
+            for i in range(ng):
+                if st_has[i] and pos[i] and st_g[i] < 0:
+                    for q in range(n):
+                        x_out[q] = st_x[i, q]
+                    end, nxt = _event(mode, kind[i], can_slide, CA, dCB, st_x[i], n)
+                    return t_start + st_tau[i], end, nxt, -1, 0.0
+        first_block = False
+        for j in range(m - 1):
+            hstep = taus[j + 1] - taus[j]
+            have = False
+            found = False
+            t_min = 0.0
+            for i in range(ng):
+                fr_ok[i] = False
+                Gl = Gv[j, i]
+                Gr = Gv[j + 1, i]
+                Dl = Dv[j, i]
+                Dr = Dv[j + 1, i]
+                cross = (Gl >= 0) and (Gr < 0)
+                dip = (Gl > 0) and (Gr >= 0) and (Dl < 0) and (Dr > 0)
+                if dip:
+                    # a minimum inside the step cannot undercut the lower sample by more
+                    # than h max|g'| (plus the beyond-quadratic part): see filippov
+                    reach = hstep * max(-Dl, Dr) + 1e-3 * scale[i]
+                    dip = min(Gl, Gr) <= reach
+                if sec[i] and cross:
+                    # sections need a crossing beyond round-off (sliding keeps y ~ 0)
+                    cross = max(abs(Gl), abs(Gr)) > _SURFACE_RTOL * scale[i]
+                if not (cross or dip):
+                    continue
+                if not have:
+                    have = True
+                    if (j == 0 and tau == 0.0 and nt0 >= 0
+                            and abs(hstep - min(dt, rem)) <= 1e-15 * dt):
+                        nt = nt0
+                        for a in range(nt0):
+                            for q in range(n1):
+                                V[a, q] = V0[a, q]
+                    else:
+                        nt = _step_taylor(taylor, nty, aug, dt, Xg[j], hstep, V)
+                u_lo = st_tau[i] / hstep if (j == 0 and use_left and st_has[i]) else 0.0
+                tol = _SURFACE_RTOL * scale[i] if kind[i] == 0 else 0.0
+                r = _root(V, nt, stack, aug, M, bvec, dt, Xg[j], hstep, G[i], k[i], u_lo,
+                          cross, tol, n, root_x)
+                if r < 0:
+                    continue
+                t_ev = taus[j] + r
+                fr_ok[i] = True
+                fr_t[i] = t_ev
+                for q in range(n1):
+                    fr_x[i, q] = root_x[q]
+                if not found or t_ev < t_min:
+                    t_min = t_ev
+                found = True
+            if found:
+                # ties within _TIE_RTOL dt of the earliest: the lowest priority number,
+                # then the earlier time, then the first guard (min(ties, key=(prio, t)))
+                sel = -1
+                for i in range(ng):
+                    if fr_ok[i] and fr_t[i] <= t_min + _TIE_RTOL * dt:
+                        if (sel < 0 or prio[i] < prio[sel]
+                                or (prio[i] == prio[sel] and fr_t[i] < fr_t[sel])):
+                            sel = i
+                for q in range(n):
+                    x_out[q] = fr_x[sel, q]
+                end, nxt = _event(mode, kind[sel], can_slide, CA, dCB, fr_x[sel], n)
+                return t_start + fr_t[sel], end, nxt, -1, 0.0
+        for i in range(n1):
+            xa[i] = Xg[m - 1, i]
+        tau = taus[m - 1]
+
+
+# ---------------------------------------------------------------- the advance loop
+@_njit
+def _advance(x0, mode0, t_end, stacks, taylors, ntay, augs, Ms, bs, dt, K, Gs, ks, Gds,
+             kds, kinds, prios, poss, secs, absGs, ngs, can_slide, CA, dCB, C, B, CB,
+             max_switches, zeno_window, max_events):
+    n = x0.size
+    cap = 64
+    modes = np.empty(cap, dtype=np.int64)
+    t0s = np.empty(cap)
+    t1s = np.empty(cap)
+    X0 = np.empty((cap, n))
+    X1 = np.empty((cap, n))
+    ends = np.empty(cap, dtype=np.int64)
+    nexts = np.empty(cap, dtype=np.int64)
+    recent = np.empty(max_switches)
+    x = x0.copy()
+    mode = mode0
+    t = 0.0
+    n_seg = 0
+    n_events = 0
+    x1 = np.empty(n)
+    bad_i = -1
+    bad_v = 0.0
+    while True:
+        mi = 0 if mode == 1 else (1 if mode == -1 else 2)
+        t1, end, nxt, bad_i, bad_v = _segment(
+            mode, mi, x, t, t_end, stacks, taylors, ntay, augs, Ms, bs, dt, K, Gs, ks, Gds,
+            kds, kinds, prios, poss, secs, absGs, ngs, can_slide, CA, dCB, n, x1)
+        if n_seg == cap:
+            cap *= 2
+            modes = _grow_i(modes, cap)
+            nexts = _grow_i(nexts, cap)
+            ends = _grow_i(ends, cap)
+            t0s = _grow_f(t0s, cap)
+            t1s = _grow_f(t1s, cap)
+            X0 = _grow_2(X0, cap)
+            X1 = _grow_2(X1, cap)
+        modes[n_seg] = mode
+        t0s[n_seg] = t
+        t1s[n_seg] = t1
+        for i in range(n):
+            X0[n_seg, i] = x[i]
+            X1[n_seg, i] = x1[i]
+        ends[n_seg] = end
+        nexts[n_seg] = nxt
+        n_seg += 1
+        if end == END_INCONSISTENT or end > END_EXIT:
+            break
+        n_events += 1
+        # Zeno (as the deque of ``advance``): with e_N the N-th event time, stop when
+        # N > max_switches and e_N - e_{N - max_switches + 1} < zeno_window.  A ring
+        # buffer of the last max_switches times: e_N at (N-1) % ms, e_{N-ms+1} at N % ms
+        recent[(n_events - 1) % max_switches] = t1
+        if n_events > max_switches and t1 - recent[n_events % max_switches] < zeno_window:
+            ends[n_seg - 1] = END_ZENO
+            break
+        if max_events >= 0 and n_events >= max_events:
+            break
+        xn = x1.copy()
+        if end == END_ENTER:
+            # put the state exactly on y = 0 along B (sliding moves on the surface)
+            cy = _dot(C, x1, n) / CB
+            for i in range(n):
+                xn[i] = x1[i] - B[i] * cy
+        x = xn
+        mode = nxt
+        t = t1
+    return (n_seg, modes[:n_seg], t0s[:n_seg], t1s[:n_seg], X0[:n_seg], X1[:n_seg],
+            ends[:n_seg], nexts[:n_seg], bad_i, bad_v)
+
+
+@_njit
+def _grow_i(a, cap):
+    out = np.empty(cap, dtype=a.dtype)
+    for i in range(a.size):
+        out[i] = a[i]
+    return out
+
+
+@_njit
+def _grow_f(a, cap):
+    out = np.empty(cap)
+    for i in range(a.size):
+        out[i] = a[i]
+    return out
+
+
+@_njit
+def _grow_2(a, cap):
+    out = np.empty((cap, a.shape[1]))
+    for i in range(a.shape[0]):
+        for j in range(a.shape[1]):
+            out[i, j] = a[i, j]
+    return out
+
+
+def advance_compiled(x0, mode0, t_end, modes_pack, guards_pack, can_slide, CA, dCB, C, B,
+                     CB, max_switches, zeno_window, max_events):
+    """Run the compiled ``advance`` loop; the arrays of the segments it produced."""
+    stacks, taylors, ntay, augs, Ms, bs, dt, K = modes_pack
+    Gs, ks, Gds, kds, kinds, prios, poss, secs, absGs, ngs = guards_pack
+    return _advance(x0, int(mode0), float(t_end), stacks, taylors, ntay, augs, Ms, bs,
+                    float(dt), int(K), Gs, ks, Gds, kds, kinds, prios, poss, secs, absGs,
+                    ngs, bool(can_slide), CA, float(dCB), C, B, float(CB),
+                    int(max_switches), float(zeno_window),
+                    int(max_events) if max_events is not None else -1)
+
+
+def is_compiled() -> bool:
+    """Whether the kernel's machine code is in numba's on-disk cache already.
+
+    The first run after installing compiles it (20-30 s on a 2-core machine); later
+    runs load it (~0.2 s).  Used by the CLI to say so before a long silent pause.
+    """
+    if not HAVE_NUMBA:
+        return True
+    if _advance.signatures:
+        return True
+    try:
+        import os
+
+        return os.path.exists(_advance._cache._cache_file._index_path)
+    except AttributeError:              # pragma: no cover - numba internals changed
+        return True

@@ -1,0 +1,189 @@
+"""The compiled event kernel against the numpy reference kernel (a second method).
+
+``FilippovFlow(kernel="compiled")`` runs a numba port of the numpy kernel
+(``castor_tsypkin.relay._kernel``).  The two implement the same algorithm but are
+separate code: grid, guards, dips, start-point shifts, Newton roots, ties, Zeno and
+divergence.  The numpy one is checked against closed forms and other integrators in
+``test_filippov.py``.  Here every run is done by both, and every segment must agree:
+same modes, ends and next modes, and the same event times and states to rounding.
+
+Tolerance: the kernels differ only in the summation order of small matrix-vector
+products, a few ulp per product; from there the difference grows along the run with the
+sensitivity of the flow.  That sensitivity was measured with the numpy kernel alone:
+perturbing the start of a 3 s paper-case run by 1e-15 (relative, random) moves its event
+times by up to 5.6e-13 s in case 5, but 3.9e-10 s in case 6 and 1.7e-9 s in case 17 (large
+starts with long sliding transients).  The kernels differ by at most 2.4e-10 s (case 13)
+and 6.8e-9 of the largest state: rounding carried by the flow, as large as a 1e-15
+perturbation.  The bounds are 1e-8 s and 1e-6 of the run's largest state.  A missed or
+extra event changes the segment count and the ends, which are compared exactly.
+"""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.linalg import expm
+
+from castor_tsypkin.castor import initial_condition, paper_case
+from castor_tsypkin.castor.cases import case_numbers
+from castor_tsypkin.relay import _kernel
+from castor_tsypkin.relay.filippov import FilippovFlow, Section
+from castor_tsypkin.relay.system import RelaySystem, tf_relay_system
+
+T_TOL_S = 1e-8
+X_RTOL = 1e-6
+
+
+def both(system, **kw):
+    return (FilippovFlow(system, kernel="compiled", **kw),
+            FilippovFlow(system, kernel="numpy", **kw))
+
+
+def assert_same_run(a, b):
+    assert len(a) == len(b), f"{len(a)} segments against {len(b)}"
+    scale = max(max(np.max(np.abs(s.x1)) for s in b), max(np.max(np.abs(s.x0)) for s in b))
+    for i, (p, q) in enumerate(zip(a, b)):
+        assert (p.mode, p.end, p.next_mode) == (q.mode, q.end, q.next_mode), i
+        assert (p.section is None) == (q.section is None), i
+        assert abs(p.t0 - q.t0) <= T_TOL_S and abs(p.t1 - q.t1) <= T_TOL_S, i
+        assert np.max(np.abs(p.x0 - q.x0)) <= X_RTOL * scale, i
+        assert np.max(np.abs(p.x1 - q.x1)) <= X_RTOL * scale, i
+
+
+def test_numba_is_installed_and_used():
+    # numba is a dependency: a silent fall-back to the numpy kernel would be ~20x slower
+    assert _kernel.HAVE_NUMBA
+    assert FilippovFlow(paper_case(5)).kernel == "compiled"
+
+
+@pytest.mark.parametrize("n", case_numbers())
+def test_paper_cases_from_the_paper_start(n):
+    """Every paper case from its section-6 start for 3 s: bang-bang, sliding, sliding
+    exits, divergence (cases 18-21 diverge from the large start)."""
+    rs = paper_case(n).relay_system()
+    fc, fn = both(rs)
+    x0 = initial_condition(n)
+    a = fc.advance(x0, fc.initial_mode(x0), 3.0)
+    b = fn.advance(x0, fn.initial_mode(x0), 3.0)
+    assert_same_run(a, b)
+
+
+@pytest.mark.parametrize("n", [1, 5, 13])
+def test_sections_and_event_caps(n):
+    rs = paper_case(n).relay_system()
+    fc, fn = both(rs)
+    x0 = np.array([1e-3, 0.0, 1e-3, 0.0])
+    for sec in (Section(rs.C, 1e-4, +1), Section(rs.C, -1e-4, -1), Section(rs.C, 0.0, 0)):
+        a = fc.advance(x0, fc.initial_mode(x0), 2.0, section=sec)
+        b = fn.advance(x0, fn.initial_mode(x0), 2.0, section=sec)
+        assert a[-1].end == "section"
+        assert_same_run(a, b)
+    for cap in (1, 3, 17):
+        a = fc.advance(x0, fc.initial_mode(x0), 2.0, max_events=cap)
+        b = fn.advance(x0, fn.initial_mode(x0), 2.0, max_events=cap)
+        assert sum(s.end in ("switch", "enter_sliding", "exit_sliding") for s in a) == cap
+        assert_same_run(a, b)
+
+
+def test_start_on_the_surface_and_in_sliding():
+    rs = paper_case(5).relay_system()
+    fc, fn = both(rs)
+    # on y = 0 with (32) holding: the motion starts sliding
+    x = np.array([1e-3, 0.0, 0.0, 0.0])
+    x_on = x - rs.C * (rs.C @ x) / (rs.C @ rs.C)           # onto y = 0
+    for x0 in (x_on, np.array([0.0, 0.0, 1e-4, 0.0])):
+        m = fn.initial_mode(x0)
+        assert fc.initial_mode(x0) == m
+        assert_same_run(fc.advance(x0, m, 1.0), fn.advance(x0, m, 1.0))
+    assert any(s.mode == 0 for s in fn.advance(x_on, fn.initial_mode(x_on), 1.0))
+
+
+def test_hysteresis_zeno_and_divergence():
+    # relay with hysteresis: a fast bounce between +-eps
+    hy = tf_relay_system([2.0], [0.5, 1.0], relay_height=1.5, hysteresis=0.05)
+    fc, fn = both(hy)
+    assert_same_run(fc.advance([0.0], 1, 5.0), fn.advance([0.0], 1, 5.0))
+    # y'' + y' = -sgn(y): Zeno, stopped by the guard
+    ze = tf_relay_system([1], [1, 1, 0])
+    fc, fn = both(ze, max_switches=50, zeno_window_s=1.0)
+    a, b = fc.advance([1.0, 0.0], 1, 1e3), fn.advance([1.0, 0.0], 1, 1e3)
+    assert a[-1].end == "zeno"
+    assert_same_run(a, b)
+    # an unstable plant leaves the bound
+    un = tf_relay_system([1], [1, -1])
+    fc, fn = both(un)
+    a, b = fc.advance([3.0], 1, 100.0), fn.advance([3.0], 1, 100.0)
+    assert a[-1].end == "diverged"
+    assert_same_run(a, b)
+
+
+def test_double_crossing_inside_one_step():
+    # the dip test: y dips below 0 between two grid points (see test_filippov)
+    d, R, tm = 1.0, 1.0001, 0.5
+    sysm = RelaySystem([[0, 1], [-1, 0]], [0, 1], [-1, 0], relay_height=d)
+    fc, fn = both(sysm, dt=0.2)
+    x0 = np.array([-d + R * np.cos(-tm), -R * np.sin(-tm)])
+    a, b = fc.advance(x0, 1, 3.0), fn.advance(x0, 1, 3.0)
+    assert np.isclose(a[0].t1, tm - np.arccos(d / R), rtol=1e-12, atol=1e-14)
+    assert_same_run(a, b)
+
+
+def test_inconsistent_mode_raises_the_same_error():
+    rs = paper_case(5).relay_system()
+    fc, fn = both(rs)
+    x0 = np.array([0.01, 0.0, 0.0, 0.0])          # y > 0, so mode -1 is wrong
+    msgs = []
+    for f in (fc, fn):
+        with pytest.raises(ValueError, match="inconsistent with the state") as info:
+            f.advance(x0, -1, 1.0)
+        msgs.append(str(info.value))
+    assert msgs[0] == msgs[1]
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_random_loops(seed):
+    """Random transfer functions: 2-4 poles (some unstable), zeros, either gain sign."""
+    rng = np.random.default_rng(100 + seed)
+    npole = int(rng.integers(2, 5))
+    poles = []
+    while len(poles) < npole:
+        if npole - len(poles) >= 2 and rng.random() < 0.6:
+            wn, z = 10 ** rng.uniform(0, 1.5), rng.uniform(-0.05, 0.4)
+            poles += [complex(-z * wn, wn * np.sqrt(1 - z * z)),
+                      complex(-z * wn, -wn * np.sqrt(1 - z * z))]
+        else:
+            poles.append(-10 ** rng.uniform(-0.5, 1.5))
+    den = np.real(np.poly(poles))
+    nz = int(rng.integers(0, npole))
+    num = np.real(np.poly(-10 ** rng.uniform(-0.5, 1.5, nz))) * rng.choice([-1, 1]) \
+        * 10 ** rng.uniform(0, 2)
+    eps = 0.0 if rng.random() < 0.6 else 0.02
+    rs = tf_relay_system(num, den, hysteresis=eps)
+    fc, fn = both(rs)
+    x0 = rng.normal(size=rs.n_states) * 0.1
+    m = fn.initial_mode(x0)
+    assert_same_run(fc.advance(x0, m, 4.0, max_events=400),
+                    fn.advance(x0, m, 4.0, max_events=400))
+
+
+def test_compiled_exponential_against_scipy():
+    rs = paper_case(1).relay_system()          # Jordan block at 0: defective A
+    f = FilippovFlow(rs)
+    for mode in (1, -1, 0):
+        md = f._modes[mode]
+        for t in (0.3 * f.dt, f.dt, 7.5 * f.dt, 40.25 * f.dt):
+            ref = expm(md.aug * t)
+            got = _kernel.phi_compiled(md.stack, md.aug, f.dt, t)
+            # Pade(13) and the long-double step powers: ~1e-14 relative (scipy's own
+            # error on this non-normal matrix is of the same order)
+            assert np.allclose(got, ref, rtol=1e-11, atol=1e-12 * np.max(np.abs(ref)))
+
+
+def test_kernel_option_is_checked(monkeypatch):
+    rs = paper_case(5).relay_system()
+    with pytest.raises(ValueError, match="kernel"):
+        FilippovFlow(rs, kernel="fortran")
+    monkeypatch.setenv("CASTOR_TSYPKIN_KERNEL", "numpy")
+    assert FilippovFlow(rs).kernel == "numpy"
+    monkeypatch.setenv("CASTOR_TSYPKIN_KERNEL", "gpu")
+    with pytest.raises(ValueError, match="CASTOR_TSYPKIN_KERNEL"):
+        FilippovFlow(rs)
