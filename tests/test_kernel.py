@@ -187,3 +187,30 @@ def test_kernel_option_is_checked(monkeypatch):
     monkeypatch.setenv("CASTOR_TSYPKIN_KERNEL", "gpu")
     with pytest.raises(ValueError, match="CASTOR_TSYPKIN_KERNEL"):
         FilippovFlow(rs)
+
+
+@pytest.mark.parametrize("n", [1, 3, 5, 13])
+def test_orbit_statistics_compiled_against_numpy(n):
+    """Extremes (sampled, then refined by Newton on the exact flow) and exact means of
+    every Filippov orbit of the case, by the compiled port and the numpy loops.  Both
+    refine the same stationary points to rounding; measured agreement 2.9e-12 of the
+    orbit's size, bound 1e-9."""
+    from castor_tsypkin.analysis import predict
+    from castor_tsypkin.relay.orbits import orbit_statistics
+
+    orbits = [o for lc in predict(paper_case(n)).limit_cycles
+              for o in (lc.sliding_orbit, lc.unstable_sliding_orbit) if o is not None]
+    assert orbits
+    for orb in orbits:
+        rs = orb.system
+        fc, fn = both(rs)
+        a = orbit_statistics(fc, rs, orb.segments)
+        b = orbit_statistics(fn, rs, orb.segments)
+        size = float(np.max(np.abs(b["state_max"])))
+        ysize = max(abs(b["output_max"]), abs(b["output_min"]))
+        assert a["period_s"] == b["period_s"]
+        assert a["sliding_percent"] == b["sliding_percent"]
+        for key in ("state_max", "state_min", "state_mean"):
+            assert np.max(np.abs(a[key] - b[key])) <= 1e-9 * size, key
+        for key in ("output_max", "output_min", "output_mean"):
+            assert abs(a[key] - b[key]) <= 1e-9 * ysize, key

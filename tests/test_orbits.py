@@ -67,6 +67,29 @@ def test_symmetric_and_asymmetric_orbits_where_the_paper_cases_need_them(wobble)
         assert np.max(uso.multipliers) > 1 > np.max(so.multipliers)
 
 
+@pytest.mark.parametrize("n", [3, 5, 12])
+def test_the_reported_member_of_a_mirror_pair(n, wobble):
+    """Of the mirror pair x, -x the member with mean y >= 0 is reported, on a section
+    above zero.  Canonicalising its mirror image must give it back: the symmetry is an
+    independent identity (x -> -x maps orbits onto orbits), so the section point agrees
+    to the orbit's Newton residual and the statistics are those of the mirror."""
+    from castor_tsypkin.relay.orbits import _canonical, _mirrored
+
+    so = wobble[n].sliding_orbit
+    assert so.output_mean > 0 and so.section_level > 0
+    mirror = _mirrored(so)
+    assert mirror.output_mean < 0 and mirror.section_level < 0
+    back = _canonical(FilippovFlow(so.system), so.system, mirror)
+    assert back.section_level == pytest.approx(so.section_level, rel=1e-12)
+    # both start where y rises through half its peak: the same point, to the 1e-12
+    # Newton tolerance times the conditioning of the section crossing
+    assert np.max(np.abs(back.x_section - so.x_section)) < 1e-9 * np.max(np.abs(so.x_section))
+    assert back.period_s == so.period_s and back.output_mean == so.output_mean
+    assert np.array_equal(back.multipliers, so.multipliers)
+    assert back.segments[0].t0 == 0 and back.segments[-1].end == "section"
+    assert back.segments[-1].t1 == pytest.approx(so.period_s, rel=1e-9)
+
+
 @pytest.mark.parametrize("n", [1, 5])
 def test_multipliers_match_finite_differences(n, wobble):
     """Eigenvalues of a central-difference Jacobian of the full-period map on the

@@ -33,7 +33,8 @@ except ImportError:                     # pragma: no cover
     numba = None
     HAVE_NUMBA = False
 
-__all__ = ["HAVE_NUMBA", "advance_compiled", "phi_compiled", "is_compiled", "END_SWITCH",
+__all__ = ["HAVE_NUMBA", "advance_compiled", "phi_compiled", "stats_compiled", "is_compiled",
+           "END_SWITCH",
            "END_ENTER", "END_EXIT", "END_SECTION", "END_END", "END_DIVERGED", "END_ZENO",
            "END_INCONSISTENT"]
 
@@ -904,3 +905,140 @@ def is_compiled() -> bool:
         return os.path.exists(_advance._cache._cache_file._index_path)
     except AttributeError:              # pragma: no cover - numba internals changed
         return True
+
+
+# ---------------------------------------------------------------- orbit statistics
+@_njit
+def _samples(stack, aug, dt, x0, tau, rho, n):
+    """The states at ``m + 1`` equally spaced points of a segment (as
+    ``orbits.orbit_statistics``: ``m = max(8, ceil(tau rho / 0.1))``), augmented."""
+    m = max(8, int(math.ceil(tau * rho / 0.1)))
+    h = tau / m
+    P = _phi(stack, aug, dt, h)
+    n1 = n + 1
+    X = np.empty((m + 1, n1))
+    for i in range(n):
+        X[0, i] = x0[i]
+    X[0, n] = 1.0
+    for k in range(1, m + 1):
+        for i in range(n1):
+            s = 0.0
+            for q in range(n1):
+                s += P[i, q] * X[k - 1, q]
+            X[k, i] = s
+    return X, h
+
+
+@_njit
+def _stats(mis, taus, x0s, stacks, augs, Ms, bs, dt, rows, rho):
+    """Extremes of every row of ``rows`` (the states, then ``y``) and the time integral
+    of the state over a chain of segments; the port of ``orbits.orbit_statistics``.
+
+    Returns ``(best_max, best_min, integral)``.
+    """
+    nseg = mis.size
+    n = x0s.shape[1]
+    nr = rows.shape[0]
+    n1 = n + 1
+    best_max = np.full(nr, -np.inf)
+    best_min = np.full(nr, np.inf)
+    arg_max = np.full((nr, 2), -1, dtype=np.int64)
+    arg_min = np.full((nr, 2), -1, dtype=np.int64)
+    integral = np.zeros(n)
+    for si in range(nseg):
+        tau = taus[si]
+        if tau <= 0:
+            continue
+        mi = mis[si]
+        X, h = _samples(stacks[mi], augs[mi], dt, x0s[si], tau, rho, n)
+        m1 = X.shape[0]
+        for j in range(nr):
+            kmax = 0
+            kmin = 0
+            vmax = -np.inf
+            vmin = np.inf
+            for k in range(m1):
+                v = _dot(rows[j], X[k], n)
+                if v > vmax:
+                    vmax = v
+                    kmax = k
+                if v < vmin:
+                    vmin = v
+                    kmin = k
+            if vmax > best_max[j]:
+                best_max[j] = vmax
+                arg_max[j, 0] = si
+                arg_max[j, 1] = kmax
+            if vmin < best_min[j]:
+                best_min[j] = vmin
+                arg_min[j, 0] = si
+                arg_min[j, 1] = kmin
+        # exact time integral: one exponential of [[M_aug, I], [0, 0]] tau
+        nz = 2 * n1
+        Z = np.zeros((nz, nz))
+        aug = augs[mi]
+        for i in range(n1):
+            for q in range(n1):
+                Z[i, q] = aug[i, q] * tau
+            Z[i, n1 + i] = tau
+        Ez = _expm(Z)
+        for i in range(n):
+            s = 0.0
+            for q in range(n):
+                s += Ez[i, n1 + q] * x0s[si, q]
+            s += Ez[i, n1 + n]
+            integral[i] += s
+    # refine the global extremes where they are interior stationary points
+    V = np.empty((60, n1))
+    xs = np.empty(n1)
+    drow = np.empty(n)
+    for j in range(nr):
+        for which in range(2):
+            si = arg_max[j, 0] if which == 0 else arg_min[j, 0]
+            k = arg_max[j, 1] if which == 0 else arg_min[j, 1]
+            if si < 0:
+                continue
+            mi = mis[si]
+            M = Ms[mi]
+            bvec = bs[mi]
+            X, h = _samples(stacks[mi], augs[mi], dt, x0s[si], taus[si], rho, n)
+            for q in range(n):
+                s = 0.0
+                for i in range(n):
+                    s += rows[j, i] * M[i, q]
+                drow[q] = s
+            dconst = _dot(rows[j], bvec, n)
+            m = X.shape[0] - 1
+            for a in (k - 1, k):
+                if not (0 <= a < m):
+                    continue
+                d0 = _dot(drow, X[a], n) + dconst
+                d1 = _dot(drow, X[a + 1], n) + dconst
+                if d0 == 0 or d1 == 0 or (d0 > 0) == (d1 > 0):
+                    continue
+                # the root of the derivative in the step, written as a guard that goes
+                # from >= 0 to < 0
+                flip = 1.0 if d0 > 0 else -1.0
+                c = flip * drow
+                nt = _krylov(augs[mi], X[a], h, V)
+                r = _root(V, nt, stacks[mi], augs[mi], M, bvec, dt, X[a], h, c,
+                          flip * dconst, 0.0, True, 0.0, n, xs)
+                if r < 0:
+                    continue
+                v = _dot(rows[j], xs, n)
+                if which == 0:
+                    if v > best_max[j]:
+                        best_max[j] = v
+                else:
+                    if v < best_min[j]:
+                        best_min[j] = v
+    return best_max, best_min, integral
+
+
+def stats_compiled(mode_idx, taus, x0s, modes_pack, rows, rho):
+    """``_stats`` on packed mode data (see ``FilippovFlow._pack_modes``)."""
+    stacks, _, _, augs, Ms, bs, dt, _ = modes_pack
+    return _stats(np.ascontiguousarray(mode_idx, dtype=np.int64),
+                  np.ascontiguousarray(taus, dtype=float),
+                  np.ascontiguousarray(x0s, dtype=float), stacks, augs, Ms, bs, float(dt),
+                  np.ascontiguousarray(rows, dtype=float), float(rho))

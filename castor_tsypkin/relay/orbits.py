@@ -267,6 +267,10 @@ def _mode_matrices(flow, mode, n):
     return M, b
 
 
+#: mode -> index in the compiled kernel's packed arrays
+_MODE_INDEX = {1: 0, -1: 1, 0: 2}
+
+
 def orbit_statistics(flow, rs: RelaySystem, segments):
     """Period, sliding share, exact extremes and exact time averages over ``segments``.
 
@@ -284,6 +288,20 @@ def orbit_statistics(flow, rs: RelaySystem, segments):
     T = sum(s.t1 - s.t0 for s in segments)
     slide = sum(s.t1 - s.t0 for s in segments if s.mode == 0)
     rows = np.vstack([np.eye(n), rs.C[None, :]])          # states, then y
+    if getattr(flow, "_pack", None) is not None:
+        # the compiled port of the loops below (tested against them)
+        from . import _kernel
+
+        idx = np.array([_MODE_INDEX[s.mode] for s in segments], dtype=np.int64)
+        taus = np.array([s.t1 - s.t0 for s in segments])
+        x0s = np.array([s.x0 for s in segments], dtype=float).reshape(len(segments), n)
+        best_max, best_min, integral = _kernel.stats_compiled(idx, taus, x0s, flow._pack,
+                                                              rows, rho)
+        mean = integral / T
+        return dict(period_s=T, sliding_percent=100.0 * slide / T, state_max=best_max[:n],
+                    state_min=best_min[:n], state_mean=mean,
+                    output_max=float(best_max[n]), output_min=float(best_min[n]),
+                    output_mean=float(rs.C @ mean))
     best_max = np.full(n + 1, -np.inf)
     best_min = np.full(n + 1, np.inf)
     arg_max = [None] * (n + 1)
@@ -458,32 +476,46 @@ def _mirrored(orbit: PeriodicOrbit) -> PeriodicOrbit:
                    output_mean=-orbit.output_mean, notes=list(orbit.notes))
 
 
-def _canonical(flow, rs, orbit: PeriodicOrbit) -> PeriodicOrbit:
+def _canonical(flow, rs: RelaySystem, orbit: PeriodicOrbit) -> PeriodicOrbit:
     """Of an asymmetric orbit and its mirror image, the one with mean output ``>= 0``,
     on its own section (``y`` rising through half its peak, as :func:`find_periodic_orbit`
     puts it).
 
     Which member of the pair an escape reaches depends on the rounding of the kick
     direction, and an orbit recognised as the mirror of a known one comes as a mirrored
-    copy (section below zero, crossed downwards); this gives one representation.
+    copy (section below zero, crossed downwards); this gives one representation.  The
+    mirror ``x -> -x`` maps the orbit onto an orbit exactly, so the period, extremes,
+    mean and multipliers carry over; only the section point and the segments (one
+    period from it) are recomputed.
     """
+    from dataclasses import replace
+
     target = orbit if orbit.output_mean >= 0 else _mirrored(orbit)
     if target is orbit and orbit.section_level > 0:
         return orbit
-    level = 0.5 * target.output_max
-    if not level > 0:
+    T = target.period_s
+    peak = target.output_max
+    if not peak > 0:
         return target
-    try:
-        first = _run_to_section(flow, target.x_section, _section(rs.C, level, +1),
-                                1.5 * target.period_s, target.segments[0].mode)
-        x, J, segs, it, res = _newton(flow, rs, first[-1].x1, level, False,
-                                      4 * target.period_s, mode=first[-1].mode)
-    except _OrbitFailure:
-        return target
-    out = _build(flow, rs, x, level, False, J, segs, it, res)
-    out.notes = list(orbit.notes)
-    _label_symmetry(out)
-    return out
+    # a level that y crosses upwards once per period: half the peak as a rule, but an
+    # orbit with two humps above it (case 19 at 6.79 Hz) needs another
+    for frac in (0.5, 0.7, 0.85, 0.3, 0.95, 0.15):
+        level = frac * peak
+        sec = _section(rs.C, level, +1)
+        try:
+            first = _run_to_section(flow, target.x_section, sec, 1.5 * T,
+                                    target.segments[0].mode)
+            x = first[-1].x1
+            segs = _run_to_section(flow, x, sec, 1.5 * T, first[-1].mode)
+        except _OrbitFailure:
+            continue
+        scale = max(float(np.max(np.abs(x))), 1e-300)
+        res = float(np.max(np.abs(segs[-1].x1 - x))) / scale
+        if abs(segs[-1].t1 - T) <= 1e-6 * T and res <= 1e-8:
+            return replace(target, x_section=np.array(x), section_level=level,
+                           segments=segs, residual=max(res, target.residual),
+                           notes=list(orbit.notes))
+    return target
 
 
 def _known_on_section(flow, known, sec):
