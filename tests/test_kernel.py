@@ -214,3 +214,89 @@ def test_orbit_statistics_compiled_against_numpy(n):
             assert np.max(np.abs(a[key] - b[key])) <= 1e-9 * size, key
         for key in ("output_max", "output_min", "output_mean"):
             assert abs(a[key] - b[key]) <= 1e-9 * ysize, key
+
+
+@pytest.mark.parametrize("n", [1, 5, 13])
+def test_segment_jacobian_compiled_against_numpy(n):
+    """The chain rule through the events (transition matrices, saltation matrices,
+    the section projection, the sliding projection at a sliding start) by both codes;
+    the numpy one is checked against finite differences in test_filippov.py.  Same
+    products in another order: agreement to rounding, bound 1e-10 of the largest entry
+    (the Jacobians reach ~1e3 over a period of these non-normal matrices)."""
+    rs = paper_case(n).relay_system()
+    fc, fn = both(rs)
+    x0 = np.array([1e-3, 0.0, 1e-3, 0.0])
+    x_on = x0 - rs.C * (rs.C @ x0) / (rs.C @ rs.C)
+    runs = [(x0, None, 0.5), (x0, Section(rs.C, 1e-4, +1), 2.0), (x_on, None, 0.3)]
+    for x, sec, T in runs:
+        segs = fn.advance(x, fn.initial_mode(x), T, section=sec)
+        a, b = fc.segment_jacobian(segs), fn.segment_jacobian(segs)
+        assert np.max(np.abs(a - b)) <= 1e-10 * np.max(np.abs(b))
+    assert any(s.mode == 0 for s in fn.advance(x_on, fn.initial_mode(x_on), 0.3))
+
+
+# ------------------------------------------------------------ locus and cycle build
+def _modal_cases():
+    from castor_tsypkin.relay.cycles import system_propagator
+
+    return [n for n in case_numbers()
+            if system_propagator(paper_case(n).relay_system()).modal]
+
+
+@pytest.mark.parametrize("n", _modal_cases())
+def test_cycle_build_compiled_against_numpy(n, monkeypatch):
+    """Start, first sign change and peaks of every cycle in 1-40 Hz: the compiled core
+    against the batched numpy one (which test_cycles.py checks against the serial
+    build with matrix exponentials).  Same formulas, scalar against array order:
+    measured agreement 4e-16 on x0, 5e-14 on the peaks and 1.5e-14 of the half period
+    on the sign change; bounds 1e-12 and 1e-10."""
+    from castor_tsypkin.relay import cycles
+    from castor_tsypkin.relay.crossings import limit_cycles
+
+    rs = paper_case(n).relay_system()
+    cr = limit_cycles(rs, (1, 40))
+    runs = {}
+    for kernel in ("compiled", "numpy"):
+        monkeypatch.setenv("CASTOR_TSYPKIN_KERNEL", kernel)
+        runs[kernel] = cycles.build_limit_cycles(rs, cr)
+    for a, b in zip(runs["compiled"], runs["numpy"]):
+        assert np.max(np.abs(a.x0 - b.x0)) <= 1e-12 * np.max(np.abs(b.x0))
+        assert a.simple == b.simple and a.sliding_at_switch == b.sliding_at_switch
+        assert (a.first_sign_change_s is None) == (b.first_sign_change_s is None)
+        if b.first_sign_change_s is not None:
+            assert abs(a.first_sign_change_s - b.first_sign_change_s) <= 1e-10 * b.period_s
+        assert a.amplitude_output == pytest.approx(b.amplitude_output, rel=1e-10)
+        assert np.allclose(a.state_amplitudes, b.state_amplitudes, rtol=1e-10, atol=0)
+        assert (a.multipliers is None) == (b.multipliers is None)
+        if b.multipliers is not None:
+            assert np.allclose(a.multipliers, b.multipliers, rtol=1e-9, atol=1e-12)
+        wa, wb = a.waveforms(401), b.waveforms(401)
+        # exact modal flow, both: 1.5e-14 of each state's size measured
+        assert np.all(np.abs(wa.x - wb.x) <= 1e-11 * np.max(np.abs(wb.x), axis=0))
+
+
+@pytest.mark.parametrize("n", [2, 5, 13, 19])
+def test_locus_and_crossings_compiled_against_numpy(n, monkeypatch):
+    """The exact locus on a grid and its refined crossings of the negative real axis.
+    The crossings are refined to 1e-13 relative by both; the bound 1e-11 allows the
+    last Newton step to differ by rounding."""
+    from castor_tsypkin.relay.crossings import limit_cycles
+    from castor_tsypkin.relay.locus import exact_locus
+
+    rs = paper_case(n).relay_system()
+    w = np.geomspace(2 * np.pi, 2 * np.pi * 40, 997)
+    out = {}
+    for kernel in ("compiled", "numpy"):
+        monkeypatch.setenv("CASTOR_TSYPKIN_KERNEL", kernel)
+        out[kernel] = (exact_locus(rs, w)[0], limit_cycles(rs, (1, 40)))
+    Fa, ca = out["compiled"]
+    Fb, cb = out["numpy"]
+    fin = np.isfinite(Fb)
+    assert np.array_equal(fin, np.isfinite(Fa))
+    assert np.max(np.abs(Fa[fin] - Fb[fin]) / np.abs(Fb[fin])) < 1e-12
+    assert len(ca) == len(cb) and len(cb) > 0
+    for a, b in zip(ca, cb):
+        assert a.omega == pytest.approx(b.omega, rel=1e-11)
+        assert a.re_F == pytest.approx(b.re_F, rel=1e-9)
+        assert a.slope == pytest.approx(b.slope, rel=1e-9)
+        assert a.tsypkin_stable == b.tsypkin_stable

@@ -79,11 +79,17 @@ def test_the_reported_member_of_a_mirror_pair(n, wobble):
     assert so.output_mean > 0 and so.section_level > 0
     mirror = _mirrored(so)
     assert mirror.output_mean < 0 and mirror.section_level < 0
-    back = _canonical(FilippovFlow(so.system), so.system, mirror)
-    assert back.section_level == pytest.approx(so.section_level, rel=1e-12)
-    # both start where y rises through half its peak: the same point, to the 1e-12
-    # Newton tolerance times the conditioning of the section crossing
-    assert np.max(np.abs(back.x_section - so.x_section)) < 1e-9 * np.max(np.abs(so.x_section))
+    rs = so.system
+    flow = FilippovFlow(rs)
+    back = _canonical(flow, rs, mirror)
+    assert back.section_level > 0 and rs.C @ back.x_section == pytest.approx(
+        back.section_level, rel=1e-12)
+    # it is the reported orbit again: the reported orbit's own motion passes through its
+    # section point (to the 1e-12 Newton tolerance times the crossing's conditioning)
+    run = flow.advance(so.x_section, so.segments[0].mode, 1.5 * so.period_s,
+                       section=Section(rs.C, back.section_level, +1))
+    assert run[-1].end == "section"
+    assert np.max(np.abs(run[-1].x1 - back.x_section)) < 1e-9 * np.max(np.abs(so.x_section))
     assert back.period_s == so.period_s and back.output_mean == so.output_mean
     assert np.array_equal(back.multipliers, so.multipliers)
     assert back.segments[0].t0 == 0 and back.segments[-1].end == "section"

@@ -33,7 +33,7 @@ except ImportError:                     # pragma: no cover
     numba = None
     HAVE_NUMBA = False
 
-__all__ = ["HAVE_NUMBA", "advance_compiled", "phi_compiled", "stats_compiled", "is_compiled",
+__all__ = ["HAVE_NUMBA", "default_kernel", "advance_compiled", "phi_compiled", "stats_compiled", "is_compiled",
            "END_SWITCH",
            "END_ENTER", "END_EXIT", "END_SECTION", "END_END", "END_DIVERGED", "END_ZENO",
            "END_INCONSISTENT"]
@@ -54,7 +54,8 @@ _THETA13 = 5.371920351148152
 def _njit(fn):
     if numba is None:                   # pragma: no cover
         return fn
-    return numba.njit(cache=True, nogil=True)(fn)
+    # error_model='numpy': a division by zero gives inf/nan as in numpy (no exception)
+    return numba.njit(cache=True, nogil=True, error_model="numpy")(fn)
 
 
 # ---------------------------------------------------------------- small linear algebra
@@ -889,6 +890,24 @@ def advance_compiled(x0, mode0, t_end, modes_pack, guards_pack, can_slide, CA, d
                     int(max_events) if max_events is not None else -1)
 
 
+def default_kernel(kernel=None) -> str:
+    """``"compiled"`` or ``"numpy"``: ``kernel`` (``"auto"``, ``"compiled"``,
+    ``"numpy"``), by default the environment variable ``CASTOR_TSYPKIN_KERNEL``, else
+    ``"auto"``; ``"auto"`` is the compiled kernels when numba imports."""
+    import os
+
+    if kernel is None:
+        kernel = os.environ.get("CASTOR_TSYPKIN_KERNEL", "auto")
+    if kernel not in ("auto", "compiled", "numpy"):
+        raise ValueError(f"kernel (or CASTOR_TSYPKIN_KERNEL) must be 'auto', 'compiled' or "
+                         f"'numpy', got {kernel!r}")
+    if kernel == "compiled" and not HAVE_NUMBA:
+        raise ValueError("kernel='compiled' needs numba, which is not installed")
+    if kernel == "auto":
+        return "compiled" if HAVE_NUMBA else "numpy"
+    return kernel
+
+
 def is_compiled() -> bool:
     """Whether the kernel's machine code is in numba's on-disk cache already.
 
@@ -1042,3 +1061,107 @@ def stats_compiled(mode_idx, taus, x0s, modes_pack, rows, rho):
                   np.ascontiguousarray(taus, dtype=float),
                   np.ascontiguousarray(x0s, dtype=float), stacks, augs, Ms, bs, float(dt),
                   np.ascontiguousarray(rows, dtype=float), float(rho))
+
+
+# ---------------------------------------------------------------- Jacobian, peak of y
+@_njit
+def _field(M, bvec, x, n):
+    out = np.empty(n)
+    for i in range(n):
+        s = bvec[i]
+        for q in range(n):
+            s += M[i, q] * x[q]
+        out[i] = s
+    return out
+
+
+@_njit
+def _seg_jacobian(mis, taus, x1s, ends, nmis, normal, start_sliding, Pproj, Ms, bs, stacks,
+                  augs, dt, C, CA):
+    """``d x_end / d x0`` of a chain of segments (``FilippovFlow.segment_jacobian``).
+
+    ``ends`` are end codes, ``nmis`` the mode indices after each event.  Returns
+    ``(J, status)``: status 0, or 1 when the motion is tangent to an event surface
+    (index of the segment in ``J[0, 0]`` is not used; the caller raises).
+    """
+    n = x1s.shape[1]
+    nseg = mis.size
+    J = np.zeros((n, n))
+    if start_sliding:
+        for i in range(n):
+            for q in range(n):
+                J[i, q] = Pproj[i, q]
+    else:
+        for i in range(n):
+            J[i, i] = 1.0
+    for si in range(nseg):
+        mi = mis[si]
+        Phi = _phi(stacks[mi], augs[mi], dt, taus[si])
+        Jn = np.zeros((n, n))
+        for i in range(n):
+            for k in range(n):
+                a = Phi[i, k]
+                if a != 0.0:
+                    for q in range(n):
+                        Jn[i, q] += a * J[k, q]
+        J = Jn
+        e = ends[si]
+        x = x1s[si]
+        if e == END_SWITCH or e == END_ENTER or e == END_EXIT:
+            fb = _field(Ms[mi], bs[mi], x, n)
+            fa = _field(Ms[nmis[si]], bs[nmis[si]], x, n)
+            grad = C if e != END_EXIT else CA
+            den = _dot(grad, fb, n)
+            if den == 0:
+                return J, 1
+            # S = I + (fa - fb) grad^T / den;  J <- S J = J + (fa - fb) (grad^T J) / den
+            gJ = np.zeros(n)
+            for q in range(n):
+                s = 0.0
+                for k in range(n):
+                    s += grad[k] * J[k, q]
+                gJ[q] = s / den
+            for i in range(n):
+                d = fa[i] - fb[i]
+                for q in range(n):
+                    J[i, q] += d * gJ[q]
+        elif e == END_SECTION:
+            f = _field(Ms[mi], bs[mi], x, n)
+            den = _dot(normal, f, n)
+            if den == 0:
+                return J, 1
+            # (I - f n^T / den) J
+            nJ = np.zeros(n)
+            for q in range(n):
+                s = 0.0
+                for k in range(n):
+                    s += normal[k] * J[k, q]
+                nJ[q] = s / den
+            for i in range(n):
+                for q in range(n):
+                    J[i, q] -= f[i] * nJ[q]
+    return J, 0
+
+
+@_njit
+def _peak_y(mis, taus, x0s, stacks, augs, dt, C):
+    """The largest ``y = C x`` at a quarter, half and three quarters of every segment."""
+    n = x0s.shape[1]
+    best = -np.inf
+    xa = np.empty(n + 1)
+    for si in range(mis.size):
+        mi = mis[si]
+        for i in range(n):
+            xa[i] = x0s[si, i]
+        xa[n] = 1.0
+        for f in (0.25, 0.5, 0.75):
+            P = _phi(stacks[mi], augs[mi], dt, f * taus[si])
+            y = 0.0
+            for i in range(n):
+                s = 0.0
+                for q in range(n + 1):
+                    s += P[i, q] * xa[q]
+                y += C[i] * s
+            if y > best:
+                best = y
+    return best

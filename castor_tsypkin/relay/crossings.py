@@ -13,6 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import _kernel
 from .locus import (
     UNDAMPED_RTOL,
     _modal_for,
@@ -266,6 +267,13 @@ def _refine_modal(md, a, b, g_a, g_b, level, max_iter=100):
     omega, re_F, slope : ndarray
         Roots [rad/s], ``Re F`` there and ``d Im F / d omega`` there [s/rad].
     """
+    if _kernel.default_kernel() == "compiled":
+        from ._cycles_kernel import refine_crossings
+
+        return refine_crossings(np.asarray(a, float), np.asarray(b, float),
+                                np.asarray(g_a, float), np.asarray(g_b, float), float(level),
+                                OMEGA_RTOL * 0.1, md.k_lam, md.k_r, md.k_w, int(max_iter))
+
     def evaluate(w):
         return md.sums(w, derivative=True)
 

@@ -42,6 +42,7 @@ import numpy as np
 import scipy.linalg as sla
 from scipy.optimize import brentq
 
+from . import _kernel
 from .crossings import LocusCrossing
 from .roots import newton_bracketed, newton_bracketed_batch
 from .system import RelaySystem
@@ -387,7 +388,13 @@ def exact_waveform(rs: RelaySystem, omega, n_points=401, x0=None):
     first = t < h
     b = -rs.relay_height * rs.B
     prop = system_propagator(rs)
-    if prop.modal:
+    if prop.modal and _kernel.default_kernel() == "compiled":
+        from ._cycles_kernel import modal_waveform
+
+        X = modal_waveform(t, float(h), np.asarray(x0, float),
+                           np.asarray(prop._lam_k, complex), np.asarray(prop._Vinv_k, complex),
+                           np.asarray(prop._VwT, complex), np.asarray(b, float))
+    elif prop.modal:
         # one flow call: the second half period is the mirror image of the first
         X = prop.affine(x0, b, np.where(first, t, t - h))
         X[~first] *= -1.0
@@ -784,44 +791,13 @@ def _phi1(z, ez):
     return out
 
 
-def build_limit_cycles(rs: RelaySystem, crossings) -> list:
-    """:func:`build_limit_cycle` for many crossings of one loop, vectorised.
-
-    For the exact locus on a diagonalisable ``A`` (eigenvector condition below 1e7)
-    every crossing is handled in one pass of array operations in modal coordinates:
-
-    * the start ``x0 = d V diag(tanh(lambda h/2)/lambda) V^-1 B`` (the closed form of
-      ``d (I + e^{Ah})^-1 Gamma(h) B``);
-    * exact samples of every state and of ``y`` on the same grid as the serial build
-      (0.2 rad of the fastest mode per step, at least 64 steps per half period);
-    * the one-switch check, where every interior sign change of ``y`` and every dip of
-      ``y`` between samples is located by safeguarded Newton on the exact modal
-      expression (the same candidates as the serial :func:`_dips`);
-    * the peak ``|x_i|`` and ``|y|``, refined at every interior stationary point whose
-      neighbouring samples can beat the sampled maximum (as :func:`_extreme_abs`);
-    * ``W = (I - v C/(C v)) e^{Ah}`` and its eigenvalues for the valid cycles.
-
-    The result equals the serial build to rounding (tested for every paper case).
-    Other loops (defective ``A``, a truncated locus) use the serial build per crossing.
-
-    Returns
-    -------
-    list of LimitCycle
-        In the order of ``crossings``; the state amplitudes are already computed.
-    """
-    crossings = list(crossings)
-    if not crossings:
-        return []
-    prop = system_propagator(rs)
-    if not prop.modal or any(c.harmonics != "exact" for c in crossings):
-        return [build_limit_cycle(rs, c) for c in crossings]
+def _build_core_numpy(rs, lam, V, Vinv, omega, h):
+    """``(x0, first_change, best)`` of :func:`build_limit_cycles` in batched numpy (the
+    reference of the compiled ``_cycles_kernel.build_core``)."""
     n = rs.n_states
     d = rs.relay_height
     eps = rs.hysteresis
-    lam, V, Vinv = prop.lam, prop.V, prop.Vinv
-    omega = np.array([c.omega for c in crossings])
     m = omega.size
-    h = np.pi / omega
     cB = Vinv @ rs.B.astype(complex)
     zq = np.multiply.outer(h / 2, lam)
     with np.errstate(all="ignore"):
@@ -939,6 +915,57 @@ def build_limit_cycles(rs: RelaySystem, crossings) -> list:
                             ftol=1e-15 * dscale[cc, ri])
         v = np.abs(y_of(ts_, None, ri, cc)[0])
         np.maximum.at(best, (cc, ri), v)
+    return x0, first_change, best
+
+
+def build_limit_cycles(rs: RelaySystem, crossings) -> list:
+    """:func:`build_limit_cycle` for many crossings of one loop, vectorised.
+
+    For the exact locus on a diagonalisable ``A`` (eigenvector condition below 1e7)
+    every crossing is handled in one pass of array operations in modal coordinates:
+
+    * the start ``x0 = d V diag(tanh(lambda h/2)/lambda) V^-1 B`` (the closed form of
+      ``d (I + e^{Ah})^-1 Gamma(h) B``);
+    * exact samples of every state and of ``y`` on the same grid as the serial build
+      (0.2 rad of the fastest mode per step, at least 64 steps per half period);
+    * the one-switch check, where every interior sign change of ``y`` and every dip of
+      ``y`` between samples is located by safeguarded Newton on the exact modal
+      expression (the same candidates as the serial :func:`_dips`);
+    * the peak ``|x_i|`` and ``|y|``, refined at every interior stationary point whose
+      neighbouring samples can beat the sampled maximum (as :func:`_extreme_abs`);
+    * ``W = (I - v C/(C v)) e^{Ah}`` and its eigenvalues for the valid cycles.
+
+    The result equals the serial build to rounding (tested for every paper case).
+    Other loops (defective ``A``, a truncated locus) use the serial build per crossing.
+
+    Returns
+    -------
+    list of LimitCycle
+        In the order of ``crossings``; the state amplitudes are already computed.
+    """
+    crossings = list(crossings)
+    if not crossings:
+        return []
+    prop = system_propagator(rs)
+    if not prop.modal or any(c.harmonics != "exact" for c in crossings):
+        return [build_limit_cycle(rs, c) for c in crossings]
+    n = rs.n_states
+    d = rs.relay_height
+    eps = rs.hysteresis
+    lam, V, Vinv = prop.lam, prop.V, prop.Vinv
+    omega = np.array([c.omega for c in crossings])
+    m = omega.size
+    h = np.pi / omega
+    if _kernel.default_kernel() == "compiled":
+        from ._cycles_kernel import build_core
+
+        rho = float(np.max(np.abs(rs.eigenvalues)))
+        x0, first_change, best = build_core(
+            omega, np.asarray(lam, complex), np.asarray(V, complex),
+            np.asarray(Vinv, complex), np.asarray(rs.B, float), np.asarray(rs.C, float),
+            float(d), float(eps), rho)
+    else:
+        x0, first_change, best = _build_core_numpy(rs, lam, V, Vinv, omega, h)
     # --- switch conditions and multipliers
     ca_x0 = x0 @ rs.CA
     slope_before = ca_x0 + d * rs.CB

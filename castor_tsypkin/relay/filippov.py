@@ -78,7 +78,6 @@ Guards
 """
 from __future__ import annotations
 
-import os
 from collections import deque
 from dataclasses import dataclass, field
 
@@ -139,6 +138,11 @@ class Section:
     def value(self, x):
         """``normal . x - offset`` (x may be ``(n,)`` or ``(k, n)``)."""
         return np.asarray(x) @ self.normal - self.offset
+
+
+#: mode -> index in the compiled kernel's packed arrays; end kind -> code
+_MODE_INDEX = {1: 0, -1: 1, 0: 2}
+_END_CODES = {kind: i for i, kind in enumerate(END_KINDS)}
 
 
 def _section_key(section, limit):
@@ -396,14 +400,7 @@ class FilippovFlow:
     def __init__(self, system, *, dt=None, block_steps=32, divergence_limit=None,
                  max_switches=200, zeno_window_s=None, kernel=None):
         sysm = as_relay_system(system)
-        if kernel is None:
-            kernel = os.environ.get("CASTOR_TSYPKIN_KERNEL", "auto")
-        if kernel not in ("auto", "compiled", "numpy"):
-            raise ValueError(f"kernel (or CASTOR_TSYPKIN_KERNEL) must be 'auto', 'compiled' or 'numpy', got {kernel!r}")
-        if kernel == "compiled" and not _kernel.HAVE_NUMBA:
-            raise ValueError("kernel='compiled' needs numba, which is not installed")
-        self.kernel = "compiled" if kernel == "auto" and _kernel.HAVE_NUMBA else (
-            "numpy" if kernel == "auto" else kernel)
+        self.kernel = _kernel.default_kernel(kernel)
         self.system = sysm
         A, B, C = sysm.A, sysm.B, sysm.C
         n = sysm.n_states
@@ -531,11 +528,13 @@ class FilippovFlow:
                 f"mode {int(modes[-1]):+d} is inconsistent with the state: guard "
                 f"{kinds[bad_i]} = {bad_v:.3g} < 0 (use initial_mode(x))")
         segments = []
-        for i in range(n_seg):
-            end = END_KINDS[ends[i]]
-            nxt = int(nexts[i]) if end in EVENT_KINDS or end == "section" else None
-            segments.append(Segment(int(modes[i]), float(t0s[i]), float(t1s[i]), X0[i],
-                                    X1[i], end, nxt, section if end == "section" else None))
+        sec_kinds = EVENT_KINDS + ("section",)
+        for i, (m, t0, t1, e, nx) in enumerate(zip(modes.tolist(), t0s.tolist(), t1s.tolist(),
+                                                   ends.tolist(), nexts.tolist())):
+            end = END_KINDS[e]
+            segments.append(Segment(m, t0, t1, X0[i], X1[i], end,
+                                    nx if end in sec_kinds else None,
+                                    section if end == "section" else None))
         return segments
 
     # ------------------------------------------------------------------ basic maps
@@ -1067,6 +1066,28 @@ class FilippovFlow:
             raise ValueError("section_projection: the motion is tangent to the section")
         return np.eye(self.n) - np.outer(f, nrm) / den
 
+    def _segment_jacobian_compiled(self, segments):
+        idx = _MODE_INDEX
+        codes = _END_CODES
+        last = segments[-1]
+        sec = last.section if last.end == "section" else None
+        normal = sec.normal if sec is not None else np.zeros(self.n)
+        mis = np.array([idx[s.mode] for s in segments], dtype=np.int64)
+        nmis = np.array([idx[s.next_mode] if s.next_mode is not None else 0
+                         for s in segments], dtype=np.int64)
+        ends = np.array([codes[s.end] if (s.end != "section" or s.section is not None)
+                         else _kernel.END_END for s in segments], dtype=np.int64)
+        taus = np.array([s.t1 - s.t0 for s in segments])
+        x1s = np.array([s.x1 for s in segments], dtype=float)
+        stacks, _, _, augs, Ms, bs, dt, _ = self._pack
+        J, status = _kernel._seg_jacobian(
+            mis, taus, x1s, ends, nmis, np.array(normal, dtype=float),
+            bool(segments[0].mode == 0), self.P if self.P is not None else np.eye(self.n),
+            Ms, bs, stacks, augs, float(dt), self._C_w, self._CA_w)
+        if status:
+            raise ValueError("segment_jacobian: the motion is tangent to an event surface")
+        return J
+
     def transition_matrix(self, mode, t):
         """``e^{A_m t}`` of ``mode`` (the state part of the augmented exponential)."""
         return self._mode(mode).phi(float(t))[: self.n, : self.n]
@@ -1084,6 +1105,8 @@ class FilippovFlow:
         """
         if not segments:
             return np.eye(self.n)
+        if self._pack is not None:
+            return self._segment_jacobian_compiled(segments)
         J = np.eye(self.n)
         if segments[0].mode == 0:
             J = self.P.copy()

@@ -50,6 +50,7 @@ from functools import lru_cache
 import numpy as np
 import scipy.linalg as sla
 
+from . import _kernel
 from .system import RelaySystem, as_relay_system
 
 __all__ = [
@@ -258,6 +259,16 @@ class _Modal:
             lone = ~real & (self.lam.imag < 0)
             n_pos = int(np.count_nonzero(self.lam.imag > 0))
             self.paired = n_pos == int(np.count_nonzero(lone))
+            # the same terms as flat arrays with weights, for the compiled sums
+            if self.paired:
+                self.k_lam = np.concatenate([self.lam_real, self.lam_pair]).astype(complex)
+                self.k_r = np.concatenate([self.r_real, self.r_pair]).astype(complex)
+                self.k_w = np.concatenate([np.ones(self.lam_real.size),
+                                           np.full(self.lam_pair.size, 2.0)])
+            else:
+                self.k_lam = self.lam.astype(complex)
+                self.k_r = self.r.astype(complex)
+                self.k_w = np.ones(self.lam.size)
 
     def sums(self, omega, derivative=False):
         """``(Re F, Im F[, d Im F / d omega])`` of the exact locus at ``omega`` (rad/s).
@@ -268,6 +279,13 @@ class _Modal:
         ``(h/2) tanhc(z_k) = tanh(z_k)/lambda_k``.  All sums are real.
         """
         w = np.asarray(omega, float)
+        if _kernel.default_kernel() == "compiled":
+            from ._cycles_kernel import locus_sums
+
+            wf = np.ascontiguousarray(w.reshape(-1))
+            re, im, d = locus_sums(wf, self.k_lam, self.k_r, self.k_w, bool(derivative))
+            re, im, d = re.reshape(w.shape), im.reshape(w.shape), d.reshape(w.shape)
+            return (re, im, d) if derivative else (re, im)
         half_h = np.pi / (2.0 * w)
         with np.errstate(all="ignore"):
             if self.paired:

@@ -454,6 +454,18 @@ def _level_from_run(flow, rs, segs, t_from):
     from the exact states at three interior points of each segment.
     """
     ymax = -np.inf
+    if getattr(flow, "_pack", None) is not None:
+        from . import _kernel
+
+        late = [s for s in segs if s.t1 > t_from]
+        if late:
+            stacks, _, _, augs, _, _, dt, _ = flow._pack
+            ymax = _kernel._peak_y(
+                np.array([_MODE_INDEX[s.mode] for s in late], dtype=np.int64),
+                np.array([s.t1 - s.t0 for s in late]),
+                np.array([s.x0 for s in late], dtype=float), stacks, augs, float(dt),
+                flow._C_w)
+        segs = ()
     for s in segs:
         if s.t1 <= t_from:
             continue
