@@ -52,24 +52,33 @@ def _one_line(exc) -> str:
 
 
 #: commands that run the Filippov kernel (orbit search or simulation)
-_KERNEL_COMMANDS = ("predict", "simulate", "paper", "sweep")
+_KERNEL_COMMANDS = ("locus", "predict", "simulate", "paper", "sweep")
 
 
 def _compile_notice(args):
-    """Say so on stderr before the one-time compilation of the event kernel (the first
-    run after installing: 20-30 s without output otherwise)."""
+    """Before the one-time compilation of the numerical kernels (the first run after
+    installing: about 40 s without output otherwise), say so on stderr when it is a
+    terminal; scripts reading stderr get only the command's own output.  ``paper`` and
+    ``sweep`` compile here, before their worker processes are forked, so that the
+    workers do not each compile again."""
     if getattr(args, "command", None) not in _KERNEL_COMMANDS:
         return
     from .relay import _kernel
 
-    if not _kernel.is_compiled():
-        print(f"{PROG}: compiling the event kernel (first run after installing, about "
-              "30 s; cached afterwards)", file=sys.stderr, flush=True)
-        # compile here, once, before any worker processes are forked
-        from .relay.filippov import FilippovFlow
-        from .relay.system import tf_relay_system
+    if _kernel.is_compiled():
+        return
+    if sys.stderr.isatty():
+        print(f"{PROG}: compiling the numerical kernels (first run after installing, about "
+              "40 s; cached afterwards)", file=sys.stderr, flush=True)
+    if args.command in ("paper", "sweep"):
+        # every kernel: a prediction with sliding orbits, a waveform, a short simulation
+        from .analysis import predict
+        from .castor import paper_case
+        from .relay.filippov import simulate
 
-        FilippovFlow(tf_relay_system([1.0], [1.0, 1.0])).advance([0.5], 1, 0.1)
+        pred = predict(paper_case(5))
+        pred.limit_cycles[0].waveforms(16)
+        simulate(paper_case(5), "small", 0.05)
 
 
 def main(argv=None) -> int:

@@ -300,3 +300,31 @@ def test_locus_and_crossings_compiled_against_numpy(n, monkeypatch):
         assert a.re_F == pytest.approx(b.re_F, rel=1e-9)
         assert a.slope == pytest.approx(b.slope, rel=1e-9)
         assert a.tsypkin_stable == b.tsypkin_stable
+
+
+def test_first_run_notice_only_on_a_terminal(monkeypatch, capsys):
+    """The CLI says on stderr that it compiles, but only to a terminal: a script that
+    reads stderr (bad input: exactly one line) must not see the notice."""
+    import io
+
+    from castor_tsypkin import cli
+
+    monkeypatch.setattr(_kernel, "is_compiled", lambda: False)
+    assert cli.main(["predict", "--case", "99"]) == 2
+    err = capsys.readouterr().err.splitlines()
+    assert len(err) == 1 and "error" in err[0]
+
+    class Tty(io.StringIO):
+        def isatty(self):
+            return True
+
+    tty = Tty()
+    monkeypatch.setattr("sys.stderr", tty)
+    assert cli.main(["predict", "--case", "99"]) == 2
+    lines = tty.getvalue().splitlines()
+    assert len(lines) == 2 and "compiling" in lines[0] and "error" in lines[1]
+    # commands that never run a kernel say nothing
+    tty.truncate(0)
+    tty.seek(0)
+    assert cli.main(["cases", "--json"]) == 0
+    assert "compiling" not in tty.getvalue()

@@ -20,6 +20,16 @@ from ._kernel import HAVE_NUMBA, _njit
 __all__ = ["HAVE_NUMBA", "build_core", "modal_waveform", "locus_sums", "refine_crossings"]
 
 _EPS4 = 4 * np.finfo(float).eps
+#: modal_waveform recomputes e^{lam t} directly every this many samples
+_ANCHOR = 16
+
+
+@_njit
+def _cexp(z):
+    """``e^z``; a real exponential when ``z`` is real (a third of the cost)."""
+    if z.imag == 0.0:
+        return complex(math.exp(z.real), 0.0)
+    return cmath.exp(z)
 
 
 @_njit
@@ -27,7 +37,7 @@ def _phi1(z):
     """``(e^z - 1)/z``, with its series where ``|z| < 1e-5`` (as ``cycles._phi1``)."""
     if abs(z) < 1e-5:
         return 1.0 + z / 2.0 + z * z / 6.0
-    return (cmath.exp(z) - 1.0) / z
+    return (_cexp(z) - 1.0) / z
 
 
 @_njit
@@ -37,7 +47,7 @@ def _val_der(s, lam, c0, beta, w):
     d = 0.0
     for j in range(lam.size):
         z = lam[j] * s
-        e = cmath.exp(z)
+        e = _cexp(z)
         if abs(z) < 1e-5:
             p1 = 1.0 + z / 2.0 + z * z / 6.0
         else:
@@ -53,7 +63,7 @@ def _der_der2(s, lam, c0, beta, w):
     d = 0.0
     d2 = 0.0
     for j in range(lam.size):
-        e = cmath.exp(lam[j] * s)
+        e = _cexp(lam[j] * s)
         P = (lam[j] * c0[j] + beta[j]) * w[j]
         d += (e * P).real
         d2 += (e * lam[j] * P).real
@@ -106,50 +116,55 @@ def _nbb(kind, lo, hi, f_lo, f_hi, tol, ftol, shift, lam, c0, beta, w):
 
 
 @_njit
-def build_core(omegas, lam, V, Vinv, B, C, d, eps, rho):
+def build_core(omegas, lam, Vinv, VwT, B, C, d, eps, rho):
     """``(x0, first_change, best)`` of every cycle (see ``cycles.build_limit_cycles``).
 
-    ``first_change`` is NaN where ``y + eps`` keeps its sign inside the half period;
-    ``best[i]`` holds the peaks of ``|y|`` and then of every ``|x_k|``.
+    ``lam``, ``Vinv`` hold one member of each complex-conjugate pair and ``VwT`` the
+    matching eigenvector columns, transposed and doubled for the pairs (the partner's
+    term is the conjugate of the member's: the states are real), as
+    ``cycles._Propagator``.  ``first_change`` is NaN where ``y + eps`` keeps its sign
+    inside the half period; ``best[i]`` holds the peaks of ``|y|`` and then of every
+    ``|x_k|``.
     """
     m = omegas.size
-    n = lam.size
+    nk = lam.size
+    n = VwT.shape[1]
     nr = n + 1
     x0s = np.zeros((m, n))
     first = np.full(m, np.nan)
     best = np.zeros((m, nr))
-    cB = np.zeros(n, dtype=np.complex128)
-    for j in range(n):
+    cB = np.zeros(nk, dtype=np.complex128)
+    for j in range(nk):
         acc = 0j
         for q in range(n):
             acc += Vinv[j, q] * B[q]
         cB[j] = acc
     beta = -d * cB
-    # rows: y, then every state, in modal coordinates
-    WR = np.zeros((nr, n), dtype=np.complex128)
-    for j in range(n):
+    # rows: y, then every state, in modal coordinates (weights included)
+    WR = np.zeros((nr, nk), dtype=np.complex128)
+    for j in range(nk):
         acc = 0j
         for q in range(n):
-            acc += C[q] * V[q, j]
+            acc += C[q] * VwT[j, q]
         WR[0, j] = acc
         for r in range(n):
-            WR[r + 1, j] = V[r, j]
-    c0 = np.zeros(n, dtype=np.complex128)
-    fz = np.zeros(n, dtype=np.complex128)
+            WR[r + 1, j] = VwT[j, r]
+    c0 = np.zeros(nk, dtype=np.complex128)
+    fz = np.zeros(nk, dtype=np.complex128)
     for i in range(m):
         h = math.pi / omegas[i]
-        for j in range(n):
+        for j in range(nk):
             zq = lam[j] * (h / 2)
             if abs(zq) < 1e-4:
                 fz[j] = (h / 2) * (1.0 - zq * zq / 3.0)
             else:
                 fz[j] = cmath.tanh(zq) / lam[j]
         for r in range(n):
-            acc = 0j
-            for j in range(n):
-                acc += V[r, j] * (fz[j] * cB[j])
-            x0s[i, r] = d * acc.real
-        for j in range(n):
+            acc = 0.0
+            for j in range(nk):
+                acc += (VwT[j, r] * (fz[j] * cB[j])).real
+            x0s[i, r] = d * acc
+        for j in range(nk):
             acc = 0j
             for q in range(n):
                 acc += Vinv[j, q] * x0s[i, q]
@@ -160,14 +175,14 @@ def build_core(omegas, lam, V, Vinv, B, C, d, eps, rho):
         vals = np.empty((T, nr))
         ders = np.empty((T, nr))
         tk = np.empty(T)
-        xi = np.empty(n, dtype=np.complex128)
-        xid = np.empty(n, dtype=np.complex128)
+        xi = np.empty(nk, dtype=np.complex128)
+        xid = np.empty(nk, dtype=np.complex128)
         for k in range(T):
             t = k * dt
             tk[k] = t
-            for j in range(n):
+            for j in range(nk):
                 z = t * lam[j]
-                e = cmath.exp(z)
+                e = _cexp(z)
                 if abs(z) < 1e-5:
                     p1 = 1.0 + z / 2.0 + z * z / 6.0
                 else:
@@ -177,7 +192,7 @@ def build_core(omegas, lam, V, Vinv, B, C, d, eps, rho):
             for r in range(nr):
                 a = 0.0
                 b = 0.0
-                for j in range(n):
+                for j in range(nk):
                     a += (xi[j] * WR[r, j]).real
                     b += (xid[j] * WR[r, j]).real
                 vals[k, r] = a
@@ -263,7 +278,9 @@ def modal_waveform(t, h, x0, lam, Vinv, VwT, bvec):
 
     ``lam``, ``Vinv`` hold one member of each complex-conjugate pair and ``VwT`` the
     matching eigenvector columns, transposed and doubled for the pairs (the partner's
-    term is the conjugate), as ``cycles._Propagator``.
+    term is the conjugate), as ``cycles._Propagator``.  The times must be
+    equally spaced (a ``linspace``): ``e^{lam t}`` is advanced by one factor per sample
+    and recomputed directly every ``_ANCHOR`` (16) samples and at the half period.
     """
     nk = lam.size
     n = VwT.shape[1]
@@ -285,20 +302,39 @@ def modal_waveform(t, h, x0, lam, Vinv, VwT, bvec):
         if lam[j] != 0:
             cbl[j] = cb[j] / lam[j]
     xi = np.empty(nk, dtype=np.complex128)
+    e = np.empty(nk, dtype=np.complex128)
+    r = np.empty(nk, dtype=np.complex128)
+    step = t[1] - t[0] if t.size > 1 else 0.0
+    for j in range(nk):
+        r[j] = _cexp(lam[j] * step)
+    half_prev = -1
+    since = 0
     for k in range(t.size):
         s = t[k]
         sign = 1.0
+        half = 0
         if s >= h:
             s = s - h
             sign = -1.0
+            half = 1
+        # e^{lam s}: direct every ANCHOR samples and after the half-period wrap, else
+        # one factor e^{lam step} per sample (rounding grows by < ANCHOR ulp)
+        if half != half_prev or since >= _ANCHOR:
+            for j in range(nk):
+                e[j] = _cexp(lam[j] * s)
+            since = 0
+        else:
+            for j in range(nk):
+                e[j] = e[j] * r[j]
+        since += 1
+        half_prev = half
         for j in range(nk):
-            e = cmath.exp(lam[j] * s)
             if alam[j] * s < 1e-5:
                 z = lam[j] * s
                 p1 = 1.0 + z / 2.0 + z * z / 6.0
-                xi[j] = e * c0[j] + s * p1 * cb[j]
+                xi[j] = e[j] * c0[j] + s * p1 * cb[j]
             else:
-                xi[j] = e * c0[j] + (e - 1.0) * cbl[j]
+                xi[j] = e[j] * c0[j] + (e[j] - 1.0) * cbl[j]
         for q in range(n):
             acc = 0.0
             for j in range(nk):
@@ -317,7 +353,10 @@ def _locus_one(w, lam, r, weight, want_d):
     s_d = 0.0
     for j in range(lam.size):
         z = lam[j] * half_h
-        t = cmath.tanh(z)
+        if z.imag == 0.0:
+            t = complex(math.tanh(z.real), 0.0)     # a real mode: real tanh, cheaper
+        else:
+            t = cmath.tanh(z)
         if abs(z) < 1e-4:
             tc = 1.0 - z * z / 3.0 + 2.0 * z ** 4 / 15.0
         else:

@@ -909,21 +909,28 @@ def default_kernel(kernel=None) -> str:
 
 
 def is_compiled() -> bool:
-    """Whether the kernel's machine code is in numba's on-disk cache already.
+    """Whether the machine code of every compiled kernel is in numba's on-disk cache.
 
-    The first run after installing compiles it (20-30 s on a 2-core machine); later
-    runs load it (~0.2 s).  Used by the CLI to say so before a long silent pause.
+    The first run after installing compiles them (about 40 s on a 2-core machine);
+    later runs load them (~0.3 s).  Used by the CLI to say so before a long silent
+    pause.
     """
     if not HAVE_NUMBA:
         return True
-    if _advance.signatures:
-        return True
-    try:
-        import os
+    import os
 
-        return os.path.exists(_advance._cache._cache_file._index_path)
-    except AttributeError:              # pragma: no cover - numba internals changed
-        return True
+    from . import _cycles_kernel as ck
+
+    for disp in (_advance, _stats, _seg_jacobian, _peak_y, ck.build_core,
+                 ck.modal_waveform, ck.locus_sums, ck.refine_crossings):
+        if disp.signatures:
+            continue
+        try:
+            if not os.path.exists(disp._cache._cache_file._index_path):
+                return False
+        except AttributeError:          # pragma: no cover - numba internals changed
+            return True
+    return True
 
 
 # ---------------------------------------------------------------- orbit statistics

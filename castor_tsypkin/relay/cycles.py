@@ -99,6 +99,10 @@ class _Propagator:
             self._lam_k = lam[keep]
             self._Vinv_k = self.Vinv[keep]
             self._VwT = (V[:, keep] * np.where(up[keep], 2.0, 1.0)).T
+            # the same, complex and contiguous, for the compiled kernels
+            self.compiled_modes = (np.ascontiguousarray(self._lam_k, complex),
+                                   np.ascontiguousarray(self._Vinv_k, complex),
+                                   np.ascontiguousarray(self._VwT, complex))
 
     def local(self, x0, b):
         """Cheap exact ``s -> x(s)`` from ``x0`` for repeated scalar evaluation."""
@@ -386,14 +390,12 @@ def exact_waveform(rs: RelaySystem, omega, n_points=401, x0=None):
         x0, _ = symmetric_start(rs, omega)
     t = np.linspace(0.0, 2 * h, int(n_points))
     first = t < h
-    b = -rs.relay_height * rs.B
+    b = -rs.relay_height * np.asarray(rs.B, float)
     prop = system_propagator(rs)
     if prop.modal and _kernel.default_kernel() == "compiled":
         from ._cycles_kernel import modal_waveform
 
-        X = modal_waveform(t, float(h), np.asarray(x0, float),
-                           np.asarray(prop._lam_k, complex), np.asarray(prop._Vinv_k, complex),
-                           np.asarray(prop._VwT, complex), np.asarray(b, float))
+        X = modal_waveform(t, float(h), np.asarray(x0, float), *prop.compiled_modes, b)
     elif prop.modal:
         # one flow call: the second half period is the mirror image of the first
         X = prop.affine(x0, b, np.where(first, t, t - h))
@@ -961,8 +963,7 @@ def build_limit_cycles(rs: RelaySystem, crossings) -> list:
 
         rho = float(np.max(np.abs(rs.eigenvalues)))
         x0, first_change, best = build_core(
-            omega, np.asarray(lam, complex), np.asarray(V, complex),
-            np.asarray(Vinv, complex), np.asarray(rs.B, float), np.asarray(rs.C, float),
+            omega, *prop.compiled_modes, np.asarray(rs.B, float), np.asarray(rs.C, float),
             float(d), float(eps), rho)
     else:
         x0, first_change, best = _build_core_numpy(rs, lam, V, Vinv, omega, h)
@@ -985,9 +986,10 @@ def build_limit_cycles(rs: RelaySystem, crossings) -> list:
         P = np.eye(n)[None] - vv[:, :, None] * rs.C[None, None, :] / Cv[:, None, None]
         ev = np.linalg.eigvals(P @ E)
         full = np.sort(np.abs(ev) ** 2, axis=1)[:, 1:]
-        for j, i in enumerate(mi):
+        ok = (full < 1.0).all(axis=1).tolist()
+        for j, i in enumerate(mi.tolist()):
             mult[i] = full[j]
-            stable[i] = bool(np.all(full[j] < 1.0))
+            stable[i] = ok[j]
     out = []
     for i, c in enumerate(crossings):
         fc = first_change[i]

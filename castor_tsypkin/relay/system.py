@@ -114,7 +114,7 @@ class RelaySystem:
         """Number of states ``n``."""
         return self.A.shape[0]
 
-    @property
+    @cached_property
     def CB(self) -> float:
         """``C B = lim_{p->inf} p G(p)``: the jump rate of ``y'`` at a switch (``q^T u`` for the castor)."""
         return float(self.C @ self.B)
