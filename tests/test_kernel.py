@@ -277,14 +277,14 @@ def test_cycle_build_compiled_against_numpy(n, monkeypatch):
 
 @pytest.mark.parametrize("n", [2, 5, 13, 19])
 def test_locus_and_crossings_compiled_against_numpy(n, monkeypatch):
-    """The exact locus on a grid and its refined crossings of the negative real axis.
-    The crossings are refined to 1e-13 relative by both; the bound 1e-11 allows the
-    last Newton step to differ by rounding."""
+    """The exact locus on a 397-point grid (compiled up to 400 points) and its refined
+    crossings of the negative real axis.  The crossings are refined to 1e-13 relative
+    by both; the bound 1e-11 allows the last Newton step to differ by rounding."""
     from castor_tsypkin.relay.crossings import limit_cycles
     from castor_tsypkin.relay.locus import exact_locus
 
     rs = paper_case(n).relay_system()
-    w = np.geomspace(2 * np.pi, 2 * np.pi * 40, 997)
+    w = np.geomspace(2 * np.pi, 2 * np.pi * 40, 397)     # <= 400: the compiled sums
     out = {}
     for kernel in ("compiled", "numpy"):
         monkeypatch.setenv("CASTOR_TSYPKIN_KERNEL", kernel)
@@ -328,3 +328,14 @@ def test_first_run_notice_only_on_a_terminal(monkeypatch, capsys):
     tty.seek(0)
     assert cli.main(["cases", "--json"]) == 0
     assert "compiling" not in tty.getvalue()
+
+
+def test_waveform_sample_count_is_checked():
+    from castor_tsypkin.analysis import predict
+
+    lc = predict(paper_case(5), sliding_orbits=False).limit_cycles[0]
+    for bad in (1, 0, -5, 2.5, "x"):
+        with pytest.raises(ValueError, match="n_points"):
+            lc.waveforms(bad)
+    w = lc.waveforms(2)
+    assert w.t[0] == 0 and w.t[-1] == pytest.approx(lc.period_s, rel=1e-15)

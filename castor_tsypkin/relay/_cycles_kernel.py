@@ -17,7 +17,7 @@ import numpy as np
 
 from ._kernel import HAVE_NUMBA, _njit
 
-__all__ = ["HAVE_NUMBA", "build_core", "modal_waveform", "locus_sums", "refine_crossings"]
+__all__ = ["HAVE_NUMBA", "build_core", "modal_waveform", "symmetric_waveform", "locus_sums", "refine_crossings"]
 
 _EPS4 = 4 * np.finfo(float).eps
 #: modal_waveform recomputes e^{lam t} directly every this many samples
@@ -426,3 +426,29 @@ def refine_crossings(a, b, g_a, g_b, level, rtol, lam, r, weight, max_iter):
         re_out[i] = re
         d_out[i] = dim
     return w_out, re_out, d_out
+
+
+@_njit
+def symmetric_waveform(n_points, h, x0, lam, Vinv, VwT, bvec, C, d):
+    """``(t, x, y, w)`` of ``cycles.exact_waveform`` in one call: the times of
+    ``numpy.linspace(0, 2 h, n_points)``, the states by :func:`modal_waveform`, the
+    relay input ``y = C x`` and the relay output ``w`` (``-d``, then ``+d``)."""
+    t = np.empty(n_points)
+    if n_points > 1:
+        step = 2.0 * h / (n_points - 1)
+        for k in range(n_points):
+            t[k] = k * step
+        t[n_points - 1] = 2.0 * h
+    elif n_points == 1:
+        t[0] = 0.0
+    X = modal_waveform(t, h, x0, lam, Vinv, VwT, bvec)
+    n = X.shape[1]
+    y = np.empty(n_points)
+    w = np.empty(n_points)
+    for k in range(n_points):
+        acc = 0.0
+        for q in range(n):
+            acc += X[k, q] * C[q]
+        y[k] = acc
+        w[k] = -d if t[k] < h else d
+    return t, X, y, w

@@ -388,15 +388,19 @@ def exact_waveform(rs: RelaySystem, omega, n_points=401, x0=None):
     h = np.pi / omega
     if x0 is None:
         x0, _ = symmetric_start(rs, omega)
+    prop = system_propagator(rs)
+    if prop.modal and _kernel.default_kernel() == "compiled":
+        from ._cycles_kernel import symmetric_waveform
+
+        t, X, y, w = symmetric_waveform(int(n_points), float(h), np.asarray(x0, float),
+                                        *prop.compiled_modes,
+                                        -rs.relay_height * np.asarray(rs.B, float),
+                                        np.asarray(rs.C, float), float(rs.relay_height))
+        return Waveforms(t, X, y, w, "exact", rs.state_names)
     t = np.linspace(0.0, 2 * h, int(n_points))
     first = t < h
     b = -rs.relay_height * np.asarray(rs.B, float)
-    prop = system_propagator(rs)
-    if prop.modal and _kernel.default_kernel() == "compiled":
-        from ._cycles_kernel import modal_waveform
-
-        X = modal_waveform(t, float(h), np.asarray(x0, float), *prop.compiled_modes, b)
-    elif prop.modal:
+    if prop.modal:
         # one flow call: the second half period is the mirror image of the first
         X = prop.affine(x0, b, np.where(first, t, t - h))
         X[~first] *= -1.0
@@ -698,10 +702,18 @@ class LimitCycle:
         Parameters
         ----------
         n_points : int
-            Number of samples over the period.
+            Number of samples over the period, at least 2 (the first at the upward
+            switch, the last one period later).
         method : {"exact", "harmonic"} or None
             ``None`` uses the harmonic sums for a truncated locus, the exact flow otherwise.
         """
+        try:
+            count = int(n_points)
+        except (TypeError, ValueError):
+            count = None
+        if count is None or count != n_points or count < 2:
+            raise ValueError(f"n_points must be an integer >= 2 (samples per period), got "
+                             f"{n_points!r}")
         if method is None:
             method = "exact" if self.harmonics == "exact" else "harmonic"
         if method == "exact":

@@ -67,6 +67,14 @@ When a segment starts on a guard's surface (after an event, or when the user sta
 is not found again.  A section hit at ``t = 0`` exactly is ignored the same way (a
 return map starts *on* its section).
 
+Implementation
+--------------
+:meth:`FilippovFlow.advance` runs a numba-compiled port of the kernel below
+(:mod:`castor_tsypkin.relay._kernel`; ~6 us per segment against ~150 us).  The numpy
+kernel in this module is the reference: ``kernel="numpy"`` (or
+``CASTOR_TSYPKIN_KERNEL=numpy``) selects it, and ``tests/test_kernel.py`` runs both on
+the same motions and compares every event.
+
 Guards
 ------
 * divergence: ``|x[divergence_state]|`` (or ``|y|``) beyond the divergence limit, or a

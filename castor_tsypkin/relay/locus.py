@@ -215,6 +215,10 @@ def switching_bound(sys, omega):
 
 
 # --------------------------------------------------------------------------- exact
+#: largest number of frequencies for which _Modal.sums uses the compiled loop
+_COMPILED_SUMS_MAX = 400
+
+
 class _Modal:
     """Residues and eigenvalues for the tanh formula (cached per system).
 
@@ -279,7 +283,9 @@ class _Modal:
         ``(h/2) tanhc(z_k) = tanh(z_k)/lambda_k``.  All sums are real.
         """
         w = np.asarray(omega, float)
-        if _kernel.default_kernel() == "compiled":
+        # compiled below ~400 frequencies (a crossing-search grid: 5.5 against 25 us at
+        # 10 points), numpy's vectorised complex tanh above (0.53 against 1.0 ms at 1e4)
+        if w.size <= _COMPILED_SUMS_MAX and _kernel.default_kernel() == "compiled":
             from ._cycles_kernel import locus_sums
 
             wf = np.ascontiguousarray(w.reshape(-1))
