@@ -339,3 +339,34 @@ def test_waveform_sample_count_is_checked():
             lc.waveforms(bad)
     w = lc.waveforms(2)
     assert w.t[0] == 0 and w.t[-1] == pytest.approx(lc.period_s, rel=1e-15)
+
+
+def test_root_by_the_exact_flow_when_the_taylor_terms_are_refused():
+    """When the Taylor terms of a step show transient growth the kernel finds event
+    times on the exact flow (Pade exponentials) instead.  Both ways must give the same
+    root: here a switch of case 5 found from the polynomial (nt > 0) and from the flow
+    (nt = 0).  The roots are refined to 1e-16 dt; the bound 1e-13 dt allows the two
+    evaluations of g to differ by rounding."""
+    rs = paper_case(5).relay_system()
+    f = FilippovFlow(rs, kernel="compiled")
+    x0 = np.array([1e-3, 0.0, 1e-3, 0.0])
+    seg = f.advance(x0, f.initial_mode(x0), 1.0, max_events=1)[0]
+    assert seg.end in ("switch", "enter_sliding")
+    md = f._modes[seg.mode]
+    # the grid step that holds the event, from its start
+    k = int(seg.t1 // f.dt)
+    xa = md.phi(k * f.dt) @ np.append(seg.x0, 1.0)          # augmented state there
+    h = f.dt
+    c = seg.mode * np.asarray(rs.C, float)
+    V = np.empty((60, rs.n_states + 1))
+    nt = _kernel._krylov(md.aug, xa, h, V)
+    assert nt > 0
+    out_poly = np.empty(rs.n_states + 1)
+    out_flow = np.empty(rs.n_states + 1)
+    args = (md.stack, md.aug, md.M, md.b, f.dt, xa, h, c, 0.0, 0.0, True, 0.0, rs.n_states)
+    r_poly = _kernel._root(V, nt, *args, out_poly)
+    r_flow = _kernel._root(V, 0, *args, out_flow)
+    assert r_poly > 0
+    assert abs(r_poly - r_flow) <= 1e-13 * f.dt
+    assert abs((k * f.dt + r_poly) - seg.t1) <= 1e-12 * f.dt
+    assert np.allclose(out_poly, out_flow, rtol=1e-11, atol=1e-14)

@@ -231,6 +231,9 @@ def _expm(M):
     return R
 
 
+_TINY_LD = np.longdouble(2.0) ** -72
+
+
 def _expm_extended(M, terms=30):
     """``expm(M)`` in ``np.longdouble``: Taylor series after scaling to norm <= 1/4,
     then squaring.  With 30 terms the series is exact to far below the long-double
@@ -242,9 +245,18 @@ def _expm_extended(M, terms=30):
     A = A / (np.longdouble(2) ** sq)
     R = np.eye(A.shape[0], dtype=np.longdouble)
     T = np.eye(A.shape[0], dtype=np.longdouble)
+    # terms stop when two in a row are below 2^-72 (2e-22) of the sum's size, 1/500 of
+    # the long-double epsilon: with |A| <= 1/4 that is after ~15 terms, not 30
+    small = 0
     for j in range(1, terms):
         T = (T @ A) / j
         R = R + T
+        if np.max(np.abs(T)) <= _TINY_LD * np.max(np.abs(R)):
+            small += 1
+            if small >= 2:
+                break
+        else:
+            small = 0
     for _ in range(sq):
         R = R @ R
     return R
@@ -290,7 +302,7 @@ def _taylor_stack(Mh, max_terms=40):
     small = 0
     for j in range(1, max_terms):
         terms.append(terms[-1] @ Bm / j)
-        if np.linalg.norm(terms[-1], 1) < 1e-18:
+        if np.abs(terms[-1]).sum(axis=0).max() < 1e-18:      # the 1-norm
             small += 1
             if small >= 2:
                 break
