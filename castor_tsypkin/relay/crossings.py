@@ -130,7 +130,10 @@ def crossing_grid(rs: RelaySystem, lo, hi, harmonics, per_decade=160, per_gap=12
     poles = locus_poles(rs, (lo, hi), N)
     kmax = 2 * N - 1 if N != "exact" else np.inf
     ndec = max(np.log10(hi / lo), 1e-3)
-    base = np.geomspace(lo, hi, max(64, int(per_decade * ndec)))
+    # log-spaced (numpy.geomspace to rounding, without its 20 us of overhead), with
+    # the band edges exact
+    base = np.exp(np.linspace(np.log(lo), np.log(hi), max(64, int(per_decade * ndec))))
+    base[0], base[-1] = lo, hi
     edges = np.concatenate(([lo], poles, [hi]))
     # Chebyshev-like points in every gap, denser towards the poles
     t = 0.5 * (1 - np.cos(np.pi * (np.arange(1, per_gap + 1) / (per_gap + 1))))
@@ -181,7 +184,18 @@ def limit_cycles(sys, band_hz=(1.0, 40.0), harmonics="exact", relay_height=None,
         return exact_locus(rs, w) if N == "exact" else truncated_locus(rs, w, N)
 
     grid, poles = crossing_grid(rs, lo, hi, N)
-    F, sing = evaluate(grid)
+    md = _modal_for(rs) if N == "exact" else None
+    if md is not None and md.ok:
+        # what exact_locus does, without its argument checks: the grid is finite, > 0
+        # and clear of the poles by construction
+        sing = _singular_mask(rs, grid)
+        re_g, im_g = md.sums(grid)
+        F = re_g + 1j * im_g
+        bad = ~sing & ~np.isfinite(F)
+        sing = sing | bad
+        F[sing] = complex(np.inf, np.inf)
+    else:
+        F, sing = evaluate(grid)
     if N == "exact":
         fast = exact_evaluator(rs)  # grid points and brackets avoid the poles
 
@@ -206,7 +220,6 @@ def limit_cycles(sys, band_hz=(1.0, 40.0), harmonics="exact", relay_height=None,
     idx = np.flatnonzero(ok & (sg != 0))
     j = np.flatnonzero((gap[idx[:-1]] == gap[idx[1:]]) & (sg[idx[:-1]] * sg[idx[1:]] < 0))
     lo_i, hi_i = idx[j], idx[j + 1]
-    md = _modal_for(rs) if N == "exact" else None
     if md is not None and md.ok and lo_i.size:
         # all brackets at once: safeguarded Newton with the analytic d Im F / d omega
         w, re, slope = _refine_modal(md, grid[lo_i], grid[hi_i], g[lo_i], g[hi_i], level)
