@@ -370,3 +370,19 @@ def test_root_by_the_exact_flow_when_the_taylor_terms_are_refused():
     assert abs(r_poly - r_flow) <= 1e-13 * f.dt
     assert abs((k * f.dt + r_poly) - seg.t1) <= 1e-12 * f.dt
     assert np.allclose(out_poly, out_flow, rtol=1e-11, atol=1e-14)
+
+
+def test_section_offset_patch_equals_a_fresh_guard_build():
+    """The packed guards of a section are built once per normal and direction and the
+    offset is patched into the constants of its rows; the result must equal a build
+    from scratch exactly (``0 - s offset`` is ``-s offset`` in IEEE arithmetic)."""
+    rs = paper_case(5).relay_system()
+    f = FilippovFlow(rs, kernel="compiled")
+    lim = 1.0
+    for direction in (1, -1, 0):
+        for off in (0.013, -0.2, 0.0, 3.7e-5):
+            sec = Section(rs.C, off, direction)
+            patched = f._pack_guards(sec, lim)
+            fresh, _ = f._pack_guards_build(sec, lim)
+            for a, b in zip(patched, fresh):
+                assert np.array_equal(a, b)

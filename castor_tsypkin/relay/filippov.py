@@ -496,12 +496,39 @@ class FilippovFlow:
         return stacks, taylors, ntay, augs, Ms, bs, self.dt, K
 
     def _pack_guards(self, section, limit):
-        """The guards of every mode for ``(section, limit)`` as stacked arrays (cached)."""
+        """The guards of every mode for ``(section, limit)`` as stacked arrays (cached).
+
+        A section's offset enters only the constants ``k`` of its own rows
+        (``k = -sgn offset`` for the row ``sgn normal``), so the arrays are built once per
+        (normal, direction, limit) and the offset is patched in: a return-map search
+        makes a new section level for nearly every call.
+        """
         key = _section_key(section, limit)
         cache = self.__dict__.setdefault("_pack_cache", {})
         hit = cache.get(key)
         if hit is not None:
             return hit
+        if section is None:
+            base_key, offset = key, 0.0
+        else:
+            base_key, offset = (key[0], key[2], key[3]), section.offset
+        bases = self.__dict__.setdefault("_pack_bases", {})
+        base = bases.get(base_key)
+        if base is None:
+            zero = None if section is None else Section(section.normal, 0.0, section.direction)
+            base = self._pack_guards_build(zero, limit)
+            if len(bases) > 64:
+                bases.clear()
+            bases[base_key] = base
+        out, sec_sign = base
+        if offset != 0.0:
+            out = (out[0], out[1] - sec_sign * offset) + out[2:]
+        if len(cache) > 64:
+            cache.clear()
+        cache[key] = out
+        return out
+
+    def _pack_guards_build(self, section, limit):
         n = self.n
         codes = {"section": 0, "diverged": 1, "relay": 2, "exit_up": 3, "exit_dn": 4}
         ngmax = 6
@@ -515,6 +542,7 @@ class FilippovFlow:
         secs = np.zeros((3, ngmax), dtype=np.bool_)
         absGs = np.zeros((3, ngmax))
         ngs = np.zeros(3, dtype=np.int64)
+        sec_sign = np.zeros((3, ngmax))
         for i, m in enumerate(MODES):
             if m not in self._modes:
                 continue
@@ -530,11 +558,11 @@ class FilippovFlow:
             poss[i, :g] = pos
             secs[i, :g] = secmask
             absGs[i, :g] = absG
-        out = (Gs, ks, Gds, kds, kinds, prios, poss, secs, absGs, ngs)
-        if len(cache) > 64:
-            cache.clear()
-        cache[key] = out
-        return out
+            if section is not None:
+                # the section rows are +-normal: their sign, for the offset patch
+                for r in np.flatnonzero(secmask):
+                    sec_sign[i, r] = 1.0 if np.dot(G[r], section.normal) > 0 else -1.0
+        return (Gs, ks, Gds, kds, kinds, prios, poss, secs, absGs, ngs), sec_sign
 
     def _advance_compiled(self, x, mode, t_end, section, limit, max_events):
         (n_seg, modes, t0s, t1s, X0, X1, ends, nexts, bad_i, bad_v) = _kernel.advance_compiled(
