@@ -431,8 +431,9 @@ def refine_crossings(a, b, g_a, g_b, level, rtol, lam, r, weight, max_iter):
 @_njit
 def symmetric_waveform(n_points, h, x0, lam, Vinv, VwT, bvec, C, d):
     """``(t, x, y, w)`` of ``cycles.exact_waveform`` in one call: the times of
-    ``numpy.linspace(0, 2 h, n_points)``, the states by :func:`modal_waveform`, the
-    relay input ``y = C x`` and the relay output ``w`` (``-d``, then ``+d``)."""
+    ``numpy.linspace(0, 2 h, n_points)``, the states by :func:`modal_waveform` (for an
+    odd ``n_points``, whose middle sample is ``t = h``, the first half only, mirrored),
+    the relay input ``y = C x`` and the relay output ``w`` (``-d``, then ``+d``)."""
     t = np.empty(n_points)
     if n_points > 1:
         step = 2.0 * h / (n_points - 1)
@@ -441,7 +442,21 @@ def symmetric_waveform(n_points, h, x0, lam, Vinv, VwT, bvec, C, d):
         t[n_points - 1] = 2.0 * h
     elif n_points == 1:
         t[0] = 0.0
-    X = modal_waveform(t, h, x0, lam, Vinv, VwT, bvec)
+    m = (n_points - 1) // 2
+    if n_points >= 3 and (n_points - 1) % 2 == 0:
+        # t_m = h: the second half is the mirror image of the first, x(t + h) = -x(t)
+        # (its times agree with t_k - h to rounding of t, ~1e-16 s)
+        Xh = modal_waveform(t[:m], h, x0, lam, Vinv, VwT, bvec)
+        n = Xh.shape[1]
+        X = np.empty((n_points, n))
+        for k in range(m):
+            for q in range(n):
+                X[k, q] = Xh[k, q]
+        for k in range(m, n_points):
+            for q in range(n):
+                X[k, q] = -X[k - m, q]
+    else:
+        X = modal_waveform(t, h, x0, lam, Vinv, VwT, bvec)
     n = X.shape[1]
     y = np.empty(n_points)
     w = np.empty(n_points)
