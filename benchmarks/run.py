@@ -56,8 +56,17 @@ def machine() -> dict:
         ctl = control.__version__
     except ImportError:  # pragma: no cover
         ctl = "-"
+    try:
+        import numba
+
+        nb = numba.__version__
+    except ImportError:  # pragma: no cover
+        nb = "- (numpy kernels)"
+    from castor_tsypkin.relay._kernel import default_kernel
+
     return {"cpu": cpu, "cores": os.cpu_count(), "python": platform.python_version(),
             "numpy": numpy.__version__, "scipy": scipy.__version__, "control": ctl,
+            "numba": nb, "kernel": default_kernel(),
             "platform": platform.platform(),
             "blas_threads": os.environ.get("OPENBLAS_NUM_THREADS", "default")}
 
@@ -136,6 +145,13 @@ def rows_predict(r):
                      "state: frequency", f"{a['orbit_frequency_hz']:.6f} vs "
                      f"{a['sim_frequency_hz']:.6f} Hz", f"rel diff {a['rel_frequency_diff']:.1e}",
                      "", None))
+    nk = r.get("numpy_kernels")
+    if nk:
+        rows.append(("compiled vs numpy kernels (information)",
+                     "full predict case 5, CASTOR_TSYPKIN_KERNEL=numpy, without / with orbits",
+                     f"{1e3 * nk['no_sliding_median_s']:.2f} / "
+                     f"{1e3 * nk['sliding_median_s']:.2f} ms",
+                     f"{nk['speedup_no_sliding']:.1f}x / {nk['speedup_sliding']:.1f}x", "", None))
     for case, c in r["cases"].items():
         if int(case) == 5:
             continue
@@ -184,7 +200,8 @@ def markdown(mach, results, quick):
     out = ["## Benchmarks", "",
            f"Measured with `python benchmarks/run.py{' --quick' if quick else ''}` on "
            f"{mach['cpu']}, {mach['cores']} cores; Python {mach['python']}, numpy "
-           f"{mach['numpy']}, scipy {mach['scipy']}, python-control {mach['control']} "
+           f"{mach['numpy']}, scipy {mach['scipy']}, python-control {mach['control']}, "
+           f"numba {mach['numba']} ({mach['kernel']} kernels) "
            f"({mach['platform']}), OPENBLAS_NUM_THREADS={mach['blas_threads']}.  "
            f"The machine is shared: timings are medians of repeated "
            f"runs and the load average is listed per benchmark.", "",
@@ -215,6 +232,7 @@ def main(argv=None):
     mach = machine()
     print(f"machine: {mach['cpu']}, {mach['cores']} cores, Python {mach['python']}, numpy "
           f"{mach['numpy']}, scipy {mach['scipy']}, python-control {mach['control']}, "
+          f"numba {mach['numba']} ({mach['kernel']} kernels), "
           f"OPENBLAS_NUM_THREADS={mach['blas_threads']}")
     results = {}
     for name in discover(a.only):

@@ -1,6 +1,11 @@
-"""Compiled core of :func:`castor_tsypkin.relay.cycles.build_limit_cycles` (modal path).
+"""Compiled modal kernels of the locus and the limit cycles (diagonalisable ``A``).
 
-A port of the batched numpy build, cycle by cycle in scalar complex arithmetic: the
+* :func:`locus_sums`, :func:`refine_crossings`: ``locus._Modal.sums`` and
+  ``crossings._refine_modal``;
+* :func:`symmetric_waveform`, :func:`modal_waveform`: ``cycles.exact_waveform``;
+* :func:`build_core`: the core of :func:`castor_tsypkin.relay.cycles.build_limit_cycles`.
+
+The build is a port of the batched numpy build, cycle by cycle in scalar complex arithmetic: the
 exact start ``x0``, the exact samples of ``y`` and of every state on the serial build's
 grid, the one-switch check (first interior sign change of ``y + eps``, in-step dips
 located by safeguarded Newton on the exact modal expression) and the peaks of ``|y|``
@@ -17,7 +22,8 @@ import numpy as np
 
 from ._kernel import HAVE_NUMBA, _njit
 
-__all__ = ["HAVE_NUMBA", "build_core", "modal_waveform", "symmetric_waveform", "locus_sums", "refine_crossings"]
+__all__ = ["HAVE_NUMBA", "build_core", "modal_waveform", "symmetric_waveform", "locus_sums",
+           "refine_crossings"]
 
 _EPS4 = 4 * np.finfo(float).eps
 #: modal_waveform recomputes e^{lam t} directly every this many samples

@@ -6,7 +6,13 @@ exponential) and of the ``advance`` loop, compiled with numba.  The numpy versio
 in :mod:`.filippov` as the reference: the tests run both kernels on the same motions and
 compare every event (``tests/test_kernel.py``).  The numerics are the same; only the
 summation order of the small matrix products differs, so event times agree to
-rounding (~1e-15 s), not bit for bit.
+rounding (~1e-15 s over a well-conditioned run), not bit for bit.
+
+Also here, each with its numpy reference: the statistics of a periodic orbit
+(``orbits.orbit_statistics``), the Jacobian of a chain of segments
+(``FilippovFlow.segment_jacobian``) and the peak of ``y`` that sets a section level
+(``orbits._level_from_run``).  :func:`default_kernel` reads the choice
+(``CASTOR_TSYPKIN_KERNEL``) for the compiled kernels of :mod:`._cycles_kernel` too.
 
 Why compiled: a segment of the numpy kernel costs ~150 us, nearly all of it numpy call
 overhead on 5-element vectors; the periodic-orbit search of a paper case runs ~300 of
@@ -33,10 +39,9 @@ except ImportError:                     # pragma: no cover
     numba = None
     HAVE_NUMBA = False
 
-__all__ = ["HAVE_NUMBA", "default_kernel", "advance_compiled", "phi_compiled", "stats_compiled", "is_compiled",
-           "END_SWITCH",
-           "END_ENTER", "END_EXIT", "END_SECTION", "END_END", "END_DIVERGED", "END_ZENO",
-           "END_INCONSISTENT"]
+__all__ = ["HAVE_NUMBA", "default_kernel", "advance_compiled", "phi_compiled",
+           "stats_compiled", "is_compiled", "END_SWITCH", "END_ENTER", "END_EXIT",
+           "END_SECTION", "END_END", "END_DIVERGED", "END_ZENO", "END_INCONSISTENT"]
 
 END_SWITCH, END_ENTER, END_EXIT, END_SECTION, END_END, END_DIVERGED, END_ZENO = range(7)
 END_INCONSISTENT = -1

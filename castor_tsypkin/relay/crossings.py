@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import _kernel
+from . import _cycles_kernel, _kernel
 from .locus import (
     UNDAMPED_RTOL,
     _modal_for,
@@ -197,10 +197,9 @@ def limit_cycles(sys, band_hz=(1.0, 40.0), harmonics="exact", relay_height=None,
     else:
         F, sing = evaluate(grid)
     if N == "exact":
-        fast = exact_evaluator(rs)  # grid points and brackets avoid the poles
-
         def g_many(w):
-            return fast(np.asarray(w, float)).imag
+            # grid points and brackets avoid the poles (only the non-modal path calls it)
+            return exact_evaluator(rs)(np.asarray(w, float)).imag
     else:
         def g_many(w):
             return truncated_locus(rs, np.asarray(w, float), N)[0].imag
@@ -281,9 +280,7 @@ def _refine_modal(md, a, b, g_a, g_b, level, max_iter=100):
         Roots [rad/s], ``Re F`` there and ``d Im F / d omega`` there [s/rad].
     """
     if _kernel.default_kernel() == "compiled":
-        from ._cycles_kernel import refine_crossings
-
-        return refine_crossings(np.asarray(a, float), np.asarray(b, float),
+        return _cycles_kernel.refine_crossings(np.asarray(a, float), np.asarray(b, float),
                                 np.asarray(g_a, float), np.asarray(g_b, float), float(level),
                                 OMEGA_RTOL * 0.1, md.k_lam, md.k_r, md.k_w, int(max_iter))
 

@@ -42,7 +42,7 @@ import numpy as np
 import scipy.linalg as sla
 from scipy.optimize import brentq
 
-from . import _kernel
+from . import _cycles_kernel, _kernel
 from .crossings import LocusCrossing
 from .roots import newton_bracketed, newton_bracketed_batch
 from .system import RelaySystem
@@ -390,12 +390,10 @@ def exact_waveform(rs: RelaySystem, omega, n_points=401, x0=None):
         x0, _ = symmetric_start(rs, omega)
     prop = system_propagator(rs)
     if prop.modal and _kernel.default_kernel() == "compiled":
-        from ._cycles_kernel import symmetric_waveform
-
-        t, X, y, w = symmetric_waveform(int(n_points), float(h), np.asarray(x0, float),
-                                        *prop.compiled_modes,
-                                        -rs.relay_height * np.asarray(rs.B, float),
-                                        np.asarray(rs.C, float), float(rs.relay_height))
+        t, X, y, w = _cycles_kernel.symmetric_waveform(
+            int(n_points), float(h), np.asarray(x0, float), *prop.compiled_modes,
+            -rs.relay_height * np.asarray(rs.B, float), np.asarray(rs.C, float),
+            float(rs.relay_height))
         return Waveforms(t, X, y, w, "exact", rs.state_names)
     t = np.linspace(0.0, 2 * h, int(n_points))
     first = t < h
@@ -971,10 +969,8 @@ def build_limit_cycles(rs: RelaySystem, crossings) -> list:
     m = omega.size
     h = np.pi / omega
     if _kernel.default_kernel() == "compiled":
-        from ._cycles_kernel import build_core
-
         rho = float(np.max(np.abs(rs.eigenvalues)))
-        x0, first_change, best = build_core(
+        x0, first_change, best = _cycles_kernel.build_core(
             omega, *prop.compiled_modes, np.asarray(rs.B, float), np.asarray(rs.C, float),
             float(d), float(eps), rho)
     else:

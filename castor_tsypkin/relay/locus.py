@@ -50,7 +50,7 @@ from functools import lru_cache
 import numpy as np
 import scipy.linalg as sla
 
-from . import _kernel
+from . import _cycles_kernel, _kernel
 from .system import RelaySystem, as_relay_system
 
 __all__ = [
@@ -286,10 +286,9 @@ class _Modal:
         # compiled below ~400 frequencies (a crossing-search grid: 5.5 against 25 us at
         # 10 points), numpy's vectorised complex tanh above (0.53 against 1.0 ms at 1e4)
         if w.size <= _COMPILED_SUMS_MAX and _kernel.default_kernel() == "compiled":
-            from ._cycles_kernel import locus_sums
-
             wf = np.ascontiguousarray(w.reshape(-1))
-            re, im, d = locus_sums(wf, self.k_lam, self.k_r, self.k_w, bool(derivative))
+            re, im, d = _cycles_kernel.locus_sums(wf, self.k_lam, self.k_r, self.k_w,
+                                                  bool(derivative))
             re, im, d = re.reshape(w.shape), im.reshape(w.shape), d.reshape(w.shape)
             return (re, im, d) if derivative else (re, im)
         half_h = np.pi / (2.0 * w)
