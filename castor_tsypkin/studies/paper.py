@@ -133,10 +133,16 @@ def fig10_rows(quick=False, progress=None):
     return rows, N, trunc, preds
 
 
+def _nz(x, nd):
+    """``x`` rounded to ``nd`` decimals, with a rounding-level negative value shown as 0
+    (a symmetric orbit's mean is ~1e-14 of either sign: "-0.000" would suggest a sign)."""
+    return round(float(x), nd) + 0.0
+
+
 def _f(x, nd):
     if x is None or (isinstance(x, float) and not np.isfinite(x)):
         return "-"
-    return f"{x:.{nd}f}"
+    return f"{_nz(x, nd):.{nd}f}"
 
 
 def _fig10_markdown(rows, N, trunc):
@@ -211,7 +217,7 @@ def _fig10_explanation(rows, N, trunc):
         if o is not None:
             t += (f"The motion settles on the Filippov orbit at {o['frequency_hz']:.4f} Hz with "
                   f"{o['amplitude_deg']:.3f} deg half peak-to-peak, {o['sliding_percent']:.1f} % "
-                  f"sliding and mean {o['mean_deg']:.3f} deg "
+                  f"sliding and mean {_nz(o['mean_deg'], 3):.3f} deg "
                   f"({'symmetric' if o['symmetric'] else 'asymmetric: one of a mirror pair'}); "
                   f"sliding lowers the frequency by {ex['frequency_hz'] - o['frequency_hz']:.3f} Hz "
                   f"and raises the amplitude by {o['amplitude_deg'] - ex['amplitude_deg']:.3f} deg "
@@ -219,7 +225,8 @@ def _fig10_explanation(rows, N, trunc):
         if s is not None:
             t += (f"Our simulation from 1e-5 reaches {s['amplitude_deg']:.3f} deg at "
                   f"{s['frequency_hz']:.4f} Hz with {s['sliding_percent']:.1f} % sliding (mean "
-                  f"{s['mean_deg']:.3f} deg{'' if s['periodic'] else ', not yet periodic to 1e-6'}), "
+                  f"{_nz(s['mean_deg'], 3):.3f} deg"
+                  f"{'' if s['periodic'] else ', not yet periodic to 1e-6'}), "
                   f"against the paper's simulated {ps['amplitude_deg']} deg, {ps['frequency_hz']} Hz "
                   f"and {ps['sliding_percent']:.0f} %: frequency {s['frequency_hz'] - ps['frequency_hz']:+.2f} Hz, "
                   f"amplitude {s['amplitude_deg'] - ps['amplitude_deg']:+.2f} deg, sliding "
@@ -430,7 +437,7 @@ def build_report(out_dir="paper-results", quick=False, progress=True, workers=2)
             md.append(f"| {n} | {sims[n].status} | - | - | - | - | - |")
         else:
             md.append(f"| {n} | {sims[n].status} | {st.amplitude_deg:.3f} | {st.frequency_hz:.4f} | "
-                      f"{st.sliding_percent:.1f} | {st.mean_deg:.3f} | {st.periodic} |")
+                      f"{st.sliding_percent:.1f} | {_nz(st.mean_deg, 3):.3f} | {st.periodic} |")
     md.append("")
 
     # ------------------------------------------------------- studies and maps
