@@ -240,13 +240,8 @@ def _phi(stack, aug, dt, t):
     return P
 
 
-def phi_compiled(stack, aug, dt, t):
-    """``expm(aug t)`` of a mode (see ``_Mode.phi``), compiled."""
-    return _phi(stack, aug, float(dt), float(t))
-
-
-if HAVE_NUMBA:
-    phi_compiled = _phi  # noqa: F811  (the dispatcher itself: no wrapper overhead)
+#: ``expm(aug t)`` of a mode (see ``_Mode.phi``), compiled: ``(stack, aug, dt, t)``
+phi_compiled = _phi
 
 
 @_njit
@@ -443,34 +438,20 @@ def _newton_step(it, u, f, df, lo, hi, neg_lo, width, before, xtol):
 
 
 @_njit
-def _newton_g(lo, hi, f_lo, f_hi, xtol, use_poly, coef, nc, stack, aug, M, bvec, dt, xa,
-              h, c, kc, n):
-    """Zero of ``g`` in the bracket (``roots.newton_bracketed`` on ``(g, g')``)."""
+def _newton(deriv, lo, hi, f_lo, f_hi, xtol, use_poly, coef, nc, stack, aug, M, bvec, dt,
+            xa, h, c, kc, n):
+    """``roots.newton_bracketed`` in the bracket: the zero of ``g`` (``deriv`` False:
+    on ``(g, g')``, ``coef`` the coefficients of ``g``) or of ``g'`` (``deriv`` True: on
+    ``(g', g'')``, ``coef`` those of ``g'``)."""
     u = _secant_start(lo, hi, f_lo, f_hi)
     neg_lo = f_lo < 0
     width = hi - lo
     before = np.nan
     for it in range(100):
-        f, df = _g_gd(u, use_poly, coef, nc, stack, aug, M, bvec, dt, xa, h, c, kc, n)
-        done, u_new, lo, hi, width = _newton_step(it, u, f, df, lo, hi, neg_lo, width,
-                                                  before, xtol)
-        if done:
-            return u_new
-        before = u
-        u = u_new
-    return u
-
-
-@_njit
-def _newton_gd(lo, hi, f_lo, f_hi, xtol, use_poly, dcoef, ndc, stack, aug, M, bvec, dt,
-               xa, h, c, kc, n):
-    """Zero of ``g'`` in the bracket (``roots.newton_bracketed`` on ``(g', g'')``)."""
-    u = _secant_start(lo, hi, f_lo, f_hi)
-    neg_lo = f_lo < 0
-    width = hi - lo
-    before = np.nan
-    for it in range(100):
-        f, df = _gd_gdd(u, use_poly, dcoef, ndc, stack, aug, M, bvec, dt, xa, h, c, kc, n)
+        if deriv:
+            f, df = _gd_gdd(u, use_poly, coef, nc, stack, aug, M, bvec, dt, xa, h, c, kc, n)
+        else:
+            f, df = _g_gd(u, use_poly, coef, nc, stack, aug, M, bvec, dt, xa, h, c, kc, n)
         done, u_new, lo, hi, width = _newton_step(it, u, f, df, lo, hi, neg_lo, width,
                                                   before, xtol)
         if done:
@@ -512,8 +493,8 @@ def _root(V, nt, stack, aug, M, bvec, dt, xa, h, c, kc, u_lo, crossing, tol, n, 
                        n)[0]
         if not (d_lo < 0 < d_hi):
             return -1.0
-        ue = _newton_gd(u_lo, 1.0, d_lo, d_hi, xtol, use_poly, dcoef, ndc, stack, aug, M,
-                        bvec, dt, xa, h, c, kc, n)
+        ue = _newton(True, u_lo, 1.0, d_lo, d_hi, xtol, use_poly, dcoef, ndc, stack, aug, M,
+                     bvec, dt, xa, h, c, kc, n)
         ge = _g_val(ue, use_poly, coef, nc, stack, aug, dt, xa, h, c, kc, n)
         if not (ge < -tol):
             return -1.0
@@ -529,8 +510,8 @@ def _root(V, nt, stack, aug, M, bvec, dt, xa, h, c, kc, u_lo, crossing, tol, n, 
                 return -1.0
             u = hi
         else:
-            u = _newton_g(lo, hi, g_lo, g_hi, xtol, use_poly, coef, nc, stack, aug, M, bvec,
-                          dt, xa, h, c, kc, n)
+            u = _newton(False, lo, hi, g_lo, g_hi, xtol, use_poly, coef, nc, stack, aug, M,
+                        bvec, dt, xa, h, c, kc, n)
     if use_poly:
         _poly_state(V, nt, u, out)
     else:
@@ -817,11 +798,11 @@ def _advance(x0, mode0, t_end, stacks, taylors, ntay, augs, Ms, bs, dt, K, Gs, k
             kds, kinds, prios, poss, secs, absGs, ngs, can_slide, CA, dCB, n, x1)
         if n_seg == cap:
             cap *= 2
-            modes = _grow_i(modes, cap)
-            nexts = _grow_i(nexts, cap)
-            ends = _grow_i(ends, cap)
-            t0s = _grow_f(t0s, cap)
-            t1s = _grow_f(t1s, cap)
+            modes = _grow_1(modes, cap)
+            nexts = _grow_1(nexts, cap)
+            ends = _grow_1(ends, cap)
+            t0s = _grow_1(t0s, cap)
+            t1s = _grow_1(t1s, cap)
             X0 = _grow_2(X0, cap)
             X1 = _grow_2(X1, cap)
         modes[n_seg] = mode
@@ -859,16 +840,9 @@ def _advance(x0, mode0, t_end, stacks, taylors, ntay, augs, Ms, bs, dt, K, Gs, k
 
 
 @_njit
-def _grow_i(a, cap):
+def _grow_1(a, cap):
+    """``a`` copied into a new array of length ``cap``."""
     out = np.empty(cap, dtype=a.dtype)
-    for i in range(a.size):
-        out[i] = a[i]
-    return out
-
-
-@_njit
-def _grow_f(a, cap):
-    out = np.empty(cap)
     for i in range(a.size):
         out[i] = a[i]
     return out

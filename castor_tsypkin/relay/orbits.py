@@ -453,25 +453,22 @@ def _level_from_run(flow, rs, segs, t_from):
     orbit crosses upwards once per period will do.  The peak is therefore estimated
     from the exact states at three interior points of each segment.
     """
+    late = [s for s in segs if s.t1 > t_from]
     ymax = -np.inf
-    if getattr(flow, "_pack", None) is not None:
+    if late and getattr(flow, "_pack", None) is not None:
+        # the same three points per segment, compiled
         from . import _kernel
 
-        late = [s for s in segs if s.t1 > t_from]
-        if late:
-            stacks, _, _, augs, _, _, dt, _ = flow._pack
-            ymax = _kernel._peak_y(
-                np.array([_MODE_INDEX[s.mode] for s in late], dtype=np.int64),
-                np.array([s.t1 - s.t0 for s in late]),
-                np.array([s.x0 for s in late], dtype=float), stacks, augs, float(dt),
-                flow._C_w)
-        segs = ()
-    for s in segs:
-        if s.t1 <= t_from:
-            continue
-        tau = s.t1 - s.t0
-        for f in (0.25, 0.5, 0.75):
-            ymax = max(ymax, float(rs.C @ flow.flow(s.mode, s.x0, f * tau)))
+        stacks, _, _, augs, _, _, dt, _ = flow._pack
+        ymax = _kernel._peak_y(np.array([_MODE_INDEX[s.mode] for s in late], dtype=np.int64),
+                               np.array([s.t1 - s.t0 for s in late]),
+                               np.array([s.x0 for s in late], dtype=float), stacks, augs,
+                               float(dt), flow._C_w)
+    elif late:
+        for s in late:
+            tau = s.t1 - s.t0
+            for f in (0.25, 0.5, 0.75):
+                ymax = max(ymax, float(rs.C @ flow.flow(s.mode, s.x0, f * tau)))
     if not ymax > 0:
         raise _OrbitFailure("the trajectory has no positive excursion of y")
     return 0.5 * ymax
@@ -690,23 +687,6 @@ def _settle_asymmetric(rs, orbit: PeriodicOrbit, max_periods=160, flow=None, kic
         f"the motion from near the unstable symmetric orbit did not settle on a one-loop "
         f"periodic orbit within {max_periods} periods (it may be quasi-periodic, chaotic "
         f"or a multi-loop orbit; simulate to see)")
-
-
-def _far_apart(unstable: PeriodicOrbit, settled: PeriodicOrbit) -> bool:
-    """The settled orbit differs from the unstable one by more than 10 % in period or
-    30 % in the peak-to-peak of the output: not "the stable orbit nearby".
-
-    Where they are this far apart the outcome of the escape can depend on the size of
-    the kick: in a random castor (k = 7.29e5 N/m, alpha = 8.29 deg, s = 0.026 m,
-    v = 15.5 m/s, mu = 0.968) the 30 % kick off a 1.44 Hz, 25.4 deg unstable orbit
-    reaches a 1.94 Hz, 14.3 deg orbit, while a 1e-3 perturbation settles, after some
-    100 s, on a 1.43 Hz, 25.7 deg asymmetric one.
-    """
-    if abs(settled.period_s / unstable.period_s - 1.0) > 0.1:
-        return True
-    pp_u = unstable.output_max - unstable.output_min
-    pp_s = settled.output_max - settled.output_min
-    return not (0.7 < pp_s / max(pp_u, 1e-300) < 1.0 / 0.7)
 
 
 def _label_symmetry(orbit: PeriodicOrbit) -> None:
