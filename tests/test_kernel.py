@@ -386,3 +386,29 @@ def test_section_offset_patch_equals_a_fresh_guard_build():
             fresh, _ = f._pack_guards_build(sec, lim)
             for a, b in zip(patched, fresh):
                 assert np.array_equal(a, b)
+
+
+@pytest.mark.parametrize("band_hz", [(1.0, 40.0), (0.1, 100.0)])
+def test_crossing_grid_and_brackets_compiled_against_numpy(band_hz, monkeypatch):
+    """The search grid (log-spaced base, Chebyshev points between the locus poles,
+    points around lightly damped poles, none within 1e-9 of a pole) and the crossings
+    found from its sign changes, for every paper case: the compiled assembly and
+    bracket scan against numpy.  The grids are the same formulas, so they agree to
+    rounding (bound 1e-14 relative); the crossings are those of the same brackets."""
+    from castor_tsypkin.relay.crossings import crossing_grid, limit_cycles
+
+    lo, hi = 2 * np.pi * band_hz[0], 2 * np.pi * band_hz[1]
+    for n in case_numbers():
+        rs = paper_case(n).relay_system()
+        out = {}
+        for kernel in ("compiled", "numpy"):
+            monkeypatch.setenv("CASTOR_TSYPKIN_KERNEL", kernel)
+            out[kernel] = (crossing_grid(rs, lo, hi, "exact"), limit_cycles(rs, band_hz))
+        (ga, pa), ca = out["compiled"]
+        (gb, pb), cb = out["numpy"]
+        assert np.array_equal(pa, pb)
+        assert ga.size == gb.size and np.all(np.diff(ga) > 0)
+        assert np.max(np.abs(ga - gb) / gb) <= 1e-14
+        assert len(ca) == len(cb), n
+        for a, b in zip(ca, cb):
+            assert a.omega == pytest.approx(b.omega, rel=1e-11), n

@@ -1,7 +1,8 @@
 """Compiled modal kernels of the locus and the limit cycles (diagonalisable ``A``).
 
 * :func:`locus_sums`, :func:`refine_crossings`: ``locus._Modal.sums`` and
-  ``crossings._refine_modal``;
+  ``crossings._refine_modal``; :func:`assemble_grid`, :func:`sign_brackets`: the sample
+  grid and the sign-change brackets of ``crossings.limit_cycles``;
 * :func:`symmetric_waveform`, :func:`modal_waveform`: ``cycles.exact_waveform``;
 * :func:`build_core`: the core of :func:`castor_tsypkin.relay.cycles.build_limit_cycles`.
 
@@ -23,7 +24,7 @@ import numpy as np
 from ._kernel import HAVE_NUMBA, _njit
 
 __all__ = ["HAVE_NUMBA", "build_core", "modal_waveform", "symmetric_waveform", "locus_sums",
-           "refine_crossings"]
+           "refine_crossings", "assemble_grid", "sign_brackets"]
 
 _EPS4 = 4 * np.finfo(float).eps
 #: modal_waveform recomputes e^{lam t} directly every this many samples
@@ -473,3 +474,78 @@ def symmetric_waveform(n_points, h, x0, lam, Vinv, VwT, bvec, C, d):
         y[k] = acc
         w[k] = -d if t[k] < h else d
     return t, X, y, w
+
+
+# ---------------------------------------------------------------- the crossing search
+@_njit
+def assemble_grid(lo, hi, n_base, poles, per_gap, extra):
+    """The sample frequencies of ``crossings.crossing_grid``: ``n_base`` log-spaced points
+    over ``[lo, hi]`` (the edges exact), ``per_gap`` Chebyshev-like points in every gap
+    between consecutive breakpoints (``lo``, the ``poles``, ``hi``) and the ``extra``
+    points; those outside the band or within 1e-9 (relative) of a pole are dropped, the
+    rest sorted without repeats."""
+    n_gap = poles.size + 1
+    pts = np.empty(n_base + n_gap * per_gap + extra.size)
+    a = math.log(lo)
+    step = (math.log(hi) - a) / (n_base - 1)
+    for i in range(n_base):
+        pts[i] = math.exp(a + i * step)
+    pts[0] = lo
+    pts[n_base - 1] = hi
+    m = n_base
+    for g in range(n_gap):
+        ea = lo if g == 0 else poles[g - 1]
+        eb = hi if g == n_gap - 1 else poles[g]
+        for j in range(1, per_gap + 1):
+            t = 0.5 * (1 - math.cos(math.pi * (j / (per_gap + 1))))
+            pts[m] = ea + (eb - ea) * t
+            m += 1
+    for i in range(extra.size):
+        pts[m] = extra[i]
+        m += 1
+    keep = np.empty(m)
+    k = 0
+    for i in range(m):
+        p = pts[i]
+        if not (p >= lo and p <= hi):
+            continue
+        near = False
+        for q in range(poles.size):
+            if abs(p - poles[q]) <= 1e-9 * p:
+                near = True
+                break
+        if not near:
+            keep[k] = p
+            k += 1
+    srt = np.sort(keep[:k])
+    out = np.empty(k)
+    u = 0
+    for i in range(k):
+        if u == 0 or srt[i] != out[u - 1]:
+            out[u] = srt[i]
+            u += 1
+    return out[:u]
+
+
+@_njit
+def sign_brackets(g, ok, gap, noise):
+    """Consecutive trusted samples (``ok`` and ``|g| > noise``) in the same gap between
+    poles where ``g`` changes sign: the index pairs ``(lo_i, hi_i)`` (as
+    ``crossings.limit_cycles``; a sample at a root itself is skipped over)."""
+    m = g.size
+    lo_i = np.empty(m, dtype=np.int64)
+    hi_i = np.empty(m, dtype=np.int64)
+    nb = 0
+    prev = -1
+    prev_s = 0.0
+    for i in range(m):
+        if not ok[i] or not (abs(g[i]) > noise):
+            continue
+        s = 1.0 if g[i] > 0 else -1.0
+        if prev >= 0 and gap[prev] == gap[i] and prev_s * s < 0:
+            lo_i[nb] = prev
+            hi_i[nb] = i
+            nb += 1
+        prev = i
+        prev_s = s
+    return lo_i[:nb], hi_i[:nb]

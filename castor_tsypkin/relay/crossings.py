@@ -130,18 +130,24 @@ def crossing_grid(rs: RelaySystem, lo, hi, harmonics, per_decade=160, per_gap=12
     poles = locus_poles(rs, (lo, hi), N)
     kmax = 2 * N - 1 if N != "exact" else np.inf
     ndec = max(np.log10(hi / lo), 1e-3)
+    n_base = max(64, int(per_decade * ndec))
+    extra = []
+    for wp, zeta in _quasi_poles(rs, lo, hi, kmax):
+        f = np.array([-8, -4, -2, -1, -0.5, 0, 0.5, 1, 2, 4, 8]) * zeta
+        extra.append(wp * (1 + f))
+    if _kernel.default_kernel() == "compiled":
+        extra = np.concatenate(extra) if extra else np.empty(0)
+        return (_cycles_kernel.assemble_grid(float(lo), float(hi), n_base,
+                                             np.asarray(poles, float), int(per_gap), extra),
+                poles)
     # log-spaced (numpy.geomspace to rounding, without its 20 us of overhead), with
     # the band edges exact
-    base = np.exp(np.linspace(np.log(lo), np.log(hi), max(64, int(per_decade * ndec))))
+    base = np.exp(np.linspace(np.log(lo), np.log(hi), n_base))
     base[0], base[-1] = lo, hi
     edges = np.concatenate(([lo], poles, [hi]))
     # Chebyshev-like points in every gap, denser towards the poles
     t = 0.5 * (1 - np.cos(np.pi * (np.arange(1, per_gap + 1) / (per_gap + 1))))
     gaps = [a + (b - a) * t for a, b in zip(edges[:-1], edges[1:])]
-    extra = []
-    for wp, zeta in _quasi_poles(rs, lo, hi, kmax):
-        f = np.array([-8, -4, -2, -1, -0.5, 0, 0.5, 1, 2, 4, 8]) * zeta
-        extra.append(wp * (1 + f))
     pts = np.concatenate([base, *gaps, *extra]) if extra else np.concatenate([base, *gaps])
     pts = pts[(pts >= lo) & (pts <= hi)]
     if poles.size:
@@ -214,11 +220,14 @@ def limit_cycles(sys, band_hz=(1.0, 40.0), harmonics="exact", relay_height=None,
     # samples are pure rounding noise, which must not be reported as crossings
     fin = np.abs(F[ok])
     noise = 1e-12 * (float(np.max(fin.real + np.abs(fin.imag))) if fin.size else 0.0)
-    sg = np.where(np.abs(g) > noise, np.sign(g), 0.0)
-    # consecutive trusted samples (a sample at a root itself is skipped over)
-    idx = np.flatnonzero(ok & (sg != 0))
-    j = np.flatnonzero((gap[idx[:-1]] == gap[idx[1:]]) & (sg[idx[:-1]] * sg[idx[1:]] < 0))
-    lo_i, hi_i = idx[j], idx[j + 1]
+    if _kernel.default_kernel() == "compiled":
+        lo_i, hi_i = _cycles_kernel.sign_brackets(g, ok, gap, float(noise))
+    else:
+        sg = np.where(np.abs(g) > noise, np.sign(g), 0.0)
+        # consecutive trusted samples (a sample at a root itself is skipped over)
+        idx = np.flatnonzero(ok & (sg != 0))
+        j = np.flatnonzero((gap[idx[:-1]] == gap[idx[1:]]) & (sg[idx[:-1]] * sg[idx[1:]] < 0))
+        lo_i, hi_i = idx[j], idx[j + 1]
     if md is not None and md.ok and lo_i.size:
         # all brackets at once: safeguarded Newton with the analytic d Im F / d omega
         w, re, slope = _refine_modal(md, grid[lo_i], grid[hi_i], g[lo_i], g[hi_i], level)
