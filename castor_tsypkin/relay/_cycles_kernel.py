@@ -21,7 +21,7 @@ import math
 
 import numpy as np
 
-from ._kernel import HAVE_NUMBA, _njit
+from ._kernel import HAVE_NUMBA, _mv, _njit
 
 __all__ = ["HAVE_NUMBA", "build_core", "modal_waveform", "symmetric_waveform", "locus_sums",
            "refine_crossings", "assemble_grid", "sign_brackets"]
@@ -464,14 +464,9 @@ def symmetric_waveform(n_points, h, x0, lam, Vinv, VwT, bvec, C, d):
                 X[k, q] = -X[k - m, q]
     else:
         X = modal_waveform(t, h, x0, lam, Vinv, VwT, bvec)
-    n = X.shape[1]
-    y = np.empty(n_points)
+    y = _mv(X, C)
     w = np.empty(n_points)
     for k in range(n_points):
-        acc = 0.0
-        for q in range(n):
-            acc += X[k, q] * C[q]
-        y[k] = acc
         w[k] = -d if t[k] < h else d
     return t, X, y, w
 

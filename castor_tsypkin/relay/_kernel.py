@@ -1062,6 +1062,21 @@ def _field(M, bvec, x, n):
 
 
 @_njit
+def _rank1_update(J, u, row, den):
+    """``J <- (I + u row^T / den) J`` in place."""
+    n = J.shape[0]
+    rJ = np.zeros(n)
+    for q in range(n):
+        acc = 0.0
+        for k in range(n):
+            acc += row[k] * J[k, q]
+        rJ[q] = acc / den
+    for i in range(n):
+        for q in range(n):
+            J[i, q] += u[i] * rJ[q]
+
+
+@_njit
 def _seg_jacobian(mis, taus, x1s, ends, nmis, normal, start_sliding, Pproj, Ms, bs, stacks,
                   augs, dt, C, CA):
     """``d x_end / d x0`` of a chain of segments (``FilippovFlow.segment_jacobian``).
@@ -1082,50 +1097,25 @@ def _seg_jacobian(mis, taus, x1s, ends, nmis, normal, start_sliding, Pproj, Ms, 
             J[i, i] = 1.0
     for si in range(nseg):
         mi = mis[si]
-        Phi = _phi(stacks[mi], augs[mi], dt, taus[si])
-        Jn = np.zeros((n, n))
-        for i in range(n):
-            for k in range(n):
-                a = Phi[i, k]
-                if a != 0.0:
-                    for q in range(n):
-                        Jn[i, q] += a * J[k, q]
-        J = Jn
+        J = _mm(_phi(stacks[mi], augs[mi], dt, taus[si])[:n, :n], J)   # the state block
         e = ends[si]
         x = x1s[si]
         if e == END_SWITCH or e == END_ENTER or e == END_EXIT:
+            # saltation S = I + (fa - fb) grad^T / (grad . fb)
             fb = _field(Ms[mi], bs[mi], x, n)
             fa = _field(Ms[nmis[si]], bs[nmis[si]], x, n)
             grad = C if e != END_EXIT else CA
             den = _dot(grad, fb, n)
             if den == 0:
                 return J, 1
-            # S = I + (fa - fb) grad^T / den;  J <- S J = J + (fa - fb) (grad^T J) / den
-            gJ = np.zeros(n)
-            for q in range(n):
-                s = 0.0
-                for k in range(n):
-                    s += grad[k] * J[k, q]
-                gJ[q] = s / den
-            for i in range(n):
-                d = fa[i] - fb[i]
-                for q in range(n):
-                    J[i, q] += d * gJ[q]
+            _rank1_update(J, fa - fb, grad, den)
         elif e == END_SECTION:
+            # section projection I - f n^T / (n . f)
             f = _field(Ms[mi], bs[mi], x, n)
             den = _dot(normal, f, n)
             if den == 0:
                 return J, 1
-            # (I - f n^T / den) J
-            nJ = np.zeros(n)
-            for q in range(n):
-                s = 0.0
-                for k in range(n):
-                    s += normal[k] * J[k, q]
-                nJ[q] = s / den
-            for i in range(n):
-                for q in range(n):
-                    J[i, q] -= f[i] * nJ[q]
+            _rank1_update(J, -f, normal, den)
     return J, 0
 
 
@@ -1141,13 +1131,8 @@ def _peak_y(mis, taus, x0s, stacks, augs, dt, C):
             xa[i] = x0s[si, i]
         xa[n] = 1.0
         for f in (0.25, 0.5, 0.75):
-            P = _phi(stacks[mi], augs[mi], dt, f * taus[si])
-            y = 0.0
-            for i in range(n):
-                s = 0.0
-                for q in range(n + 1):
-                    s += P[i, q] * xa[q]
-                y += C[i] * s
+            xs = _mv(_phi(stacks[mi], augs[mi], dt, f * taus[si]), xa)
+            y = _dot(C, xs, n)
             if y > best:
                 best = y
     return best
