@@ -412,3 +412,105 @@ def test_crossing_grid_and_brackets_compiled_against_numpy(band_hz, monkeypatch)
         assert len(ca) == len(cb), n
         for a, b in zip(ca, cb):
             assert a.omega == pytest.approx(b.omega, rel=1e-11), n
+
+
+# ------------------------------------------------------------ flow set-up, Newton
+@pytest.mark.parametrize("kernel", ["compiled", "numpy"])
+def test_mirrored_relay_mode_equals_a_fresh_build(kernel):
+    """Mode -1 is built from mode +1 by sign flips (``D aug D``); it must equal a direct
+    build of ``x' = A x + d B`` bit for bit (every sum has the same terms up to one
+    common sign), for every paper case and a loop with hysteresis."""
+    from castor_tsypkin.relay.filippov import _Mode
+
+    systems = [paper_case(n).relay_system() for n in case_numbers()]
+    systems.append(tf_relay_system([2.0], [1.0, 1.0, 4.0, 1.0], hysteresis=0.05))
+    for rs in systems:
+        f = FilippovFlow(rs, kernel=kernel)
+        md = f._modes[-1]
+        ref = _Mode(rs.A, f.d * rs.B, f.dt, f.K, kernel == "compiled")
+        assert np.array_equal(md.b, ref.b) and np.array_equal(md.aug, ref.aug)
+        assert np.array_equal(md.stack, ref.stack)
+        assert (md.taylor is None) == (ref.taylor is None)
+        if ref.taylor is not None:
+            assert np.array_equal(md.taylor, ref.taylor)
+
+
+def test_compiled_taylor_terms_against_numpy():
+    """The step's Taylor terms by the compiled loop and by numpy's matmul: the same
+    products summed in another order, so rounding-level agreement (measured <= 3.6e-19
+    of the largest term); bound 1e-15, and the same number of terms."""
+    from castor_tsypkin.relay.filippov import _taylor_stack
+
+    for n in case_numbers():
+        f = FilippovFlow(paper_case(n), kernel="numpy")
+        for md in f._modes.values():
+            a = _taylor_stack(md.aug * f.dt, compiled=True)
+            b = _taylor_stack(md.aug * f.dt)
+            assert (a is None) == (b is None)
+            if b is not None:
+                assert a.shape == b.shape
+                assert np.max(np.abs(a - b)) <= 1e-15 * np.max(np.abs(b))
+
+
+@pytest.mark.parametrize("n", [1, 3, 5, 13])
+def test_newton_on_the_return_map_compiled_against_numpy(n):
+    """The compiled Newton loop (map, exact Jacobian, bordered least squares, damping,
+    projection) and the numpy one, from the same start 0.2 % off each Filippov orbit of
+    the case, with the half-period map (symmetric orbits) and the full-period map: the
+    same iterations, and the same fixed point and Jacobian to rounding carried by the
+    flow (measured <= 2e-13 / 2e-12 relative; bounds 1e-10 and 1e-8).  Where the numpy
+    loop fails (case 5's unstable symmetric orbit under the full-period map: the motion
+    leaves it and diverges), the compiled one must fail with the same message."""
+    from castor_tsypkin.analysis import predict
+    from castor_tsypkin.relay import orbits
+
+    lc = next(lc for lc in predict(paper_case(n)).limit_cycles
+              if lc.sliding_orbit is not None)
+    done = 0
+    for orb in (lc.sliding_orbit, lc.unstable_sliding_orbit):
+        if orb is None:
+            continue
+        rs = orb.system
+        fc, fn = both(rs)
+        T = orb.period_s
+        rng = np.random.default_rng(n)
+        scale = np.max(np.abs(orb.x_section))
+        x = orb.x_section + 2e-3 * scale * rng.standard_normal(rs.n_states)
+        x = x + rs.C * (orb.section_level - rs.C @ x) / (rs.C @ rs.C)
+        mode = orb.segments[0].mode
+        for sym in ((True, False) if orb.symmetric else (False,)):
+            args = (rs, x, orb.section_level, sym, 4 * T, 30, mode)
+            try:
+                b = orbits._newton_numpy(fn, *args)
+            except orbits._OrbitFailure as exc:
+                with pytest.raises(orbits._OrbitFailure) as info:
+                    orbits._newton_compiled(fc, *args)
+                assert str(info.value) == str(exc)
+                continue
+            a = orbits._newton_compiled(fc, *args)
+            assert a[3] == b[3]
+            assert np.max(np.abs(a[0] - b[0])) <= 1e-10 * scale
+            assert np.max(np.abs(a[1] - b[1])) <= 1e-8 * np.max(np.abs(b[1]))
+            assert_same_run(a[2], b[2])
+            assert np.max(np.abs(a[0] - orb.x_section)) <= 1e-9 * scale
+            done += 1
+            # a failure is reported alike: one step is not enough from 0.2 % off
+            for newton, flow in ((orbits._newton_compiled, fc), (orbits._newton_numpy, fn)):
+                with pytest.raises(orbits._OrbitFailure, match="Newton did not converge"):
+                    newton(flow, rs, x, orb.section_level, sym, 4 * T, 1, mode)
+    assert done >= 1
+
+
+def test_return_point_equals_the_end_of_the_segments():
+    """The return-map shortcut (no Segment objects) ends where ``advance`` ends."""
+    from castor_tsypkin.relay import orbits
+
+    rs = paper_case(5).relay_system()
+    f = FilippovFlow(rs)
+    x0 = np.array([1e-2, 0.0, 1e-2, 0.0])
+    sec = Section(rs.C, 1e-3, +1)
+    segs = orbits._run_to_section(f, x0, sec, 2.0, f.initial_mode(x0))
+    x1, m1, t1 = orbits._return_point(f, x0, sec, 2.0, f.initial_mode(x0))
+    assert np.array_equal(x1, segs[-1].x1) and m1 == segs[-1].mode and t1 == segs[-1].t1
+    with pytest.raises(orbits._OrbitFailure, match="did not return"):
+        orbits._return_point(f, x0, Section(rs.C, 10.0, +1), 0.5, f.initial_mode(x0))

@@ -40,8 +40,9 @@ except ImportError:                     # pragma: no cover
     HAVE_NUMBA = False
 
 __all__ = ["HAVE_NUMBA", "default_kernel", "advance_compiled", "phi_compiled",
-           "stats_compiled", "is_compiled", "END_SWITCH", "END_ENTER", "END_EXIT",
-           "END_SECTION", "END_END", "END_DIVERGED", "END_ZENO", "END_INCONSISTENT"]
+           "stats_compiled", "taylor_terms_compiled", "newton_orbit_compiled",
+           "is_compiled", "END_SWITCH", "END_ENTER", "END_EXIT", "END_SECTION", "END_END",
+           "END_DIVERGED", "END_ZENO", "END_INCONSISTENT"]
 
 END_SWITCH, END_ENTER, END_EXIT, END_SECTION, END_END, END_DIVERGED, END_ZENO = range(7)
 END_INCONSISTENT = -1
@@ -900,8 +901,8 @@ def is_compiled() -> bool:
 
     from . import _cycles_kernel as ck
 
-    for disp in (_advance, _stats, _seg_jacobian, _peak_y, ck.build_core,
-                 ck.modal_waveform, ck.locus_sums, ck.refine_crossings):
+    for disp in (_advance, _stats, _seg_jacobian, _peak_y, _taylor_terms, _newton_orbit,
+                 ck.build_core, ck.modal_waveform, ck.locus_sums, ck.refine_crossings):
         if disp.signatures:
             continue
         try:
@@ -1136,3 +1137,153 @@ def _peak_y(mis, taus, x0s, stacks, augs, dt, C):
             if y > best:
                 best = y
     return best
+
+
+# ---------------------------------------------------------------- flow set-up
+@_njit
+def _taylor_terms(Bm, max_terms):
+    """The Taylor terms ``Bm^j / j!``, ``j = 0..``, of a (balanced) step matrix, cut when
+    two consecutive terms have a 1-norm below 1e-18; the port of the loop of
+    ``filippov._taylor_stack``."""
+    n1 = Bm.shape[0]
+    out = np.zeros((max_terms, n1, n1))
+    for i in range(n1):
+        out[0, i, i] = 1.0
+    small = 0
+    count = max_terms
+    for j in range(1, max_terms):
+        T = _mm(out[j - 1], Bm)
+        nrm = 0.0
+        for c in range(n1):
+            s = 0.0
+            for r in range(n1):
+                T[r, c] /= j
+                s += abs(T[r, c])
+            if s > nrm:
+                nrm = s
+        out[j] = T
+        if nrm < 1e-18:
+            small += 1
+            if small >= 2:
+                count = j + 1
+                break
+        else:
+            small = 0
+    return out[:count].copy()
+
+
+taylor_terms_compiled = _taylor_terms
+
+
+# ---------------------------------------------------------------- Newton on a return map
+#: statuses of :func:`_newton_orbit`
+NEWTON_OK, NEWTON_NO_RETURN, NEWTON_MODE, NEWTON_NOT_CONVERGED, NEWTON_INCONSISTENT, \
+    NEWTON_TANGENT = range(6)
+
+
+@_njit
+def _newton_orbit(x0, mode0, level, symmetric, t_max, max_iter, rtol, normal, stacks,
+                  taylors, ntay, augs, Ms, bs, dt, K, Gs, ks, Gds, kds, kinds, prios, poss,
+                  secs, absGs, ngs, can_slide, CA, dCB, C, B, CB, max_switches, zeno_window,
+                  Pproj):
+    """Newton on the exact return map of the section ``normal . x = level`` (crossed
+    upwards): the port of ``orbits._newton`` with its map ``orbits._map``.
+
+    The guards (``Gs`` ... ``ngs``) are those of the section the map ends on: ``normal
+    . x = -level`` crossed downwards for the half-period map with the symmetry
+    (``symmetric``: ``P(x) = -phi(x)``), the section itself for the full-period map.
+    Each step solves ``[J - I; normal] dx = [-r; 0]`` in the least-squares sense (as
+    numpy's ``lstsq`` with its default cut-off), damps it to 0.3 of the orbit size and
+    projects the iterate back onto the section.
+
+    Returns ``(status, x, J, it, res, last_end, bad_i, bad_v, segments)``: ``status``
+    one of the ``NEWTON_*`` codes; ``x`` the last iterate, ``J`` the Jacobian of the
+    map there, ``segments`` the arrays of the last map's ``advance`` (as
+    :func:`_advance`).
+    """
+    n = x0.size
+    x = x0.copy()
+    scale = max(_maxabs(x, n), 1e-300)
+    nn = _dot(normal, normal, n)
+    sgn = -1.0 if symmetric else 1.0
+    want = -mode0 if symmetric else mode0
+    M = np.zeros((n + 1, n))
+    rhs = np.zeros(n + 1)
+    J = np.eye(n)
+    res = np.inf
+    rcond = 2.220446049250313e-16 * (n + 1)
+    it = 0
+    while True:
+        it += 1
+        segs = _advance(x, mode0, t_max, stacks, taylors, ntay, augs, Ms, bs, dt, K, Gs, ks,
+                        Gds, kds, kinds, prios, poss, secs, absGs, ngs, can_slide, CA, dCB, C,
+                        B, CB, max_switches, zeno_window, -1)
+        n_seg = segs[0]
+        modes = segs[1]
+        ends = segs[6]
+        last_end = ends[n_seg - 1]
+        if last_end == END_INCONSISTENT:
+            return (NEWTON_INCONSISTENT, x, J, it, res, last_end, segs[8], segs[9], segs)
+        if last_end != END_SECTION:
+            return (NEWTON_NO_RETURN, x, J, it, res, last_end, -1, 0.0, segs)
+        if modes[n_seg - 1] != want:
+            return (NEWTON_MODE, x, J, it, res, last_end, -1, 0.0, segs)
+        mis = np.empty(n_seg, dtype=np.int64)
+        nmis = np.empty(n_seg, dtype=np.int64)
+        taus = np.empty(n_seg)
+        nexts = segs[7]
+        for i in range(n_seg):
+            m = modes[i]
+            mis[i] = 0 if m == 1 else (1 if m == -1 else 2)
+            if ends[i] <= END_SECTION:
+                nx = nexts[i]
+                nmis[i] = 0 if nx == 1 else (1 if nx == -1 else 2)
+            else:
+                nmis[i] = 0
+            taus[i] = segs[3][i] - segs[2][i]
+        Jm, jst = _seg_jacobian(mis, taus, segs[5], ends, nmis, normal, modes[0] == 0,
+                                Pproj, Ms, bs, stacks, augs, dt, C, CA)
+        if jst != 0:
+            return (NEWTON_TANGENT, x, J, it, res, last_end, -1, 0.0, segs)
+        x1 = segs[5][n_seg - 1]
+        r = np.empty(n)
+        for i in range(n):
+            r[i] = sgn * x1[i] - x[i]
+            for q in range(n):
+                J[i, q] = sgn * Jm[i, q]
+        res = _maxabs(r, n) / scale
+        if res < rtol:
+            return (NEWTON_OK, x, J, it, res, last_end, -1, 0.0, segs)
+        if it >= max_iter:
+            return (NEWTON_NOT_CONVERGED, x, J, it, res, last_end, -1, 0.0, segs)
+        for i in range(n):
+            for q in range(n):
+                M[i, q] = J[i, q]
+            M[i, i] -= 1.0
+            M[n, i] = normal[i]
+            rhs[i] = -r[i]
+        rhs[n] = 0.0
+        dx = np.linalg.lstsq(M, rhs, rcond)[0]
+        step = _maxabs(dx, n) / scale
+        if step > 0.3:
+            for i in range(n):
+                dx[i] *= 0.3 / step
+        for i in range(n):
+            x[i] = x[i] + dx[i]
+        off = (level - _dot(normal, x, n)) / nn
+        for i in range(n):
+            x[i] = x[i] + normal[i] * off
+
+
+def newton_orbit_compiled(x0, mode0, level, symmetric, t_max, max_iter, rtol, normal,
+                          modes_pack, guards_pack, can_slide, CA, dCB, C, B, CB,
+                          max_switches, zeno_window, Pproj):
+    """Run :func:`_newton_orbit` with the packed mode and guard arrays."""
+    stacks, taylors, ntay, augs, Ms, bs, dt, K = modes_pack
+    Gs, ks, Gds, kds, kinds, prios, poss, secs, absGs, ngs = guards_pack
+    return _newton_orbit(np.array(x0, dtype=float), int(mode0), float(level), bool(symmetric),
+                         float(t_max), int(max_iter), float(rtol),
+                         np.array(normal, dtype=float), stacks, taylors, ntay, augs, Ms, bs,
+                         float(dt), int(K), Gs, ks, Gds, kds, kinds, prios, poss, secs, absGs,
+                         ngs, bool(can_slide), CA, float(dCB), C, B, float(CB),
+                         int(max_switches), float(zeno_window), Pproj)

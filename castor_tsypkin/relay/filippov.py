@@ -283,7 +283,7 @@ def _poly_state(V, u):
     return w @ V
 
 
-def _taylor_stack(Mh, max_terms=40):
+def _taylor_stack(Mh, max_terms=40, compiled=False):
     """Taylor terms ``(Mh)^j / j!`` as a stack, computed in a balanced basis.
 
     The powers are formed from the diagonally balanced matrix ``D^-1 Mh D`` (whose norm
@@ -291,12 +291,17 @@ def _taylor_stack(Mh, max_terms=40):
     castor) and scaled back, so rounding errors stay relative to each state's natural
     size; the series is cut when two consecutive balanced terms fall below 1e-18.
     Returns ``None`` if the balanced norm exceeds 2 (then Krylov/expm is used).
+    ``compiled``: form the terms with the compiled loop
+    (:func:`castor_tsypkin.relay._kernel.taylor_terms_compiled`, same cut-off).
     """
     from scipy.linalg import matrix_balance
 
     Bm, (sc, _) = matrix_balance(Mh, permute=False, separate=True)
     if np.linalg.norm(Bm, 1) > 2.0:
         return None
+    if compiled:
+        T = _kernel.taylor_terms_compiled(np.ascontiguousarray(Bm, dtype=float), max_terms)
+        return T * (sc[None, :, None] / sc[None, None, :])
     n1 = Mh.shape[0]
     terms = [np.eye(n1)]
     small = 0
@@ -339,7 +344,31 @@ class _Mode:
             stack[j] = P.astype(float)
         self.stack = stack
         self._cache = {}
-        self.taylor = _taylor_stack(aug * dt)
+        self.taylor = _taylor_stack(aug * dt, compiled=compiled)
+
+    def mirrored(self):
+        """The mode of the opposite relay output, ``x' = M x - b``, from this one.
+
+        With ``D = diag(1, ..., 1, -1)`` its augmented matrix is ``D aug D``, so its
+        exponentials, their powers and its Taylor terms are ``D (.) D``: every entry is
+        this mode's up to sign, exactly (each is a sum of the same products, whose signs
+        all flip together; balancing depends only on magnitudes).  This halves the set-up
+        of a flow (the extended-precision step maps are its slowest part).
+        """
+        new = object.__new__(_Mode)
+        new.compiled = self.compiled
+        new.M = self.M
+        new.b = -self.b
+        new.dt = self.dt
+        n = self.M.shape[0]
+        d = np.ones(n + 1)
+        d[n] = -1.0
+        D2 = d[:, None] * d[None, :]
+        new.aug = self.aug * D2
+        new.stack = self.stack * D2
+        new._cache = {}
+        new.taylor = None if self.taylor is None else self.taylor * D2
+        return new
 
     def phi(self, t):
         """Augmented exponential ``expm(aug t)``.
@@ -453,8 +482,13 @@ class FilippovFlow:
         self.K = int(block_steps)
         if self.K < 1:
             raise ValueError(f"block_steps must be >= 1, got {block_steps!r}")
-        self._modes = {m: _Mode(mats[m], vecs[m], dt, self.K, self.kernel == "compiled")
-                       for m in mats}
+        compiled = self.kernel == "compiled"
+        self._modes = {1: _Mode(mats[1], vecs[1], dt, self.K, compiled)}
+        # mode -1 has the same matrix and the opposite input: its maps are mode +1's
+        # with signs flipped (exactly, see _Mode.mirrored)
+        self._modes[-1] = self._modes[1].mirrored()
+        if 0 in mats:
+            self._modes[0] = _Mode(mats[0], vecs[0], dt, self.K, compiled)
         self._pack = self._pack_modes() if self.kernel == "compiled" else None
         self.divergence_limit = divergence_limit
         self.max_switches = int(max_switches)
@@ -575,6 +609,28 @@ class FilippovFlow:
             raise ValueError(
                 f"mode {int(modes[-1]):+d} is inconsistent with the state: guard "
                 f"{kinds[bad_i]} = {bad_v:.3g} < 0 (use initial_mode(x))")
+        return self._segments_from_arrays(modes, t0s, t1s, X0, X1, ends, nexts, section)
+
+    def _end_of_run(self, x, mode, t_end, section):
+        """``(x_end, mode, t_end, end)`` of :meth:`advance` with the compiled kernel,
+        without building the segments (for return-map iterations).  ``x`` must be a
+        valid finite state; ``end`` is one of :data:`END_KINDS` and ``mode`` the last
+        segment's mode."""
+        x = np.asarray(x, dtype=float)
+        (n_seg, modes, _, t1s, _, X1, ends, _, bad_i, bad_v) = _kernel.advance_compiled(
+            x, mode, t_end, self._pack, self._pack_guards(section, self._limit(x)),
+            self.can_slide, self._CA_w, self.d * self.CB, self._C_w, self._B_w,
+            self.CB if self.CB != 0 else 1.0, self.max_switches, self.zeno_window_s, None)
+        if ends[-1] == _kernel.END_INCONSISTENT:
+            kinds = self._guards(int(modes[-1]), section, self._limit(x))[4]
+            raise ValueError(
+                f"mode {int(modes[-1]):+d} is inconsistent with the state: guard "
+                f"{kinds[bad_i]} = {bad_v:.3g} < 0 (use initial_mode(x))")
+        return X1[-1].copy(), int(modes[-1]), float(t1s[-1]), END_KINDS[int(ends[-1])]
+
+    @staticmethod
+    def _segments_from_arrays(modes, t0s, t1s, X0, X1, ends, nexts, section):
+        """:class:`Segment` objects from the arrays of the compiled ``advance`` loop."""
         segments = []
         sec_kinds = EVENT_KINDS + ("section",)
         for i, (m, t0, t1, e, nx) in enumerate(zip(modes.tolist(), t0s.tolist(), t1s.tolist(),

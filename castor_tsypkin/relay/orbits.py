@@ -81,6 +81,10 @@ class PeriodicOrbit:
         Newton steps taken.
     residual : float
         Final relative fixed-point residual.
+    return_jacobian : ndarray or None
+        Exact Jacobian of the return map Newton solved at ``x_section`` (the half-period
+        map with the symmetry for a symmetric orbit, else the full-period map); ``None``
+        where the orbit was moved to another section.
     """
 
     system: RelaySystem
@@ -101,6 +105,7 @@ class PeriodicOrbit:
     newton_iterations: int = 0
     residual: float = float("nan")
     notes: list = field(default_factory=list)
+    return_jacobian: np.ndarray | None = field(default=None, repr=False)
 
     @property
     def frequency_hz(self) -> float:
@@ -185,6 +190,19 @@ def _run_to_section(flow, x, section, t_max, mode=None):
     return segs
 
 
+def _return_point(flow, x, section, t_max, mode):
+    """``(x, mode, t)`` where the motion from ``x`` in relay ``mode`` next reaches
+    ``section``: the end of :func:`_run_to_section` (without the segments when the
+    kernel is compiled)."""
+    if getattr(flow, "_pack", None) is None:
+        segs = _run_to_section(flow, x, section, t_max, mode)
+        return segs[-1].x1, segs[-1].mode, segs[-1].t1
+    x1, m1, t1, end = flow._end_of_run(x, int(mode), float(t_max), section)
+    if end != "section":
+        raise _OrbitFailure(f"the trajectory did not return to the section (ended: {end})")
+    return x1, m1, t1
+
+
 class _OrbitFailure(RuntimeError):
     pass
 
@@ -218,6 +236,59 @@ def _map(flow, rs, x, level, symmetric, t_max, mode=None):
 
 
 def _newton(flow, rs, x, level, symmetric, t_max, max_iter=30, mode=None):
+    """Newton on the return map of the section ``C x = level`` from ``x`` (in relay
+    ``mode``): ``(x, J, segments, iterations, residual)`` at the fixed point, else
+    :class:`_OrbitFailure`.  With the compiled kernels the whole iteration runs in
+    :func:`castor_tsypkin.relay._kernel.newton_orbit_compiled`, the port of
+    :func:`_newton_numpy` (tested against it)."""
+    if mode is None:
+        mode = flow.initial_mode(x)
+    if getattr(flow, "_pack", None) is None:
+        return _newton_numpy(flow, rs, x, level, symmetric, t_max, max_iter, mode)
+    return _newton_compiled(flow, rs, x, level, symmetric, t_max, max_iter, mode)
+
+
+def _newton_compiled(flow, rs, x, level, symmetric, t_max, max_iter, mode):
+    from . import _kernel
+
+    x = np.array(x, dtype=float).reshape(-1)
+    if not np.all(np.isfinite(x)):
+        raise ValueError(f"x0 must be finite, got {x.tolist()}")
+    sec = _section(rs.C, -level, -1) if symmetric else _section(rs.C, level, +1)
+    guards = flow._pack_guards(sec, flow._limit(x))
+    out = _kernel.newton_orbit_compiled(
+        x, int(mode), level, symmetric, float(t_max), int(max_iter), NEWTON_RTOL, flow._C_w,
+        flow._pack, guards, flow.can_slide, flow._CA_w, flow.d * flow.CB, flow._C_w,
+        flow._B_w, flow.CB if flow.CB != 0 else 1.0, flow.max_switches, flow.zeno_window_s,
+        flow.P if flow.P is not None else np.eye(rs.n_states))
+    status, xn, J, it, res, last_end, bad_i, bad_v, arrays = out
+    if status == _kernel.NEWTON_OK:
+        _, modes, t0s, t1s, X0, X1, ends, nexts, _, _ = arrays
+        segs = flow._segments_from_arrays(modes, t0s, t1s, X0, X1, ends, nexts, sec)
+        return xn, J, segs, int(it), float(res)
+    if status == _kernel.NEWTON_INCONSISTENT:
+        modes = arrays[1]
+        kinds = flow._guards(int(modes[-1]), sec, flow._limit(x))[4]
+        raise ValueError(
+            f"mode {int(modes[-1]):+d} is inconsistent with the state: guard "
+            f"{kinds[bad_i]} = {bad_v:.3g} < 0 (use initial_mode(x))")
+    if status == _kernel.NEWTON_TANGENT:
+        raise ValueError("segment_jacobian: the motion is tangent to an event surface")
+    if status == _kernel.NEWTON_NO_RETURN:
+        from .filippov import END_KINDS
+
+        raise _OrbitFailure(f"the trajectory did not return to the section (ended: "
+                            f"{END_KINDS[int(last_end)]})")
+    if status == _kernel.NEWTON_MODE:
+        if symmetric:
+            raise _OrbitFailure("the half-period map does not reverse the relay (no "
+                                "symmetric orbit through this section)")
+        raise _OrbitFailure("the return map changes the relay mode (no periodic orbit "
+                            "through this section)")
+    raise _OrbitFailure(f"Newton did not converge (residual {res:.2e} after {it} steps)")
+
+
+def _newton_numpy(flow, rs, x, level, symmetric, t_max, max_iter=30, mode=None):
     n = rs.n_states
     if mode is None:
         mode = flow.initial_mode(x)
@@ -388,7 +459,7 @@ def _build(flow, rs, x, level, symmetric, J, segs, it, res):
         state_mean=stats["state_mean"], output_max=stats["output_max"],
         output_min=stats["output_min"], output_mean=stats["output_mean"],
         multipliers=mult, orbitally_stable=bool(np.all(mult < 1.0)),
-        newton_iterations=it, residual=res)
+        newton_iterations=it, residual=res, return_jacobian=np.array(J))
 
 
 def find_periodic_orbit(rs: RelaySystem, x_seed, period_guess_s, settle_periods=4,
@@ -523,7 +594,7 @@ def _canonical(flow, rs: RelaySystem, orbit: PeriodicOrbit) -> PeriodicOrbit:
         if abs(segs[-1].t1 - T) <= 1e-6 * T and res <= 1e-8:
             return replace(target, x_section=np.array(x), section_level=level,
                            segments=segs, residual=max(res, target.residual),
-                           notes=list(orbit.notes))
+                           notes=list(orbit.notes), return_jacobian=None)
     return target
 
 
@@ -536,11 +607,11 @@ def _known_on_section(flow, known, sec):
         variants = [orb] if orb.symmetric else [orb, _mirrored(orb)]
         for o in variants:
             try:
-                segs = _run_to_section(flow, o.x_section, sec, 1.5 * o.period_s,
-                                       o.segments[0].mode)
+                xk, mk, _ = _return_point(flow, o.x_section, sec, 1.5 * o.period_s,
+                                          o.segments[0].mode)
             except (_OrbitFailure, ValueError):
                 continue
-            out.append((segs[-1].x1, segs[-1].mode, o))
+            out.append((xk, mk, o))
     return out
 
 
@@ -550,10 +621,9 @@ def _approaches(flow, x, x_fixed, sec, t_max, periods=2, mode=None):
     d = float(np.max(np.abs(x - x_fixed)))
     for _ in range(periods):
         try:
-            run = _run_to_section(flow, x, sec, t_max, mode)
+            x, mode, _ = _return_point(flow, x, sec, t_max, mode)
         except _OrbitFailure:
             return False
-        x, mode = run[-1].x1, run[-1].mode
         d_new = float(np.max(np.abs(x - x_fixed)))
         if not d_new < d:
             return d_new == 0.0
@@ -590,7 +660,9 @@ def _settle_asymmetric(rs, orbit: PeriodicOrbit, max_periods=160, flow=None, kic
     flow = flow if flow is not None else FilippovFlow(rs)
     T = orbit.period_s
     mode = orbit.segments[0].mode           # the relay mode at the section point
-    _, J, _ = _map(flow, rs, orbit.x_section, orbit.section_level, True, 4 * T, mode)
+    J = orbit.return_jacobian if orbit.symmetric else None
+    if J is None:
+        _, J, _ = _map(flow, rs, orbit.x_section, orbit.section_level, True, 4 * T, mode)
     ev, V = np.linalg.eig(J @ J)
     i = int(np.argmax(np.abs(ev)))
     v = np.real(V[:, i])
@@ -613,19 +685,17 @@ def _settle_asymmetric(rs, orbit: PeriodicOrbit, max_periods=160, flow=None, kic
             t_done += segs[-1].t1
             level = _level_from_run(flow, rs, segs, 0.5 * T)
             sec = _section(rs.C, level, +1)
-            first = _run_to_section(flow, segs[-1].x1, sec, 4 * T, _mode_after(segs))
-            t_done += first[-1].t1
-            x, mode = first[-1].x1, first[-1].mode
+            x, mode, t_first = _return_point(flow, segs[-1].x1, sec, 4 * T,
+                                             _mode_after(segs))
+            t_done += t_first
             prev = np.inf
             marks = None                     # known orbits on this section: when needed
         try:
-            run = _run_to_section(flow, x, sec, 4 * T, mode)
+            Px, mode, t_run = _return_point(flow, x, sec, 4 * T, mode)
         except _OrbitFailure:
             sec = None                       # the motion no longer reaches the level
             continue
-        t_done += run[-1].t1
-        Px = run[-1].x1
-        mode = run[-1].mode
+        t_done += t_run
         move = float(np.max(np.abs(Px - x))) / scale
         near_unstable = False
         if marks is None and known and move < 0.1:
