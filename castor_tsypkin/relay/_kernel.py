@@ -540,10 +540,32 @@ def _event(mode, kind, can_slide, CA, dCB, x, n):
 
 
 @_njit
+def _work(n, K, ngmax):
+    """Scratch arrays of :func:`_segment`, allocated once per ``advance`` call."""
+    n1 = n + 1
+    return (np.empty(ngmax), np.empty(ngmax), np.zeros(ngmax, dtype=np.bool_),
+            np.zeros(ngmax), np.zeros((ngmax, n)), np.zeros(ngmax), np.zeros(ngmax),
+            np.zeros(ngmax, dtype=np.bool_), np.empty(n1), np.empty((60, n1)),
+            np.empty((60, n1)), np.empty(n1), np.empty((K + 2, n1)), np.empty(K + 2),
+            np.empty((K + 2, ngmax)), np.empty((K + 2, ngmax)), np.empty((60, n1)),
+            np.empty(n1), np.zeros(ngmax, dtype=np.bool_), np.zeros(ngmax),
+            np.zeros((ngmax, n1)))
+
+
+#: grid points of a block whose states and guards are formed at a time: the scan for
+#: an event stops at the first step that has one, so the rest of a 32-step block (half
+#: of it on average) need not be computed; the values are the same either way
+_CHUNK = 8
+
+
+@_njit
 def _segment(mode, mi, x, t_start, t_end, stacks, taylors, ntay, augs, Ms, bs, dt, K,
              Gs, ks, Gds, kds, kinds, prios, poss, secs, absGs, ngs, can_slide, CA, dCB, n,
-             x_out):
-    """One segment; returns (t1, end, next_mode, bad_guard, bad_value); ``x_out`` <- x1."""
+             x_out, work):
+    """One segment; returns (t1, end, next_mode, bad_guard, bad_value); ``x_out`` <- x1.
+    ``work``: the scratch arrays of :func:`_work`."""
+    (scale, G0, st_has, st_tau, st_x, st_g, st_d, on, xa, V0, Vtmp, xs_a, Xg, taus, Gv, Dv,
+     V, root_x, fr_ok, fr_t, fr_x) = work
     n1 = n + 1
     stack = stacks[mi]
     taylor = taylors[mi]
@@ -562,8 +584,6 @@ def _segment(mode, mi, x, t_start, t_end, stacks, taylors, ntay, augs, Ms, bs, d
     sec = secs[mi]
     absG = absGs[mi]
     xmax = _maxabs(x, n)
-    scale = np.empty(ng)
-    G0 = np.empty(ng)
     finite = True
     for i in range(n):
         if not np.isfinite(x[i]):
@@ -582,25 +602,16 @@ def _segment(mode, mi, x, t_start, t_end, stacks, taylors, ntay, augs, Ms, bs, d
     # ---- start points: guards on their surface at the start
     rem = t_end - t_start
     h0 = min(dt, rem)
-    st_has = np.zeros(ng, dtype=np.bool_)
-    st_tau = np.zeros(ng)
-    st_x = np.zeros((ng, n))
-    st_g = np.zeros(ng)
-    st_d = np.zeros(ng)
-    on = np.zeros(ng, dtype=np.bool_)
     any_on = False
     for i in range(ng):
-        if abs(G0[i]) <= _SURFACE_RTOL * scale[i]:
-            on[i] = True
+        st_has[i] = False
+        on[i] = abs(G0[i]) <= _SURFACE_RTOL * scale[i]
+        if on[i]:
             any_on = True
-    xa = np.empty(n1)
     for i in range(n):
         xa[i] = x[i]
     xa[n] = 1.0
-    V0 = np.empty((60, n1))
     nt0 = -1                      # -1: no first-step terms computed
-    Vtmp = np.empty((60, n1))
-    xs_a = np.empty(n1)
     if any_on:
         nt0 = _step_taylor(taylor, nty, aug, dt, xa, h0, V0)
         for lev_i in range(3):
@@ -636,75 +647,70 @@ def _segment(mode, mi, x, t_start, t_end, stacks, taylors, ntay, augs, Ms, bs, d
     # ---- march over blocks of grid steps
     tau = 0.0
     first_block = True
-    Xg = np.empty((K + 2, n1))
-    taus = np.empty(K + 2)
-    Gv = np.empty((K + 2, ng))
-    Dv = np.empty((K + 2, ng))
-    V = np.empty((60, n1))
-    root_x = np.empty(n1)
-    fr_ok = np.zeros(ng, dtype=np.bool_)
-    fr_t = np.zeros(ng)
-    fr_x = np.zeros((ng, n1))
     while True:
         left = rem - tau
         if left <= 0:
             for i in range(n):
                 x_out[i] = xa[i]
             return t_start + rem, END_END, 0, -1, 0.0
+        # the block: grid points 0..m-1 at taus, regular ones (stack powers of xa) up to
+        # n_reg - 1, then at most one shorter remainder step to the end of the run
         nfull = min(K, int(left / dt))
         if nfull >= 1:
-            m = nfull + 1
-            for j in range(m):
-                Sj = stack[j]
-                for i in range(n1):
-                    s = 0.0
-                    for q in range(n1):
-                        s += Sj[i, q] * xa[q]
-                    Xg[j, i] = s
+            n_reg = nfull + 1
+            m = n_reg
+            for j in range(n_reg):
                 taus[j] = tau + dt * j
             if nfull < K and tau + nfull * dt < rem:
-                P = _phi(stack, aug, dt, rem - taus[m - 1])
-                last = _mv(P, Xg[m - 1])
-                for i in range(n1):
-                    Xg[m, i] = last[i]
                 taus[m] = rem
                 m += 1
         else:
+            n_reg = 1
             m = 2
-            for i in range(n1):
-                Xg[0, i] = xa[i]
-            P = _phi(stack, aug, dt, left)
-            last = _mv(P, xa)
-            for i in range(n1):
-                Xg[1, i] = last[i]
             taus[0] = tau
             taus[1] = rem
-        for j in range(m):
-            for i in range(n):
-                if not np.isfinite(Xg[j, i]):
-                    jj = max(j - 1, 0)
-                    for q in range(n):
-                        x_out[q] = Xg[jj, q]
-                    return t_start + taus[jj], END_DIVERGED, 0, -1, 0.0
-        for j in range(m):
-            for i in range(ng):
-                Gv[j, i] = _dot(G[i], Xg[j], n) + k[i]
-                Dv[j, i] = _dot(Gd[i], Xg[j], n) + kd[i]
         use_left = first_block and any_on
-        if use_left:
-            for i in range(ng):
-                if st_has[i]:
-                    Gv[0, i] = st_g[i]
-                    Dv[0, i] = st_d[i]
-            # the field points out of the mode right away: event at tau0
-            for i in range(ng):
-                if st_has[i] and pos[i] and st_g[i] < 0:
-                    for q in range(n):
-                        x_out[q] = st_x[i, q]
-                    end, nxt = _event(mode, kind[i], can_slide, CA, dCB, st_x[i], n)
-                    return t_start + st_tau[i], end, nxt, -1, 0.0
         first_block = False
+        filled = 0
         for j in range(m - 1):
+            while filled <= j + 1:
+                # the next chunk of grid points: states, finiteness, guard values
+                stop = min(filled + _CHUNK, m)
+                for jj in range(filled, stop):
+                    if jj < n_reg:
+                        Sj = stack[jj]
+                        for i in range(n1):
+                            acc = 0.0
+                            for q in range(n1):
+                                acc += Sj[i, q] * xa[q]
+                            Xg[jj, i] = acc
+                    else:
+                        P = _phi(stack, aug, dt, taus[jj] - taus[jj - 1])
+                        last = _mv(P, Xg[jj - 1])
+                        for i in range(n1):
+                            Xg[jj, i] = last[i]
+                    for i in range(n):
+                        if not np.isfinite(Xg[jj, i]):
+                            jb = max(jj - 1, 0)
+                            for q in range(n):
+                                x_out[q] = Xg[jb, q]
+                            return t_start + taus[jb], END_DIVERGED, 0, -1, 0.0
+                    for i in range(ng):
+                        Gv[jj, i] = _dot(G[i], Xg[jj], n) + k[i]
+                        Dv[jj, i] = _dot(Gd[i], Xg[jj], n) + kd[i]
+                if filled == 0 and use_left:
+                    for i in range(ng):
+                        if st_has[i]:
+                            Gv[0, i] = st_g[i]
+                            Dv[0, i] = st_d[i]
+                    # the field points out of the mode right away: event at tau0
+                    for i in range(ng):
+                        if st_has[i] and pos[i] and st_g[i] < 0:
+                            for q in range(n):
+                                x_out[q] = st_x[i, q]
+                            end, nxt = _event(mode, kind[i], can_slide, CA, dCB, st_x[i], n)
+                            return t_start + st_tau[i], end, nxt, -1, 0.0
+                filled = stop
             hstep = taus[j + 1] - taus[j]
             have = False
             found = False
@@ -764,6 +770,7 @@ def _segment(mode, mi, x, t_start, t_end, stacks, taylors, ntay, augs, Ms, bs, d
                     x_out[q] = fr_x[sel, q]
                 end, nxt = _event(mode, kind[sel], can_slide, CA, dCB, fr_x[sel], n)
                 return t_start + fr_t[sel], end, nxt, -1, 0.0
+        # no event in the block: the scan has formed every grid point (m >= 2)
         for i in range(n1):
             xa[i] = Xg[m - 1, i]
         tau = taus[m - 1]
@@ -792,11 +799,12 @@ def _advance(x0, mode0, t_end, stacks, taylors, ntay, augs, Ms, bs, dt, K, Gs, k
     x1 = np.empty(n)
     bad_i = -1
     bad_v = 0.0
+    work = _work(n, K, Gs.shape[1])
     while True:
         mi = 0 if mode == 1 else (1 if mode == -1 else 2)
         t1, end, nxt, bad_i, bad_v = _segment(
             mode, mi, x, t, t_end, stacks, taylors, ntay, augs, Ms, bs, dt, K, Gs, ks, Gds,
-            kds, kinds, prios, poss, secs, absGs, ngs, can_slide, CA, dCB, n, x1)
+            kds, kinds, prios, poss, secs, absGs, ngs, can_slide, CA, dCB, n, x1, work)
         if n_seg == cap:
             cap *= 2
             modes = _grow_1(modes, cap)
@@ -1122,7 +1130,8 @@ def _seg_jacobian(mis, taus, x1s, ends, nmis, normal, start_sliding, Pproj, Ms, 
 
 @_njit
 def _peak_y(mis, taus, x0s, stacks, augs, dt, C):
-    """The largest ``y = C x`` at a quarter, half and three quarters of every segment."""
+    """The largest ``y = C x`` at a quarter, half and three quarters of every segment
+    (one exponential of a quarter segment per segment, applied three times)."""
     n = x0s.shape[1]
     best = -np.inf
     xa = np.empty(n + 1)
@@ -1131,8 +1140,10 @@ def _peak_y(mis, taus, x0s, stacks, augs, dt, C):
         for i in range(n):
             xa[i] = x0s[si, i]
         xa[n] = 1.0
-        for f in (0.25, 0.5, 0.75):
-            xs = _mv(_phi(stacks[mi], augs[mi], dt, f * taus[si]), xa)
+        P = _phi(stacks[mi], augs[mi], dt, 0.25 * taus[si])
+        xs = xa
+        for _ in range(3):
+            xs = _mv(P, xs)
             y = _dot(C, xs, n)
             if y > best:
                 best = y

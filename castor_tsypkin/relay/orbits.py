@@ -509,11 +509,9 @@ def find_periodic_orbit(rs: RelaySystem, x_seed, period_guess_s, settle_periods=
     # half of a run cut short by the event cap)
     level = _level_from_run(flow, rs, segs, min((settle_periods - 1) * T,
                                                 0.5 * segs[-1].t1))
-    first = _run_to_section(flow, x_end, _section(rs.C, level, +1), 4 * T,
-                            _mode_after(segs))
-    x = first[-1].x1
-    x, J, segs, it, res = _newton(flow, rs, x, level, symmetric, 4 * T, max_iter,
-                                  first[-1].mode)
+    x, mode, _ = _return_point(flow, x_end, _section(rs.C, level, +1), 4 * T,
+                               _mode_after(segs))
+    x, J, segs, it, res = _newton(flow, rs, x, level, symmetric, 4 * T, max_iter, mode)
     return _build(flow, rs, x, level, symmetric, J, segs, it, res)
 
 
@@ -606,6 +604,8 @@ def _known_on_section(flow, known, sec):
     for orb in known:
         variants = [orb] if orb.symmetric else [orb, _mirrored(orb)]
         for o in variants:
+            if not o.output_min < sec.offset < o.output_max:
+                continue                     # y never crosses the level on this orbit
             try:
                 xk, mk, _ = _return_point(flow, o.x_section, sec, 1.5 * o.period_s,
                                           o.segments[0].mode)
