@@ -142,6 +142,37 @@ def test_orbit_equals_long_simulation(n, wobble):
     assert st.sliding_percent == pytest.approx(orb.sliding_percent, rel=1e-6)
 
 
+@pytest.mark.parametrize("n", [1, 3, 5, 13])
+def test_segments_are_one_period_of_motion(n):
+    """``orbit.segments`` is one period of kernel segments from the section, for
+    symmetric orbits too (whose second half is the mirror of the first): consecutive
+    times and modes chain, the states join (a sliding entry is put on ``y = 0`` along
+    B, so there to 1e-9), and the period closes.  The chain rule through these segments
+    (``segment_jacobian``, a second method: the reported multipliers come from the
+    half-period map squared) gives the reported multipliers, measured to 1e-12; bound
+    1e-8 (the structural zeros are at rounding level, below 1e-14)."""
+    pred = predict(paper_case(n))
+    orbits = [o for lc in pred.limit_cycles
+              for o in (lc.sliding_orbit, lc.unstable_sliding_orbit) if o is not None]
+    assert orbits
+    for orb in orbits:
+        segs = orb.segments
+        size = np.max(np.abs(orb.state_max - orb.state_min))
+        assert segs[0].t0 == 0.0
+        assert abs(segs[-1].t1 - orb.period_s) <= 1e-12 * orb.period_s
+        for a, b in zip(segs, segs[1:]):
+            assert a.t1 == b.t0
+            assert a.next_mode == b.mode
+            assert np.max(np.abs(a.x1 - b.x0)) <= 1e-9 * size
+        assert np.max(np.abs(segs[-1].x1 - orb.x_section)) <= 1e-9 * size
+        flow = FilippovFlow(orb.system)
+        J = flow.segment_jacobian(segs)
+        ev = np.sort(np.abs(np.linalg.eigvals(J)))
+        k = len(orb.multipliers)
+        assert np.allclose(ev[-k:], orb.multipliers, rtol=1e-8, atol=0)
+        assert np.all(ev[:-k] < 1e-12)
+
+
 def test_find_periodic_orbit_reports_failure_cleanly():
     """A seed whose trajectory diverges (case 18, k = 1e4) raises RuntimeError with a
     reason, instead of returning garbage."""

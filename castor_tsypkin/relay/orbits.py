@@ -325,10 +325,21 @@ def _mode_after(segs):
     return last.mode if last.end in ("end", "section") else last.next_mode
 
 
-def _mirror(segs):
-    from dataclasses import replace
+def _mirror(segs, shift_s=0.0):
+    """The mirror image ``x -> -x`` of a chain of segments, ``shift_s`` later: modes and
+    next modes negated (sliding stays 0), states negated, sections mirrored
+    (``C x = -c`` crossed the other way).  With ``shift_s`` the half period, the mirror
+    of a symmetric orbit's first half is its second half."""
+    from .filippov import Section, Segment
 
-    return [replace(s, mode=-s.mode if s.mode != 0 else 0, x0=-s.x0, x1=-s.x1) for s in segs]
+    out = []
+    for s in segs:
+        sec = s.section
+        if sec is not None:
+            sec = Section(sec.normal, -sec.offset, -sec.direction)
+        out.append(Segment(-s.mode, s.t0 + shift_s, s.t1 + shift_s, -s.x0, -s.x1, s.end,
+                           None if s.next_mode is None else -s.next_mode, sec))
+    return out
 
 
 def _mode_matrices(flow, mode, n):
@@ -435,7 +446,7 @@ def orbit_statistics(flow, rs: RelaySystem, segments):
 
 
 def _build(flow, rs, x, level, symmetric, J, segs, it, res):
-    full = segs + _mirror(segs) if symmetric else segs
+    full = segs + _mirror(segs, segs[-1].t1) if symmetric else segs
     if symmetric:
         # x(t + T/2) = -x(t): the second half mirrors the first, so the extremes over the
         # period are max(max, -min) of the half, and the mean is zero
