@@ -142,6 +142,29 @@ def test_orbit_equals_long_simulation(n, wobble):
     assert st.sliding_percent == pytest.approx(orb.sliding_percent, rel=1e-6)
 
 
+def test_the_orbit_the_motion_from_the_candidate_settles_on_near_two_stable_orbits():
+    """A random castor (found in a check of 80 random castors against simulations) with
+    two stable orbits close together: Newton from the candidate at 24.6 Hz, after two
+    settling periods, finds a stable symmetric 11.81 Hz orbit, but the motion from the
+    candidate settles on a stable asymmetric 11.59 Hz one.  The reported sliding orbit
+    must be the one a 60 s simulation from the candidate's own state settles on (to
+    1e-6: both exact to rounding, and 60 s is 700 periods, against a slowest multiplier
+    of 0.86), with the other noted."""
+    p = paper_case(17).replace(k=878645.5647991289, alpha_deg=8.999745112354494,
+                               s=-0.006964226664015846, v=35.36109011611064,
+                               mu=1.0177160839692894)
+    lc = min(predict(p).limit_cycles, key=lambda c: abs(c.frequency_hz - 24.64))
+    orb = lc.sliding_orbit
+    assert orb is not None and orb.orbitally_stable and not orb.symmetric
+    assert any("does not settle on" in note and "11.80" in note for note in lc.notes)
+    sim = simulate(p, initial=np.array(lc.x0), duration=60.0)
+    st = sim.steady
+    assert sim.status == "ok" and st is not None and st.periodic
+    assert st.frequency_hz == pytest.approx(orb.frequency_hz, rel=1e-6)
+    assert st.amplitude_deg == pytest.approx(np.degrees(orb.amplitude("theta")), rel=1e-6)
+    assert abs(st.mean_deg) == pytest.approx(abs(np.degrees(orb.mean("theta"))), rel=1e-6)
+
+
 @pytest.mark.parametrize("n", [1, 3, 5, 13])
 def test_segments_are_one_period_of_motion(n):
     """``orbit.segments`` is one period of kernel segments from the section, for

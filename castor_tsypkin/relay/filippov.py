@@ -262,6 +262,23 @@ def _expm_extended(M, terms=30):
     return R
 
 
+def _powers_extended(step, K):
+    """``step^j``, ``j = 0..K``, as a stack in the precision of ``step`` (long double):
+    by doubling, ``step^(h + j) = step^h step^j`` for ``j = 1..h`` in one batched
+    product per doubling (6 products for K = 32, against 32 one at a time)."""
+    n1 = step.shape[0]
+    P = np.empty((K + 1, n1, n1), dtype=step.dtype)
+    P[0] = np.eye(n1, dtype=step.dtype)
+    if K >= 1:
+        P[1] = step
+    h = 1
+    while h < K:
+        m = min(h, K - h)
+        P[h + 1:h + m + 1] = np.matmul(P[h], P[1:m + 1])
+        h += m
+    return P
+
+
 def _horner(coef, u):
     """``(p(u), p'(u))`` of the polynomial with coefficients ``coef`` (highest power
     first, Python floats: a plain loop is faster than numpy for ~20 terms)."""
@@ -335,14 +352,8 @@ class _Mode:
         # a frequency error (case 5, 5 s: 2e-13 s on the event times with double-
         # precision exponentials).  They are formed in extended precision (long double,
         # 64-bit mantissa on x86) as powers of one exponential and rounded once
-        stack = np.empty((K + 1, n + 1, n + 1))
         step = _expm_extended(aug * dt)
-        P = np.eye(n + 1, dtype=step.dtype)
-        stack[0] = np.eye(n + 1)
-        for j in range(1, K + 1):
-            P = step @ P
-            stack[j] = P.astype(float)
-        self.stack = stack
+        self.stack = _powers_extended(step, K).astype(float)
         self._cache = {}
         self.taylor = _taylor_stack(aug * dt, compiled=compiled)
 

@@ -16,7 +16,12 @@ as a fixed point of an exact Poincare map, built on the event-exact kernel of
   so Newton converges quadratically.
 
 The seed is the Tsypkin candidate, run for a few periods of the Filippov dynamics
-(:func:`attach_sliding_orbits` uses 2).  If the symmetric orbit Newton finds is
+(:func:`attach_sliding_orbits` uses 2).  A stable symmetric orbit is accepted only if
+the motion from the seed is seen to approach it (three returns each closer, from within
+5 % of the orbit size; else it must come within 2 % and a quarter of its start
+distance); otherwise that motion is followed, as below, to the stable orbit it does
+settle on (near two stable orbits, two settling periods cannot tell which one the
+candidate's motion reaches).  If the symmetric orbit Newton finds is
 unstable, we kick the state by 30 % of the orbit size along its unstable direction
 and iterate the exact return map period by period (a steady escape is sped up by
 doubling the deviation along the move).  Once the motion contracts below 3 % of the
@@ -167,10 +172,23 @@ class PeriodicOrbit:
 
 
 # --------------------------------------------------------------------- machinery
+#: sections made by :func:`_section`, by content (building one validates and copies the
+#: normal, ~7 us; a search asks for the same few sections many times)
+_SECTIONS: dict = {}
+
+
 def _section(normal, level, direction):
     from .filippov import Section
 
-    return Section(np.asarray(normal, float), float(level), int(direction))
+    normal = np.asarray(normal, float)
+    key = (normal.tobytes(), float(level), int(direction))
+    sec = _SECTIONS.get(key)
+    if sec is None:
+        sec = Section(normal, float(level), int(direction))
+        if len(_SECTIONS) > 256:
+            _SECTIONS.clear()
+        _SECTIONS[key] = sec
+    return sec
 
 
 def _run_to_section(flow, x, section, t_max, mode=None):
@@ -500,6 +518,12 @@ def find_periodic_orbit(rs: RelaySystem, x_seed, period_guess_s, settle_periods=
     RuntimeError
         If the trajectory does not return to the section or Newton fails.
     """
+    return _find(rs, x_seed, period_guess_s, settle_periods, symmetric, max_iter, flow)[0]
+
+
+def _find(rs, x_seed, period_guess_s, settle_periods, symmetric, max_iter, flow):
+    """:func:`find_periodic_orbit`, also returning where the motion from the seed first
+    reached the section (Newton's start) and its relay mode."""
     from .filippov import FilippovFlow
 
     flow = flow if flow is not None else FilippovFlow(rs)
@@ -520,10 +544,11 @@ def find_periodic_orbit(rs: RelaySystem, x_seed, period_guess_s, settle_periods=
     # half of a run cut short by the event cap)
     level = _level_from_run(flow, rs, segs, min((settle_periods - 1) * T,
                                                 0.5 * segs[-1].t1))
-    x, mode, _ = _return_point(flow, x_end, _section(rs.C, level, +1), 4 * T,
-                               _mode_after(segs))
-    x, J, segs, it, res = _newton(flow, rs, x, level, symmetric, 4 * T, max_iter, mode)
-    return _build(flow, rs, x, level, symmetric, J, segs, it, res)
+    x_start, mode, _ = _return_point(flow, x_end, _section(rs.C, level, +1), 4 * T,
+                                     _mode_after(segs))
+    x, J, segs, it, res = _newton(flow, rs, x_start, level, symmetric, 4 * T, max_iter,
+                                  mode)
+    return _build(flow, rs, x, level, symmetric, J, segs, it, res), x_start, mode
 
 
 def _level_from_run(flow, rs, segs, t_from):
@@ -642,6 +667,19 @@ def _approaches(flow, x, x_fixed, sec, t_max, periods=2, mode=None):
     return True
 
 
+def _reaches(flow, x, x_fixed, sec, t_max, mode, target, max_periods):
+    """True if, within ``max_periods`` returns to ``sec``, the motion from ``x`` comes
+    within ``target`` (max-norm) of the fixed point ``x_fixed``."""
+    for _ in range(max_periods):
+        try:
+            x, mode, _ = _return_point(flow, x, sec, t_max, mode)
+        except _OrbitFailure:
+            return False
+        if float(np.max(np.abs(x - x_fixed))) <= target:
+            return True
+    return False
+
+
 def _settle_asymmetric(rs, orbit: PeriodicOrbit, max_periods=160, flow=None, kick=0.3,
                        newton_below=3e-2, known=()):
     """Follow the unstable direction of ``orbit`` to a nearby stable orbit.
@@ -682,6 +720,22 @@ def _settle_asymmetric(rs, orbit: PeriodicOrbit, max_periods=160, flow=None, kic
         raise _OrbitFailure("no unstable direction to follow")
     scale = max(np.max(np.abs(orbit.x_section)), 1e-300)
     x = orbit.x_section + kick * scale * v / np.max(np.abs(v))
+
+    def reject(cand):
+        # Newton came back to the symmetric orbit the motion is leaving
+        return (abs(cand.period_s - orbit.period_s) < 1e-6 * orbit.period_s
+                and abs(cand.state_mean @ cand.state_mean) < 1e-12 * scale ** 2)
+
+    return _follow(flow, rs, x, mode, T, scale, max_periods, newton_below, known,
+                   reject, "the motion from near the unstable symmetric orbit")
+
+
+def _follow(flow, rs, x, mode, T, scale, max_periods, newton_below, known, reject, what):
+    """Iterate the exact return map from ``x`` (relay ``mode``) until the motion settles
+    on a stable orbit, which Newton then solves (see :func:`_settle_asymmetric`, whose
+    loop this is).  ``T``: the period scale [s]; ``scale``: the orbit size that moves are
+    measured against; ``reject(candidate)``: a Newton result not to accept; ``what``:
+    the motion, for the failure message."""
     t_done = 0.0
     ratios = []
     sec = None
@@ -741,10 +795,8 @@ def _settle_asymmetric(rs, orbit: PeriodicOrbit, max_periods=160, flow=None, kic
                 xn = None
             if xn is not None:
                 cand = _build(flow, rs, xn, level, False, Jn, segs_n, it, res)
-                same = (abs(cand.period_s - orbit.period_s) < 1e-6 * orbit.period_s
-                        and abs(cand.state_mean @ cand.state_mean) < 1e-12 * scale ** 2)
-                if not same and cand.orbitally_stable and _approaches(flow, Px, xn, sec,
-                                                                      4 * T, mode=mode):
+                if (not reject(cand) and cand.orbitally_stable
+                        and _approaches(flow, Px, xn, sec, 4 * T, mode=mode)):
                     return cand
         if np.isfinite(prev) and prev > 0:
             ratios.append(move / prev)
@@ -765,9 +817,8 @@ def _settle_asymmetric(rs, orbit: PeriodicOrbit, max_periods=160, flow=None, kic
         prev = move
         x = Px
     raise _OrbitFailure(
-        f"the motion from near the unstable symmetric orbit did not settle on a one-loop "
-        f"periodic orbit within {max_periods} periods (it may be quasi-periodic, chaotic "
-        f"or a multi-loop orbit; simulate to see)")
+        f"{what} did not settle on a one-loop periodic orbit within {max_periods} periods "
+        f"(it may be quasi-periodic, chaotic or a multi-loop orbit; simulate to see)")
 
 
 def _label_symmetry(orbit: PeriodicOrbit) -> None:
@@ -807,6 +858,52 @@ def _far_apart(unstable: PeriodicOrbit, settled: PeriodicOrbit) -> bool:
     return not (0.7 < pp_s / max(pp_u, 1e-300) < 1.0 / 0.7)
 
 
+def _settled_from_seed(flow, rs, lc, orb, x_start, m_start, known):
+    """The stable orbit the motion from the candidate settles on: ``orb`` (found by
+    Newton from where the seed's motion first reached the section, ``x_start``) if three
+    returns of that motion each come closer to it; otherwise the motion is followed
+    (:func:`_follow`) to the stable orbit it does approach.  Near two stable orbits
+    (a random castor: 11.81 and 11.59 Hz) two periods of settling are not enough to
+    tell which one the motion from the candidate reaches, and Newton can take the
+    other."""
+    T = orb.period_s
+    sec = _section(rs.C, orb.section_level, +1)
+    scale = max(np.max(np.abs(orb.x_section)), 1e-300)
+    d0 = float(np.max(np.abs(x_start - orb.x_section)))
+    if d0 <= 0.05 * scale and _approaches(flow, x_start, orb.x_section, sec, 4 * T,
+                                          periods=3, mode=m_start):
+        return orb
+    # from farther away (a random castor: 151 % of the orbit size, where the motion came
+    # closer for three periods and then settled on another orbit 50 % away), or where
+    # the distance does not shrink every period (complex multipliers: the motion spirals
+    # in, 0.976 in case 19 at 9.1 Hz): the motion must come within 2 % of the orbit size
+    # and a quarter of its start distance, in at most three times the periods the
+    # slowest multiplier needs for that (at most 200)
+    target = min(0.25 * d0, 0.02 * scale)
+    rho = float(np.max(orb.multipliers)) if len(orb.multipliers) else 0.0
+    rho = min(max(rho, 1e-3), 0.999)
+    need = 3 * int(np.ceil(np.log(max(target, 1e-300) / max(d0, 1e-300)) / np.log(rho)))
+    if _reaches(flow, x_start, orb.x_section, sec, 4 * T, m_start, target,
+                min(max(need, 6), 200)):
+        return orb
+    try:
+        other = _follow(flow, rs, x_start, m_start, T, scale, 160, 3e-2, known,
+                        lambda cand: False, "the motion from the candidate")
+    except (RuntimeError, ValueError, np.linalg.LinAlgError) as exc:
+        lc.notes.append(f"the motion from the candidate was not seen to approach the stable "
+                        f"symmetric orbit Newton found, and following it failed: {exc}")
+        return orb
+    if _same_orbit(other, orb):
+        return orb
+    _label_symmetry(other)
+    castor = "theta" in rs.state_names
+    lc.notes.append(f"Newton from the candidate found another stable orbit, which the "
+                    f"motion from the candidate does not settle on: {orb.summary(castor=castor)}")
+    if not other.symmetric:
+        other = _canonical(flow, rs, other)
+    return other
+
+
 def attach_sliding_orbits(lc, settle_periods=2, flow=None, known=None):
     """Fill ``lc.sliding_orbit`` / ``lc.unstable_sliding_orbit`` where needed.
 
@@ -828,8 +925,8 @@ def attach_sliding_orbits(lc, settle_periods=2, flow=None, known=None):
 
         flow = FilippovFlow(rs)
     try:
-        orb = find_periodic_orbit(rs, lc.x0, lc.period_s, settle_periods=settle_periods,
-                                  flow=flow)
+        orb, x_start, m_start = _find(rs, lc.x0, lc.period_s, settle_periods, True, 30,
+                                      flow)
     except (RuntimeError, ValueError, np.linalg.LinAlgError) as exc:
         # ValueError: the kernel refuses a state whose mode is ambiguous at rounding level
         # (tiny loops, |y| ~ 1e-14 at the seed); the search is abandoned, not the prediction
@@ -838,8 +935,9 @@ def attach_sliding_orbits(lc, settle_periods=2, flow=None, known=None):
     if known is None:
         known = []
     if orb.orbitally_stable:
-        lc.sliding_orbit = orb
-        known.append(orb)
+        lc.sliding_orbit = _settled_from_seed(flow, rs, lc, orb, x_start, m_start, known)
+        if all(lc.sliding_orbit is not k for k in known):
+            known.append(lc.sliding_orbit)
         return lc
     lc.unstable_sliding_orbit = orb
     known.append(orb)
