@@ -32,7 +32,8 @@ Targets (issue 4): predict <= 5 ms and >= 500x faster than the solve_ivp run (RK
 without the sliding orbits; <= 20 ms and >= 150x with them.  If a target is missed the
 report carries the top of a cProfile of the slow call.
 
-Run ``python benchmarks/bench_predict.py [--quick] [--profile]``.
+Run ``python benchmarks/bench_predict.py [--quick] [--profile]``; ``--all-cases`` instead
+times every paper case against its own solve_ivp run.
 """
 from __future__ import annotations
 
@@ -221,6 +222,45 @@ def run(quick=False) -> dict:
     return res
 
 
+def bench_all_cases(repeats=5):
+    """Every paper case: the full predict with sliding orbits (median of ``repeats``)
+    against that case's own solve_ivp run (the PRIMARY method, 5 s from the small start,
+    timed once).  For information: how many cases meet the targets, not only case 5."""
+    from castor_tsypkin.castor import paper_case
+    from castor_tsypkin.castor.cases import case_numbers
+
+    rows = []
+    for case in case_numbers():
+        p = paper_case(case)
+        med0, _ = timeit(lambda: full_predict(p, sliding_orbits=False), repeats)
+        med1, _ = timeit(lambda: full_predict(p), repeats)
+        t0 = time.perf_counter()
+        solve_ivp_filippov(p.relay_system(), np.array([1e-5, 0.0, 1e-5, 0.0]),
+                           SIM_DURATION_S, **BASELINES[PRIMARY])
+        t_ivp = time.perf_counter() - t0
+        rows.append({"case": case, "no_sliding_median_s": med0, "sliding_median_s": med1,
+                     "solve_ivp_s": t_ivp, "ratio_no_sliding": t_ivp / med0,
+                     "ratio_sliding": t_ivp / med1})
+    return rows
+
+
+def report_all_cases(rows):
+    (ms0, q0), (ms1, q1) = TARGETS["no_sliding_orbits"], TARGETS["with_sliding_orbits"]
+    print(f"predict of every paper case against its own solve_ivp {PRIMARY} 5 s run")
+    print(" case | without orbits ms | ratio | with orbits ms | ratio | solve_ivp s")
+    for r in rows:
+        print(f"  {r['case']:3d} | {1e3 * r['no_sliding_median_s']:8.2f} | "
+              f"{r['ratio_no_sliding']:6.0f}x | {1e3 * r['sliding_median_s']:8.2f} | "
+              f"{r['ratio_sliding']:6.1f}x | {r['solve_ivp_s']:.3f}")
+    met0 = sum(1 for r in rows if 1e3 * r["no_sliding_median_s"] <= ms0
+               and r["ratio_no_sliding"] >= q0)
+    met1 = sum(1 for r in rows if 1e3 * r["sliding_median_s"] <= ms1
+               and r["ratio_sliding"] >= q1)
+    print(f"  targets met: without orbits (<= {ms0:g} ms, >= {q0:g}x) in {met0} of "
+          f"{len(rows)} cases; with orbits (<= {ms1:g} ms, >= {q1:g}x) in {met1} of "
+          f"{len(rows)}")
+
+
 def report(r, profiles=True):
     print(f"predict, paper case {r['case']}, exact locus, {r['band_hz'][0]:g}-"
           f"{r['band_hz'][1]:g} Hz (median / min of repeats)")
@@ -275,7 +315,12 @@ if __name__ == "__main__":
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--profile", action="store_true", help="always print the profiles")
+    ap.add_argument("--all-cases", action="store_true",
+                    help="only time every paper case against its own solve_ivp run")
     a = ap.parse_args()
+    if a.all_cases:
+        report_all_cases(bench_all_cases())
+        raise SystemExit(0)
     result = run(quick=a.quick)
     if a.profile:
         from castor_tsypkin.castor import paper_case

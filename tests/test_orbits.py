@@ -165,6 +165,98 @@ def test_the_orbit_the_motion_from_the_candidate_settles_on_near_two_stable_orbi
     assert abs(st.mean_deg) == pytest.approx(abs(np.degrees(orb.mean("theta"))), rel=1e-6)
 
 
+def _dense_extremes(flow, segments, rows, points=4001):
+    """Extremes of ``rows @ x`` on a dense uniform grid of every segment (exact flow)."""
+    hi = np.full(rows.shape[0], -np.inf)
+    lo = np.full(rows.shape[0], np.inf)
+    for sg in segments:
+        V = flow.flow(sg.mode, sg.x0, np.linspace(0.0, sg.t1 - sg.t0, points)) @ rows.T
+        hi = np.maximum(hi, V.max(axis=0))
+        lo = np.minimum(lo, V.min(axis=0))
+    return hi, lo
+
+
+def _split_at_extremes(flow, segments, rows, frac=1e-4):
+    """The same motion with every segment that holds a stationary extreme of a row cut
+    ``frac`` of its duration before that point: the extreme then sits just past a
+    segment end, where a refinement of the sampled extreme's own steps misses it."""
+    from castor_tsypkin.relay.filippov import Segment
+
+    out = []
+    for sg in segments:
+        tau = sg.t1 - sg.t0
+        ts = np.linspace(0.0, tau, 4001)
+        V = flow.flow(sg.mode, sg.x0, ts) @ rows.T
+        cuts = set()
+        for j in range(rows.shape[0]):
+            for k in (int(np.argmax(V[:, j])), int(np.argmin(V[:, j]))):
+                if 0 < k < len(ts) - 1 and ts[k] - frac * tau > 0:
+                    cuts.add(float(ts[k] - frac * tau))
+        t_prev, x_prev = 0.0, sg.x0
+        for c in sorted(cuts):
+            xc = flow.flow(sg.mode, sg.x0, c)
+            out.append(Segment(sg.mode, sg.t0 + t_prev, sg.t0 + c, x_prev, xc, "end"))
+            t_prev, x_prev = c, xc
+        out.append(Segment(sg.mode, sg.t0 + t_prev, sg.t1, x_prev, sg.x1, sg.end,
+                           sg.next_mode, sg.section))
+    return out
+
+
+#: a random castor (from a check of 80 against simulations) whose theta minimum lies
+#: just past the section point that splits a bang-bang stretch: its amplitude came out
+#: 6e-5 too small when only the sampled extreme's own steps were refined
+_SPLIT_EXTREME_CASTOR = dict(k=60989.855184579064, alpha_deg=7.457093196269486,
+                             s=-0.009374633220843677, v=23.98106528025964,
+                             mu=0.33508725692974084)
+
+
+@pytest.mark.parametrize("kernel", ["compiled", "numpy"])
+def test_orbit_extremes_equal_a_dense_sampling(kernel):
+    """The exact extremes of every state and of y, for every Filippov orbit of cases 1,
+    3, 5, 13 and the castor above, on the orbit's own segments and on the same motion
+    cut just before each stationary extreme.  A second method: 4001 exact samples per
+    segment, whose extremes fall short of the true ones by at most
+    (max |x''|) (tau / 4000)^2 / 8: the statistics may not fall short of the samples by
+    more than 1e-8 of the range (they fell short by 1.6e-4 of it on the castor before
+    every stationary point was refined), nor exceed them by more than 1e-5 of it (the
+    samples' own shortfall, measured up to 1.2e-8).  And the
+    castor's amplitude equals a 60 s simulation from its candidate to 1e-9."""
+    from castor_tsypkin.relay.orbits import orbit_statistics
+
+    systems = [paper_case(n) for n in (1, 3, 5, 13)]
+    systems.append(paper_case(11).replace(**_SPLIT_EXTREME_CASTOR))
+    checked = 0
+    for p in systems:
+        pred = predict(p)
+        for lc in pred.limit_cycles:
+            for orb in (lc.sliding_orbit, lc.unstable_sliding_orbit):
+                if orb is None:
+                    continue
+                rs = orb.system
+                flow = FilippovFlow(rs, kernel=kernel)
+                rows = np.vstack([np.eye(rs.n_states), rs.C[None, :]])
+                for segs in (orb.segments, _split_at_extremes(flow, orb.segments, rows)):
+                    st = orbit_statistics(flow, rs, segs)
+                    hi, lo = _dense_extremes(flow, segs, rows)
+                    got_hi = np.append(st["state_max"], st["output_max"])
+                    got_lo = np.append(st["state_min"], st["output_min"])
+                    tol = 1e-8 * (hi - lo)
+                    assert np.all(got_hi >= hi - tol) and np.all(got_lo <= lo + tol)
+                    # above the samples by less than their own shortfall: the y row
+                    # (sigma, with delta' in it) curves fastest, 1.2e-8 of its range
+                    assert np.all(got_hi <= hi + 1e3 * tol)
+                    assert np.all(got_lo >= lo - 1e3 * tol)
+                    checked += 1
+    assert checked >= 10
+    p = systems[-1]
+    lc = min(predict(p).limit_cycles, key=lambda c: abs(c.frequency_hz - 6.4639))
+    orb = lc.sliding_orbit
+    sim = simulate(p, initial=np.array(lc.x0), duration=60.0)
+    assert sim.steady is not None and sim.steady.periodic
+    assert sim.steady.amplitude_deg == pytest.approx(np.degrees(orb.amplitude("theta")),
+                                                     rel=1e-9)
+
+
 @pytest.mark.parametrize("n", [1, 3, 5, 13])
 def test_segments_are_one_period_of_motion(n):
     """``orbit.segments`` is one period of kernel segments from the section, for

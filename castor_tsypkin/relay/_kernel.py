@@ -956,77 +956,37 @@ def _stats(mis, taus, x0s, stacks, augs, Ms, bs, dt, rows, rho):
     n1 = n + 1
     best_max = np.full(nr, -np.inf)
     best_min = np.full(nr, np.inf)
-    arg_max = np.full((nr, 2), -1, dtype=np.int64)
-    arg_min = np.full((nr, 2), -1, dtype=np.int64)
     integral = np.zeros(n)
+    V = np.empty((60, n1))
+    xs = np.empty(n1)
+    drow = np.empty(n)
     for si in range(nseg):
         tau = taus[si]
         if tau <= 0:
             continue
         mi = mis[si]
+        M = Ms[mi]
+        bvec = bs[mi]
         X, h = _samples(stacks[mi], augs[mi], dt, x0s[si], tau, rho, n)
         m1 = X.shape[0]
         for j in range(nr):
-            kmax = 0
-            kmin = 0
-            vmax = -np.inf
-            vmin = np.inf
             for k in range(m1):
                 v = _dot(rows[j], X[k], n)
-                if v > vmax:
-                    vmax = v
-                    kmax = k
-                if v < vmin:
-                    vmin = v
-                    kmin = k
-            if vmax > best_max[j]:
-                best_max[j] = vmax
-                arg_max[j, 0] = si
-                arg_max[j, 1] = kmax
-            if vmin < best_min[j]:
-                best_min[j] = vmin
-                arg_min[j, 0] = si
-                arg_min[j, 1] = kmin
-        # exact time integral: one exponential of [[M_aug, I], [0, 0]] tau
-        nz = 2 * n1
-        Z = np.zeros((nz, nz))
-        aug = augs[mi]
-        for i in range(n1):
-            for q in range(n1):
-                Z[i, q] = aug[i, q] * tau
-            Z[i, n1 + i] = tau
-        Ez = _expm(Z)
-        for i in range(n):
-            s = 0.0
+                if v > best_max[j]:
+                    best_max[j] = v
+                if v < best_min[j]:
+                    best_min[j] = v
+            # every interior stationary point, refined on the exact flow (see
+            # orbits.orbit_statistics)
             for q in range(n):
-                s += Ez[i, n1 + q] * x0s[si, q]
-            s += Ez[i, n1 + n]
-            integral[i] += s
-    # refine the global extremes where they are interior stationary points
-    V = np.empty((60, n1))
-    xs = np.empty(n1)
-    drow = np.empty(n)
-    for j in range(nr):
-        for which in range(2):
-            si = arg_max[j, 0] if which == 0 else arg_min[j, 0]
-            k = arg_max[j, 1] if which == 0 else arg_min[j, 1]
-            if si < 0:
-                continue
-            mi = mis[si]
-            M = Ms[mi]
-            bvec = bs[mi]
-            X, h = _samples(stacks[mi], augs[mi], dt, x0s[si], taus[si], rho, n)
-            for q in range(n):
-                s = 0.0
+                acc = 0.0
                 for i in range(n):
-                    s += rows[j, i] * M[i, q]
-                drow[q] = s
+                    acc += rows[j, i] * M[i, q]
+                drow[q] = acc
             dconst = _dot(rows[j], bvec, n)
-            m = X.shape[0] - 1
-            for a in (k - 1, k):
-                if not (0 <= a < m):
-                    continue
-                d0 = _dot(drow, X[a], n) + dconst
+            d1 = _dot(drow, X[0], n) + dconst
+            for a in range(m1 - 1):
+                d0 = d1
                 d1 = _dot(drow, X[a + 1], n) + dconst
                 if d0 == 0 or d1 == 0 or (d0 > 0) == (d1 > 0):
                     continue
@@ -1040,12 +1000,27 @@ def _stats(mis, taus, x0s, stacks, augs, Ms, bs, dt, rows, rho):
                 if r < 0:
                     continue
                 v = _dot(rows[j], xs, n)
-                if which == 0:
+                if d0 > 0:
                     if v > best_max[j]:
                         best_max[j] = v
                 else:
                     if v < best_min[j]:
                         best_min[j] = v
+        # exact time integral: one exponential of [[M_aug, I], [0, 0]] tau
+        nz = 2 * n1
+        Z = np.zeros((nz, nz))
+        aug = augs[mi]
+        for i in range(n1):
+            for q in range(n1):
+                Z[i, q] = aug[i, q] * tau
+            Z[i, n1 + i] = tau
+        Ez = _expm(Z)
+        for i in range(n):
+            acc = 0.0
+            for q in range(n):
+                acc += Ez[i, n1 + q] * x0s[si, q]
+            acc += Ez[i, n1 + n]
+            integral[i] += acc
     return best_max, best_min, integral
 
 

@@ -375,8 +375,10 @@ def orbit_statistics(flow, rs: RelaySystem, segments):
     """Period, sliding share, exact extremes and exact time averages over ``segments``.
 
     Extremes: every state and ``y`` is sampled on a grid of 0.1 rad of the fastest mode
-    per step; the global maximum and minimum of each are then refined by Newton on the
-    exact flow (:func:`castor_tsypkin.relay.cycles._refine_stationary`).  Time averages
+    per step; every step where its derivative changes sign holds a stationary point,
+    which is refined by Newton on the exact flow
+    (:func:`castor_tsypkin.relay.cycles._refine_stationary`); the extremes are the
+    largest and smallest of the samples and the refined values.  Time averages
     are exact: ``int_0^tau x dt`` is read off one exponential of the doubly augmented
     matrix ``[[M_aug, I], [0, 0]] tau``.
     """
@@ -404,11 +406,9 @@ def orbit_statistics(flow, rs: RelaySystem, segments):
                     output_mean=float(rs.C @ mean))
     best_max = np.full(n + 1, -np.inf)
     best_min = np.full(n + 1, np.inf)
-    arg_max = [None] * (n + 1)
-    arg_min = [None] * (n + 1)
     integral = np.zeros(n)
     mats = {}
-    for si, s in enumerate(segments):
+    for s in segments:
         tau = s.t1 - s.t0
         if tau <= 0:
             continue
@@ -419,15 +419,25 @@ def orbit_statistics(flow, rs: RelaySystem, segments):
         ts = np.linspace(0.0, tau, m + 1)
         X = np.asarray(flow.flow(s.mode, s.x0, ts))
         V = X @ rows.T
-        imax = np.argmax(V, axis=0)
-        imin = np.argmin(V, axis=0)
+        best_max = np.maximum(best_max, V.max(axis=0))
+        best_min = np.minimum(best_min, V.min(axis=0))
+        # every interior stationary point of every row, refined on the exact flow: the
+        # sampled global extreme can sit at the wrong one of two close local extremes,
+        # or at a segment end next to a stationary point in the neighbouring segment
+        # (the section splits a mode's stretch: 6e-5 of the amplitude lost in a random
+        # castor when only the sampled extreme's own steps were refined)
+        D = X @ (rows @ M).T + rows @ b
         for j in range(n + 1):
-            if V[imax[j], j] > best_max[j]:
-                best_max[j] = V[imax[j], j]
-                arg_max[j] = (si, imax[j], ts, X)
-            if V[imin[j], j] < best_min[j]:
-                best_min[j] = V[imin[j], j]
-                arg_min[j] = (si, imin[j], ts, X)
+            der = D[:, j]
+            for a in np.flatnonzero((der[:-1] != 0) & (der[1:] != 0)
+                                    & (np.sign(der[:-1]) != np.sign(der[1:]))):
+                _, xs = _refine_stationary(M, b, X[a], ts[a + 1] - ts[a], rows[j] @ M,
+                                           float(rows[j] @ b), X[a + 1])
+                v = float(rows[j] @ xs)
+                if der[a] > 0:
+                    best_max[j] = max(best_max[j], v)
+                else:
+                    best_min[j] = min(best_min[j], v)
         # exact time integral of the state over the segment
         Ma = np.zeros((n + 1, n + 1))
         Ma[:n, :n] = M
@@ -437,26 +447,6 @@ def orbit_statistics(flow, rs: RelaySystem, segments):
         Z[:n + 1, n + 1:] = np.eye(n + 1)
         Ez = _expm(Z * tau)
         integral += (Ez[:n + 1, n + 1:] @ np.append(s.x0, 1.0))[:n]
-    # refine the global extremes where they are interior stationary points
-    for j in range(n + 1):
-        row = rows[j]
-        for arg, sign, store in ((arg_max[j], 1.0, best_max), (arg_min[j], -1.0, best_min)):
-            if arg is None:
-                continue
-            si, k, ts, X = arg
-            s = segments[si]
-            M, b = mats[s.mode]
-            drow = row @ M
-            dconst = float(row @ b)
-            der = X @ drow + dconst
-            for a in (k - 1, k):
-                if 0 <= a < len(ts) - 1 and np.sign(der[a]) != np.sign(der[a + 1]) \
-                        and der[a] != 0 and der[a + 1] != 0:
-                    _, xs = _refine_stationary(M, b, X[a], ts[a + 1] - ts[a], drow, dconst,
-                                               X[a + 1])
-                    v = float(row @ xs)
-                    if sign * v > sign * store[j]:
-                        store[j] = v
     mean = integral / T
     return dict(period_s=T, sliding_percent=100.0 * slide / T, state_max=best_max[:n],
                 state_min=best_min[:n], state_mean=mean, output_max=float(best_max[n]),
