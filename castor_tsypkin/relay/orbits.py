@@ -597,6 +597,22 @@ def _canonical(flow, rs: RelaySystem, orbit: PeriodicOrbit) -> PeriodicOrbit:
     target = orbit if orbit.output_mean >= 0 else _mirrored(orbit)
     if target is orbit and orbit.section_level > 0:
         return orbit
+    # the same orbit reached from another crossing of the loop: the representation made
+    # then (the flow is one per loop and per predict)
+    done = flow.__dict__.setdefault("_canonical_orbits", [])
+    for canon in done:
+        if _same_orbit(orbit, canon, rtol=1e-9):
+            return replace(canon, notes=list(orbit.notes))
+    out = _canonical_section(flow, rs, orbit, target)
+    done.append(out)
+    return out
+
+
+def _canonical_section(flow, rs, orbit, target):
+    """``target`` (``orbit`` or its mirror image) on the section ``y = frac peak``
+    crossed upwards, for the first ``frac`` that works (see :func:`_canonical`)."""
+    from dataclasses import replace
+
     T = target.period_s
     peak = target.output_max
     if not peak > 0:
@@ -607,10 +623,9 @@ def _canonical(flow, rs: RelaySystem, orbit: PeriodicOrbit) -> PeriodicOrbit:
         level = frac * peak
         sec = _section(rs.C, level, +1)
         try:
-            first = _run_to_section(flow, target.x_section, sec, 1.5 * T,
-                                    target.segments[0].mode)
-            x = first[-1].x1
-            segs = _run_to_section(flow, x, sec, 1.5 * T, first[-1].mode)
+            x, mode, _ = _return_point(flow, target.x_section, sec, 1.5 * T,
+                                       target.segments[0].mode)
+            segs = _run_to_section(flow, x, sec, 1.5 * T, mode)
         except _OrbitFailure:
             continue
         scale = max(float(np.max(np.abs(x))), 1e-300)
