@@ -165,6 +165,32 @@ def test_the_orbit_the_motion_from_the_candidate_settles_on_near_two_stable_orbi
     assert abs(st.mean_deg) == pytest.approx(abs(np.degrees(orb.mean("theta"))), rel=1e-6)
 
 
+def test_section_level_when_the_motion_slides_through_the_last_seed_period():
+    """Case 5 at k = 1e6 N/m, v = 5 m/s: from the 27.5 Hz candidate the motion slides
+    through the whole last seed period (its largest y there is 7e-18, rounding), and
+    oscillates at half the seed's frequency.  That is no excursion to set a section
+    level from (once it was taken as one by luck of rounding, and a sweep's slightly
+    different candidate failed with "no positive excursion"); the level then comes from
+    the whole settling run.  The orbit found must be the one a 60 s simulation from the
+    candidate settles on (1e-6: both exact to rounding; slowest multiplier 0.13)."""
+    from castor_tsypkin.relay import orbits
+
+    p = paper_case(5).replace(k=1e6, v=5.0)
+    lc = max(predict(p, sliding_orbits=False).limit_cycles, key=lambda c: c.frequency_hz)
+    rs, T = lc.system, lc.period_s
+    flow = FilippovFlow(rs)
+    segs = flow.advance(lc.x0, flow.initial_mode(lc.x0), 2 * T, max_events=200)
+    with pytest.raises(orbits._OrbitFailure, match="no positive excursion"):
+        orbits._level_from_run(flow, rs, segs, T)
+    orb = find_periodic_orbit(rs, lc.x0, T, settle_periods=2, flow=flow)
+    assert orb.orbitally_stable
+    sim = simulate(p, initial=np.array(lc.x0), duration=60.0)
+    st = sim.steady
+    assert sim.status == "ok" and st is not None and st.periodic
+    assert st.frequency_hz == pytest.approx(orb.frequency_hz, rel=1e-6)
+    assert st.amplitude_deg == pytest.approx(np.degrees(orb.amplitude("theta")), rel=1e-6)
+
+
 def _dense_extremes(flow, segments, rows, points=4001):
     """Extremes of ``rows @ x`` on a dense uniform grid of every segment (exact flow)."""
     hi = np.full(rows.shape[0], -np.inf)

@@ -531,9 +531,23 @@ def _find(rs, x_seed, period_guess_s, settle_periods, symmetric, max_iter, flow)
         raise _OrbitFailure("no periodic orbit near the candidate: the motion enters sliding "
                             "for good and slides towards rest")
     # level: halfway up the positive excursion of y over the last period (or the last
-    # half of a run cut short by the event cap)
-    level = _level_from_run(flow, rs, segs, min((settle_periods - 1) * T,
-                                                0.5 * segs[-1].t1))
+    # half of a run cut short by the event cap); failing that, over the whole run, and
+    # then over a run ten times longer: the motion from a candidate can slide through
+    # the last seed period and oscillate at half the seed's frequency (case 5 at
+    # k = 1e6 N/m, v = 5 m/s: a 27.5 Hz candidate, a 13.95 Hz orbit)
+    try:
+        level = _level_from_run(flow, rs, segs, min((settle_periods - 1) * T,
+                                                    0.5 * segs[-1].t1))
+    except _OrbitFailure:
+        try:
+            level = _level_from_run(flow, rs, segs, 0.0)
+        except _OrbitFailure:
+            segs = flow.advance(x_end, _mode_after(segs), 10 * settle_periods * T,
+                                max_events=SETTLE_MAX_EVENTS)
+            if segs[-1].end in ("diverged", "zeno"):
+                raise _OrbitFailure(f"the seed trajectory ended: {segs[-1].end}") from None
+            x_end = segs[-1].x1
+            level = _level_from_run(flow, rs, segs, 0.5 * segs[-1].t1)
     x_start, mode, _ = _return_point(flow, x_end, _section(rs.C, level, +1), 4 * T,
                                      _mode_after(segs))
     x, J, segs, it, res = _newton(flow, rs, x_start, level, symmetric, 4 * T, max_iter,
@@ -541,13 +555,9 @@ def _find(rs, x_seed, period_guess_s, settle_periods, symmetric, max_iter, flow)
     return _build(flow, rs, x, level, symmetric, J, segs, it, res), x_start, mode
 
 
-def _level_from_run(flow, rs, segs, t_from):
-    """Half the largest ``y`` reached after ``t_from``, for the section ``C x = level``.
-
-    Only a section level is needed: any level between 0 and the peak of ``y`` that the
-    orbit crosses upwards once per period will do.  The peak is therefore estimated
-    from the exact states at three interior points of each segment.
-    """
+def _peak_from_run(flow, rs, segs, t_from):
+    """The largest ``y`` at three interior points of every segment ending after
+    ``t_from`` (``-inf`` if none)."""
     late = [s for s in segs if s.t1 > t_from]
     ymax = -np.inf
     if late and getattr(flow, "_pack", None) is not None:
@@ -564,9 +574,25 @@ def _level_from_run(flow, rs, segs, t_from):
             tau = s.t1 - s.t0
             for f in (0.25, 0.5, 0.75):
                 ymax = max(ymax, float(rs.C @ flow.flow(s.mode, s.x0, f * tau)))
-    if not ymax > 0:
-        raise _OrbitFailure("the trajectory has no positive excursion of y")
-    return 0.5 * ymax
+    return ymax
+
+
+def _level_from_run(flow, rs, segs, t_from):
+    """Half the largest ``y`` reached after ``t_from``, for the section ``C x = level``.
+
+    Only a section level is needed: any level between 0 and the peak of ``y`` that the
+    orbit crosses upwards once per period will do.  The peak is therefore estimated
+    from the exact states at three interior points of each segment.  A peak at
+    rounding level (below 1e-9 of the scale of ``y``, ``sum_i |C_i x_i|`` at the
+    segment ends: the motion slid, or stayed below zero, all that time) is no excursion.
+    """
+    ymax = _peak_from_run(flow, rs, segs, t_from)
+    if ymax > 0:
+        ends = np.array([s.x0 for s in segs] + [segs[-1].x1], dtype=float)
+        scale = float(np.max(np.abs(ends) @ np.abs(rs.C)))
+        if ymax > 1e-9 * scale:
+            return 0.5 * ymax
+    raise _OrbitFailure("the trajectory has no positive excursion of y")
 
 
 def _mirrored(orbit: PeriodicOrbit) -> PeriodicOrbit:
