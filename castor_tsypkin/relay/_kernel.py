@@ -377,13 +377,7 @@ def _gd_gdd(u, use_poly, dcoef, ndc, stack, aug, M, bvec, dt, xa, h, c, kc, n):
     """``(dg/du, d2g/du2)`` at ``u``."""
     if use_poly:
         return _horner(dcoef, ndc, u)
-    xs = _flow_state(u, stack, aug, dt, xa, h, n)
-    v = np.empty(n)
-    for i in range(n):
-        s = bvec[i]
-        for q in range(n):
-            s += M[i, q] * xs[q]
-        v[i] = s
+    v = _field(M, bvec, _flow_state(u, stack, aug, dt, xa, h, n), n)
     s2 = 0.0
     for i in range(n):
         s = 0.0
