@@ -191,6 +191,39 @@ def test_section_level_when_the_motion_slides_through_the_last_seed_period():
     assert st.amplitude_deg == pytest.approx(np.degrees(orb.amplitude("theta")), rel=1e-6)
 
 
+def test_positive_half_period_multiplier_notes_the_other_branch():
+    """A random castor (from the check against simulations) whose unstable symmetric
+    orbit at the 4.51 Hz candidate has a half-period multiplier of +5.83: the
+    instability keeps the symmetry, so the two branches of its unstable direction are
+    not mirror images.  The escape along one reaches a stable asymmetric 1.79 Hz orbit;
+    the cycle must say that the other branch goes elsewhere.  Independently, 100 s
+    simulations from 1e-3 off the orbit along both signs of that direction: one of them
+    settles, periodic to 1e-6, on an orbit that is not the reported one (a symmetric
+    2.21 Hz orbit), so a note is due."""
+    p = paper_case(4).replace(k=127105.45616629811, alpha_deg=5.614301596221565,
+                              s=0.017829475361424776, v=35.70513119471943,
+                              mu=0.6378366153175172)
+    lc = min(predict(p).limit_cycles, key=lambda c: abs(c.frequency_hz - 4.5057))
+    orb, u = lc.sliding_orbit, lc.unstable_sliding_orbit
+    assert orb is not None and orb.orbitally_stable and u is not None
+    assert any("half-period multiplier is positive" in note for note in lc.notes)
+    rs = u.system
+    ev, vecs = np.linalg.eig(u.return_jacobian)
+    i = int(np.argmax(np.abs(ev)))
+    assert abs(ev[i].imag) < 1e-12 and ev[i].real > 1
+    v = np.real(vecs[:, i])
+    v = v - rs.C * (rs.C @ v) / (rs.C @ rs.C)
+    v /= np.max(np.abs(v))
+    scale = np.max(np.abs(u.x_section))
+    elsewhere = False
+    for sign in (1.0, -1.0):
+        sim = simulate(p, initial=u.x_section + sign * 1e-3 * scale * v, duration=100.0)
+        st = sim.steady
+        if sim.status == "ok" and st is not None and st.periodic:
+            elsewhere |= abs(st.frequency_hz / orb.frequency_hz - 1) > 1e-3
+    assert elsewhere
+
+
 def _dense_extremes(flow, segments, rows, points=4001):
     """Extremes of ``rows @ x`` on a dense uniform grid of every segment (exact flow)."""
     hi = np.full(rows.shape[0], -np.inf)

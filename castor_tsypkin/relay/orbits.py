@@ -712,7 +712,7 @@ def _reaches(flow, x, x_fixed, sec, t_max, mode, target, max_periods):
 
 
 def _settle_asymmetric(rs, orbit: PeriodicOrbit, max_periods=160, flow=None, kick=0.3,
-                       newton_below=3e-2, known=()):
+                       newton_below=3e-2, known=(), branch=1.0):
     """Follow the unstable direction of ``orbit`` to a nearby stable orbit.
 
     The symmetric orbit is perturbed along the dominant eigenvector of its full-period
@@ -750,7 +750,7 @@ def _settle_asymmetric(rs, orbit: PeriodicOrbit, max_periods=160, flow=None, kic
     if np.max(np.abs(v)) == 0:
         raise _OrbitFailure("no unstable direction to follow")
     scale = max(np.max(np.abs(orbit.x_section)), 1e-300)
-    x = orbit.x_section + kick * scale * v / np.max(np.abs(v))
+    x = orbit.x_section + branch * kick * scale * v / np.max(np.abs(v))
 
     def reject(cand):
         # Newton came back to the symmetric orbit the motion is leaving
@@ -850,6 +850,20 @@ def _follow(flow, rs, x, mode, T, scale, max_periods, newton_below, known, rejec
     raise _OrbitFailure(
         f"{what} did not settle on a one-loop periodic orbit within {max_periods} periods "
         f"(it may be quasi-periodic, chaotic or a multi-loop orbit; simulate to see)")
+
+
+def _half_period_multiplier(orbit: PeriodicOrbit):
+    """The dominant eigenvalue of a symmetric orbit's half-period map (with the
+    symmetry), when it is real; else ``None``.  Negative: the instability breaks the
+    symmetry and the two branches of the unstable direction are mirror images."""
+    J = orbit.return_jacobian if orbit.symmetric else None
+    if J is None:
+        return None
+    ev = np.linalg.eigvals(J)
+    lam = ev[int(np.argmax(np.abs(ev)))]
+    if abs(lam.imag) > 1e-12 * max(abs(lam), 1e-300):
+        return None
+    return float(lam.real)
 
 
 def _label_symmetry(orbit: PeriodicOrbit) -> None:
@@ -1022,6 +1036,29 @@ def attach_sliding_orbits(lc, settle_periods=2, flow=None, known=None):
                     f"unstable symmetric one ({orb.frequency_hz:.4g} Hz) and a smaller kick "
                     "did not confirm it: smaller perturbations may settle elsewhere after "
                     "a long transient (simulate to check)")
+        lam = _half_period_multiplier(orb)
+        if n_unstable == 1 and lam is not None and lam > 1.0:
+            # a positive half-period multiplier: the instability keeps the symmetry, so
+            # the two branches of the unstable direction are not mirror images and can
+            # lead to different orbits (a random castor: +5.83, one branch to a 1.79 Hz
+            # asymmetric orbit, the other to a 2.21 Hz symmetric one); follow the other
+            head = (f"the unstable symmetric sliding orbit's half-period multiplier is "
+                    f"positive ({lam:.3g}), so its two unstable branches are not mirror "
+                    f"images: ")
+            tail = "; where the motion goes depends on the perturbation (simulate to check)"
+            try:
+                alt = _settle_asymmetric(rs, orb, flow=flow, known=others + [other],
+                                         branch=-1.0)
+            except (RuntimeError, ValueError, np.linalg.LinAlgError) as exc:
+                lc.notes.append(head + f"along the other one, {exc}" + tail)
+            else:
+                if not alt.orbitally_stable:
+                    lc.notes.append(head + "the other one reaches no stable orbit" + tail)
+                elif not _same_orbit(alt, other):
+                    _label_symmetry(alt)
+                    castor = "theta" in rs.state_names
+                    lc.notes.append(head + "the other one leads to another orbit, "
+                                    + alt.summary(castor=castor) + tail)
         if all(other is not k for k in known):
             known.append(other)
         if not other.symmetric:
