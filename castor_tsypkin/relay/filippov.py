@@ -609,17 +609,27 @@ class FilippovFlow:
                     sec_sign[i, r] = 1.0 if np.dot(G[r], section.normal) > 0 else -1.0
         return (Gs, ks, Gds, kds, kinds, prios, poss, secs, absGs, ngs), sec_sign
 
-    def _advance_compiled(self, x, mode, t_end, section, limit, max_events):
-        (n_seg, modes, t0s, t1s, X0, X1, ends, nexts, bad_i, bad_v) = _kernel.advance_compiled(
+    def _run_compiled(self, x, mode, t_end, section, limit, max_events):
+        """The arrays of one compiled ``advance`` loop; a mode inconsistent with ``x``
+        raises the numpy kernel's ``ValueError``."""
+        out = _kernel.advance_compiled(
             x, mode, t_end, self._pack, self._pack_guards(section, limit), self.can_slide,
             self._CA_w, self.d * self.CB, self._C_w, self._B_w,
-            self.CB if self.CB != 0 else 1.0,
-            self.max_switches, self.zeno_window_s, max_events)
-        if ends[-1] == _kernel.END_INCONSISTENT:
-            kinds = self._guards(int(modes[-1]), section, limit)[4]
-            raise ValueError(
-                f"mode {int(modes[-1]):+d} is inconsistent with the state: guard "
-                f"{kinds[bad_i]} = {bad_v:.3g} < 0 (use initial_mode(x))")
+            self.CB if self.CB != 0 else 1.0, self.max_switches, self.zeno_window_s,
+            max_events)
+        if out[6][-1] == _kernel.END_INCONSISTENT:
+            raise self._inconsistent(int(out[1][-1]), section, limit, out[8], out[9])
+        return out
+
+    def _inconsistent(self, mode, section, limit, bad_i, bad_v):
+        """The ``ValueError`` for a start whose guard ``bad_i`` of ``mode`` is ``bad_v``."""
+        kinds = self._guards(mode, section, limit)[4]
+        return ValueError(f"mode {mode:+d} is inconsistent with the state: guard "
+                          f"{kinds[bad_i]} = {bad_v:.3g} < 0 (use initial_mode(x))")
+
+    def _advance_compiled(self, x, mode, t_end, section, limit, max_events):
+        _, modes, t0s, t1s, X0, X1, ends, nexts, _, _ = self._run_compiled(
+            x, mode, t_end, section, limit, max_events)
         return self._segments_from_arrays(modes, t0s, t1s, X0, X1, ends, nexts, section)
 
     def _end_of_run(self, x, mode, t_end, section):
@@ -628,15 +638,8 @@ class FilippovFlow:
         valid finite state; ``end`` is one of :data:`END_KINDS` and ``mode`` the last
         segment's mode."""
         x = np.asarray(x, dtype=float)
-        (n_seg, modes, _, t1s, _, X1, ends, _, bad_i, bad_v) = _kernel.advance_compiled(
-            x, mode, t_end, self._pack, self._pack_guards(section, self._limit(x)),
-            self.can_slide, self._CA_w, self.d * self.CB, self._C_w, self._B_w,
-            self.CB if self.CB != 0 else 1.0, self.max_switches, self.zeno_window_s, None)
-        if ends[-1] == _kernel.END_INCONSISTENT:
-            kinds = self._guards(int(modes[-1]), section, self._limit(x))[4]
-            raise ValueError(
-                f"mode {int(modes[-1]):+d} is inconsistent with the state: guard "
-                f"{kinds[bad_i]} = {bad_v:.3g} < 0 (use initial_mode(x))")
+        _, modes, _, t1s, _, X1, ends, _, _, _ = self._run_compiled(
+            x, mode, t_end, section, self._limit(x), None)
         return X1[-1].copy(), int(modes[-1]), float(t1s[-1]), END_KINDS[int(ends[-1])]
 
     @staticmethod

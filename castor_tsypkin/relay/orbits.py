@@ -285,11 +285,7 @@ def _newton_compiled(flow, rs, x, level, symmetric, t_max, max_iter, mode):
         segs = flow._segments_from_arrays(modes, t0s, t1s, X0, X1, ends, nexts, sec)
         return xn, J, segs, int(it), float(res)
     if status == _kernel.NEWTON_INCONSISTENT:
-        modes = arrays[1]
-        kinds = flow._guards(int(modes[-1]), sec, flow._limit(x))[4]
-        raise ValueError(
-            f"mode {int(modes[-1]):+d} is inconsistent with the state: guard "
-            f"{kinds[bad_i]} = {bad_v:.3g} < 0 (use initial_mode(x))")
+        raise flow._inconsistent(int(arrays[1][-1]), sec, flow._limit(x), bad_i, bad_v)
     if status == _kernel.NEWTON_TANGENT:
         raise ValueError("segment_jacobian: the motion is tangent to an event surface")
     if status == _kernel.NEWTON_NO_RETURN:
