@@ -460,3 +460,38 @@ def test_far_escape_unconfirmed_by_a_smaller_kick_is_noted():
     lc11 = min(predict(paper_case(11)).limit_cycles, key=lambda c: abs(c.frequency_hz - 4.342))
     assert lc11.sliding_orbit is not None
     assert not any("far from the unstable" in note for note in lc11.notes)
+
+
+def _orbit_fields(lc):
+    out = []
+    for orb in (lc.sliding_orbit, lc.unstable_sliding_orbit):
+        if orb is None:
+            out.append(None)
+            continue
+        out.append((orb.period_s, orb.x_section.tobytes(), orb.state_max.tobytes(),
+                    orb.state_mean.tobytes(), orb.sliding_percent,
+                    np.asarray(orb.multipliers).tobytes(), orb.symmetric))
+    return out + [tuple(lc.notes)]
+
+
+@pytest.mark.skipif(not __import__("castor_tsypkin.relay._kernel",
+                                   fromlist=["HAVE_NUMBA"]).HAVE_NUMBA,
+                    reason="the compiled follow loop needs numba")
+@pytest.mark.parametrize("n", [3, 5, 11, 19])
+def test_compiled_follow_loop_is_the_python_loop_bit_for_bit(n, monkeypatch):
+    """The escapes and settling runs of ``orbits._follow`` iterate the return map in one
+    compiled call between decisions (``_follow_kernel``); driven from Python one return
+    at a time instead, every orbit, multiplier and note must come out identical, bit for
+    bit (the same kernel computes each return; only the bookkeeping moved).  Cases 3 and
+    5 escape to an asymmetric orbit, 11 and 19 through long irregular transients."""
+    from castor_tsypkin.relay import orbits
+
+    fast = predict(paper_case(n))
+    monkeypatch.setattr(orbits, "_COMPILED_FOLLOW", False)
+    slow = predict(paper_case(n))
+    assert len(fast.limit_cycles) == len(slow.limit_cycles)
+    escapes = 0
+    for a, b in zip(fast.limit_cycles, slow.limit_cycles):
+        assert _orbit_fields(a) == _orbit_fields(b)
+        escapes += a.unstable_sliding_orbit is not None
+    assert escapes >= 1                     # the loop was exercised

@@ -672,11 +672,12 @@ def _segment(mode, mi, x, t_start, t_end, stacks, taylors, ntay, augs, Ms, bs, d
                 stop = min(filled + _CHUNK, m)
                 for jj in range(filled, stop):
                     if jj < n_reg:
-                        Sj = stack[jj]
+                        # explicit indices, no slices: a slice passed to a helper costs a
+                        # reference-count pair per use, which dominated the grid scan
                         for i in range(n1):
                             acc = 0.0
                             for q in range(n1):
-                                acc += Sj[i, q] * xa[q]
+                                acc += stack[jj, i, q] * xa[q]
                             Xg[jj, i] = acc
                     else:
                         P = _phi(stack, aug, dt, taus[jj] - taus[jj - 1])
@@ -690,8 +691,14 @@ def _segment(mode, mi, x, t_start, t_end, stacks, taylors, ntay, augs, Ms, bs, d
                                 x_out[q] = Xg[jb, q]
                             return t_start + taus[jb], END_DIVERGED, 0, -1, 0.0
                     for i in range(ng):
-                        Gv[jj, i] = _dot(G[i], Xg[jj], n) + k[i]
-                        Dv[jj, i] = _dot(Gd[i], Xg[jj], n) + kd[i]
+                        s = 0.0
+                        for q in range(n):
+                            s += G[i, q] * Xg[jj, q]
+                        Gv[jj, i] = s + k[i]
+                        s = 0.0
+                        for q in range(n):
+                            s += Gd[i, q] * Xg[jj, q]
+                        Dv[jj, i] = s + kd[i]
                 if filled == 0 and use_left:
                     for i in range(ng):
                         if st_has[i]:
@@ -772,6 +779,32 @@ def _segment(mode, mi, x, t_start, t_end, stacks, taylors, ntay, augs, Ms, bs, d
 
 # ---------------------------------------------------------------- the advance loop
 @_njit
+def _zeno(recent, n_events, t1, max_switches, zeno_window):
+    """Record the ``n_events``-th event time ``t1``; True if the run is Zeno.
+
+    As the deque of ``advance``: with e_N the N-th event time, Zeno when
+    N > max_switches and e_N - e_{N - max_switches + 1} < zeno_window.  ``recent`` is a
+    ring buffer of the last max_switches times: e_N at (N-1) % ms, e_{N-ms+1} at N % ms.
+    """
+    recent[(n_events - 1) % max_switches] = t1
+    return n_events > max_switches and t1 - recent[n_events % max_switches] < zeno_window
+
+
+@_njit
+def _next_start(end, x1, C, B, CB, n, x):
+    """``x`` <- the start of the next segment after an event at ``x1``: on entering
+    sliding the state is put exactly on ``y = 0`` along ``B`` (sliding moves on the
+    surface)."""
+    if end == END_ENTER:
+        cy = _dot(C, x1, n) / CB
+        for i in range(n):
+            x[i] = x1[i] - B[i] * cy
+    else:
+        for i in range(n):
+            x[i] = x1[i]
+
+
+@_njit
 def _advance(x0, mode0, t_end, stacks, taylors, ntay, augs, Ms, bs, dt, K, Gs, ks, Gds,
              kds, kinds, prios, poss, secs, absGs, ngs, can_slide, CA, dCB, C, B, CB,
              max_switches, zeno_window, max_events):
@@ -820,26 +853,45 @@ def _advance(x0, mode0, t_end, stacks, taylors, ntay, augs, Ms, bs, dt, K, Gs, k
         if end == END_INCONSISTENT or end > END_EXIT:
             break
         n_events += 1
-        # Zeno (as the deque of ``advance``): with e_N the N-th event time, stop when
-        # N > max_switches and e_N - e_{N - max_switches + 1} < zeno_window.  A ring
-        # buffer of the last max_switches times: e_N at (N-1) % ms, e_{N-ms+1} at N % ms
-        recent[(n_events - 1) % max_switches] = t1
-        if n_events > max_switches and t1 - recent[n_events % max_switches] < zeno_window:
+        if _zeno(recent, n_events, t1, max_switches, zeno_window):
             ends[n_seg - 1] = END_ZENO
             break
         if max_events >= 0 and n_events >= max_events:
             break
-        xn = x1.copy()
-        if end == END_ENTER:
-            # put the state exactly on y = 0 along B (sliding moves on the surface)
-            cy = _dot(C, x1, n) / CB
-            for i in range(n):
-                xn[i] = x1[i] - B[i] * cy
-        x = xn
+        _next_start(end, x1, C, B, CB, n, x)
         mode = nxt
         t = t1
     return (n_seg, modes[:n_seg], t0s[:n_seg], t1s[:n_seg], X0[:n_seg], X1[:n_seg],
             ends[:n_seg], nexts[:n_seg], bad_i, bad_v)
+
+
+@_njit
+def _run_end(x0, mode0, t_end, stacks, taylors, ntay, augs, Ms, bs, dt, K, Gs, ks, Gds,
+             kds, kinds, prios, poss, secs, absGs, ngs, can_slide, CA, dCB, C, B, CB,
+             max_switches, zeno_window, work, recent, x, x1):
+    """The end of :func:`_advance` (no event limit) without storing its segments, for
+    return-map iterations: ``(mode, t1, end, bad_i, bad_v)`` of the last segment, whose
+    end state is written to ``x1``.  ``work`` (:func:`_work`), ``recent``
+    (``max_switches``) and ``x`` (``n``) are scratch."""
+    n = x0.size
+    for i in range(n):
+        x[i] = x0[i]
+    mode = mode0
+    t = 0.0
+    n_events = 0
+    while True:
+        mi = 0 if mode == 1 else (1 if mode == -1 else 2)
+        t1, end, nxt, bad_i, bad_v = _segment(
+            mode, mi, x, t, t_end, stacks, taylors, ntay, augs, Ms, bs, dt, K, Gs, ks, Gds,
+            kds, kinds, prios, poss, secs, absGs, ngs, can_slide, CA, dCB, n, x1, work)
+        if end == END_INCONSISTENT or end > END_EXIT:
+            return mode, t1, end, bad_i, bad_v
+        n_events += 1
+        if _zeno(recent, n_events, t1, max_switches, zeno_window):
+            return mode, t1, END_ZENO, bad_i, bad_v
+        _next_start(end, x1, C, B, CB, n, x)
+        mode = nxt
+        t = t1
 
 
 @_njit
@@ -902,9 +954,11 @@ def is_compiled() -> bool:
     import os
 
     from . import _cycles_kernel as ck
+    from . import _follow_kernel as fk
 
     for disp in (_advance, _stats, _seg_jacobian, _peak_y, _taylor_terms, _newton_orbit,
-                 ck.build_core, ck.modal_waveform, ck.locus_sums, ck.refine_crossings):
+                 fk._follow_steps, ck.build_core, ck.modal_waveform, ck.locus_sums,
+                 ck.refine_crossings):
         if disp.signatures:
             continue
         try:

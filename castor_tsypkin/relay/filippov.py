@@ -482,7 +482,9 @@ class FilippovFlow:
             mats[0] = self.sliding_matrix
             vecs[0] = np.zeros(n)
         if dt is None:
-            rho = max(float(np.max(np.abs(np.linalg.eigvals(M)))) for M in mats.values())
+            # modes +1 and -1 share the matrix A: one eigenvalue problem for both
+            uniq = {id(M): M for M in mats.values()}.values()
+            rho = max(float(np.max(np.abs(np.linalg.eigvals(M)))) for M in uniq)
             if rho <= 1e-12 * max(1.0, float(np.linalg.norm(A))):
                 rho = float(np.linalg.norm(A))     # nilpotent: guards are polynomials
             dt = 0.2 / rho if rho > 0 else 1.0

@@ -45,6 +45,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from . import _follow_kernel as _fk
 from .system import RelaySystem
 
 __all__ = ["PeriodicOrbit", "find_periodic_orbit", "attach_sliding_orbits", "orbit_statistics"]
@@ -221,6 +222,12 @@ def _return_point(flow, x, section, t_max, mode):
     return x1, m1, t1
 
 
+#: run the periods of :func:`_follow` that need no decision in one compiled call (with
+#: the compiled kernels); ``False`` drives every period from Python, one return at a
+#: time, as the reference the tests compare it with
+_COMPILED_FOLLOW = True
+
+
 class _OrbitFailure(RuntimeError):
     pass
 
@@ -344,13 +351,13 @@ def _mirror(segs, shift_s=0.0):
     next modes negated (sliding stays 0), states negated, sections mirrored
     (``C x = -c`` crossed the other way).  With ``shift_s`` the half period, the mirror
     of a symmetric orbit's first half is its second half."""
-    from .filippov import Section, Segment
+    from .filippov import Segment
 
     out = []
     for s in segs:
         sec = s.section
         if sec is not None:
-            sec = Section(sec.normal, -sec.offset, -sec.direction)
+            sec = _section(sec.normal, -sec.offset, -sec.direction)
         out.append(Segment(-s.mode, s.t0 + shift_s, s.t1 + shift_s, -s.x0, -s.x1, s.end,
                            None if s.next_mode is None else -s.next_mode, sec))
     return out
@@ -382,10 +389,15 @@ def orbit_statistics(flow, rs: RelaySystem, segments):
     from .filippov import _expm
 
     n = rs.n_states
-    rho = float(np.max(np.abs(rs.eigenvalues)))
+    const = flow.__dict__.get("_stat_consts")
+    if const is None or const[0] is not rs:
+        # per loop: the fastest mode's rate and the rows sampled (states, then y)
+        const = (rs, float(np.max(np.abs(rs.eigenvalues))),
+                 np.vstack([np.eye(n), rs.C[None, :]]))
+        flow.__dict__["_stat_consts"] = const
+    _, rho, rows = const
     T = sum(s.t1 - s.t0 for s in segments)
     slide = sum(s.t1 - s.t0 for s in segments if s.mode == 0)
-    rows = np.vstack([np.eye(n), rs.C[None, :]])          # states, then y
     if getattr(flow, "_pack", None) is not None:
         # the compiled port of the loops below (tested against them)
         from . import _kernel
@@ -782,11 +794,28 @@ def _follow(flow, rs, x, mode, T, scale, max_periods, newton_below, known, rejec
             t_done += t_first
             prev = np.inf
             marks = None                     # known orbits on this section: when needed
-        try:
-            Px, mode, t_run = _return_point(flow, x, sec, 4 * T, mode)
-        except _OrbitFailure:
-            sec = None                       # the motion no longer reaches the level
-            continue
+        if _COMPILED_FOLLOW and getattr(flow, "_pack", None) is not None:
+            # the periods that need no decision run compiled (same states, bit for bit);
+            # the one that does comes back here as (x, Px) and goes through the body
+            status, x, mode, got = _follow_compiled(
+                flow, x, mode, sec, 4 * T, scale, newton_below,
+                marks is None and bool(known), marks, prev, ratios, last_try, t_done,
+                max_periods * T)
+            prev, ratios, last_try, t_done = got[:4]
+            if status == _fk.FOLLOW_CAP:
+                break
+            if status == _fk.FOLLOW_INCONSISTENT:
+                _return_point(flow, x, sec, 4 * T, mode)     # raises its ValueError
+            if status == _fk.FOLLOW_FAIL:
+                sec = None                   # the motion no longer reaches the level
+                continue
+            Px, mode, t_run = got[4:]
+        else:
+            try:
+                Px, mode, t_run = _return_point(flow, x, sec, 4 * T, mode)
+            except _OrbitFailure:
+                sec = None                   # the motion no longer reaches the level
+                continue
         t_done += t_run
         move = float(np.max(np.abs(Px - x))) / scale
         near_unstable = False
@@ -848,6 +877,37 @@ def _follow(flow, rs, x, mode, T, scale, max_periods, newton_below, known, rejec
         f"(it may be quasi-periodic, chaotic or a multi-loop orbit; simulate to see)")
 
 
+def _follow_compiled(flow, x, mode, sec, t_ret, scale, newton_below, need_marks, marks,
+                     prev, ratios, last_try, t_done, t_cap):
+    """The periods of :func:`_follow` that need no decision, in one compiled call
+    (:func:`castor_tsypkin.relay._follow_kernel.follow_steps`).
+
+    Returns ``(status, x, mode, (prev, ratios, last_try, t_done, Px, mode_P, t_run))``:
+    the loop state after those periods and, with ``FOLLOW_DECIDE``, the next period's
+    return ``(Px, mode_P, t_run)`` for the loop body."""
+    n = x.size
+    limit_from_x = flow.divergence_limit is None and flow.system.divergence_limit is None
+    guards = flow._pack_guards(sec, flow._limit(x))
+    if marks:
+        marks_x = np.array([xk for xk, _, _ in marks], dtype=float).reshape(-1, n)
+        marks_mode = np.array([mk for _, mk, _ in marks], dtype=np.int64)
+    else:
+        marks_x = np.zeros((0, n))
+        marks_mode = np.zeros(0, dtype=np.int64)
+    n_r = min(len(ratios), 2)
+    state = np.array([prev, ratios[-2] if n_r == 2 else 0.0, ratios[-1] if n_r else 0.0,
+                      n_r, last_try, t_done, t_cap], dtype=float)
+    status, x, Px, mode, mode_p, t_run = _fk.follow_steps(
+        x, int(mode), t_ret, flow._pack, guards, flow.can_slide, flow._CA_w,
+        flow.d * flow.CB, flow._C_w, flow._B_w, flow.CB if flow.CB != 0 else 1.0,
+        flow.max_switches, flow.zeno_window_s, limit_from_x, scale, newton_below,
+        need_marks, marks_x, marks_mode, state)
+    n_r = int(state[3])
+    ratios = [float(state[1]), float(state[2])][2 - n_r:]
+    return status, x, int(mode), (float(state[0]), ratios, float(state[4]), float(state[5]),
+                                  Px, int(mode_p), float(t_run))
+
+
 def _half_period_multiplier(orbit: PeriodicOrbit):
     """The dominant eigenvalue of a symmetric orbit's half-period map (with the
     symmetry), when it is real; else ``None``.  Negative: the instability breaks the
@@ -865,9 +925,8 @@ def _half_period_multiplier(orbit: PeriodicOrbit):
 def _label_symmetry(orbit: PeriodicOrbit) -> None:
     """Set ``orbit.symmetric``: the flow may have come back to a symmetric orbit."""
     size = max(np.max(np.abs(orbit.state_max)), 1e-300)
-    orbit.symmetric = bool(np.allclose(orbit.state_max, -orbit.state_min, rtol=0,
-                                       atol=1e-7 * size)
-                           and np.allclose(orbit.state_mean, 0, atol=1e-7 * size))
+    orbit.symmetric = (_close(orbit.state_max, -orbit.state_min, 1e-7 * size)
+                       and _close(orbit.state_mean, 0.0, 1e-7 * size))
 
 
 def _same_orbit(a: PeriodicOrbit, b: PeriodicOrbit, rtol=1e-7) -> bool:
@@ -875,11 +934,17 @@ def _same_orbit(a: PeriodicOrbit, b: PeriodicOrbit, rtol=1e-7) -> bool:
     if abs(a.period_s - b.period_s) > rtol * b.period_s:
         return False
     size = max(float(np.max(b.state_max - b.state_min)), 1e-300)
-    same = (np.allclose(a.state_max, b.state_max, rtol=0, atol=rtol * size)
-            and np.allclose(a.state_mean, b.state_mean, rtol=0, atol=rtol * size))
-    mirror = (np.allclose(a.state_max, -b.state_min, rtol=0, atol=rtol * size)
-              and np.allclose(a.state_mean, -b.state_mean, rtol=0, atol=rtol * size))
+    tol = rtol * size
+    same = _close(a.state_max, b.state_max, tol) and _close(a.state_mean, b.state_mean, tol)
+    mirror = (_close(a.state_max, -b.state_min, tol)
+              and _close(a.state_mean, -b.state_mean, tol))
     return bool(same or mirror)
+
+
+def _close(a, b, atol) -> bool:
+    """``np.allclose(a, b, rtol=0, atol=atol)`` for finite arrays, without its overhead
+    (~20 us a call; a prediction makes dozens)."""
+    return bool(np.all(np.abs(np.subtract(a, b)) <= atol))
 
 
 def _far_apart(unstable: PeriodicOrbit, settled: PeriodicOrbit) -> bool:

@@ -1,0 +1,156 @@
+"""Compiled return-map iteration of ``orbits._follow`` (the escape from an unstable
+orbit, and the settling from a candidate, period by period).
+
+:func:`follow_steps` iterates the exact Filippov return map of one section in one
+compiled call, with the per-period bookkeeping of ``orbits._follow`` (the move, its
+ratios, the reset of the last Newton try and the jump along a steady escape), and hands
+control back at the first period that needs a decision in Python: a Newton try, a
+known orbit nearby, the first slow period while the known orbits are not yet placed on
+the section, a return that fails, or the end of the time budget.  That period itself is
+not processed: the caller runs its loop body on it, as without this kernel, so the
+iteration (every state, move and decision) is the same bit for bit
+(``tests/test_orbits.py`` checks the two loops against each other).
+
+Why: a period costs ~20 us of flow in the compiled event kernel, and as much again of
+call overhead and bookkeeping when it is driven from Python one return at a time;
+an escape runs 15-40 periods.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from ._kernel import END_INCONSISTENT, END_SECTION, _maxabs, _njit, _run_end, _work
+
+__all__ = ["FOLLOW_DECIDE", "FOLLOW_FAIL", "FOLLOW_INCONSISTENT", "FOLLOW_CAP",
+           "follow_steps"]
+
+#: why :func:`follow_steps` returned: a period needs a decision; the motion did not
+#: return to the section; the start mode is inconsistent with the state; the time
+#: budget is spent
+FOLLOW_DECIDE, FOLLOW_FAIL, FOLLOW_INCONSISTENT, FOLLOW_CAP = range(4)
+
+
+@_njit
+def _maxabs_diff(a, b, n):
+    m = 0.0
+    for i in range(n):
+        v = abs(a[i] - b[i])
+        if v > m:
+            m = v
+    return m
+
+
+@_njit
+def _follow_steps(x0, mode0, t_ret, stacks, taylors, ntay, augs, Ms, bs, dt, K, Gs, ks,
+                  Gds, kds, kinds, prios, poss, secs, absGs, ngs, can_slide, CA, dCB, C, B,
+                  CB, max_switches, zeno_window, limit_from_x, scale, newton_below,
+                  need_marks, marks_x, marks_mode, state):
+    n = x0.size
+    x = x0.copy()
+    mode = mode0
+    Px = np.empty(n)
+    xs = np.empty(n)
+    work = _work(n, K, Gs.shape[1])
+    recent = np.empty(max_switches)
+    kk = ks.copy() if limit_from_x else ks
+    prev, r_old, r_last, n_r, last_try, t_done, t_cap = (state[0], state[1], state[2],
+                                                          state[3], state[4], state[5],
+                                                          state[6])
+    m1 = mode
+    t1 = 0.0
+    status = FOLLOW_CAP
+    while t_done < t_cap:
+        if limit_from_x:
+            # FilippovFlow._limit without a set bound: 1e6 max(1, max|x|) on the
+            # divergence rows (kind 1)
+            lim = 1e6 * max(1.0, _maxabs(x, n))
+            for a in range(kinds.shape[0]):
+                for g in range(ngs[a]):
+                    if kinds[a, g] == 1:
+                        kk[a, g] = lim
+        m1, t1, end, _, _ = _run_end(x, mode, t_ret, stacks, taylors, ntay, augs, Ms, bs,
+                                     dt, K, Gs, kk, Gds, kds, kinds, prios, poss, secs,
+                                     absGs, ngs, can_slide, CA, dCB, C, B, CB,
+                                     max_switches, zeno_window, work, recent, xs, Px)
+        if end == END_INCONSISTENT:
+            status = FOLLOW_INCONSISTENT
+            break
+        if end != END_SECTION:
+            status = FOLLOW_FAIL
+            break
+        move = _maxabs_diff(Px, x, n) / scale
+        decide = need_marks and move < 0.1
+        for j in range(marks_mode.size):
+            if marks_mode[j] == m1 and _maxabs_diff(Px, marks_x[j], n) < 0.05 * scale:
+                decide = True
+        q_now = move / prev if (np.isfinite(prev) and prev > 0) else np.inf
+        q_last = r_last if n_r > 0 else np.inf
+        steady = (0.05 < q_now < 0.95 and 0.05 < q_last < 0.95
+                  and abs(q_now - q_last) < 0.2 * q_now)
+        threshold = 5 * newton_below if steady else newton_below
+        lt = np.inf if move > 4 * last_try else last_try
+        if move < threshold and q_now < 1 and move < 0.5 * lt:
+            decide = True
+        if decide:
+            status = FOLLOW_DECIDE
+            break
+        # a period without a decision: the rest of the loop body of orbits._follow
+        t_done += t1
+        last_try = lt
+        if np.isfinite(prev) and prev > 0:
+            r_old = r_last
+            r_last = move / prev
+            n_r = min(n_r + 1, 2)
+            if n_r == 2:
+                lo = min(r_old, r_last)
+                hi = max(r_old, r_last)
+                if lo > 1.02 and hi < 1.5 * lo and move < 0.1:
+                    qq = (r_old + r_last) / 2
+                    c = qq / (qq - 1.0)
+                    size = 0.0
+                    for i in range(n):
+                        xs[i] = c * (Px[i] - x[i])
+                        if abs(xs[i]) > size:
+                            size = abs(xs[i])
+                    size = size / scale
+                    if size > 0.1:
+                        f = 0.1 / size
+                        for i in range(n):
+                            xs[i] = xs[i] * f
+                    for i in range(n):
+                        Px[i] = Px[i] + xs[i]
+                    n_r = 0
+                    move = np.inf
+        prev = move
+        for i in range(n):
+            x[i] = Px[i]
+        mode = m1
+    state[0] = prev
+    state[1] = r_old
+    state[2] = r_last
+    state[3] = n_r
+    state[4] = last_try
+    state[5] = t_done
+    return status, x, Px, mode, m1, t1
+
+
+def follow_steps(x0, mode0, t_ret, modes_pack, guards_pack, can_slide, CA, dCB, C, B, CB,
+                 max_switches, zeno_window, limit_from_x, scale, newton_below, need_marks,
+                 marks_x, marks_mode, state):
+    """Run :func:`_follow_steps` with the packed mode and guard arrays.
+
+    ``state``: float array ``[prev, r_old, r_last, n_r, last_try, t_done, t_cap]`` of the
+    loop of ``orbits._follow`` (the last move, the last two move ratios and how many of
+    them there are, the move at the last Newton try, the time done and the budget [s]),
+    updated in place.  Returns ``(status, x, Px, mode, mode_P, t_run)``: the ``FOLLOW_*``
+    status, the iterate and its mode, and (``FOLLOW_DECIDE``) its image ``Px`` on the
+    section, the mode there and the time to it [s].
+    """
+    stacks, taylors, ntay, augs, Ms, bs, dt, K = modes_pack
+    Gs, ks, Gds, kds, kinds, prios, poss, secs, absGs, ngs = guards_pack
+    return _follow_steps(np.array(x0, dtype=float), int(mode0), float(t_ret), stacks,
+                         taylors, ntay, augs, Ms, bs, float(dt), int(K), Gs, ks, Gds, kds,
+                         kinds, prios, poss, secs, absGs, ngs, bool(can_slide), CA,
+                         float(dCB), C, B, float(CB), int(max_switches), float(zeno_window),
+                         bool(limit_from_x), float(scale), float(newton_below),
+                         bool(need_marks), marks_x, marks_mode, state)
