@@ -41,6 +41,7 @@ except ImportError:                     # pragma: no cover
 
 __all__ = ["HAVE_NUMBA", "default_kernel", "advance_compiled", "phi_compiled",
            "stats_compiled", "taylor_terms_compiled", "newton_orbit_compiled",
+           "end_of_run_compiled",
            "is_compiled", "END_SWITCH", "END_ENTER", "END_EXIT", "END_SECTION", "END_END",
            "END_DIVERGED", "END_ZENO", "END_INCONSISTENT"]
 
@@ -543,7 +544,8 @@ def _work(n, K, ngmax):
             np.empty((60, n1)), np.empty(n1), np.empty((K + 2, n1)), np.empty(K + 2),
             np.empty((K + 2, ngmax)), np.empty((K + 2, ngmax)), np.empty((60, n1)),
             np.empty(n1), np.zeros(ngmax, dtype=np.bool_), np.zeros(ngmax),
-            np.zeros((ngmax, n1)))
+            np.zeros((ngmax, n1)), np.zeros((K + 2, ngmax), dtype=np.bool_),
+            np.empty(K + 2), np.empty(ngmax))
 
 
 #: grid points of a block whose states and guards are formed at a time: the scan for
@@ -559,7 +561,7 @@ def _segment(mode, mi, x, t_start, t_end, stacks, taylors, ntay, augs, Ms, bs, d
     """One segment; returns (t1, end, next_mode, bad_guard, bad_value); ``x_out`` <- x1.
     ``work``: the scratch arrays of :func:`_work`."""
     (scale, G0, st_has, st_tau, st_x, st_g, st_d, on, xa, V0, Vtmp, xs_a, Xg, taus, Gv, Dv,
-     V, root_x, fr_ok, fr_t, fr_x) = work
+     V, root_x, fr_ok, fr_t, fr_x, d_known, xm, absGd) = work
     n1 = n + 1
     stack = stacks[mi]
     taylor = taylors[mi]
@@ -585,6 +587,10 @@ def _segment(mode, mi, x, t_start, t_end, stacks, taylors, ntay, augs, Ms, bs, d
     for i in range(ng):
         scale[i] = absG[i] * xmax + abs(k[i])
         G0[i] = _dot(G[i], x, n) + k[i]
+        a = 0.0
+        for q in range(n):
+            a += abs(Gd[i, q])
+        absGd[i] = a
     div_bad = False
     for i in range(ng):
         if kind[i] == 1 and G0[i] < 0:
@@ -690,20 +696,23 @@ def _segment(mode, mi, x, t_start, t_end, stacks, taylors, ntay, augs, Ms, bs, d
                             for q in range(n):
                                 x_out[q] = Xg[jb, q]
                             return t_start + taus[jb], END_DIVERGED, 0, -1, 0.0
+                    xmj = 0.0
+                    for q in range(n):
+                        if abs(Xg[jj, q]) > xmj:
+                            xmj = abs(Xg[jj, q])
+                    xm[jj] = xmj
                     for i in range(ng):
                         s = 0.0
                         for q in range(n):
                             s += G[i, q] * Xg[jj, q]
                         Gv[jj, i] = s + k[i]
-                        s = 0.0
-                        for q in range(n):
-                            s += Gd[i, q] * Xg[jj, q]
-                        Dv[jj, i] = s + kd[i]
+                        d_known[jj, i] = False      # g' formed only where a dip needs it
                 if filled == 0 and use_left:
                     for i in range(ng):
                         if st_has[i]:
                             Gv[0, i] = st_g[i]
                             Dv[0, i] = st_d[i]
+                            d_known[0, i] = True
                     # the field points out of the mode right away: event at tau0
                     for i in range(ng):
                         if st_has[i] and pos[i] and st_g[i] < 0:
@@ -720,10 +729,29 @@ def _segment(mode, mi, x, t_start, t_end, stacks, taylors, ntay, augs, Ms, bs, d
                 fr_ok[i] = False
                 Gl = Gv[j, i]
                 Gr = Gv[j + 1, i]
-                Dl = Dv[j, i]
-                Dr = Dv[j + 1, i]
                 cross = (Gl >= 0) and (Gr < 0)
-                dip = (Gl > 0) and (Gr >= 0) and (Dl < 0) and (Dr > 0)
+                dip = (Gl > 0) and (Gr >= 0)
+                if dip:
+                    # the derivatives g' = Gd x + kd at the two ends, formed only when the
+                    # bound |g'| <= |Gd|_1 max|x| + |kd| cannot rule the dip out (the
+                    # margin 1e-9 covers the rounding of g' and of reach below): the
+                    # decision is the same as with g' formed at every grid point
+                    bl = abs(Dv[j, i]) if d_known[j, i] else absGd[i] * xm[j] + abs(kd[i])
+                    br = (abs(Dv[j + 1, i]) if d_known[j + 1, i]
+                          else absGd[i] * xm[j + 1] + abs(kd[i]))
+                    if min(Gl, Gr) > (hstep * max(bl, br) + 1e-3 * scale[i]) * (1 + 1e-9):
+                        dip = False
+                if dip:
+                    for jj in (j, j + 1):
+                        if not d_known[jj, i]:
+                            s = 0.0
+                            for q in range(n):
+                                s += Gd[i, q] * Xg[jj, q]
+                            Dv[jj, i] = s + kd[i]
+                            d_known[jj, i] = True
+                    Dl = Dv[j, i]
+                    Dr = Dv[j + 1, i]
+                    dip = (Dl < 0) and (Dr > 0)
                 if dip:
                     # a minimum inside the step cannot undercut the lower sample by more
                     # than h max|g'| (plus the beyond-quadratic part): see filippov
@@ -895,6 +923,32 @@ def _run_end(x0, mode0, t_end, stacks, taylors, ntay, augs, Ms, bs, dt, K, Gs, k
 
 
 @_njit
+def _end_of_run(x0, mode0, t_end, stacks, taylors, ntay, augs, Ms, bs, dt, K, Gs, ks, Gds,
+                kds, kinds, prios, poss, secs, absGs, ngs, can_slide, CA, dCB, C, B, CB,
+                max_switches, zeno_window):
+    """:func:`_run_end` with its scratch: ``(x1, mode, t1, end, bad_i, bad_v)``."""
+    n = x0.size
+    x1 = np.empty(n)
+    mode, t1, end, bad_i, bad_v = _run_end(
+        x0, mode0, t_end, stacks, taylors, ntay, augs, Ms, bs, dt, K, Gs, ks, Gds, kds,
+        kinds, prios, poss, secs, absGs, ngs, can_slide, CA, dCB, C, B, CB, max_switches,
+        zeno_window, _work(n, K, Gs.shape[1]), np.empty(max_switches), np.empty(n), x1)
+    return x1, mode, t1, end, bad_i, bad_v
+
+
+def end_of_run_compiled(x0, mode0, t_end, modes_pack, guards_pack, can_slide, CA, dCB, C, B,
+                        CB, max_switches, zeno_window):
+    """The end of the compiled ``advance`` loop (no event limit) without its segments:
+    ``(x1, mode, t1, end, bad_i, bad_v)`` of the last segment."""
+    stacks, taylors, ntay, augs, Ms, bs, dt, K = modes_pack
+    Gs, ks, Gds, kds, kinds, prios, poss, secs, absGs, ngs = guards_pack
+    return _end_of_run(x0, int(mode0), float(t_end), stacks, taylors, ntay, augs, Ms, bs,
+                       float(dt), int(K), Gs, ks, Gds, kds, kinds, prios, poss, secs, absGs,
+                       ngs, bool(can_slide), CA, float(dCB), C, B, float(CB),
+                       int(max_switches), float(zeno_window))
+
+
+@_njit
 def _grow_1(a, cap):
     """``a`` copied into a new array of length ``cap``."""
     out = np.empty(cap, dtype=a.dtype)
@@ -956,9 +1010,9 @@ def is_compiled() -> bool:
     from . import _cycles_kernel as ck
     from . import _follow_kernel as fk
 
-    for disp in (_advance, _stats, _seg_jacobian, _peak_y, _taylor_terms, _newton_orbit,
-                 fk._follow_steps, ck.build_core, ck.modal_waveform, ck.locus_sums,
-                 ck.refine_crossings):
+    for disp in (_advance, _end_of_run, _stats, _seg_jacobian, _peak_y, _taylor_terms,
+                 _newton_orbit, fk._follow_steps, ck.build_core, ck.modal_waveform,
+                 ck.locus_sums, ck.refine_crossings):
         if disp.signatures:
             continue
         try:

@@ -640,9 +640,14 @@ class FilippovFlow:
         valid finite state; ``end`` is one of :data:`END_KINDS` and ``mode`` the last
         segment's mode."""
         x = np.asarray(x, dtype=float)
-        _, modes, _, t1s, _, X1, ends, _, _, _ = self._run_compiled(
-            x, mode, t_end, section, self._limit(x), None)
-        return X1[-1].copy(), int(modes[-1]), float(t1s[-1]), END_KINDS[int(ends[-1])]
+        limit = self._limit(x)
+        x1, m1, t1, end, bad_i, bad_v = _kernel.end_of_run_compiled(
+            x, mode, t_end, self._pack, self._pack_guards(section, limit), self.can_slide,
+            self._CA_w, self.d * self.CB, self._C_w, self._B_w,
+            self.CB if self.CB != 0 else 1.0, self.max_switches, self.zeno_window_s)
+        if end == _kernel.END_INCONSISTENT:
+            raise self._inconsistent(int(m1), section, limit, bad_i, bad_v)
+        return x1, int(m1), float(t1), END_KINDS[int(end)]
 
     @staticmethod
     def _segments_from_arrays(modes, t0s, t1s, X0, X1, ends, nexts, section):
