@@ -458,57 +458,119 @@ def _newton(deriv, lo, hi, f_lo, f_hi, xtol, use_poly, coef, nc, stack, aug, M, 
 
 
 @_njit
-def _root(V, nt, stack, aug, M, bvec, dt, xa, h, c, kc, u_lo, crossing, tol, n, out):
-    """First zero of ``c x(s) + kc`` on ``[u_lo h, h]`` (``FilippovFlow._root``).
+def _horner_row(C, r, nc, u):
+    """``_horner(C[r], nc, u)`` without the slice."""
+    p = 0.0
+    dp = 0.0
+    for i in range(nc):
+        dp = dp * u + p
+        p = p * u + C[r, i]
+    return p, dp
 
-    Returns ``s`` (``-1.0`` for none) and writes the augmented state there to ``out``.
-    """
-    xtol = 1e-16 * dt / h
-    use_poly = nt > 0
-    coef = np.zeros(max(nt, 1))
-    dcoef = np.zeros(max(nt, 1))
+
+@_njit
+def _newton_poly(lo, hi, f_lo, f_hi, xtol, C, r, nc):
+    """:func:`_newton` on the polynomial with coefficients ``C[r, :nc]`` (its value and
+    derivative by Horner); the flow's arrays are not passed, since each array a call
+    takes costs an atomic reference-count pair, more than a Horner evaluation."""
+    u = _secant_start(lo, hi, f_lo, f_hi)
+    neg_lo = f_lo < 0
+    width = hi - lo
+    before = np.nan
+    for it in range(100):
+        f, df = _horner_row(C, r, nc, u)
+        done, u_new, lo, hi, width = _newton_step(it, u, f, df, lo, hi, neg_lo, width,
+                                                  before, xtol)
+        if done:
+            return u_new
+        before = u
+        u = u_new
+    return u
+
+
+@_njit
+def _root_poly(V, nt, c, kc, u_lo, crossing, tol, n, cw, xtol):
+    """The ``u`` of :func:`_root` from the step's Taylor terms ``V`` (``nt > 0``), with
+    the coefficients of ``g`` (row 0) and ``g'`` (row 1) in the scratch ``cw``; -1 for
+    none."""
     nc = nt
-    ndc = max(nt - 1, 0)
-    if use_poly:
-        for j in range(nt):
-            s = 0.0
-            for i in range(n):
-                s += V[j, i] * c[i]
-            coef[nt - 1 - j] = s        # highest power first
-        coef[nt - 1] += kc
-        deg = nt - 1
-        for i in range(nt - 1):
-            dcoef[i] = coef[i] * (deg - i)
+    ndc = nt - 1
+    for j in range(nt):
+        s = 0.0
+        for i in range(n):
+            s += V[j, i] * c[i]
+        cw[0, nt - 1 - j] = s           # highest power first
+    cw[0, nt - 1] += kc
+    deg = nt - 1
+    for i in range(nt - 1):
+        cw[1, i] = cw[0, i] * (deg - i)
     if crossing:
         lo = u_lo
         hi = 1.0
     else:
-        d_lo = _gd_gdd(u_lo, use_poly, dcoef, ndc, stack, aug, M, bvec, dt, xa, h, c, kc,
-                       n)[0]
-        d_hi = _gd_gdd(1.0, use_poly, dcoef, ndc, stack, aug, M, bvec, dt, xa, h, c, kc,
-                       n)[0]
+        d_lo = _horner_row(cw, 1, ndc, u_lo)[0]
+        d_hi = _horner_row(cw, 1, ndc, 1.0)[0]
         if not (d_lo < 0 < d_hi):
             return -1.0
-        ue = _newton(True, u_lo, 1.0, d_lo, d_hi, xtol, use_poly, dcoef, ndc, stack, aug, M,
-                     bvec, dt, xa, h, c, kc, n)
-        ge = _g_val(ue, use_poly, coef, nc, stack, aug, dt, xa, h, c, kc, n)
+        ue = _newton_poly(u_lo, 1.0, d_lo, d_hi, xtol, cw, 1, ndc)
+        ge = _horner_row(cw, 0, nc, ue)[0]
         if not (ge < -tol):
             return -1.0
         lo = u_lo
         hi = ue
-    g_lo = _g_val(lo, use_poly, coef, nc, stack, aug, dt, xa, h, c, kc, n)
+    g_lo = _horner_row(cw, 0, nc, lo)[0]
     if g_lo < 0:
-        u = lo
+        return lo
+    g_hi = _horner_row(cw, 0, nc, hi)[0]
+    if g_hi >= 0:
+        return hi if crossing else -1.0
+    return _newton_poly(lo, hi, g_lo, g_hi, xtol, cw, 0, nc)
+
+
+@_njit
+def _root_flow(stack, aug, M, bvec, dt, xa, h, c, kc, u_lo, crossing, tol, n, xtol):
+    """The ``u`` of :func:`_root` on the exact flow (no Taylor terms); -1 for none."""
+    dummy = np.zeros(1)
+    if crossing:
+        lo = u_lo
+        hi = 1.0
     else:
-        g_hi = _g_val(hi, use_poly, coef, nc, stack, aug, dt, xa, h, c, kc, n)
-        if g_hi >= 0:
-            if not crossing:
-                return -1.0
-            u = hi
-        else:
-            u = _newton(False, lo, hi, g_lo, g_hi, xtol, use_poly, coef, nc, stack, aug, M,
-                        bvec, dt, xa, h, c, kc, n)
-    if use_poly:
+        d_lo = _gd_gdd(u_lo, False, dummy, 0, stack, aug, M, bvec, dt, xa, h, c, kc, n)[0]
+        d_hi = _gd_gdd(1.0, False, dummy, 0, stack, aug, M, bvec, dt, xa, h, c, kc, n)[0]
+        if not (d_lo < 0 < d_hi):
+            return -1.0
+        ue = _newton(True, u_lo, 1.0, d_lo, d_hi, xtol, False, dummy, 0, stack, aug, M, bvec,
+                     dt, xa, h, c, kc, n)
+        ge = _g_val(ue, False, dummy, 0, stack, aug, dt, xa, h, c, kc, n)
+        if not (ge < -tol):
+            return -1.0
+        lo = u_lo
+        hi = ue
+    g_lo = _g_val(lo, False, dummy, 0, stack, aug, dt, xa, h, c, kc, n)
+    if g_lo < 0:
+        return lo
+    g_hi = _g_val(hi, False, dummy, 0, stack, aug, dt, xa, h, c, kc, n)
+    if g_hi >= 0:
+        return hi if crossing else -1.0
+    return _newton(False, lo, hi, g_lo, g_hi, xtol, False, dummy, 0, stack, aug, M, bvec, dt,
+                   xa, h, c, kc, n)
+
+
+@_njit
+def _root(V, nt, stack, aug, M, bvec, dt, xa, h, c, kc, u_lo, crossing, tol, n, out, cw):
+    """First zero of ``c x(s) + kc`` on ``[u_lo h, h]`` (``FilippovFlow._root``).
+
+    Returns ``s`` (``-1.0`` for none) and writes the augmented state there to ``out``.
+    ``cw``: scratch for the polynomial's coefficients, ``(2, 60)``.
+    """
+    xtol = 1e-16 * dt / h
+    if nt > 0:
+        u = _root_poly(V, nt, c, kc, u_lo, crossing, tol, n, cw, xtol)
+    else:
+        u = _root_flow(stack, aug, M, bvec, dt, xa, h, c, kc, u_lo, crossing, tol, n, xtol)
+    if u < 0:
+        return -1.0
+    if nt > 0:
         _poly_state(V, nt, u, out)
     else:
         res = _flow_state(u, stack, aug, dt, xa, h, n)
@@ -545,7 +607,7 @@ def _work(n, K, ngmax):
             np.empty((K + 2, ngmax)), np.empty((K + 2, ngmax)), np.empty((60, n1)),
             np.empty(n1), np.zeros(ngmax, dtype=np.bool_), np.zeros(ngmax),
             np.zeros((ngmax, n1)), np.zeros((K + 2, ngmax), dtype=np.bool_),
-            np.empty(K + 2), np.empty(ngmax))
+            np.empty(K + 2), np.empty(ngmax), np.zeros((2, 60)))
 
 
 #: grid points of a block whose states and guards are formed at a time: the scan for
@@ -561,7 +623,7 @@ def _segment(mode, mi, x, t_start, t_end, stacks, taylors, ntay, augs, Ms, bs, d
     """One segment; returns (t1, end, next_mode, bad_guard, bad_value); ``x_out`` <- x1.
     ``work``: the scratch arrays of :func:`_work`."""
     (scale, G0, st_has, st_tau, st_x, st_g, st_d, on, xa, V0, Vtmp, xs_a, Xg, taus, Gv, Dv,
-     V, root_x, fr_ok, fr_t, fr_x, d_known, xm, absGd) = work
+     V, root_x, fr_ok, fr_t, fr_x, d_known, xm, absGd, cw) = work
     n1 = n + 1
     stack = stacks[mi]
     taylor = taylors[mi]
@@ -775,7 +837,7 @@ def _segment(mode, mi, x, t_start, t_end, stacks, taylors, ntay, augs, Ms, bs, d
                 u_lo = st_tau[i] / hstep if (j == 0 and use_left and st_has[i]) else 0.0
                 tol = _SURFACE_RTOL * scale[i] if kind[i] == 0 else 0.0
                 r = _root(V, nt, stack, aug, M, bvec, dt, Xg[j], hstep, G[i], k[i], u_lo,
-                          cross, tol, n, root_x)
+                          cross, tol, n, root_x, cw)
                 if r < 0:
                     continue
                 t_ev = taus[j] + r
@@ -1062,6 +1124,7 @@ def _stats(mis, taus, x0s, stacks, augs, Ms, bs, dt, rows, rho):
     V = np.empty((60, n1))
     xs = np.empty(n1)
     drow = np.empty(n)
+    cw = np.zeros((2, 60))
     for si in range(nseg):
         tau = taus[si]
         if tau <= 0:
@@ -1098,7 +1161,7 @@ def _stats(mis, taus, x0s, stacks, augs, Ms, bs, dt, rows, rho):
                 c = flip * drow
                 nt = _krylov(augs[mi], X[a], h, V)
                 r = _root(V, nt, stacks[mi], augs[mi], M, bvec, dt, X[a], h, c,
-                          flip * dconst, 0.0, True, 0.0, n, xs)
+                          flip * dconst, 0.0, True, 0.0, n, xs, cw)
                 if r < 0:
                     continue
                 v = _dot(rows[j], xs, n)
