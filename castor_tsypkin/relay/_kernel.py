@@ -115,6 +115,35 @@ def _dot(a, b, n):
 
 
 @_njit
+def _dot_row(A, i, x, n):
+    """``_dot(A[i], x, n)`` without the slice."""
+    s = 0.0
+    for q in range(n):
+        s += A[i, q] * x[q]
+    return s
+
+
+@_njit
+def _dot_rows(A, i, X, r, n):
+    """``_dot(A[i], X[r], n)`` without the slices."""
+    s = 0.0
+    for q in range(n):
+        s += A[i, q] * X[r, q]
+    return s
+
+
+@_njit
+def _maxabs_row(X, r, n):
+    """``_maxabs(X[r], n)`` without the slice."""
+    m = 0.0
+    for i in range(n):
+        v = abs(X[r, i])
+        if v > m:
+            m = v
+    return m
+
+
+@_njit
 def _maxabs(x, n):
     m = 0.0
     for i in range(n):
@@ -598,16 +627,19 @@ def _event(mode, kind, can_slide, CA, dCB, x, n):
 
 @_njit
 def _work(n, K, ngmax):
-    """Scratch arrays of :func:`_segment`, allocated once per ``advance`` call."""
+    """Scratch arrays of :func:`_segment`, allocated once per ``advance`` call, stacked
+    by shape: ``gf`` the per-guard floats (rows: scale, g at the start, shifted start
+    time, g and g' there, root time, |Gd|_1), ``gb`` the per-guard flags (shifted start
+    found, still on the surface, root found), ``gx`` the per-guard states (shifted
+    start, root), ``v1`` the augmented states (block start, shifted start, root), ``VV``
+    Taylor terms (first step, local state, event step), ``Xg`` the grid states, ``tg``
+    the grid times and max|x|, ``GD`` the grid values of g and g', ``d_known`` which g'
+    are formed, ``cw`` the coefficients of a root's polynomial."""
     n1 = n + 1
-    return (np.empty(ngmax), np.empty(ngmax), np.zeros(ngmax, dtype=np.bool_),
-            np.zeros(ngmax), np.zeros((ngmax, n)), np.zeros(ngmax), np.zeros(ngmax),
-            np.zeros(ngmax, dtype=np.bool_), np.empty(n1), np.empty((60, n1)),
-            np.empty((60, n1)), np.empty(n1), np.empty((K + 2, n1)), np.empty(K + 2),
-            np.empty((K + 2, ngmax)), np.empty((K + 2, ngmax)), np.empty((60, n1)),
-            np.empty(n1), np.zeros(ngmax, dtype=np.bool_), np.zeros(ngmax),
-            np.zeros((ngmax, n1)), np.zeros((K + 2, ngmax), dtype=np.bool_),
-            np.empty(K + 2), np.empty(ngmax), np.zeros((2, 60)))
+    return (np.zeros((7, ngmax)), np.zeros((3, ngmax), dtype=np.bool_),
+            np.zeros((2, ngmax, n1)), np.zeros((3, n1)), np.zeros((3, 60, n1)),
+            np.zeros((K + 2, n1)), np.zeros((2, K + 2)), np.zeros((2, K + 2, ngmax)),
+            np.zeros((K + 2, ngmax), dtype=np.bool_), np.zeros((2, 60)))
 
 
 #: grid points of a block whose states and guards are formed at a time: the scan for
@@ -621,9 +653,10 @@ def _segment(mode, mi, x, t_start, t_end, stacks, taylors, ntay, augs, Ms, bs, d
              Gs, ks, Gds, kds, kinds, prios, poss, secs, absGs, ngs, can_slide, CA, dCB, n,
              x_out, work):
     """One segment; returns (t1, end, next_mode, bad_guard, bad_value); ``x_out`` <- x1.
-    ``work``: the scratch arrays of :func:`_work`."""
-    (scale, G0, st_has, st_tau, st_x, st_g, st_d, on, xa, V0, Vtmp, xs_a, Xg, taus, Gv, Dv,
-     V, root_x, fr_ok, fr_t, fr_x, d_known, xm, absGd, cw) = work
+    ``work``: the scratch arrays of :func:`_work`, stacked by shape: every array a call
+    of this function holds costs an atomic reference-count pair (perf: NRT_incref and
+    NRT_decref at a quarter of the kernel's time)."""
+    gf, gb, gx, v1, VV, Xg, tg, GD, d_known, cw = work
     n1 = n + 1
     stack = stacks[mi]
     taylor = taylors[mi]
@@ -647,15 +680,15 @@ def _segment(mode, mi, x, t_start, t_end, stacks, taylors, ntay, augs, Ms, bs, d
         if not np.isfinite(x[i]):
             finite = False
     for i in range(ng):
-        scale[i] = absG[i] * xmax + abs(k[i])
-        G0[i] = _dot(G[i], x, n) + k[i]
+        gf[0, i] = absG[i] * xmax + abs(k[i])
+        gf[1, i] = _dot_row(G, i, x, n) + k[i]
         a = 0.0
         for q in range(n):
             a += abs(Gd[i, q])
-        absGd[i] = a
+        gf[6, i] = a
     div_bad = False
     for i in range(ng):
-        if kind[i] == 1 and G0[i] < 0:
+        if kind[i] == 1 and gf[1, i] < 0:
             div_bad = True
     if div_bad or not finite:
         for i in range(n):
@@ -666,46 +699,46 @@ def _segment(mode, mi, x, t_start, t_end, stacks, taylors, ntay, augs, Ms, bs, d
     h0 = min(dt, rem)
     any_on = False
     for i in range(ng):
-        st_has[i] = False
-        on[i] = abs(G0[i]) <= _SURFACE_RTOL * scale[i]
-        if on[i]:
+        gb[0, i] = False
+        gb[1, i] = abs(gf[1, i]) <= _SURFACE_RTOL * gf[0, i]
+        if gb[1, i]:
             any_on = True
     for i in range(n):
-        xa[i] = x[i]
-    xa[n] = 1.0
+        v1[0, i] = x[i]
+    v1[0, n] = 1.0
     nt0 = -1                      # -1: no first-step terms computed
     if any_on:
-        nt0 = _step_taylor(taylor, nty, aug, dt, xa, h0, V0)
+        nt0 = _step_taylor(taylor, nty, aug, dt, v1[0], h0, VV[0])
         for lev_i in range(3):
             tau0 = _TAU0_LEVELS[lev_i] * dt
             if nt0 > 0 and tau0 <= h0:
-                _poly_state(V0, nt0, tau0 / h0, xs_a)
+                _poly_state(VV[0], nt0, tau0 / h0, v1[1])
             else:
-                _local_state(stack, aug, dt, xa, tau0, Vtmp, xs_a)
-            xsm = _maxabs(xs_a, n)
+                _local_state(stack, aug, dt, v1[0], tau0, VV[1], v1[1])
+            xsm = _maxabs_row(v1, 1, n)
             still = False
             for i in range(ng):
-                if not on[i]:
+                if not gb[1, i]:
                     continue
-                g = _dot(G[i], xs_a, n) + k[i]
+                g = _dot_rows(G, i, v1, 1, n) + k[i]
                 sc = absG[i] * xsm + abs(k[i])
                 good = abs(g) > _SURFACE_RTOL * sc
                 if good or lev_i == 2:
-                    st_has[i] = True
-                    st_tau[i] = tau0
+                    gb[0, i] = True
+                    gf[2, i] = tau0
                     for q in range(n):
-                        st_x[i, q] = xs_a[q]
-                    st_g[i] = g
-                    st_d[i] = _dot(Gd[i], xs_a, n) + kd[i]
+                        gx[0, i, q] = v1[1, q]
+                    gf[3, i] = g
+                    gf[4, i] = _dot_rows(Gd, i, v1, 1, n) + kd[i]
                 if good:
-                    on[i] = False
+                    gb[1, i] = False
                 else:
                     still = True
             if not still:
                 break
     for i in range(ng):
-        if pos[i] and G0[i] < 0 and kind[i] != 1 and not st_has[i]:
-            return t_start, END_INCONSISTENT, 0, i, G0[i]
+        if pos[i] and gf[1, i] < 0 and kind[i] != 1 and not gb[0, i]:
+            return t_start, END_INCONSISTENT, 0, i, gf[1, i]
     # ---- march over blocks of grid steps
     tau = 0.0
     first_block = True
@@ -713,7 +746,7 @@ def _segment(mode, mi, x, t_start, t_end, stacks, taylors, ntay, augs, Ms, bs, d
         left = rem - tau
         if left <= 0:
             for i in range(n):
-                x_out[i] = xa[i]
+                x_out[i] = v1[0, i]
             return t_start + rem, END_END, 0, -1, 0.0
         # the block: grid points 0..m-1 at taus, regular ones (stack powers of xa) up to
         # n_reg - 1, then at most one shorter remainder step to the end of the run
@@ -722,15 +755,15 @@ def _segment(mode, mi, x, t_start, t_end, stacks, taylors, ntay, augs, Ms, bs, d
             n_reg = nfull + 1
             m = n_reg
             for j in range(n_reg):
-                taus[j] = tau + dt * j
+                tg[0, j] = tau + dt * j
             if nfull < K and tau + nfull * dt < rem:
-                taus[m] = rem
+                tg[0, m] = rem
                 m += 1
         else:
             n_reg = 1
             m = 2
-            taus[0] = tau
-            taus[1] = rem
+            tg[0, 0] = tau
+            tg[0, 1] = rem
         use_left = first_block and any_on
         first_block = False
         filled = 0
@@ -745,10 +778,10 @@ def _segment(mode, mi, x, t_start, t_end, stacks, taylors, ntay, augs, Ms, bs, d
                         for i in range(n1):
                             acc = 0.0
                             for q in range(n1):
-                                acc += stack[jj, i, q] * xa[q]
+                                acc += stack[jj, i, q] * v1[0, q]
                             Xg[jj, i] = acc
                     else:
-                        P = _phi(stack, aug, dt, taus[jj] - taus[jj - 1])
+                        P = _phi(stack, aug, dt, tg[0, jj] - tg[0, jj - 1])
                         last = _mv(P, Xg[jj - 1])
                         for i in range(n1):
                             Xg[jj, i] = last[i]
@@ -757,40 +790,40 @@ def _segment(mode, mi, x, t_start, t_end, stacks, taylors, ntay, augs, Ms, bs, d
                             jb = max(jj - 1, 0)
                             for q in range(n):
                                 x_out[q] = Xg[jb, q]
-                            return t_start + taus[jb], END_DIVERGED, 0, -1, 0.0
+                            return t_start + tg[0, jb], END_DIVERGED, 0, -1, 0.0
                     xmj = 0.0
                     for q in range(n):
                         if abs(Xg[jj, q]) > xmj:
                             xmj = abs(Xg[jj, q])
-                    xm[jj] = xmj
+                    tg[1, jj] = xmj
                     for i in range(ng):
                         s = 0.0
                         for q in range(n):
                             s += G[i, q] * Xg[jj, q]
-                        Gv[jj, i] = s + k[i]
+                        GD[0, jj, i] = s + k[i]
                         d_known[jj, i] = False      # g' formed only where a dip needs it
                 if filled == 0 and use_left:
                     for i in range(ng):
-                        if st_has[i]:
-                            Gv[0, i] = st_g[i]
-                            Dv[0, i] = st_d[i]
+                        if gb[0, i]:
+                            GD[0, 0, i] = gf[3, i]
+                            GD[1, 0, i] = gf[4, i]
                             d_known[0, i] = True
                     # the field points out of the mode right away: event at tau0
                     for i in range(ng):
-                        if st_has[i] and pos[i] and st_g[i] < 0:
+                        if gb[0, i] and pos[i] and gf[3, i] < 0:
                             for q in range(n):
-                                x_out[q] = st_x[i, q]
-                            end, nxt = _event(mode, kind[i], can_slide, CA, dCB, st_x[i], n)
-                            return t_start + st_tau[i], end, nxt, -1, 0.0
+                                x_out[q] = gx[0, i, q]
+                            end, nxt = _event(mode, kind[i], can_slide, CA, dCB, gx[0, i], n)
+                            return t_start + gf[2, i], end, nxt, -1, 0.0
                 filled = stop
-            hstep = taus[j + 1] - taus[j]
+            hstep = tg[0, j + 1] - tg[0, j]
             have = False
             found = False
             t_min = 0.0
             for i in range(ng):
-                fr_ok[i] = False
-                Gl = Gv[j, i]
-                Gr = Gv[j + 1, i]
+                gb[2, i] = False
+                Gl = GD[0, j, i]
+                Gr = GD[0, j + 1, i]
                 cross = (Gl >= 0) and (Gr < 0)
                 dip = (Gl > 0) and (Gr >= 0)
                 if dip:
@@ -798,10 +831,10 @@ def _segment(mode, mi, x, t_start, t_end, stacks, taylors, ntay, augs, Ms, bs, d
                     # bound |g'| <= |Gd|_1 max|x| + |kd| cannot rule the dip out (the
                     # margin 1e-9 covers the rounding of g' and of reach below): the
                     # decision is the same as with g' formed at every grid point
-                    bl = abs(Dv[j, i]) if d_known[j, i] else absGd[i] * xm[j] + abs(kd[i])
-                    br = (abs(Dv[j + 1, i]) if d_known[j + 1, i]
-                          else absGd[i] * xm[j + 1] + abs(kd[i]))
-                    if min(Gl, Gr) > (hstep * max(bl, br) + 1e-3 * scale[i]) * (1 + 1e-9):
+                    bl = abs(GD[1, j, i]) if d_known[j, i] else gf[6, i] * tg[1, j] + abs(kd[i])
+                    br = (abs(GD[1, j + 1, i]) if d_known[j + 1, i]
+                          else gf[6, i] * tg[1, j + 1] + abs(kd[i]))
+                    if min(Gl, Gr) > (hstep * max(bl, br) + 1e-3 * gf[0, i]) * (1 + 1e-9):
                         dip = False
                 if dip:
                     for jj in (j, j + 1):
@@ -809,19 +842,19 @@ def _segment(mode, mi, x, t_start, t_end, stacks, taylors, ntay, augs, Ms, bs, d
                             s = 0.0
                             for q in range(n):
                                 s += Gd[i, q] * Xg[jj, q]
-                            Dv[jj, i] = s + kd[i]
+                            GD[1, jj, i] = s + kd[i]
                             d_known[jj, i] = True
-                    Dl = Dv[j, i]
-                    Dr = Dv[j + 1, i]
+                    Dl = GD[1, j, i]
+                    Dr = GD[1, j + 1, i]
                     dip = (Dl < 0) and (Dr > 0)
                 if dip:
                     # a minimum inside the step cannot undercut the lower sample by more
                     # than h max|g'| (plus the beyond-quadratic part): see filippov
-                    reach = hstep * max(-Dl, Dr) + 1e-3 * scale[i]
+                    reach = hstep * max(-Dl, Dr) + 1e-3 * gf[0, i]
                     dip = min(Gl, Gr) <= reach
                 if sec[i] and cross:
                     # sections need a crossing beyond round-off (sliding keeps y ~ 0)
-                    cross = max(abs(Gl), abs(Gr)) > _SURFACE_RTOL * scale[i]
+                    cross = max(abs(Gl), abs(Gr)) > _SURFACE_RTOL * gf[0, i]
                 if not (cross or dip):
                     continue
                 if not have:
@@ -831,20 +864,20 @@ def _segment(mode, mi, x, t_start, t_end, stacks, taylors, ntay, augs, Ms, bs, d
                         nt = nt0
                         for a in range(nt0):
                             for q in range(n1):
-                                V[a, q] = V0[a, q]
+                                VV[2, a, q] = VV[0, a, q]
                     else:
-                        nt = _step_taylor(taylor, nty, aug, dt, Xg[j], hstep, V)
-                u_lo = st_tau[i] / hstep if (j == 0 and use_left and st_has[i]) else 0.0
-                tol = _SURFACE_RTOL * scale[i] if kind[i] == 0 else 0.0
-                r = _root(V, nt, stack, aug, M, bvec, dt, Xg[j], hstep, G[i], k[i], u_lo,
-                          cross, tol, n, root_x, cw)
+                        nt = _step_taylor(taylor, nty, aug, dt, Xg[j], hstep, VV[2])
+                u_lo = gf[2, i] / hstep if (j == 0 and use_left and gb[0, i]) else 0.0
+                tol = _SURFACE_RTOL * gf[0, i] if kind[i] == 0 else 0.0
+                r = _root(VV[2], nt, stack, aug, M, bvec, dt, Xg[j], hstep, G[i], k[i], u_lo,
+                          cross, tol, n, v1[2], cw)
                 if r < 0:
                     continue
-                t_ev = taus[j] + r
-                fr_ok[i] = True
-                fr_t[i] = t_ev
+                t_ev = tg[0, j] + r
+                gb[2, i] = True
+                gf[5, i] = t_ev
                 for q in range(n1):
-                    fr_x[i, q] = root_x[q]
+                    gx[1, i, q] = v1[2, q]
                 if not found or t_ev < t_min:
                     t_min = t_ev
                 found = True
@@ -853,18 +886,18 @@ def _segment(mode, mi, x, t_start, t_end, stacks, taylors, ntay, augs, Ms, bs, d
                 # then the earlier time, then the first guard (min(ties, key=(prio, t)))
                 sel = -1
                 for i in range(ng):
-                    if fr_ok[i] and fr_t[i] <= t_min + _TIE_RTOL * dt:
+                    if gb[2, i] and gf[5, i] <= t_min + _TIE_RTOL * dt:
                         if (sel < 0 or prio[i] < prio[sel]
-                                or (prio[i] == prio[sel] and fr_t[i] < fr_t[sel])):
+                                or (prio[i] == prio[sel] and gf[5, i] < gf[5, sel])):
                             sel = i
                 for q in range(n):
-                    x_out[q] = fr_x[sel, q]
-                end, nxt = _event(mode, kind[sel], can_slide, CA, dCB, fr_x[sel], n)
-                return t_start + fr_t[sel], end, nxt, -1, 0.0
+                    x_out[q] = gx[1, sel, q]
+                end, nxt = _event(mode, kind[sel], can_slide, CA, dCB, gx[1, sel], n)
+                return t_start + gf[5, sel], end, nxt, -1, 0.0
         # no event in the block: the scan has formed every grid point (m >= 2)
         for i in range(n1):
-            xa[i] = Xg[m - 1, i]
-        tau = taus[m - 1]
+            v1[0, i] = Xg[m - 1, i]
+        tau = tg[0, m - 1]
 
 
 # ---------------------------------------------------------------- the advance loop

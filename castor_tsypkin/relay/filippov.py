@@ -251,7 +251,9 @@ def _expm_extended(M, terms=30):
     for j in range(1, terms):
         T = (T @ A) / j
         R = R + T
-        if np.max(np.abs(T)) <= _TINY_LD * np.max(np.abs(R)):
+        # the array methods: the same values as np.max(np.abs(.)) at a third of the
+        # call overhead (the loop runs ~15 times per mode, per FilippovFlow)
+        if abs(T).max() <= _TINY_LD * abs(R).max():
             small += 1
             if small >= 2:
                 break
