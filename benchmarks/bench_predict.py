@@ -13,9 +13,9 @@
   ``sigma = q^T x = 0``, restarted at every event.  An ODE solver cannot slide, so it
   is given the Filippov logic (sliding field ``(I - B C/(C B)) A x`` and exit events
   ``C A x = +-d C B``, entry by (32)); without it the run chatters and never finishes.
-  Three settings are timed once each (they take 0.1-0.7 s): **RK45**, solve_ivp's
-  default method (the issue names no method: this is the baseline of the targets;
-  cases 1 and 13 are also compared with their own RK45 run);
+  Three settings are timed (they take 0.1-0.9 s): **RK45**, solve_ivp's default method
+  (the issue names no method: this is the baseline of the targets, timed three times,
+  median; cases 1 and 13 are also compared with their own RK45 run);
   **DOP853**, the high-order method a careful user would pick at this tolerance; and
   DOP853 with ``max_step = 1e-3 s`` (half our grid step, so that it cannot step over a
   short excursion of ``sigma``).  Every ratio is printed.
@@ -65,6 +65,8 @@ BASELINES = {"RK45": {"method": "RK45", "max_step": np.inf},
              "DOP853 max_step 1e-3": {"method": "DOP853", "max_step": 1e-3}}
 #: the setting the targets are judged against: solve_ivp's default method
 PRIMARY = "RK45"
+#: runs of the PRIMARY baseline (median taken); the other settings run once
+PRIMARY_RUNS = 3
 SIM_DURATION_S = 5.0
 STEADY_DURATION_S = 20.0
 
@@ -117,7 +119,7 @@ def bench_predict_cases(cases=(5, 1, 13), repeats=30):
     for case in cases:
         p = paper_case(case)
         med0, min0 = timeit(lambda: full_predict(p, sliding_orbits=False), repeats)
-        med1, min1 = timeit(lambda: full_predict(p), max(5, repeats // 3))
+        med1, min1 = timeit(lambda: full_predict(p), repeats)
         pred = predict(p)
         # this case's own baseline: solve_ivp (PRIMARY method) for 5 s from the small start
         t0 = time.perf_counter()
@@ -145,10 +147,15 @@ def run(quick=False) -> dict:
     x0 = np.array([1e-5, 0.0, 1e-5, 0.0])
     baselines = {}
     for name, kw in BASELINES.items():
-        t0 = time.perf_counter()
-        x_end, ev, _ = solve_ivp_filippov(sysm, x0, SIM_DURATION_S, **kw)
-        baselines[name] = {"seconds": time.perf_counter() - t0, "events": len(ev),
-                           "x_end": x_end.tolist()}
+        # the baseline of the targets is timed PRIMARY_RUNS times and its median taken,
+        # like predict's (this shared machine has load bursts of a few seconds)
+        runs = []
+        for _ in range(PRIMARY_RUNS if name == PRIMARY else 1):
+            t0 = time.perf_counter()
+            x_end, ev, _ = solve_ivp_filippov(sysm, x0, SIM_DURATION_S, **kw)
+            runs.append(time.perf_counter() - t0)
+        baselines[name] = {"seconds": float(np.median(runs)), "runs_s": runs,
+                           "events": len(ev), "x_end": x_end.tolist()}
     t_ivp = baselines[PRIMARY]["seconds"]
     ev = [None] * baselines[PRIMARY]["events"]
     p5 = paper_case(5)
@@ -276,8 +283,12 @@ def report(r, profiles=True):
           f"{r['solve_ivp_events']} events")
     for name, b in r["baselines"].items():
         q = r["ratios_by_baseline"][name]
-        print(f"    solve_ivp {name}: {b['seconds']:.3f} s, {b['events']} events; predict "
-              f"{q['no_sliding']:.0f}x faster without sliding orbits, {q['sliding']:.1f}x with")
+        runs = b.get("runs_s", [b["seconds"]])
+        each = (" (median of " + ", ".join(f"{t:.3f}" for t in runs) + " s)"
+                if len(runs) > 1 else "")
+        print(f"    solve_ivp {name}: {b['seconds']:.3f} s{each}, {b['events']} events; "
+              f"predict {q['no_sliding']:.0f}x faster without sliding orbits, "
+              f"{q['sliding']:.1f}x with")
     t0, t1 = r["targets"]["no_sliding_orbits"], r["targets"]["with_sliding_orbits"]
     print(f"  ratio predict (no sliding orbits) vs solve_ivp: "
           f"{r['ratio_no_sliding_vs_solve_ivp']:.0f}x (of minima "
