@@ -313,9 +313,15 @@ def _taylor_stack(Mh, max_terms=40, compiled=False):
     ``compiled``: form the terms with the compiled loop
     (:func:`castor_tsypkin.relay._kernel.taylor_terms_compiled`, same cut-off).
     """
-    from scipy.linalg import matrix_balance
+    from scipy.linalg.lapack import dgebal
 
-    Bm, (sc, _) = matrix_balance(Mh, permute=False, separate=True)
+    # scipy.linalg.matrix_balance(Mh, permute=False, separate=True), without its
+    # wrapper (~12 us of a 15 us call): LAPACK's scaling-only balance
+    Bm, lo, hi, ps, info = dgebal(np.asarray(Mh, dtype=float), scale=1, permute=0)
+    if info < 0:                                            # pragma: no cover
+        raise ValueError(f"dgebal: illegal argument {-info}")
+    sc = np.ones(Mh.shape[0])
+    sc[lo:hi + 1] = ps[lo:hi + 1]
     if np.linalg.norm(Bm, 1) > 2.0:
         return None
     if compiled:
