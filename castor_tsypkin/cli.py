@@ -57,7 +57,7 @@ _KERNEL_COMMANDS = ("locus", "predict", "simulate", "paper", "sweep")
 
 def _compile_notice(args):
     """Before the one-time compilation of the numerical kernels (the first run after
-    installing: about 55 s without output otherwise), say so on stderr when it is a
+    installing: about 80 s without output otherwise), say so on stderr when it is a
     terminal; scripts reading stderr get only the command's own output.  ``paper`` and
     ``sweep`` compile here, before their worker processes are forked, so that the
     workers do not each compile again."""
@@ -69,7 +69,7 @@ def _compile_notice(args):
         return
     if sys.stderr.isatty():
         print(f"{PROG}: compiling the numerical kernels (first run after installing, about "
-              "55 s; cached afterwards)", file=sys.stderr, flush=True)
+              "80 s; cached afterwards)", file=sys.stderr, flush=True)
     if args.command in ("paper", "sweep"):
         # every kernel: a prediction with sliding orbits, a waveform, a short simulation
         from .analysis import predict

@@ -14,6 +14,11 @@ iteration (every state, move and decision) is the same bit for bit
 Why: a period costs ~20 us of flow in the compiled event kernel, and as much again of
 call overhead and bookkeeping when it is driven from Python one return at a time;
 an escape runs 15-40 periods.
+
+Development note: numba's on-disk cache of this module is keyed on this file only, not
+on the :mod:`._kernel` functions it calls, so after editing ``_kernel.py`` in place
+(an editable install) delete ``castor_tsypkin/relay/__pycache__/*.nb[ic]``; an
+installed release has fresh files and no stale cache.
 """
 from __future__ import annotations
 

@@ -1094,7 +1094,7 @@ def default_kernel(kernel=None) -> str:
 def is_compiled() -> bool:
     """Whether the machine code of every compiled kernel is in numba's on-disk cache.
 
-    The first run after installing compiles them (about 55 s on a 2-core machine);
+    The first run after installing compiles them (about 80 s on a 2-core machine);
     later runs load them (~0.3 s).  Used by the CLI to say so before a long silent
     pause.
     """
