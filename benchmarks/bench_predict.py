@@ -14,8 +14,10 @@
   is given the Filippov logic (sliding field ``(I - B C/(C B)) A x`` and exit events
   ``C A x = +-d C B``, entry by (32)); without it the run chatters and never finishes.
   Three settings are timed (they take 0.1-0.9 s): **RK45**, solve_ivp's default method
-  (the issue names no method: this is the baseline of the targets, timed three times,
-  median; cases 1 and 13 are also compared with their own RK45 run);
+  (the issue names no method: this is the baseline of the targets; it runs three times,
+  each after a block of case-5 predicts, and the medians of both sides are compared, so
+  that a load burst of this shared machine cannot fall on one side only; cases 1 and 13
+  are also compared with their own RK45 run);
   **DOP853**, the high-order method a careful user would pick at this tolerance; and
   DOP853 with ``max_step = 1e-3 s`` (half our grid step, so that it cannot step over a
   short excursion of ``sigma``).  Every ratio is printed.
@@ -134,6 +136,48 @@ def bench_predict_cases(cases=(5, 1, 13), repeats=30):
     return out
 
 
+def bench_interleaved(case=5, blocks=None, per_block=10):
+    """The headline measurement: ``blocks`` rounds of ``per_block`` full predicts
+    without the sliding orbits, ``per_block`` with them and one solve_ivp run (PRIMARY
+    method, 5 s from the small start), after one warm-up of each predict.
+
+    Interleaving puts every baseline run in the same stretch of machine time as the
+    predicts it is compared with: this shared machine has load bursts of a few seconds,
+    which could otherwise fall on one side of the ratio only.  Returns the medians and
+    minima of the predicts, every solve_ivp run and their median, in the keys of
+    :func:`bench_predict_cases`.
+    """
+    from castor_tsypkin.analysis.prediction import predict
+    from castor_tsypkin.castor import paper_case
+
+    blocks = PRIMARY_RUNS if blocks is None else blocks
+    p = paper_case(case)
+    sysm = p.relay_system()
+    x0 = np.array([1e-5, 0.0, 1e-5, 0.0])
+    full_predict(p, sliding_orbits=False)
+    full_predict(p)
+    t0s, t1s, ivp = [], [], []
+    for _ in range(blocks):
+        for ts, so in ((t0s, False), (t1s, True)):
+            for _ in range(per_block):
+                t0 = time.perf_counter()
+                full_predict(p, sliding_orbits=so)
+                ts.append(time.perf_counter() - t0)
+        t0 = time.perf_counter()
+        x_end, ev, _ = solve_ivp_filippov(sysm, x0, SIM_DURATION_S, **BASELINES[PRIMARY])
+        ivp.append(time.perf_counter() - t0)
+    med0, med1, t_ivp = (float(np.median(t0s)), float(np.median(t1s)),
+                         float(np.median(ivp)))
+    pred = predict(p)
+    return {"no_sliding_median_s": med0, "no_sliding_min_s": float(np.min(t0s)),
+            "sliding_median_s": med1, "sliding_min_s": float(np.min(t1s)),
+            "solve_ivp_s": t_ivp, "solve_ivp_runs_s": ivp, "solve_ivp_events": len(ev),
+            "solve_ivp_x_end": x_end.tolist(),
+            "ratio_no_sliding": t_ivp / med0, "ratio_sliding": t_ivp / med1,
+            "n_cycles": len(pred.limit_cycles), "cycles": _cycle_summary(pred),
+            "interleaved": {"blocks": blocks, "per_block": per_block}}
+
+
 def run(quick=False) -> dict:
     """Run the benchmark.  ``quick``: fewer repeats (the solve_ivp run is always 5 s)."""
     from castor_tsypkin.analysis.prediction import predict
@@ -142,20 +186,22 @@ def run(quick=False) -> dict:
 
     load_before = os.getloadavg()
     repeats = 6 if quick else 30
-    cases = bench_predict_cases(repeats=repeats)
+    # case 5, the headline: predicts and the baseline of the targets interleaved
+    head = bench_interleaved(5, per_block=10)
+    cases = {5: head}
+    cases.update(bench_predict_cases(cases=(1, 13), repeats=repeats))
     sysm = paper_case(5).relay_system()
     x0 = np.array([1e-5, 0.0, 1e-5, 0.0])
-    baselines = {}
+    baselines = {PRIMARY: {"seconds": head["solve_ivp_s"], "runs_s": head["solve_ivp_runs_s"],
+                           "events": head["solve_ivp_events"],
+                           "x_end": head["solve_ivp_x_end"]}}
     for name, kw in BASELINES.items():
-        # the baseline of the targets is timed PRIMARY_RUNS times and its median taken,
-        # like predict's (this shared machine has load bursts of a few seconds)
-        runs = []
-        for _ in range(PRIMARY_RUNS if name == PRIMARY else 1):
-            t0 = time.perf_counter()
-            x_end, ev, _ = solve_ivp_filippov(sysm, x0, SIM_DURATION_S, **kw)
-            runs.append(time.perf_counter() - t0)
-        baselines[name] = {"seconds": float(np.median(runs)), "runs_s": runs,
-                           "events": len(ev), "x_end": x_end.tolist()}
+        if name == PRIMARY:
+            continue
+        t0 = time.perf_counter()
+        x_end, ev, _ = solve_ivp_filippov(sysm, x0, SIM_DURATION_S, **kw)
+        baselines[name] = {"seconds": time.perf_counter() - t0, "events": len(ev),
+                           "x_end": x_end.tolist()}
     t_ivp = baselines[PRIMARY]["seconds"]
     ev = [None] * baselines[PRIMARY]["events"]
     p5 = paper_case(5)

@@ -91,6 +91,8 @@ class PeriodicOrbit:
         Exact Jacobian of the return map Newton solved at ``x_section`` (the half-period
         map with the symmetry for a symmetric orbit, else the full-period map); ``None``
         where the orbit was moved to another section.
+    return_eigenvalues : ndarray or None
+        Eigenvalues of ``return_jacobian`` (complex, unsorted; ``None`` with it).
     """
 
     system: RelaySystem
@@ -112,6 +114,7 @@ class PeriodicOrbit:
     residual: float = float("nan")
     notes: list = field(default_factory=list)
     return_jacobian: np.ndarray | None = field(default=None, repr=False)
+    return_eigenvalues: np.ndarray | None = field(default=None, repr=False)
 
     @property
     def frequency_hz(self) -> float:
@@ -486,7 +489,8 @@ def _build(flow, rs, x, level, symmetric, J, segs, it, res):
         state_mean=stats["state_mean"], output_max=stats["output_max"],
         output_min=stats["output_min"], output_mean=stats["output_mean"],
         multipliers=mult, orbitally_stable=bool(np.all(mult < 1.0)),
-        newton_iterations=it, residual=res, return_jacobian=np.array(J))
+        newton_iterations=it, residual=res, return_jacobian=np.array(J),
+        return_eigenvalues=ev)
 
 
 def find_periodic_orbit(rs: RelaySystem, x_seed, period_guess_s, settle_periods=4,
@@ -667,7 +671,8 @@ def _canonical_section(flow, rs, orbit, target):
         if abs(segs[-1].t1 - T) <= 1e-6 * T and res <= 1e-8:
             return replace(target, x_section=np.array(x), section_level=level,
                            segments=segs, residual=max(res, target.residual),
-                           notes=list(orbit.notes), return_jacobian=None)
+                           notes=list(orbit.notes), return_jacobian=None,
+                           return_eigenvalues=None)
     return target
 
 
@@ -915,7 +920,9 @@ def _half_period_multiplier(orbit: PeriodicOrbit):
     J = orbit.return_jacobian if orbit.symmetric else None
     if J is None:
         return None
-    ev = np.linalg.eigvals(J)
+    ev = orbit.return_eigenvalues
+    if ev is None:
+        ev = np.linalg.eigvals(J)
     lam = ev[int(np.argmax(np.abs(ev)))]
     if abs(lam.imag) > 1e-12 * max(abs(lam), 1e-300):
         return None
