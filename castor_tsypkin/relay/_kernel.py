@@ -372,13 +372,15 @@ def _local_state(stack, aug, dt, xa, s, Vtmp, out):
 
 # ---------------------------------------------------------------- root of one guard
 @_njit
-def _horner(coef, nc, u):
-    r = 0.0
-    dr = 0.0
+def _horner(C, r, nc, u):
+    """``(p(u), p'(u))`` of the polynomial with coefficients ``C[r, :nc]`` (highest
+    power first)."""
+    p = 0.0
+    dp = 0.0
     for i in range(nc):
-        dr = dr * u + r
-        r = r * u + coef[i]
-    return r, dr
+        dp = dp * u + p
+        p = p * u + C[r, i]
+    return p, dp
 
 
 @_njit
@@ -388,10 +390,8 @@ def _flow_state(u, stack, aug, dt, xa, h, n):
 
 
 @_njit
-def _g_gd(u, use_poly, coef, nc, stack, aug, M, bvec, dt, xa, h, c, kc, n):
-    """``(g, dg/du)`` at ``u``: the Taylor polynomial, or the exact flow (fallback)."""
-    if use_poly:
-        return _horner(coef, nc, u)
+def _g_gd(u, stack, aug, M, bvec, dt, xa, h, c, kc, n):
+    """``(g, dg/du)`` at ``u`` on the exact flow."""
     xs = _flow_state(u, stack, aug, dt, xa, h, n)
     s = 0.0
     for i in range(n):
@@ -403,10 +403,8 @@ def _g_gd(u, use_poly, coef, nc, stack, aug, M, bvec, dt, xa, h, c, kc, n):
 
 
 @_njit
-def _gd_gdd(u, use_poly, dcoef, ndc, stack, aug, M, bvec, dt, xa, h, c, kc, n):
-    """``(dg/du, d2g/du2)`` at ``u``."""
-    if use_poly:
-        return _horner(dcoef, ndc, u)
+def _gd_gdd(u, stack, aug, M, bvec, dt, xa, h, c, kc, n):
+    """``(dg/du, d2g/du2)`` at ``u`` on the exact flow."""
     v = _field(M, bvec, _flow_state(u, stack, aug, dt, xa, h, n), n)
     s2 = 0.0
     for i in range(n):
@@ -418,9 +416,8 @@ def _gd_gdd(u, use_poly, dcoef, ndc, stack, aug, M, bvec, dt, xa, h, c, kc, n):
 
 
 @_njit
-def _g_val(u, use_poly, coef, nc, stack, aug, dt, xa, h, c, kc, n):
-    if use_poly:
-        return _horner(coef, nc, u)[0]
+def _g_val(u, stack, aug, dt, xa, h, c, kc, n):
+    """``g`` at ``u`` on the exact flow."""
     xs = _flow_state(u, stack, aug, dt, xa, h, n)
     return _dot(c, xs, n) + kc
 
@@ -463,20 +460,28 @@ def _newton_step(it, u, f, df, lo, hi, neg_lo, width, before, xtol):
 
 
 @_njit
-def _newton(deriv, lo, hi, f_lo, f_hi, xtol, use_poly, coef, nc, stack, aug, M, bvec, dt,
+def _newton(deriv, lo, hi, f_lo, f_hi, xtol, use_poly, cw, nc, stack, aug, M, bvec, dt,
             xa, h, c, kc, n):
     """``roots.newton_bracketed`` in the bracket: the zero of ``g`` (``deriv`` False:
-    on ``(g, g')``, ``coef`` the coefficients of ``g``) or of ``g'`` (``deriv`` True: on
-    ``(g', g'')``, ``coef`` those of ``g'``)."""
+    on ``(g, g')``) or of ``g'`` (``deriv`` True: on ``(g', g'')``), from the Taylor
+    polynomial (``use_poly``: the coefficients of ``g`` in ``cw[0, :nc]``, of ``g'`` in
+    ``cw[1, :nc]``) or from the exact flow.
+
+    The polynomial is evaluated here, not through a helper that takes the flow's arrays:
+    each array a call takes costs an atomic reference-count pair, more than a Horner
+    evaluation (perf: NRT_incref/decref at a third of the kernel's time before)."""
     u = _secant_start(lo, hi, f_lo, f_hi)
     neg_lo = f_lo < 0
     width = hi - lo
     before = np.nan
+    row = 1 if deriv else 0
     for it in range(100):
-        if deriv:
-            f, df = _gd_gdd(u, use_poly, coef, nc, stack, aug, M, bvec, dt, xa, h, c, kc, n)
+        if use_poly:
+            f, df = _horner(cw, row, nc, u)
+        elif deriv:
+            f, df = _gd_gdd(u, stack, aug, M, bvec, dt, xa, h, c, kc, n)
         else:
-            f, df = _g_gd(u, use_poly, coef, nc, stack, aug, M, bvec, dt, xa, h, c, kc, n)
+            f, df = _g_gd(u, stack, aug, M, bvec, dt, xa, h, c, kc, n)
         done, u_new, lo, hi, width = _newton_step(it, u, f, df, lo, hi, neg_lo, width,
                                                   before, xtol)
         if done:
@@ -484,105 +489,6 @@ def _newton(deriv, lo, hi, f_lo, f_hi, xtol, use_poly, coef, nc, stack, aug, M, 
         before = u
         u = u_new
     return u
-
-
-@_njit
-def _horner_row(C, r, nc, u):
-    """``_horner(C[r], nc, u)`` without the slice."""
-    p = 0.0
-    dp = 0.0
-    for i in range(nc):
-        dp = dp * u + p
-        p = p * u + C[r, i]
-    return p, dp
-
-
-@_njit
-def _newton_poly(lo, hi, f_lo, f_hi, xtol, C, r, nc):
-    """:func:`_newton` on the polynomial with coefficients ``C[r, :nc]`` (its value and
-    derivative by Horner); the flow's arrays are not passed, since each array a call
-    takes costs an atomic reference-count pair, more than a Horner evaluation."""
-    u = _secant_start(lo, hi, f_lo, f_hi)
-    neg_lo = f_lo < 0
-    width = hi - lo
-    before = np.nan
-    for it in range(100):
-        f, df = _horner_row(C, r, nc, u)
-        done, u_new, lo, hi, width = _newton_step(it, u, f, df, lo, hi, neg_lo, width,
-                                                  before, xtol)
-        if done:
-            return u_new
-        before = u
-        u = u_new
-    return u
-
-
-@_njit
-def _root_poly(V, nt, c, kc, u_lo, crossing, tol, n, cw, xtol):
-    """The ``u`` of :func:`_root` from the step's Taylor terms ``V`` (``nt > 0``), with
-    the coefficients of ``g`` (row 0) and ``g'`` (row 1) in the scratch ``cw``; -1 for
-    none."""
-    nc = nt
-    ndc = nt - 1
-    for j in range(nt):
-        s = 0.0
-        for i in range(n):
-            s += V[j, i] * c[i]
-        cw[0, nt - 1 - j] = s           # highest power first
-    cw[0, nt - 1] += kc
-    deg = nt - 1
-    for i in range(nt - 1):
-        cw[1, i] = cw[0, i] * (deg - i)
-    if crossing:
-        lo = u_lo
-        hi = 1.0
-    else:
-        d_lo = _horner_row(cw, 1, ndc, u_lo)[0]
-        d_hi = _horner_row(cw, 1, ndc, 1.0)[0]
-        if not (d_lo < 0 < d_hi):
-            return -1.0
-        ue = _newton_poly(u_lo, 1.0, d_lo, d_hi, xtol, cw, 1, ndc)
-        ge = _horner_row(cw, 0, nc, ue)[0]
-        if not (ge < -tol):
-            return -1.0
-        lo = u_lo
-        hi = ue
-    g_lo = _horner_row(cw, 0, nc, lo)[0]
-    if g_lo < 0:
-        return lo
-    g_hi = _horner_row(cw, 0, nc, hi)[0]
-    if g_hi >= 0:
-        return hi if crossing else -1.0
-    return _newton_poly(lo, hi, g_lo, g_hi, xtol, cw, 0, nc)
-
-
-@_njit
-def _root_flow(stack, aug, M, bvec, dt, xa, h, c, kc, u_lo, crossing, tol, n, xtol):
-    """The ``u`` of :func:`_root` on the exact flow (no Taylor terms); -1 for none."""
-    dummy = np.zeros(1)
-    if crossing:
-        lo = u_lo
-        hi = 1.0
-    else:
-        d_lo = _gd_gdd(u_lo, False, dummy, 0, stack, aug, M, bvec, dt, xa, h, c, kc, n)[0]
-        d_hi = _gd_gdd(1.0, False, dummy, 0, stack, aug, M, bvec, dt, xa, h, c, kc, n)[0]
-        if not (d_lo < 0 < d_hi):
-            return -1.0
-        ue = _newton(True, u_lo, 1.0, d_lo, d_hi, xtol, False, dummy, 0, stack, aug, M, bvec,
-                     dt, xa, h, c, kc, n)
-        ge = _g_val(ue, False, dummy, 0, stack, aug, dt, xa, h, c, kc, n)
-        if not (ge < -tol):
-            return -1.0
-        lo = u_lo
-        hi = ue
-    g_lo = _g_val(lo, False, dummy, 0, stack, aug, dt, xa, h, c, kc, n)
-    if g_lo < 0:
-        return lo
-    g_hi = _g_val(hi, False, dummy, 0, stack, aug, dt, xa, h, c, kc, n)
-    if g_hi >= 0:
-        return hi if crossing else -1.0
-    return _newton(False, lo, hi, g_lo, g_hi, xtol, False, dummy, 0, stack, aug, M, bvec, dt,
-                   xa, h, c, kc, n)
 
 
 @_njit
@@ -590,16 +496,58 @@ def _root(V, nt, stack, aug, M, bvec, dt, xa, h, c, kc, u_lo, crossing, tol, n, 
     """First zero of ``c x(s) + kc`` on ``[u_lo h, h]`` (``FilippovFlow._root``).
 
     Returns ``s`` (``-1.0`` for none) and writes the augmented state there to ``out``.
-    ``cw``: scratch for the polynomial's coefficients, ``(2, 60)``.
+    ``cw``: scratch for the coefficients of ``g`` (row 0) and ``g'`` (row 1) of the
+    step's Taylor polynomial, ``(2, 60)``.
     """
     xtol = 1e-16 * dt / h
-    if nt > 0:
-        u = _root_poly(V, nt, c, kc, u_lo, crossing, tol, n, cw, xtol)
+    use_poly = nt > 0
+    nc = nt
+    ndc = max(nt - 1, 0)
+    if use_poly:
+        for j in range(nt):
+            s = 0.0
+            for i in range(n):
+                s += V[j, i] * c[i]
+            cw[0, nt - 1 - j] = s       # highest power first
+        cw[0, nt - 1] += kc
+        deg = nt - 1
+        for i in range(nt - 1):
+            cw[1, i] = cw[0, i] * (deg - i)
+    if crossing:
+        lo = u_lo
+        hi = 1.0
     else:
-        u = _root_flow(stack, aug, M, bvec, dt, xa, h, c, kc, u_lo, crossing, tol, n, xtol)
-    if u < 0:
-        return -1.0
-    if nt > 0:
+        if use_poly:
+            d_lo = _horner(cw, 1, ndc, u_lo)[0]
+            d_hi = _horner(cw, 1, ndc, 1.0)[0]
+        else:
+            d_lo = _gd_gdd(u_lo, stack, aug, M, bvec, dt, xa, h, c, kc, n)[0]
+            d_hi = _gd_gdd(1.0, stack, aug, M, bvec, dt, xa, h, c, kc, n)[0]
+        if not (d_lo < 0 < d_hi):
+            return -1.0
+        ue = _newton(True, u_lo, 1.0, d_lo, d_hi, xtol, use_poly, cw, ndc, stack, aug, M,
+                     bvec, dt, xa, h, c, kc, n)
+        ge = (_horner(cw, 0, nc, ue)[0] if use_poly
+              else _g_val(ue, stack, aug, dt, xa, h, c, kc, n))
+        if not (ge < -tol):
+            return -1.0
+        lo = u_lo
+        hi = ue
+    g_lo = (_horner(cw, 0, nc, lo)[0] if use_poly
+            else _g_val(lo, stack, aug, dt, xa, h, c, kc, n))
+    if g_lo < 0:
+        u = lo
+    else:
+        g_hi = (_horner(cw, 0, nc, hi)[0] if use_poly
+                else _g_val(hi, stack, aug, dt, xa, h, c, kc, n))
+        if g_hi >= 0:
+            if not crossing:
+                return -1.0
+            u = hi
+        else:
+            u = _newton(False, lo, hi, g_lo, g_hi, xtol, use_poly, cw, nc, stack, aug, M,
+                        bvec, dt, xa, h, c, kc, n)
+    if use_poly:
         _poly_state(V, nt, u, out)
     else:
         res = _flow_state(u, stack, aug, dt, xa, h, n)
