@@ -821,7 +821,7 @@ class FilippovFlow:
         if lim is None:
             lim = self.system.divergence_limit
         if lim is None:
-            lim = 1e6 * max(1.0, float(np.max(np.abs(x0))))
+            lim = 1e6 * max(1.0, float(np.abs(np.asarray(x0, dtype=float)).max()))
         return float(lim)
 
     # ------------------------------------------------------------------ advance
@@ -855,7 +855,7 @@ class FilippovFlow:
         x = np.array(x0, dtype=float).reshape(-1)
         if x.shape != (self.n,):
             raise ValueError(f"x0 must have {self.n} entries, got {x.size}")
-        if not np.all(np.isfinite(x)):
+        if not np.isfinite(x).all():
             raise ValueError(f"x0 must be finite, got {x.tolist()}")
         t_end = float(t_end)
         if not (t_end >= 0 and np.isfinite(t_end)):

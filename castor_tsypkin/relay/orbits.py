@@ -280,7 +280,7 @@ def _newton_compiled(flow, rs, x, level, symmetric, t_max, max_iter, mode):
     from . import _kernel
 
     x = np.array(x, dtype=float).reshape(-1)
-    if not np.all(np.isfinite(x)):
+    if not np.isfinite(x).all():
         raise ValueError(f"x0 must be finite, got {x.tolist()}")
     sec = _section(rs.C, -level, -1) if symmetric else _section(rs.C, level, +1)
     guards = flow._pack_guards(sec, flow._limit(x))
@@ -666,8 +666,8 @@ def _canonical_section(flow, rs, orbit, target):
             segs = _run_to_section(flow, x, sec, 1.5 * T, mode)
         except _OrbitFailure:
             continue
-        scale = max(float(np.max(np.abs(x))), 1e-300)
-        res = float(np.max(np.abs(segs[-1].x1 - x))) / scale
+        scale = max(float(np.abs(x).max()), 1e-300)
+        res = float(np.abs(segs[-1].x1 - x).max()) / scale
         if abs(segs[-1].t1 - T) <= 1e-6 * T and res <= 1e-8:
             return replace(target, x_section=np.array(x), section_level=level,
                            segments=segs, residual=max(res, target.residual),
@@ -698,13 +698,13 @@ def _known_on_section(flow, known, sec):
 def _approaches(flow, x, x_fixed, sec, t_max, periods=2, mode=None):
     """True if ``periods`` returns of the motion from ``x`` (in relay ``mode``) to
     ``sec`` each come closer to the fixed point ``x_fixed`` of that return map."""
-    d = float(np.max(np.abs(x - x_fixed)))
+    d = float(np.abs(x - x_fixed).max())
     for _ in range(periods):
         try:
             x, mode, _ = _return_point(flow, x, sec, t_max, mode)
         except _OrbitFailure:
             return False
-        d_new = float(np.max(np.abs(x - x_fixed)))
+        d_new = float(np.abs(x - x_fixed).max())
         if not d_new < d:
             return d_new == 0.0
         d = d_new
@@ -719,7 +719,7 @@ def _reaches(flow, x, x_fixed, sec, t_max, mode, target, max_periods):
             x, mode, _ = _return_point(flow, x, sec, t_max, mode)
         except _OrbitFailure:
             return False
-        if float(np.max(np.abs(x - x_fixed))) <= target:
+        if float(np.abs(x - x_fixed).max()) <= target:
             return True
     return False
 
@@ -822,13 +822,13 @@ def _follow(flow, rs, x, mode, T, scale, max_periods, newton_below, known, rejec
                 sec = None                   # the motion no longer reaches the level
                 continue
         t_done += t_run
-        move = float(np.max(np.abs(Px - x))) / scale
+        move = float(np.abs(Px - x).max()) / scale
         near_unstable = False
         if marks is None and known and move < 0.1:
             # only a motion that has slowed down can be near a known orbit
             marks = _known_on_section(flow, known, sec)
         for xk, mk, ok in marks or ():
-            if mk == mode and float(np.max(np.abs(Px - xk))) < 0.05 * scale:
+            if mk == mode and float(np.abs(Px - xk).max()) < 0.05 * scale:
                 if not ok.orbitally_stable:
                     near_unstable = True
                 elif _approaches(flow, Px, xk, sec, 4 * T, mode=mode):
@@ -982,7 +982,7 @@ def _settled_from_seed(flow, rs, lc, orb, x_start, m_start, known):
     T = orb.period_s
     sec = _section(rs.C, orb.section_level, +1)
     scale = max(np.max(np.abs(orb.x_section)), 1e-300)
-    d0 = float(np.max(np.abs(x_start - orb.x_section)))
+    d0 = float(np.abs(x_start - orb.x_section).max())
     if d0 <= 0.05 * scale and _approaches(flow, x_start, orb.x_section, sec, 4 * T,
                                           periods=3, mode=m_start):
         return orb
