@@ -573,6 +573,17 @@ def _event(mode, kind, can_slide, CA, dCB, x, n):
     return END_SWITCH, -mode
 
 
+#: rows of the stacked scratch of :func:`_segment` (see :func:`_work`); module constants
+#: are compile-time constants to numba, so ``gf[_GF_G0, i]`` costs what ``gf[1, i]`` does
+_GF_SCALE, _GF_G0, _GF_ST_TAU, _GF_ST_G, _GF_ST_D, _GF_FR_T, _GF_ABS_GD = range(7)
+_GB_ST_HAS, _GB_ON, _GB_FR_OK = range(3)
+_GX_ST, _GX_FR = range(2)
+_V1_XA, _V1_XS, _V1_ROOT = range(3)
+_VV_FIRST, _VV_LOCAL, _VV_EVENT = range(3)
+_TG_TAU, _TG_XMAX = range(2)
+_GD_G, _GD_D = range(2)
+
+
 @_njit
 def _work(n, K, ngmax):
     """Scratch arrays of :func:`_segment`, allocated once per ``advance`` call, stacked
@@ -628,15 +639,15 @@ def _segment(mode, mi, x, t_start, t_end, stacks, taylors, ntay, augs, Ms, bs, d
         if not np.isfinite(x[i]):
             finite = False
     for i in range(ng):
-        gf[0, i] = absG[i] * xmax + abs(k[i])
-        gf[1, i] = _dot_row(G, i, x, n) + k[i]
+        gf[_GF_SCALE, i] = absG[i] * xmax + abs(k[i])
+        gf[_GF_G0, i] = _dot_row(G, i, x, n) + k[i]
         a = 0.0
         for q in range(n):
             a += abs(Gd[i, q])
-        gf[6, i] = a
+        gf[_GF_ABS_GD, i] = a
     div_bad = False
     for i in range(ng):
-        if kind[i] == 1 and gf[1, i] < 0:
+        if kind[i] == 1 and gf[_GF_G0, i] < 0:
             div_bad = True
     if div_bad or not finite:
         for i in range(n):
@@ -647,46 +658,46 @@ def _segment(mode, mi, x, t_start, t_end, stacks, taylors, ntay, augs, Ms, bs, d
     h0 = min(dt, rem)
     any_on = False
     for i in range(ng):
-        gb[0, i] = False
-        gb[1, i] = abs(gf[1, i]) <= _SURFACE_RTOL * gf[0, i]
-        if gb[1, i]:
+        gb[_GB_ST_HAS, i] = False
+        gb[_GB_ON, i] = abs(gf[_GF_G0, i]) <= _SURFACE_RTOL * gf[_GF_SCALE, i]
+        if gb[_GB_ON, i]:
             any_on = True
     for i in range(n):
-        v1[0, i] = x[i]
-    v1[0, n] = 1.0
+        v1[_V1_XA, i] = x[i]
+    v1[_V1_XA, n] = 1.0
     nt0 = -1                      # -1: no first-step terms computed
     if any_on:
-        nt0 = _step_taylor(taylor, nty, aug, dt, v1[0], h0, VV[0])
+        nt0 = _step_taylor(taylor, nty, aug, dt, v1[_V1_XA], h0, VV[_VV_FIRST])
         for lev_i in range(3):
             tau0 = _TAU0_LEVELS[lev_i] * dt
             if nt0 > 0 and tau0 <= h0:
-                _poly_state(VV[0], nt0, tau0 / h0, v1[1])
+                _poly_state(VV[_VV_FIRST], nt0, tau0 / h0, v1[_V1_XS])
             else:
-                _local_state(stack, aug, dt, v1[0], tau0, VV[1], v1[1])
+                _local_state(stack, aug, dt, v1[_V1_XA], tau0, VV[_VV_LOCAL], v1[_V1_XS])
             xsm = _maxabs_row(v1, 1, n)
             still = False
             for i in range(ng):
-                if not gb[1, i]:
+                if not gb[_GB_ON, i]:
                     continue
                 g = _dot_rows(G, i, v1, 1, n) + k[i]
                 sc = absG[i] * xsm + abs(k[i])
                 good = abs(g) > _SURFACE_RTOL * sc
                 if good or lev_i == 2:
-                    gb[0, i] = True
-                    gf[2, i] = tau0
+                    gb[_GB_ST_HAS, i] = True
+                    gf[_GF_ST_TAU, i] = tau0
                     for q in range(n):
-                        gx[0, i, q] = v1[1, q]
-                    gf[3, i] = g
-                    gf[4, i] = _dot_rows(Gd, i, v1, 1, n) + kd[i]
+                        gx[_GX_ST, i, q] = v1[_V1_XS, q]
+                    gf[_GF_ST_G, i] = g
+                    gf[_GF_ST_D, i] = _dot_rows(Gd, i, v1, 1, n) + kd[i]
                 if good:
-                    gb[1, i] = False
+                    gb[_GB_ON, i] = False
                 else:
                     still = True
             if not still:
                 break
     for i in range(ng):
-        if pos[i] and gf[1, i] < 0 and kind[i] != 1 and not gb[0, i]:
-            return t_start, END_INCONSISTENT, 0, i, gf[1, i]
+        if pos[i] and gf[_GF_G0, i] < 0 and kind[i] != 1 and not gb[_GB_ST_HAS, i]:
+            return t_start, END_INCONSISTENT, 0, i, gf[_GF_G0, i]
     # ---- march over blocks of grid steps
     tau = 0.0
     first_block = True
@@ -694,7 +705,7 @@ def _segment(mode, mi, x, t_start, t_end, stacks, taylors, ntay, augs, Ms, bs, d
         left = rem - tau
         if left <= 0:
             for i in range(n):
-                x_out[i] = v1[0, i]
+                x_out[i] = v1[_V1_XA, i]
             return t_start + rem, END_END, 0, -1, 0.0
         # the block: grid points 0..m-1 at taus, regular ones (stack powers of xa) up to
         # n_reg - 1, then at most one shorter remainder step to the end of the run
@@ -703,15 +714,15 @@ def _segment(mode, mi, x, t_start, t_end, stacks, taylors, ntay, augs, Ms, bs, d
             n_reg = nfull + 1
             m = n_reg
             for j in range(n_reg):
-                tg[0, j] = tau + dt * j
+                tg[_TG_TAU, j] = tau + dt * j
             if nfull < K and tau + nfull * dt < rem:
-                tg[0, m] = rem
+                tg[_TG_TAU, m] = rem
                 m += 1
         else:
             n_reg = 1
             m = 2
-            tg[0, 0] = tau
-            tg[0, 1] = rem
+            tg[_TG_TAU, 0] = tau
+            tg[_TG_TAU, 1] = rem
         use_left = first_block and any_on
         first_block = False
         filled = 0
@@ -721,15 +732,15 @@ def _segment(mode, mi, x, t_start, t_end, stacks, taylors, ntay, augs, Ms, bs, d
                 stop = min(filled + _CHUNK, m)
                 for jj in range(filled, stop):
                     if jj < n_reg:
-                        # explicit indices, no slices: a slice passed to a helper costs a
-                        # reference-count pair per use, which dominated the grid scan
+                        # explicit indices, no slices: each slice costs an atomic
+                        # reference-count pair (about 12 % of the kernel's time here)
                         for i in range(n1):
                             acc = 0.0
                             for q in range(n1):
-                                acc += stack[jj, i, q] * v1[0, q]
+                                acc += stack[jj, i, q] * v1[_V1_XA, q]
                             Xg[jj, i] = acc
                     else:
-                        P = _phi(stack, aug, dt, tg[0, jj] - tg[0, jj - 1])
+                        P = _phi(stack, aug, dt, tg[_TG_TAU, jj] - tg[_TG_TAU, jj - 1])
                         last = _mv(P, Xg[jj - 1])
                         for i in range(n1):
                             Xg[jj, i] = last[i]
@@ -738,40 +749,40 @@ def _segment(mode, mi, x, t_start, t_end, stacks, taylors, ntay, augs, Ms, bs, d
                             jb = max(jj - 1, 0)
                             for q in range(n):
                                 x_out[q] = Xg[jb, q]
-                            return t_start + tg[0, jb], END_DIVERGED, 0, -1, 0.0
+                            return t_start + tg[_TG_TAU, jb], END_DIVERGED, 0, -1, 0.0
                     xmj = 0.0
                     for q in range(n):
                         if abs(Xg[jj, q]) > xmj:
                             xmj = abs(Xg[jj, q])
-                    tg[1, jj] = xmj
+                    tg[_TG_XMAX, jj] = xmj
                     for i in range(ng):
                         s = 0.0
                         for q in range(n):
                             s += G[i, q] * Xg[jj, q]
-                        GD[0, jj, i] = s + k[i]
+                        GD[_GD_G, jj, i] = s + k[i]
                         d_known[jj, i] = False      # g' formed only where a dip needs it
                 if filled == 0 and use_left:
                     for i in range(ng):
-                        if gb[0, i]:
-                            GD[0, 0, i] = gf[3, i]
-                            GD[1, 0, i] = gf[4, i]
+                        if gb[_GB_ST_HAS, i]:
+                            GD[_GD_G, 0, i] = gf[_GF_ST_G, i]
+                            GD[_GD_D, 0, i] = gf[_GF_ST_D, i]
                             d_known[0, i] = True
                     # the field points out of the mode right away: event at tau0
                     for i in range(ng):
-                        if gb[0, i] and pos[i] and gf[3, i] < 0:
+                        if gb[_GB_ST_HAS, i] and pos[i] and gf[_GF_ST_G, i] < 0:
                             for q in range(n):
-                                x_out[q] = gx[0, i, q]
-                            end, nxt = _event(mode, kind[i], can_slide, CA, dCB, gx[0, i], n)
-                            return t_start + gf[2, i], end, nxt, -1, 0.0
+                                x_out[q] = gx[_GX_ST, i, q]
+                            end, nxt = _event(mode, kind[i], can_slide, CA, dCB, gx[_GX_ST, i], n)
+                            return t_start + gf[_GF_ST_TAU, i], end, nxt, -1, 0.0
                 filled = stop
-            hstep = tg[0, j + 1] - tg[0, j]
+            hstep = tg[_TG_TAU, j + 1] - tg[_TG_TAU, j]
             have = False
             found = False
             t_min = 0.0
             for i in range(ng):
-                gb[2, i] = False
-                Gl = GD[0, j, i]
-                Gr = GD[0, j + 1, i]
+                gb[_GB_FR_OK, i] = False
+                Gl = GD[_GD_G, j, i]
+                Gr = GD[_GD_G, j + 1, i]
                 cross = (Gl >= 0) and (Gr < 0)
                 dip = (Gl > 0) and (Gr >= 0)
                 if dip:
@@ -779,10 +790,11 @@ def _segment(mode, mi, x, t_start, t_end, stacks, taylors, ntay, augs, Ms, bs, d
                     # bound |g'| <= |Gd|_1 max|x| + |kd| cannot rule the dip out (the
                     # margin 1e-9 covers the rounding of g' and of reach below): the
                     # decision is the same as with g' formed at every grid point
-                    bl = abs(GD[1, j, i]) if d_known[j, i] else gf[6, i] * tg[1, j] + abs(kd[i])
-                    br = (abs(GD[1, j + 1, i]) if d_known[j + 1, i]
-                          else gf[6, i] * tg[1, j + 1] + abs(kd[i]))
-                    if min(Gl, Gr) > (hstep * max(bl, br) + 1e-3 * gf[0, i]) * (1 + 1e-9):
+                    bl = (abs(GD[_GD_D, j, i]) if d_known[j, i]
+                          else gf[_GF_ABS_GD, i] * tg[_TG_XMAX, j] + abs(kd[i]))
+                    br = (abs(GD[_GD_D, j + 1, i]) if d_known[j + 1, i]
+                          else gf[_GF_ABS_GD, i] * tg[_TG_XMAX, j + 1] + abs(kd[i]))
+                    if min(Gl, Gr) > (hstep * max(bl, br) + 1e-3 * gf[_GF_SCALE, i]) * (1 + 1e-9):
                         dip = False
                 if dip:
                     for jj in (j, j + 1):
@@ -790,19 +802,19 @@ def _segment(mode, mi, x, t_start, t_end, stacks, taylors, ntay, augs, Ms, bs, d
                             s = 0.0
                             for q in range(n):
                                 s += Gd[i, q] * Xg[jj, q]
-                            GD[1, jj, i] = s + kd[i]
+                            GD[_GD_D, jj, i] = s + kd[i]
                             d_known[jj, i] = True
-                    Dl = GD[1, j, i]
-                    Dr = GD[1, j + 1, i]
+                    Dl = GD[_GD_D, j, i]
+                    Dr = GD[_GD_D, j + 1, i]
                     dip = (Dl < 0) and (Dr > 0)
                 if dip:
                     # a minimum inside the step cannot undercut the lower sample by more
                     # than h max|g'| (plus the beyond-quadratic part): see filippov
-                    reach = hstep * max(-Dl, Dr) + 1e-3 * gf[0, i]
+                    reach = hstep * max(-Dl, Dr) + 1e-3 * gf[_GF_SCALE, i]
                     dip = min(Gl, Gr) <= reach
                 if sec[i] and cross:
                     # sections need a crossing beyond round-off (sliding keeps y ~ 0)
-                    cross = max(abs(Gl), abs(Gr)) > _SURFACE_RTOL * gf[0, i]
+                    cross = max(abs(Gl), abs(Gr)) > _SURFACE_RTOL * gf[_GF_SCALE, i]
                 if not (cross or dip):
                     continue
                 if not have:
@@ -812,20 +824,21 @@ def _segment(mode, mi, x, t_start, t_end, stacks, taylors, ntay, augs, Ms, bs, d
                         nt = nt0
                         for a in range(nt0):
                             for q in range(n1):
-                                VV[2, a, q] = VV[0, a, q]
+                                VV[_VV_EVENT, a, q] = VV[_VV_FIRST, a, q]
                     else:
-                        nt = _step_taylor(taylor, nty, aug, dt, Xg[j], hstep, VV[2])
-                u_lo = gf[2, i] / hstep if (j == 0 and use_left and gb[0, i]) else 0.0
-                tol = _SURFACE_RTOL * gf[0, i] if kind[i] == 0 else 0.0
-                r = _root(VV[2], nt, stack, aug, M, bvec, dt, Xg[j], hstep, G[i], k[i], u_lo,
-                          cross, tol, n, v1[2], cw)
+                        nt = _step_taylor(taylor, nty, aug, dt, Xg[j], hstep, VV[_VV_EVENT])
+                u_lo = (gf[_GF_ST_TAU, i] / hstep
+                        if (j == 0 and use_left and gb[_GB_ST_HAS, i]) else 0.0)
+                tol = _SURFACE_RTOL * gf[_GF_SCALE, i] if kind[i] == 0 else 0.0
+                r = _root(VV[_VV_EVENT], nt, stack, aug, M, bvec, dt, Xg[j], hstep, G[i], k[i],
+                          u_lo, cross, tol, n, v1[_V1_ROOT], cw)
                 if r < 0:
                     continue
-                t_ev = tg[0, j] + r
-                gb[2, i] = True
-                gf[5, i] = t_ev
+                t_ev = tg[_TG_TAU, j] + r
+                gb[_GB_FR_OK, i] = True
+                gf[_GF_FR_T, i] = t_ev
                 for q in range(n1):
-                    gx[1, i, q] = v1[2, q]
+                    gx[_GX_FR, i, q] = v1[_V1_ROOT, q]
                 if not found or t_ev < t_min:
                     t_min = t_ev
                 found = True
@@ -834,18 +847,18 @@ def _segment(mode, mi, x, t_start, t_end, stacks, taylors, ntay, augs, Ms, bs, d
                 # then the earlier time, then the first guard (min(ties, key=(prio, t)))
                 sel = -1
                 for i in range(ng):
-                    if gb[2, i] and gf[5, i] <= t_min + _TIE_RTOL * dt:
+                    if gb[_GB_FR_OK, i] and gf[_GF_FR_T, i] <= t_min + _TIE_RTOL * dt:
                         if (sel < 0 or prio[i] < prio[sel]
-                                or (prio[i] == prio[sel] and gf[5, i] < gf[5, sel])):
+                                or (prio[i] == prio[sel] and gf[_GF_FR_T, i] < gf[_GF_FR_T, sel])):
                             sel = i
                 for q in range(n):
-                    x_out[q] = gx[1, sel, q]
-                end, nxt = _event(mode, kind[sel], can_slide, CA, dCB, gx[1, sel], n)
-                return t_start + gf[5, sel], end, nxt, -1, 0.0
+                    x_out[q] = gx[_GX_FR, sel, q]
+                end, nxt = _event(mode, kind[sel], can_slide, CA, dCB, gx[_GX_FR, sel], n)
+                return t_start + gf[_GF_FR_T, sel], end, nxt, -1, 0.0
         # no event in the block: the scan has formed every grid point (m >= 2)
         for i in range(n1):
-            v1[0, i] = Xg[m - 1, i]
-        tau = tg[0, m - 1]
+            v1[_V1_XA, i] = Xg[m - 1, i]
+        tau = tg[_TG_TAU, m - 1]
 
 
 # ---------------------------------------------------------------- the advance loop
