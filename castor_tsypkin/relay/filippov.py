@@ -86,7 +86,7 @@ Guards
 """
 from __future__ import annotations
 
-from collections import deque
+from collections import deque, namedtuple
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -195,6 +195,25 @@ class Segment:
     def duration_s(self) -> float:
         """``t1 - t0`` [s]."""
         return self.t1 - self.t0
+
+
+#: A run of :meth:`FilippovFlow._run_arrays` as arrays: ``modes`` (int64, +1/-1/0), start
+#: and end times ``t0s``, ``t1s`` [s] and start states ``X0`` (m, n) of its segments; the
+#: final state ``x_end``; ``end``, why it stopped (one of :data:`END_KINDS`); and
+#: ``mode_after``, the relay mode the motion goes on in (``None`` after "diverged" or
+#: "zeno")
+_Run = namedtuple("_Run", "modes t0s t1s X0 x_end end mode_after")
+
+
+def _run_of_segments(segs):
+    """The :data:`_Run` of a list of :class:`Segment` (the same numbers)."""
+    last = segs[-1]
+    after = last.mode if last.end in ("end", "section") else last.next_mode
+    return _Run(np.array([s.mode for s in segs], dtype=np.int64),
+                np.array([s.t0 for s in segs], dtype=float),
+                np.array([s.t1 for s in segs], dtype=float),
+                np.array([s.x0 for s in segs], dtype=float).reshape(len(segs), -1),
+                last.x1, last.end, after)
 
 
 _PADE13 = (64764752532480000.0, 32382376266240000.0, 7771770303897600.0,
@@ -490,9 +509,11 @@ class FilippovFlow:
             mats[0] = self.sliding_matrix
             vecs[0] = np.zeros(n)
         if dt is None:
-            # modes +1 and -1 share the matrix A: one eigenvalue problem for both
-            uniq = {id(M): M for M in mats.values()}.values()
-            rho = max(float(np.max(np.abs(np.linalg.eigvals(M)))) for M in uniq)
+            # modes +1 and -1 share the matrix A, whose eigenvalues the system keeps (the
+            # locus and the cycles use them too); the sliding matrix needs its own
+            rho = float(np.max(np.abs(sysm.eigenvalues)))
+            if 0 in mats:
+                rho = max(rho, float(np.max(np.abs(np.linalg.eigvals(mats[0])))))
             if rho <= 1e-12 * max(1.0, float(np.linalg.norm(A))):
                 rho = float(np.linalg.norm(A))     # nilpotent: guards are polynomials
             dt = 0.2 / rho if rho > 0 else 1.0
@@ -584,8 +605,10 @@ class FilippovFlow:
         return out
 
     def _pack_guards_build(self, section, limit):
+        """The stacked guard arrays of every mode, and the sign of each section row (the
+        rows of :meth:`_build_guards`, in its order, written straight into the arrays:
+        a third of the time of stacking its per-mode output, and the same values)."""
         n = self.n
-        codes = {"section": 0, "diverged": 1, "relay": 2, "exit_up": 3, "exit_dn": 4}
         ngmax = 6
         Gs = np.zeros((3, ngmax, n))
         ks = np.zeros((3, ngmax))
@@ -598,25 +621,51 @@ class FilippovFlow:
         absGs = np.zeros((3, ngmax))
         ngs = np.zeros(3, dtype=np.int64)
         sec_sign = np.zeros((3, ngmax))
+        C = np.asarray(self.system.C, dtype=float)
+        ds = self.system.divergence_state
+        if ds is None:
+            e = np.array(C, dtype=float)
+        else:
+            e = np.zeros(n)
+            e[int(ds)] = 1.0
+        # (row, k, kind code, priority, must stay positive, sign of a section row)
+        head = []
+        if section is not None:
+            nrm = section.normal
+            if nrm.shape != (n,):
+                raise ValueError(f"section normal must have length {n}, got {nrm.shape[0]}")
+            for sgn in ((-1, 1) if section.direction == 0 else (-section.direction,)):
+                # guard sgn*(s) ... crossing from > 0 to < 0; direction +1 -> guard = -s
+                row = sgn * nrm
+                head.append((row, -sgn * section.offset, 0, 0, False,
+                             1.0 if np.dot(row, nrm) > 0 else -1.0))
+        for sgn in (-1.0, 1.0):
+            head.append((sgn * e, limit, 1, 1, True, 0.0))
+        dcb = self.d * self.CB
         for i, m in enumerate(MODES):
-            if m not in self._modes:
+            md = self._modes.get(m)
+            if md is None:
                 continue
-            G, k, Gd, kd, kinds_m, prio, pos, _, secmask, absG = self._guards(m, section, limit)
-            g = G.shape[0]
+            if m in (1, -1):
+                tail = [(m * C, self.eps, 2, 2, True, 0.0)]
+            else:
+                # C A x -> +d C B: leave into +1 (exit_up); -> -d C B: into -1 (exit_dn)
+                tail = [(-self.CA, dcb, 3, 2, True, 0.0),
+                        (np.array(self.CA), dcb, 4, 2, True, 0.0)]
+            rows, k, kind, prio, pos, sign = zip(*(head + tail))
+            g = len(rows)
             ngs[i] = g
-            Gs[i, :g] = G
+            G = Gs[i, :g]
+            G[:] = rows
             ks[i, :g] = k
-            Gds[i, :g] = Gd
-            kds[i, :g] = kd
-            kinds[i, :g] = [codes[c] for c in kinds_m]
+            kinds[i, :g] = kind
             prios[i, :g] = prio
             poss[i, :g] = pos
-            secs[i, :g] = secmask
-            absGs[i, :g] = absG
-            if section is not None:
-                # the section rows are +-normal: their sign, for the offset patch
-                for r in np.flatnonzero(secmask):
-                    sec_sign[i, r] = 1.0 if np.dot(G[r], section.normal) > 0 else -1.0
+            secs[i, :g] = [c == 0 for c in kind]
+            sec_sign[i, :g] = sign
+            Gds[i, :g] = G @ md.M
+            kds[i, :g] = G @ md.b
+            absGs[i, :g] = np.abs(G).sum(axis=1)
         return (Gs, ks, Gds, kds, kinds, prios, poss, secs, absGs, ngs), sec_sign
 
     def _run_compiled(self, x, mode, t_end, section, limit, max_events):
@@ -641,6 +690,24 @@ class FilippovFlow:
         _, modes, t0s, t1s, X0, X1, ends, nexts, _, _ = self._run_compiled(
             x, mode, t_end, section, limit, max_events)
         return self._segments_from_arrays(modes, t0s, t1s, X0, X1, ends, nexts, section)
+
+    def _run_arrays(self, x0, mode, t_end, max_events=None):
+        """:meth:`advance` without a section, as a :data:`_Run` of arrays: with the
+        compiled kernel the :class:`Segment` objects are never built (a settling run is
+        read only for its end and the peak of ``y``).  Same checks and errors."""
+        if self._pack is None:
+            return _run_of_segments(self.advance(x0, mode, t_end, max_events=max_events))
+        x, mode, t_end, limit = self._start(x0, mode, t_end, None)
+        _, modes, t0s, t1s, X0, X1, ends, nexts, _, _ = self._run_compiled(
+            x, mode, t_end, None, limit, max_events)
+        end = END_KINDS[int(ends[-1])]
+        if end in ("end", "section"):
+            after = int(modes[-1])
+        elif end in EVENT_KINDS:
+            after = int(nexts[-1])
+        else:
+            after = None
+        return _Run(modes, t0s, t1s, X0, X1[-1], end, after)
 
     def _end_of_run(self, x, mode, t_end, section):
         """``(x_end, mode, t_end, end)`` of :meth:`advance` with the compiled kernel,
@@ -852,19 +919,7 @@ class FilippovFlow:
             For a bad state, time or a mode inconsistent with ``x0`` (for example mode
             ``+1`` with ``y`` clearly below ``-eps``).
         """
-        x = np.array(x0, dtype=float).reshape(-1)
-        if x.shape != (self.n,):
-            raise ValueError(f"x0 must have {self.n} entries, got {x.size}")
-        if not np.isfinite(x).all():
-            raise ValueError(f"x0 must be finite, got {x.tolist()}")
-        t_end = float(t_end)
-        if not (t_end >= 0 and np.isfinite(t_end)):
-            raise ValueError(f"t_end must be a finite time >= 0, got {t_end!r} [s]")
-        if section is not None and not isinstance(section, Section):
-            raise TypeError(f"section must be a Section, got {type(section).__name__}")
-        mode = int(mode)
-        self._mode(mode)
-        limit = self._limit(x)
+        x, mode, t_end, limit = self._start(x0, mode, t_end, section)
         if self._pack is not None:
             return self._advance_compiled(x, mode, t_end, section, limit, max_events)
         segments = []
@@ -893,6 +948,22 @@ class FilippovFlow:
                 # put the state exactly on y = 0 along B (sliding moves on the surface)
                 x1 = x1 - self.system.B * (float(self.system.C @ x1) / self.CB)
             x, mode, t = x1, nxt, t1
+
+    def _start(self, x0, mode, t_end, section):
+        """The checked start of :meth:`advance`: ``(x, mode, t_end, limit)``."""
+        x = np.array(x0, dtype=float).reshape(-1)
+        if x.shape != (self.n,):
+            raise ValueError(f"x0 must have {self.n} entries, got {x.size}")
+        if not np.isfinite(x).all():
+            raise ValueError(f"x0 must be finite, got {x.tolist()}")
+        t_end = float(t_end)
+        if not (t_end >= 0 and np.isfinite(t_end)):
+            raise ValueError(f"t_end must be a finite time >= 0, got {t_end!r} [s]")
+        if section is not None and not isinstance(section, Section):
+            raise TypeError(f"section must be a Section, got {type(section).__name__}")
+        mode = int(mode)
+        self._mode(mode)
+        return x, mode, t_end, self._limit(x)
 
     def _krylov(self, md, xa, h):
         """Taylor terms ``V_j = (h aug)^j xa / j!`` of the exact flow over ``[0, h]``.

@@ -534,12 +534,13 @@ def _find(rs, x_seed, period_guess_s, settle_periods, symmetric, max_iter, flow)
     # settle for ``settle_periods`` periods of the seed, or SETTLE_MAX_EVENTS mode changes
     # if the motion is much faster than the seed (a 0.1 Hz crossing of a loop whose
     # motion is a 794 Hz bounce between the hysteresis thresholds: 16000 periods)
-    segs = flow.advance(x, flow.initial_mode(x), settle_periods * T,
-                        max_events=SETTLE_MAX_EVENTS)
-    if segs[-1].end in ("diverged", "zeno"):
-        raise _OrbitFailure(f"the seed trajectory ended: {segs[-1].end}")
-    x_end = segs[-1].x1
-    if segs[-1].mode == 0 and segs[-1].t1 - segs[-1].t0 >= T:
+    run = flow._run_arrays(x, flow.initial_mode(x), settle_periods * T,
+                           max_events=SETTLE_MAX_EVENTS)
+    if run.end in ("diverged", "zeno"):
+        raise _OrbitFailure(f"the seed trajectory ended: {run.end}")
+    x_end = run.x_end
+    t_last = float(run.t1s[-1])
+    if run.modes[-1] == 0 and t_last - float(run.t0s[-1]) >= T:
         raise _OrbitFailure("no periodic orbit near the candidate: the motion enters sliding "
                             "for good and slides towards rest")
     # level: halfway up the positive excursion of y over the last period (or the last
@@ -548,49 +549,58 @@ def _find(rs, x_seed, period_guess_s, settle_periods, symmetric, max_iter, flow)
     # the last seed period and oscillate at half the seed's frequency (case 5 at
     # k = 1e6 N/m, v = 5 m/s: a 27.5 Hz candidate, a 13.95 Hz orbit)
     try:
-        level = _level_from_run(flow, rs, segs, min((settle_periods - 1) * T,
-                                                    0.5 * segs[-1].t1))
+        level = _level_from_run(flow, rs, run, min((settle_periods - 1) * T, 0.5 * t_last))
     except _OrbitFailure:
         try:
-            level = _level_from_run(flow, rs, segs, 0.0)
+            level = _level_from_run(flow, rs, run, 0.0)
         except _OrbitFailure:
-            segs = flow.advance(x_end, _mode_after(segs), 10 * settle_periods * T,
-                                max_events=SETTLE_MAX_EVENTS)
-            if segs[-1].end in ("diverged", "zeno"):
-                raise _OrbitFailure(f"the seed trajectory ended: {segs[-1].end}") from None
-            x_end = segs[-1].x1
-            level = _level_from_run(flow, rs, segs, 0.5 * segs[-1].t1)
+            run = flow._run_arrays(x_end, run.mode_after, 10 * settle_periods * T,
+                                   max_events=SETTLE_MAX_EVENTS)
+            if run.end in ("diverged", "zeno"):
+                raise _OrbitFailure(f"the seed trajectory ended: {run.end}") from None
+            x_end = run.x_end
+            level = _level_from_run(flow, rs, run, 0.5 * float(run.t1s[-1]))
     x_start, mode, _ = _return_point(flow, x_end, _section(rs.C, level, +1), 4 * T,
-                                     _mode_after(segs))
+                                     run.mode_after)
     x, J, segs, it, res = _newton(flow, rs, x_start, level, symmetric, 4 * T, max_iter,
                                   mode)
     return _build(flow, rs, x, level, symmetric, J, segs, it, res), x_start, mode
 
 
-def _peak_from_run(flow, rs, segs, t_from):
-    """The largest ``y`` at three interior points of every segment ending after
+def _as_run(run):
+    from .filippov import _run_of_segments
+
+    return _run_of_segments(run) if isinstance(run, list) else run
+
+
+def _peak_from_run(flow, rs, run, t_from):
+    """The largest ``y`` at three interior points of every segment of ``run`` (a
+    :data:`~castor_tsypkin.relay.filippov._Run` or a list of segments) ending after
     ``t_from`` (``-inf`` if none)."""
-    late = [s for s in segs if s.t1 > t_from]
-    ymax = -np.inf
-    if late and getattr(flow, "_pack", None) is not None:
+    run = _as_run(run)
+    late = run.t1s > t_from
+    if not late.any():
+        return -np.inf
+    modes = run.modes[late]
+    taus = (run.t1s - run.t0s)[late]
+    x0s = run.X0[late]
+    if getattr(flow, "_pack", None) is not None:
         # the same three points per segment, compiled
         from . import _kernel
 
         stacks, _, _, augs, _, _, dt, _ = flow._pack
-        ymax = _kernel._peak_y(np.array([_MODE_INDEX[s.mode] for s in late], dtype=np.int64),
-                               np.array([s.t1 - s.t0 for s in late]),
-                               np.array([s.x0 for s in late], dtype=float), stacks, augs,
-                               float(dt), flow._C_w)
-    elif late:
-        for s in late:
-            tau = s.t1 - s.t0
-            for f in (0.25, 0.5, 0.75):
-                ymax = max(ymax, float(rs.C @ flow.flow(s.mode, s.x0, f * tau)))
+        idx = np.where(modes == 1, 0, np.where(modes == -1, 1, 2)).astype(np.int64)
+        return _kernel._peak_y(idx, taus, x0s, stacks, augs, float(dt), flow._C_w)
+    ymax = -np.inf
+    for m, tau, x0 in zip(modes.tolist(), taus.tolist(), x0s):
+        for f in (0.25, 0.5, 0.75):
+            ymax = max(ymax, float(rs.C @ flow.flow(m, x0, f * tau)))
     return ymax
 
 
-def _level_from_run(flow, rs, segs, t_from):
-    """Half the largest ``y`` reached after ``t_from``, for the section ``C x = level``.
+def _level_from_run(flow, rs, run, t_from):
+    """Half the largest ``y`` reached after ``t_from``, for the section ``C x = level``;
+    ``run``: a :data:`~castor_tsypkin.relay.filippov._Run` or a list of segments.
 
     Only a section level is needed: any level between 0 and the peak of ``y`` that the
     orbit crosses upwards once per period will do.  The peak is therefore estimated
@@ -598,9 +608,10 @@ def _level_from_run(flow, rs, segs, t_from):
     rounding level (below 1e-9 of the scale of ``y``, ``sum_i |C_i x_i|`` at the
     segment ends: the motion slid, or stayed below zero, all that time) is no excursion.
     """
-    ymax = _peak_from_run(flow, rs, segs, t_from)
+    run = _as_run(run)
+    ymax = _peak_from_run(flow, rs, run, t_from)
     if ymax > 0:
-        ends = np.array([s.x0 for s in segs] + [segs[-1].x1], dtype=float)
+        ends = np.vstack((run.X0, run.x_end))
         scale = float(np.max(np.abs(ends) @ np.abs(rs.C)))
         if ymax > 1e-9 * scale:
             return 0.5 * ymax
@@ -678,20 +689,24 @@ def _canonical_section(flow, rs, orbit, target):
 
 def _known_on_section(flow, known, sec):
     """Where each known orbit (and the mirror of an asymmetric one) crosses ``sec``
-    upwards: a list of ``(state, relay mode, orbit)``, the orbit mirrored where it
-    applies."""
+    upwards: a list of ``(state, relay mode, (orbit, mirrored))``, ``mirrored`` telling
+    whether the point is on the orbit's mirror image (made by :func:`_mirrored` only if
+    the motion is found to settle there)."""
     out = []
     for orb in known:
-        variants = [orb] if orb.symmetric else [orb, _mirrored(orb)]
-        for o in variants:
-            if not o.output_min < sec.offset < o.output_max:
+        mode0 = orb.segments[0].mode
+        for flip in ((False,) if orb.symmetric else (False, True)):
+            # the mirror x -> -x: section point, relay mode and range of y negated
+            lo, hi = ((-orb.output_max, -orb.output_min) if flip
+                      else (orb.output_min, orb.output_max))
+            if not lo < sec.offset < hi:
                 continue                     # y never crosses the level on this orbit
             try:
-                xk, mk, _ = _return_point(flow, o.x_section, sec, 1.5 * o.period_s,
-                                          o.segments[0].mode)
+                xk, mk, _ = _return_point(flow, -orb.x_section if flip else orb.x_section,
+                                          sec, 1.5 * orb.period_s, -mode0 if flip else mode0)
             except (_OrbitFailure, ValueError):
                 continue
-            out.append((xk, mk, o))
+            out.append((xk, mk, (orb, flip)))
     return out
 
 
@@ -787,15 +802,14 @@ def _follow(flow, rs, x, mode, T, scale, max_periods, newton_below, known, rejec
     last_try = np.inf
     while t_done < max_periods * T:
         if sec is None:
-            segs = flow.advance(x, mode, 2 * T)
-            if segs[-1].end in ("diverged", "zeno"):
-                cls = _KickDiverged if segs[-1].end == "diverged" else _OrbitFailure
-                raise cls(f"the perturbed trajectory ended: {segs[-1].end}")
-            t_done += segs[-1].t1
-            level = _level_from_run(flow, rs, segs, 0.5 * T)
+            run = flow._run_arrays(x, mode, 2 * T)
+            if run.end in ("diverged", "zeno"):
+                cls = _KickDiverged if run.end == "diverged" else _OrbitFailure
+                raise cls(f"the perturbed trajectory ended: {run.end}")
+            t_done += float(run.t1s[-1])
+            level = _level_from_run(flow, rs, run, 0.5 * T)
             sec = _section(rs.C, level, +1)
-            x, mode, t_first = _return_point(flow, segs[-1].x1, sec, 4 * T,
-                                             _mode_after(segs))
+            x, mode, t_first = _return_point(flow, run.x_end, sec, 4 * T, run.mode_after)
             t_done += t_first
             prev = np.inf
             marks = None                     # known orbits on this section: when needed
@@ -827,12 +841,12 @@ def _follow(flow, rs, x, mode, T, scale, max_periods, newton_below, known, rejec
         if marks is None and known and move < 0.1:
             # only a motion that has slowed down can be near a known orbit
             marks = _known_on_section(flow, known, sec)
-        for xk, mk, ok in marks or ():
+        for xk, mk, (ok, flip) in marks or ():
             if mk == mode and float(np.abs(Px - xk).max()) < 0.05 * scale:
                 if not ok.orbitally_stable:
                     near_unstable = True
                 elif _approaches(flow, Px, xk, sec, 4 * T, mode=mode):
-                    return ok
+                    return _mirrored(ok) if flip else ok
         q_now = move / prev if np.isfinite(prev) and prev > 0 else np.inf
         q_last = ratios[-1] if ratios else np.inf
         # a steady contraction (two equal ratios q < 1): Aitken's estimate of the fixed
