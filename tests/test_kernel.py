@@ -515,3 +515,39 @@ def test_return_point_equals_the_end_of_the_segments():
     assert np.array_equal(x1, segs[-1].x1) and m1 == segs[-1].mode and t1 == segs[-1].t1
     with pytest.raises(orbits._OrbitFailure, match="did not return"):
         orbits._return_point(f, x0, Section(rs.C, 10.0, +1), 0.5, f.initial_mode(x0))
+
+
+@pytest.mark.parametrize("n", [5, 13])
+def test_orbit_means_against_one_exponential_per_segment(n):
+    """The exact time averages of every Filippov orbit of the case, summed from the
+    modes' Taylor terms over the sample steps (compiled and numpy), against the
+    independent formula: one exponential of the doubly augmented matrix
+    ``[[M_aug, I], [0, 0]] tau`` per segment (scipy's expm).  Both are exact to
+    rounding: measured agreement 1.1e-13 of the orbit's size at worst over the orbits
+    of cases 1, 5, 13 and 19, bound 1e-12 (the samples carry up to ~150 products of
+    rounding each, and the non-normal exponentials lose a few digits)."""
+    from scipy.linalg import expm
+
+    from castor_tsypkin.analysis import predict
+    from castor_tsypkin.relay.orbits import orbit_statistics
+
+    orbits = [o for lc in predict(paper_case(n)).limit_cycles
+              for o in (lc.sliding_orbit, lc.unstable_sliding_orbit) if o is not None]
+    assert orbits
+    for orb in orbits:
+        rs = orb.system
+        k = rs.n_states
+        fc, fn = both(rs)
+        integral = np.zeros(k)
+        for s in orb.segments:
+            aug = fc._modes[s.mode].aug
+            Z = np.zeros((2 * k + 2, 2 * k + 2))
+            Z[:k + 1, :k + 1] = aug
+            Z[:k + 1, k + 1:] = np.eye(k + 1)
+            Ez = expm(Z * (s.t1 - s.t0))
+            integral += (Ez[:k + 1, k + 1:] @ np.append(s.x0, 1.0))[:k]
+        mean = integral / orb.period_s
+        size = float(np.max(np.abs(orb.state_max)))
+        for flow in (fc, fn):
+            got = orbit_statistics(flow, rs, orb.segments)["state_mean"]
+            assert np.max(np.abs(got - mean)) <= 1e-12 * size

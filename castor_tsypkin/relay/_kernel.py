@@ -1102,7 +1102,7 @@ def _samples(stack, aug, dt, x0, tau, rho, n):
 
 
 @_njit
-def _stats(mis, taus, x0s, stacks, augs, Ms, bs, dt, rows, rho):
+def _stats(mis, taus, x0s, stacks, taylors, ntay, augs, Ms, bs, dt, rows, rho):
     """Extremes of every row of ``rows`` (the states, then ``y``) and the time integral
     of the state over a chain of segments; the port of ``orbits.orbit_statistics``.
 
@@ -1165,31 +1165,54 @@ def _stats(mis, taus, x0s, stacks, augs, Ms, bs, dt, rows, rho):
                 else:
                     if v < best_min[j]:
                         best_min[j] = v
-        # exact time integral: one exponential of [[M_aug, I], [0, 0]] tau
-        nz = 2 * n1
-        Z = np.zeros((nz, nz))
-        aug = augs[mi]
-        for i in range(n1):
-            for q in range(n1):
-                Z[i, q] = aug[i, q] * tau
-            Z[i, n1 + i] = tau
-        Ez = _expm(Z)
-        for i in range(n):
-            acc = 0.0
-            for q in range(n):
-                acc += Ez[i, n1 + q] * x0s[si, q]
-            acc += Ez[i, n1 + n]
-            integral[i] += acc
+        # exact time integral (see orbits._step_integral): over each of the m sample
+        # steps, int_0^h e^(aug s) ds = dt sum_j T_j u^(j+1) / (j + 1), u = h / dt, from
+        # the mode's Taylor terms T_j of aug dt, applied to the sum of the step starts
+        nt = ntay[mi]
+        u = h / dt
+        if nt > 0 and u <= 1.0:
+            ssum = np.zeros(n1)
+            for k in range(m1 - 1):
+                for i in range(n1):
+                    ssum[i] += X[k, i]
+            T = taylors[mi]
+            # Horner in u over the terms, highest first: w = sum_j c_j T_j ssum
+            w = np.zeros(n)
+            for jj in range(nt - 1, -1, -1):
+                cj = 1.0 / (jj + 1)
+                for i in range(n):
+                    acc = 0.0
+                    for q in range(n1):
+                        acc += T[jj, i, q] * ssum[q]
+                    w[i] = w[i] * u + cj * acc
+            for i in range(n):
+                integral[i] += dt * u * w[i]
+        else:
+            # one exponential of [[M_aug, I], [0, 0]] tau
+            nz = 2 * n1
+            Z = np.zeros((nz, nz))
+            aug = augs[mi]
+            for i in range(n1):
+                for q in range(n1):
+                    Z[i, q] = aug[i, q] * tau
+                Z[i, n1 + i] = tau
+            Ez = _expm(Z)
+            for i in range(n):
+                acc = 0.0
+                for q in range(n):
+                    acc += Ez[i, n1 + q] * x0s[si, q]
+                acc += Ez[i, n1 + n]
+                integral[i] += acc
     return best_max, best_min, integral
 
 
 def stats_compiled(mode_idx, taus, x0s, modes_pack, rows, rho):
     """``_stats`` on packed mode data (see ``FilippovFlow._pack_modes``)."""
-    stacks, _, _, augs, Ms, bs, dt, _ = modes_pack
+    stacks, taylors, ntay, augs, Ms, bs, dt, _ = modes_pack
     return _stats(np.ascontiguousarray(mode_idx, dtype=np.int64),
                   np.ascontiguousarray(taus, dtype=float),
-                  np.ascontiguousarray(x0s, dtype=float), stacks, augs, Ms, bs, float(dt),
-                  np.ascontiguousarray(rows, dtype=float), float(rho))
+                  np.ascontiguousarray(x0s, dtype=float), stacks, taylors, ntay, augs, Ms,
+                  bs, float(dt), np.ascontiguousarray(rows, dtype=float), float(rho))
 
 
 # ---------------------------------------------------------------- Jacobian, peak of y

@@ -385,8 +385,9 @@ def orbit_statistics(flow, rs: RelaySystem, segments):
     which is refined by Newton on the exact flow
     (:func:`castor_tsypkin.relay.cycles._refine_stationary`); the extremes are the
     largest and smallest of the samples and the refined values.  Time averages
-    are exact: ``int_0^tau x dt`` is read off one exponential of the doubly augmented
-    matrix ``[[M_aug, I], [0, 0]] tau``.
+    are exact: over each sample step, ``int_0^h x dt`` follows from the mode's Taylor
+    terms (:func:`_step_integral`); where a mode has none (a large balanced norm), it is
+    read off one exponential of the doubly augmented matrix ``[[M_aug, I], [0, 0]] tau``.
     """
     from .cycles import _refine_stationary
     from .filippov import _expm
@@ -450,6 +451,11 @@ def orbit_statistics(flow, rs: RelaySystem, segments):
                 else:
                     best_min[j] = min(best_min[j], v)
         # exact time integral of the state over the segment
+        md = flow._mode(s.mode)
+        if md.taylor is not None and (tau / m) <= flow.dt:
+            xsum = np.append(X[:-1].sum(axis=0), float(m))
+            integral += _step_integral(md.taylor, flow.dt, (tau / m) / flow.dt, xsum)[:n]
+            continue
         Ma = np.zeros((n + 1, n + 1))
         Ma[:n, :n] = M
         Ma[:n, n] = b
@@ -462,6 +468,21 @@ def orbit_statistics(flow, rs: RelaySystem, segments):
     return dict(period_s=T, sliding_percent=100.0 * slide / T, state_max=best_max[:n],
                 state_min=best_min[:n], state_mean=mean, output_max=float(best_max[n]),
                 output_min=float(best_min[n]), output_mean=float(rs.C @ mean))
+
+
+def _step_integral(taylor, dt, u, xsum):
+    """``int_0^h e^(aug s) ds . xsum`` for a step ``h = u dt <= dt`` of a mode whose
+    Taylor terms of ``aug dt`` are ``taylor`` (``T_j = (aug dt)^j / j!``, cut where they
+    fall below rounding for ``u <= 1``): ``dt sum_j T_j xsum u^(j+1) / (j + 1)``.
+
+    Over a segment sampled at ``m`` equal steps, the time integral of the (augmented)
+    state is this applied to the sum of the ``m`` step-start states: exact up to the
+    rounding of the samples, at a fraction of the cost of one exponential of the doubly
+    augmented matrix per segment.
+    """
+    j = np.arange(taylor.shape[0])
+    coef = u ** (j + 1) / (j + 1)
+    return dt * (np.tensordot(coef, taylor, axes=1) @ xsum)
 
 
 def _build(flow, rs, x, level, symmetric, J, segs, it, res):
