@@ -551,3 +551,31 @@ def test_orbit_means_against_one_exponential_per_segment(n):
         for flow in (fc, fn):
             got = orbit_statistics(flow, rs, orb.segments)["state_mean"]
             assert np.max(np.abs(got - mean)) <= 1e-12 * size
+
+
+@pytest.mark.parametrize("n", [1, 5, 19])
+def test_phi_taylor_against_extended_precision(n):
+    """The transition matrices of the Jacobians (``_kernel._phi_taylor``: the stack
+    powers times the Taylor sum of the remainder) against the same matrices in long
+    double (the exponential of the step and of the remainder by a 30-term series, the
+    step raised to the power), column by column relative to the column's size, for
+    times from 1e-5 to 60 grid steps of every mode.  Measured 3.5e-15 at worst (the
+    scaled Pade remainder of ``_phi`` that it replaced: up to 1e-12, case 19); bound
+    1e-13."""
+    from castor_tsypkin.relay import _kernel
+    from castor_tsypkin.relay.filippov import _expm_extended
+
+    rs = paper_case(n).relay_system()
+    f = FilippovFlow(rs, kernel="numpy")
+    for mode in (1, 0):
+        md = f._modes[mode]
+        assert md.taylor is not None
+        ld = np.longdouble
+        step = _expm_extended(np.asarray(md.aug, ld) * ld(f.dt))
+        for t in np.concatenate([np.linspace(1e-5, 1, 9), np.linspace(1.01, 60, 11)]) * f.dt:
+            k = int(t // f.dt)
+            r = t - k * f.dt
+            ref = np.linalg.matrix_power(step, k) @ _expm_extended(np.asarray(md.aug, ld) * ld(r))
+            got = _kernel._phi_taylor(md.stack, md.taylor, md.taylor.shape[0], md.aug, f.dt, t)
+            col = np.abs(ref).max(axis=0).astype(float)
+            assert np.max(np.abs(got - ref.astype(float)) / col) <= 1e-13, (mode, t / f.dt)

@@ -276,6 +276,44 @@ phi_compiled = _phi
 
 
 @_njit
+def _phi_taylor(stack, taylor, nt, aug, dt, t):
+    """``expm(aug t)`` as :func:`_phi`, with the exponential of the part of ``t`` up to
+    one grid step ``u dt`` summed from the mode's Taylor terms, ``sum_j T_j u^j``
+    (``T_j = (aug dt)^j / j!``, formed in a balanced basis and cut below rounding for
+    ``u <= 1``: see ``filippov._taylor_stack``) instead of a scaled Pade approximant:
+    the same matrix to rounding at a fifth of the cost.  Without Taylor terms
+    (``nt == 0``) it is :func:`_phi`."""
+    if nt == 0:
+        return _phi(stack, aug, dt, t)
+    n1 = aug.shape[0]
+    if t <= dt:
+        k = 0
+        r = t
+    else:
+        k = int(t // dt)
+        r = t - k * dt
+    R = np.empty((n1, n1))
+    u = r / dt
+    for i in range(n1):
+        for q in range(n1):
+            R[i, q] = taylor[nt - 1, i, q]
+    for j in range(nt - 2, -1, -1):
+        for i in range(n1):
+            for q in range(n1):
+                R[i, q] = R[i, q] * u + taylor[j, i, q]
+    if k == 0:
+        return R
+    K = stack.shape[0] - 1
+    if k % K:
+        P = stack[k % K].copy()
+    else:
+        P = np.eye(n1)
+    for _ in range(k // K):
+        P = _mm(stack[K], P)
+    return _mm(P, R)
+
+
+@_njit
 def _krylov(aug, xa, h, V):
     """Taylor terms ``(h aug)^j xa / j!`` into ``V`` (60 rows); returns the count, or 0
     when the terms show transient growth or do not converge (see ``_krylov``)."""
@@ -1244,7 +1282,7 @@ def _rank1_update(J, u, row, den):
 
 @_njit
 def _seg_jacobian(mis, taus, x1s, ends, nmis, normal, start_sliding, Pproj, Ms, bs, stacks,
-                  augs, dt, C, CA):
+                  taylors, ntay, augs, dt, C, CA):
     """``d x_end / d x0`` of a chain of segments (``FilippovFlow.segment_jacobian``).
 
     ``ends`` are end codes, ``nmis`` the mode indices after each event.  Returns
@@ -1263,7 +1301,9 @@ def _seg_jacobian(mis, taus, x1s, ends, nmis, normal, start_sliding, Pproj, Ms, 
             J[i, i] = 1.0
     for si in range(nseg):
         mi = mis[si]
-        J = _mm(_phi(stacks[mi], augs[mi], dt, taus[si])[:n, :n], J)   # the state block
+        # the state block of the segment's transition matrix
+        J = _mm(_phi_taylor(stacks[mi], taylors[mi], ntay[mi], augs[mi], dt,
+                            taus[si])[:n, :n], J)
         e = ends[si]
         x = x1s[si]
         if e == END_SWITCH or e == END_ENTER or e == END_EXIT:
@@ -1410,7 +1450,7 @@ def _newton_orbit(x0, mode0, level, symmetric, t_max, max_iter, rtol, normal, st
                 nmis[i] = 0
             taus[i] = segs[3][i] - segs[2][i]
         Jm, jst = _seg_jacobian(mis, taus, segs[5], ends, nmis, normal, modes[0] == 0,
-                                Pproj, Ms, bs, stacks, augs, dt, C, CA)
+                                Pproj, Ms, bs, stacks, taylors, ntay, augs, dt, C, CA)
         if jst != 0:
             return (NEWTON_TANGENT, x, J, it, res, last_end, -1, 0.0, segs)
         x1 = segs[5][n_seg - 1]

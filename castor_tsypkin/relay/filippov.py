@@ -1283,11 +1283,11 @@ class FilippovFlow:
                          else _kernel.END_END for s in segments], dtype=np.int64)
         taus = np.array([s.t1 - s.t0 for s in segments])
         x1s = np.array([s.x1 for s in segments], dtype=float)
-        stacks, _, _, augs, Ms, bs, dt, _ = self._pack
+        stacks, taylors, ntay, augs, Ms, bs, dt, _ = self._pack
         J, status = _kernel._seg_jacobian(
             mis, taus, x1s, ends, nmis, np.array(normal, dtype=float),
             bool(segments[0].mode == 0), self.P if self.P is not None else np.eye(self.n),
-            Ms, bs, stacks, augs, float(dt), self._C_w, self._CA_w)
+            Ms, bs, stacks, taylors, ntay, augs, float(dt), self._C_w, self._CA_w)
         if status:
             raise ValueError("segment_jacobian: the motion is tangent to an event surface")
         return J
