@@ -195,18 +195,20 @@ def test_positive_half_period_multiplier_notes_the_other_branch():
     """A random castor (from the check against simulations) whose unstable symmetric
     orbit at the 4.51 Hz candidate has a half-period multiplier of +5.83: the
     instability keeps the symmetry, so the two branches of its unstable direction are
-    not mirror images.  The escape along one reaches a stable asymmetric 1.79 Hz orbit;
-    the cycle must say that the other branch goes elsewhere.  Independently, 100 s
-    simulations from 1e-3 off the orbit along both signs of that direction: one of them
-    settles, periodic to 1e-6, on an orbit that is not the reported one (a symmetric
-    2.21 Hz orbit), so a note is due."""
+    not mirror images.  One branch reaches a stable symmetric 2.21 Hz orbit, the other a
+    stable asymmetric 1.79 Hz one; the cycle reports one and must name the other.
+    Independently, 100 s simulations from 1e-3 off the orbit along both signs of that
+    direction: one settles, periodic to 1e-6, on the reported orbit (frequency to 1e-9:
+    both are exact); the other goes elsewhere (its frequency more than 1e-3 off; that
+    orbit's slowest multiplier, 0.955, leaves it short of periodic to 1e-6 in 100 s)."""
     p = paper_case(4).replace(k=127105.45616629811, alpha_deg=5.614301596221565,
                               s=0.017829475361424776, v=35.70513119471943,
                               mu=0.6378366153175172)
     lc = min(predict(p).limit_cycles, key=lambda c: abs(c.frequency_hz - 4.5057))
     orb, u = lc.sliding_orbit, lc.unstable_sliding_orbit
     assert orb is not None and orb.orbitally_stable and u is not None
-    assert any("half-period multiplier is positive" in note for note in lc.notes)
+    assert any("half-period multiplier is positive" in note
+               and "leads to another orbit" in note for note in lc.notes)
     rs = u.system
     ev, vecs = np.linalg.eig(u.return_jacobian)
     i = int(np.argmax(np.abs(ev)))
@@ -215,13 +217,16 @@ def test_positive_half_period_multiplier_notes_the_other_branch():
     v = v - rs.C * (rs.C @ v) / (rs.C @ rs.C)
     v /= np.max(np.abs(v))
     scale = np.max(np.abs(u.x_section))
-    elsewhere = False
+    settled, elsewhere = False, False
     for sign in (1.0, -1.0):
         sim = simulate(p, initial=u.x_section + sign * 1e-3 * scale * v, duration=100.0)
         st = sim.steady
-        if sim.status == "ok" and st is not None and st.periodic:
-            elsewhere |= abs(st.frequency_hz / orb.frequency_hz - 1) > 1e-3
-    assert elsewhere
+        assert sim.status == "ok" and st is not None
+        if st.periodic and abs(st.frequency_hz / orb.frequency_hz - 1) < 1e-9:
+            settled = True
+        elif abs(st.frequency_hz / orb.frequency_hz - 1) > 1e-3:
+            elsewhere = True
+    assert settled and elsewhere
 
 
 def _dense_extremes(flow, segments, rows, points=4001):
@@ -495,3 +500,27 @@ def test_compiled_follow_loop_is_the_python_loop_bit_for_bit(n, monkeypatch):
         assert _orbit_fields(a) == _orbit_fields(b)
         escapes += a.unstable_sliding_orbit is not None
     assert escapes >= 1                     # the loop was exercised
+
+
+def test_follow_goes_on_when_a_new_level_is_not_reached_again():
+    """Case 19 at 5.41 Hz: the escape from the unstable symmetric 5.40 Hz orbit (two
+    unstable multipliers) re-takes its section level from a run in which the motion
+    rises above a level it does not reach again (it is still collapsing).  That return
+    used to end the search ("did not return to the section"); the search now goes on
+    from the run's end with a new level and reports a stable asymmetric orbit.
+    Independently, a 20 s simulation from 1e-3 off that orbit's section point settles
+    back on it, periodic to 1e-6 (frequency to 1e-9: both exact): a stable orbit of
+    the loop.  Which orbit the motion near the unstable one reaches depends on the
+    perturbation here (a 3 % kick along the dominant direction reaches this 12.58 Hz
+    orbit or an 8.93 Hz one as the direction changes in its last digits), as the
+    cycle's note on the two unstable multipliers says."""
+    lc = min(predict(paper_case(19)).limit_cycles, key=lambda c: abs(c.frequency_hz - 5.4068))
+    u, orb = lc.unstable_sliding_orbit, lc.sliding_orbit
+    assert u is not None and np.count_nonzero(u.multipliers > 1) == 2
+    assert not any("did not return" in note for note in lc.notes)
+    assert any("2 unstable multipliers" in note for note in lc.notes)
+    assert orb is not None and orb.orbitally_stable and not orb.symmetric
+    x0 = orb.x_section * (1 + 1e-3 * np.array([0.3, -0.2, 0.5, 0.1]))
+    st = simulate(orb.system, initial=x0, duration=20.0).steady
+    assert st.periodic
+    assert st.frequency_hz == pytest.approx(orb.frequency_hz, rel=1e-9)

@@ -806,21 +806,45 @@ def _settle_asymmetric(rs, orbit: PeriodicOrbit, max_periods=160, flow=None, kic
         return (abs(cand.period_s - orbit.period_s) < 1e-6 * orbit.period_s
                 and abs(cand.state_mean @ cand.state_mean) < 1e-12 * scale ** 2)
 
+    # the kick lies in the section plane of the orbit (C v = 0), so the motion starts on
+    # that section: its level is the first one the iteration uses
     return _follow(flow, rs, x, mode, T, scale, max_periods, newton_below, known,
-                   reject, "the motion from near the unstable symmetric orbit")
+                   reject, "the motion from near the unstable symmetric orbit",
+                   level=orbit.section_level)
 
 
-def _follow(flow, rs, x, mode, T, scale, max_periods, newton_below, known, reject, what):
+def _follow(flow, rs, x, mode, T, scale, max_periods, newton_below, known, reject, what,
+            level=None):
     """Iterate the exact return map from ``x`` (relay ``mode``) until the motion settles
     on a stable orbit, which Newton then solves (see :func:`_settle_asymmetric`, whose
     loop this is).  ``T``: the period scale [s]; ``scale``: the orbit size that moves are
     measured against; ``reject(candidate)``: a Newton result not to accept; ``what``:
-    the motion, for the failure message."""
+    the motion, for the failure message; ``level``: the section ``C x = level`` that
+    ``x`` lies on (an orbit's own section), where the iteration starts if the motion
+    from ``x`` first comes back to it after at least half a period, i.e. crosses it once
+    a period.  Otherwise (an earlier return: the kick makes ``y`` wiggle about the level,
+    and the motion can settle on an orbit that crosses it several times a period, whose
+    return map never converges), and whenever the motion stops crossing the section, the
+    level is half the peak of ``y`` over the second of two periods run first."""
     t_done = 0.0
     ratios = []
     sec = None
     prev = np.inf
     last_try = np.inf
+    marks = None
+    if level is not None:
+        sec0 = _section(rs.C, level, +1)
+        try:
+            x1, m1, t1 = _return_point(flow, x, sec0, 4 * T, mode)
+        except _OrbitFailure:
+            t1 = 0.0
+        if t1 >= 0.5 * T:
+            sec = sec0
+            move = float(np.abs(x1 - x).max()) / scale
+            if move >= 0.1 or not known:
+                # the loop's first period, which decides nothing (no move ratio yet, and
+                # no known orbit is looked for after a move this large): start after it
+                t_done, prev, x, mode = t1, move, x1, m1
     while t_done < max_periods * T:
         if sec is None:
             run = flow._run_arrays(x, mode, 2 * T)
@@ -830,7 +854,16 @@ def _follow(flow, rs, x, mode, T, scale, max_periods, newton_below, known, rejec
             t_done += float(run.t1s[-1])
             level = _level_from_run(flow, rs, run, 0.5 * T)
             sec = _section(rs.C, level, +1)
-            x, mode, t_first = _return_point(flow, run.x_end, sec, 4 * T, run.mode_after)
+            try:
+                x, mode, t_first = _return_point(flow, run.x_end, sec, 4 * T,
+                                                 run.mode_after)
+            except _OrbitFailure:
+                # the motion rose to that level in the run but not again after it (it
+                # is still changing): go on from the run's end with a new level
+                x, mode = run.x_end, run.mode_after
+                t_done += 4 * T
+                sec = None
+                continue
             t_done += t_first
             prev = np.inf
             marks = None                     # known orbits on this section: when needed
@@ -1036,7 +1069,8 @@ def _settled_from_seed(flow, rs, lc, orb, x_start, m_start, known):
         return orb
     try:
         other = _follow(flow, rs, x_start, m_start, T, scale, 160, 3e-2, known,
-                        lambda cand: False, "the motion from the candidate")
+                        lambda cand: False, "the motion from the candidate",
+                        level=orb.section_level)
     except (RuntimeError, ValueError, np.linalg.LinAlgError) as exc:
         lc.notes.append(f"the motion from the candidate was not seen to approach the stable "
                         f"symmetric orbit Newton found, and following it failed: {exc}")
