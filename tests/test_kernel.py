@@ -19,6 +19,7 @@ extra event changes the segment count and the ends, which are compared exactly.
 """
 from __future__ import annotations
 
+import control
 import numpy as np
 import pytest
 from scipy.linalg import expm
@@ -27,7 +28,7 @@ from castor_tsypkin.castor import initial_condition, paper_case
 from castor_tsypkin.castor.cases import case_numbers
 from castor_tsypkin.relay import _kernel
 from castor_tsypkin.relay.filippov import FilippovFlow, Section
-from castor_tsypkin.relay.system import RelaySystem, tf_relay_system
+from castor_tsypkin.relay.system import RelaySystem, as_relay_system, tf_relay_system
 
 T_TOL_S = 1e-8
 X_RTOL = 1e-6
@@ -373,20 +374,50 @@ def test_root_by_the_exact_flow_when_the_taylor_terms_are_refused():
     assert np.allclose(out_poly, out_flow, rtol=1e-11, atol=1e-14)
 
 
-def test_section_offset_patch_equals_a_fresh_guard_build():
+@pytest.mark.parametrize("n", [1, 5, 19, "hysteresis"])
+def test_section_offset_patch_equals_a_fresh_guard_build(n):
     """The packed guards of a section are built once per normal and direction and the
-    offset is patched into the constants of its rows; the result must equal a build
-    from scratch exactly (``0 - s offset`` is ``-s offset`` in IEEE arithmetic)."""
-    rs = paper_case(5).relay_system()
-    f = FilippovFlow(rs, kernel="compiled")
-    lim = 1.0
-    for direction in (1, -1, 0):
-        for off in (0.013, -0.2, 0.0, 3.7e-5):
-            sec = Section(rs.C, off, direction)
-            patched = f._pack_guards(sec, lim)
-            fresh, _ = f._pack_guards_build(sec, lim)
-            for a, b in zip(patched, fresh):
-                assert np.array_equal(a, b)
+    offset is patched into the constants of its rows, and those of the other direction
+    are derived by negating the section row; the result must equal a build from
+    scratch exactly, signed zeros included (``0 - s offset`` is ``-s offset`` in IEEE
+    arithmetic, and negation is exact)."""
+    if n == "hysteresis":
+        rs = as_relay_system(control.tf([1.0], [1.0, 2.0, 1.0, 0.5]), relay_height=1.0,
+                             hysteresis=0.1)
+    else:
+        rs = paper_case(n).relay_system()
+    for order in ((1, -1, 0), (-1, 1, 0)):
+        f = FilippovFlow(rs, kernel="compiled")
+        lim = 1.0
+        for direction in order:
+            for off in (0.013, -0.2, 0.0, 3.7e-5):
+                sec = Section(rs.C, off, direction)
+                patched = f._pack_guards(sec, lim)
+                fresh, _ = f._pack_guards_build(sec, lim)
+                for a, b in zip(patched, fresh):
+                    assert np.array_equal(a, b)
+                    if a.dtype.kind == "f":
+                        assert np.array_equal(np.signbit(a), np.signbit(b))
+
+
+def test_eig_small_is_numpys_eigvals():
+    """``filippov._eig_small`` (LAPACK dgeev directly) against ``np.linalg.eigvals``,
+    which calls the same routine: identical values, real dtype exactly when numpy
+    returns one, for random real 2x2..6x6 matrices over twelve decades (complex pairs
+    included) and a matrix with a repeated eigenvalue."""
+    from castor_tsypkin.relay.filippov import _eig_small
+
+    rng = np.random.default_rng(3)
+    mats = [rng.standard_normal((k, k)) * 10.0 ** rng.uniform(-6, 6)
+            for k in (2, 3, 4, 5, 6) for _ in range(60)]
+    mats.append(np.array([[2.0, 1.0], [0.0, 2.0]]))
+    complex_seen = 0
+    for M in mats:
+        w = np.linalg.eigvals(M)
+        got = _eig_small(M)
+        assert got.dtype == w.dtype and np.array_equal(got, w)
+        complex_seen += w.dtype.kind == "c"
+    assert complex_seen > 50
 
 
 @pytest.mark.parametrize("band_hz", [(1.0, 40.0), (0.1, 100.0)])
@@ -526,8 +557,6 @@ def test_orbit_means_against_one_exponential_per_segment(n):
     rounding: measured agreement 1.1e-13 of the orbit's size at worst over the orbits
     of cases 1, 5, 13 and 19, bound 1e-12 (the samples carry up to ~150 products of
     rounding each, and the non-normal exponentials lose a few digits)."""
-    from scipy.linalg import expm
-
     from castor_tsypkin.analysis import predict
     from castor_tsypkin.relay.orbits import orbit_statistics
 

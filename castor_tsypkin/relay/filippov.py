@@ -205,6 +205,21 @@ class Segment:
 _Run = namedtuple("_Run", "modes t0s t1s X0 x_end end mode_after")
 
 
+def _eig_small(M):
+    """``np.linalg.eigvals(M)`` of a small real matrix by LAPACK ``dgeev`` directly: the
+    same routine and the same values (tested bit for bit), at a third of the time of
+    numpy's wrapper (~5 against 15 us for 4x4; a prediction takes several).  Real
+    (float) when every eigenvalue is, as numpy returns them.  Falls back to numpy if
+    LAPACK reports a failure.  (Eigenvectors are left to numpy: its ``eig`` rounds
+    them differently in the last digit.)"""
+    from scipy.linalg.lapack import dgeev
+
+    wr, wi, _, _, info = dgeev(np.asarray(M, dtype=float), compute_vl=0, compute_vr=0)
+    if info != 0:
+        return np.linalg.eigvals(M)
+    return wr + 1j * wi if wi.any() else wr
+
+
 def _run_of_segments(segs):
     """The :data:`_Run` of a list of :class:`Segment` (the same numbers)."""
     last = segs[-1]
@@ -513,7 +528,7 @@ class FilippovFlow:
             # locus and the cycles use them too); the sliding matrix needs its own
             rho = float(np.max(np.abs(sysm.eigenvalues)))
             if 0 in mats:
-                rho = max(rho, float(np.max(np.abs(np.linalg.eigvals(mats[0])))))
+                rho = max(rho, float(np.max(np.abs(_eig_small(mats[0])))))
             if rho <= 1e-12 * max(1.0, float(np.linalg.norm(A))):
                 rho = float(np.linalg.norm(A))     # nilpotent: guards are polynomials
             dt = 0.2 / rho if rho > 0 else 1.0
@@ -590,6 +605,22 @@ class FilippovFlow:
             base_key, offset = (key[0], key[2], key[3]), section.offset
         bases = self.__dict__.setdefault("_pack_bases", {})
         base = bases.get(base_key)
+        other = (bases.get((key[0], -key[2], key[3]))
+                 if section is not None and section.direction != 0 else None)
+        if base is None and other is not None:
+            # the same section crossed the other way: its one section row negated, which
+            # is exact (so are its products with M and b, whose zeros stay +0 as BLAS
+            # makes them), the other rows the same
+            (Gs, ks, Gds, kds, *rest), sec_sign = other
+            secs = rest[3]
+            Gs, ks, Gds, kds, sec_sign = (Gs.copy(), ks.copy(), Gds.copy(), kds.copy(),
+                                          sec_sign.copy())
+            for arr in (Gs, ks, sec_sign):
+                arr[secs] = -arr[secs]
+            for arr in (Gds, kds):
+                arr[secs] = 0.0 - arr[secs]
+            base = ((Gs, ks, Gds, kds, *rest), sec_sign)
+            bases[base_key] = base
         if base is None:
             zero = None if section is None else Section(section.normal, 0.0, section.direction)
             base = self._pack_guards_build(zero, limit)

@@ -46,6 +46,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import _follow_kernel as _fk
+from .filippov import _eig_small
 from .system import RelaySystem
 
 __all__ = ["PeriodicOrbit", "find_periodic_orbit", "attach_sliding_orbits", "orbit_statistics"]
@@ -498,7 +499,7 @@ def _build(flow, rs, x, level, symmetric, J, segs, it, res):
                      output_max=yhi, output_min=-yhi, output_mean=0.0)
     else:
         stats = orbit_statistics(flow, rs, full)
-    ev = np.linalg.eigvals(J)
+    ev = _eig_small(J)
     mags = np.sort(np.abs(ev) ** (2 if symmetric else 1))
     slides = any(s.mode == 0 for s in segs)
     trivial = 1 + (1 if slides else 0)
@@ -990,7 +991,7 @@ def _half_period_multiplier(orbit: PeriodicOrbit):
         return None
     ev = orbit.return_eigenvalues
     if ev is None:
-        ev = np.linalg.eigvals(J)
+        ev = _eig_small(J)
     lam = ev[int(np.argmax(np.abs(ev)))]
     if abs(lam.imag) > 1e-12 * max(abs(lam), 1e-300):
         return None
