@@ -184,12 +184,22 @@ def build_core(omegas, lam, Vinv, VwT, B, C, d, eps, rho):
         tk = np.empty(T)
         xi = np.empty(nk, dtype=np.complex128)
         xid = np.empty(nk, dtype=np.complex128)
+        # e^{lam t} advanced by one factor per sample, recomputed directly every
+        # _ANCHOR samples (as modal_waveform): rounding stays at a few ulps
+        fac = np.empty(nk, dtype=np.complex128)
+        ek = np.empty(nk, dtype=np.complex128)
+        for j in range(nk):
+            fac[j] = _cexp(dt * lam[j])
         for k in range(T):
             t = k * dt
             tk[k] = t
             for j in range(nk):
                 z = t * lam[j]
-                e = _cexp(z)
+                if k % _ANCHOR == 0:
+                    ek[j] = _cexp(z)
+                else:
+                    ek[j] = ek[j] * fac[j]
+                e = ek[j]
                 if abs(z) < 1e-5:
                     p1 = 1.0 + z / 2.0 + z * z / 6.0
                 else:
