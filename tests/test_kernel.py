@@ -608,3 +608,24 @@ def test_phi_taylor_against_extended_precision(n):
             got = _kernel._phi_taylor(md.stack, md.taylor, md.taylor.shape[0], md.aug, f.dt, t)
             col = np.abs(ref).max(axis=0).astype(float)
             assert np.max(np.abs(got - ref.astype(float)) / col) <= 1e-13, (mode, t / f.dt)
+
+
+@pytest.mark.parametrize("n", [1, 5, 19])
+def test_extended_step_exponential_against_mpmath(n):
+    """The extended-precision step maps of the flow's modes (``_expm_extended``:
+    balanced, scaled, Horner, squared, in long double) against mpmath's exponential at
+    40 digits, rounded to double: measured exact (0 ulp) for these cases; bound 1e-16 of
+    each column's size (a last-bit difference is allowed where long double is plain
+    double)."""
+    import mpmath
+
+    from castor_tsypkin.relay.filippov import _expm_extended
+
+    f = FilippovFlow(paper_case(n).relay_system(), kernel="numpy")
+    with mpmath.workdps(40):
+        for mode in (1, 0):
+            M = f._modes[mode].aug * f.dt
+            ref = np.array(mpmath.expm(mpmath.matrix(M.tolist())).tolist(), dtype=float)
+            got = _expm_extended(M).astype(float)
+            col = np.abs(ref).max(axis=0)
+            assert np.max(np.abs(got - ref) / col) <= 1e-16

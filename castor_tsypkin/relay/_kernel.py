@@ -1119,12 +1119,13 @@ def is_compiled() -> bool:
 
 # ---------------------------------------------------------------- orbit statistics
 @_njit
-def _samples(stack, aug, dt, x0, tau, rho, n):
+def _samples(stack, taylor, nt, aug, dt, x0, tau, rho, n):
     """The states at ``m + 1`` equally spaced points of a segment (as
-    ``orbits.orbit_statistics``: ``m = max(8, ceil(tau rho / 0.1))``), augmented."""
+    ``orbits.orbit_statistics``: ``m = max(8, ceil(tau rho / 0.1))``), augmented; the
+    sample step's exponential from the mode's Taylor terms (:func:`_phi_taylor`)."""
     m = max(8, int(math.ceil(tau * rho / 0.1)))
     h = tau / m
-    P = _phi(stack, aug, dt, h)
+    P = _phi_taylor(stack, taylor, nt, aug, dt, h)
     n1 = n + 1
     X = np.empty((m + 1, n1))
     for i in range(n):
@@ -1164,7 +1165,8 @@ def _stats(mis, taus, x0s, stacks, taylors, ntay, augs, Ms, bs, dt, rows, rho):
         mi = mis[si]
         M = Ms[mi]
         bvec = bs[mi]
-        X, h = _samples(stacks[mi], augs[mi], dt, x0s[si], tau, rho, n)
+        X, h = _samples(stacks[mi], taylors[mi], ntay[mi], augs[mi], dt, x0s[si], tau, rho,
+                        n)
         m1 = X.shape[0]
         for j in range(nr):
             for k in range(m1):

@@ -269,33 +269,50 @@ _TINY_LD = np.longdouble(2.0) ** -72
 
 
 def _expm_extended(M, terms=30):
-    """``expm(M)`` in ``np.longdouble``: Taylor series after scaling to norm <= 1/4,
-    then squaring.  With 30 terms the series is exact to far below the long-double
-    epsilon (1e-19 on x86; where long double is plain double this is a double-precision
-    exponential, as accurate as :func:`_expm`)."""
-    A = np.asarray(M, dtype=np.longdouble)
-    nrm = float(np.max(np.sum(np.abs(A), axis=0))) if A.size else 0.0
+    """``expm(M)`` in ``np.longdouble``: scaling-only balancing (``D^-1 M D``, ``D`` a
+    diagonal of powers of two: exact), scaling to a 1-norm ``<= 1/4``, a Taylor
+    polynomial in Horner form, squaring, and ``D (.) D^-1``.  The degree is the first
+    whose remainder bound ``b^(m+1) / (m+1)! / (1 - b/(m+2))`` (``b`` the scaled norm)
+    is below ``2^-72 (1 - b)``, 1/500 of the long-double epsilon relative to ``|e^B| >=
+    1 - b`` (at most ``terms``).  Balancing brings the castor's step matrix from a
+    1-norm of ~34 to ~0.3, so one squaring instead of eight, which is both cheaper and
+    more accurate (the squarings of a non-normal matrix amplify its rounding).  Where
+    long double is plain double this is a double-precision exponential, as accurate as
+    :func:`_expm`."""
+    from scipy.linalg.lapack import dgebal
+
+    Md = np.asarray(M, dtype=float)
+    n = Md.shape[0]
+    if n == 0:
+        return np.zeros((0, 0), dtype=np.longdouble)
+    _, lo, hi, ps, info = dgebal(Md, scale=1, permute=0)
+    d = np.ones(n)
+    if info == 0:
+        d[lo:hi + 1] = ps[lo:hi + 1]
+    dl = d.astype(np.longdouble)
+    A = np.asarray(M, dtype=np.longdouble) * (dl[None, :] / dl[:, None])
+    nrm = float(np.max(np.sum(np.abs(A), axis=0)))
     sq = max(0, int(np.ceil(np.log2(nrm / 0.25)))) if nrm > 0.25 else 0
     A = A / (np.longdouble(2) ** sq)
-    R = np.eye(A.shape[0], dtype=np.longdouble)
-    T = np.eye(A.shape[0], dtype=np.longdouble)
-    # terms stop when two in a row are below 2^-72 (2e-22) of the sum's size, 1/500 of
-    # the long-double epsilon: with |A| <= 1/4 that is after ~15 terms, not 30
-    small = 0
-    for j in range(1, terms):
-        T = (T @ A) / j
-        R = R + T
-        # the array methods: the same values as np.max(np.abs(.)) at a third of the
-        # call overhead (the loop runs ~15 times per mode, per FilippovFlow)
-        if abs(T).max() <= _TINY_LD * abs(R).max():
-            small += 1
-            if small >= 2:
-                break
-        else:
-            small = 0
+    b = nrm / 2.0 ** sq
+    tiny = 2.0 ** -72 * (1.0 - b)
+    m, term = 1, b
+    while m < terms - 1:
+        # term = b^m / m!; the bound on the rest after degree m
+        nxt = term * b / (m + 1)
+        if nxt / max(1.0 - b / (m + 2), 1e-300) <= tiny:
+            break
+        m += 1
+        term = nxt
+    eye = np.eye(n, dtype=np.longdouble)
+    # A / j for every j in one operation: Horner is then a product and a sum a degree
+    Aj = A[None, :, :] / np.arange(1, m + 1, dtype=np.longdouble)[:, None, None]
+    R = eye + Aj[m - 1]
+    for j in range(m - 2, -1, -1):
+        R = Aj[j] @ R + eye
     for _ in range(sq):
         R = R @ R
-    return R
+    return R * (dl[:, None] / dl[None, :])
 
 
 def _powers_extended(step, K):
