@@ -90,6 +90,7 @@ from collections import deque, namedtuple
 from dataclasses import dataclass, field
 
 import numpy as np
+from scipy.linalg.lapack import dgebal, dgeev
 
 from . import _kernel
 from .roots import newton_bracketed
@@ -212,8 +213,6 @@ def _eig_small(M):
     (float) when every eigenvalue is, as numpy returns them.  Falls back to numpy if
     LAPACK reports a failure.  (Eigenvectors are left to numpy: its ``eig`` rounds
     them differently in the last digit.)"""
-    from scipy.linalg.lapack import dgeev
-
     wr, wi, _, _, info = dgeev(np.asarray(M, dtype=float), compute_vl=0, compute_vr=0)
     if info != 0:
         return np.linalg.eigvals(M)
@@ -279,8 +278,6 @@ def _expm_extended(M, terms=30):
     more accurate (the squarings of a non-normal matrix amplify its rounding).  Where
     long double is plain double this is a double-precision exponential, as accurate as
     :func:`_expm`."""
-    from scipy.linalg.lapack import dgebal
-
     Md = np.asarray(M, dtype=float)
     n = Md.shape[0]
     if n == 0:
@@ -364,8 +361,6 @@ def _taylor_stack(Mh, max_terms=40, compiled=False):
     ``compiled``: form the terms with the compiled loop
     (:func:`castor_tsypkin.relay._kernel.taylor_terms_compiled`, same cut-off).
     """
-    from scipy.linalg.lapack import dgebal
-
     # scipy.linalg.matrix_balance(Mh, permute=False, separate=True), without its
     # wrapper (~12 us of a 15 us call): LAPACK's scaling-only balance
     Bm, lo, hi, ps, info = dgebal(np.asarray(Mh, dtype=float), scale=1, permute=0)
