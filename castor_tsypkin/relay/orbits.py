@@ -46,7 +46,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import _follow_kernel as _fk
-from .filippov import _eig_small
+from . import _kernel
+from .filippov import (END_KINDS, FilippovFlow, Section, Segment, _eig_small, _expm,
+                       _run_of_segments)
 from .system import RelaySystem
 
 __all__ = ["PeriodicOrbit", "find_periodic_orbit", "attach_sliding_orbits", "orbit_statistics"]
@@ -183,8 +185,6 @@ _SECTIONS: dict = {}
 
 
 def _section(normal, level, direction):
-    from .filippov import Section
-
     normal = np.asarray(normal, float)
     key = (normal.tobytes(), float(level), int(direction))
     sec = _SECTIONS.get(key)
@@ -278,8 +278,6 @@ def _newton(flow, rs, x, level, symmetric, t_max, max_iter=30, mode=None):
 
 
 def _newton_compiled(flow, rs, x, level, symmetric, t_max, max_iter, mode):
-    from . import _kernel
-
     x = np.array(x, dtype=float).reshape(-1)
     if not np.isfinite(x).all():
         raise ValueError(f"x0 must be finite, got {x.tolist()}")
@@ -300,8 +298,6 @@ def _newton_compiled(flow, rs, x, level, symmetric, t_max, max_iter, mode):
     if status == _kernel.NEWTON_TANGENT:
         raise ValueError("segment_jacobian: the motion is tangent to an event surface")
     if status == _kernel.NEWTON_NO_RETURN:
-        from .filippov import END_KINDS
-
         raise _OrbitFailure(f"the trajectory did not return to the section (ended: "
                             f"{END_KINDS[int(last_end)]})")
     if status == _kernel.NEWTON_MODE:
@@ -355,8 +351,6 @@ def _mirror(segs, shift_s=0.0):
     next modes negated (sliding stays 0), states negated, sections mirrored
     (``C x = -c`` crossed the other way).  With ``shift_s`` the half period, the mirror
     of a symmetric orbit's first half is its second half."""
-    from .filippov import Segment
-
     out = []
     for s in segs:
         sec = s.section
@@ -391,7 +385,6 @@ def orbit_statistics(flow, rs: RelaySystem, segments):
     read off one exponential of the doubly augmented matrix ``[[M_aug, I], [0, 0]] tau``.
     """
     from .cycles import _refine_stationary
-    from .filippov import _expm
 
     n = rs.n_states
     const = flow.__dict__.get("_stat_consts")
@@ -405,8 +398,6 @@ def orbit_statistics(flow, rs: RelaySystem, segments):
     slide = sum(s.t1 - s.t0 for s in segments if s.mode == 0)
     if getattr(flow, "_pack", None) is not None:
         # the compiled port of the loops below (tested against them)
-        from . import _kernel
-
         idx = np.array([_MODE_INDEX[s.mode] for s in segments], dtype=np.int64)
         taus = np.array([s.t1 - s.t0 for s in segments])
         x0s = np.array([s.x0 for s in segments], dtype=float).reshape(len(segments), n)
@@ -548,8 +539,6 @@ def find_periodic_orbit(rs: RelaySystem, x_seed, period_guess_s, settle_periods=
 def _find(rs, x_seed, period_guess_s, settle_periods, symmetric, max_iter, flow):
     """:func:`find_periodic_orbit`, also returning where the motion from the seed first
     reached the section (Newton's start) and its relay mode."""
-    from .filippov import FilippovFlow
-
     flow = flow if flow is not None else FilippovFlow(rs)
     T = float(period_guess_s)
     x = np.asarray(x_seed, float)
@@ -590,8 +579,6 @@ def _find(rs, x_seed, period_guess_s, settle_periods, symmetric, max_iter, flow)
 
 
 def _as_run(run):
-    from .filippov import _run_of_segments
-
     return _run_of_segments(run) if isinstance(run, list) else run
 
 
@@ -608,8 +595,6 @@ def _peak_from_run(flow, rs, run, t_from):
     x0s = run.X0[late]
     if getattr(flow, "_pack", None) is not None:
         # the same three points per segment, compiled
-        from . import _kernel
-
         stacks, _, _, augs, _, _, dt, _ = flow._pack
         idx = np.where(modes == 1, 0, np.where(modes == -1, 1, 2)).astype(np.int64)
         return _kernel._peak_y(idx, taus, x0s, stacks, augs, float(dt), flow._C_w)
@@ -785,8 +770,6 @@ def _settle_asymmetric(rs, orbit: PeriodicOrbit, max_periods=160, flow=None, kic
     new Newton solve; while it is within 5 % of a known *unstable* orbit, no Newton is
     tried (Newton would return that orbit).
     """
-    from .filippov import FilippovFlow
-
     flow = flow if flow is not None else FilippovFlow(rs)
     T = orbit.period_s
     mode = orbit.segments[0].mode           # the relay mode at the section point
@@ -1104,8 +1087,6 @@ def attach_sliding_orbits(lc, settle_periods=2, flow=None, known=None):
         return lc
     rs = lc.system
     if flow is None:
-        from .filippov import FilippovFlow
-
         flow = FilippovFlow(rs)
     try:
         orb, x_start, m_start = _find(rs, lc.x0, lc.period_s, settle_periods, True, 30,
