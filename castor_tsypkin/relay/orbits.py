@@ -47,8 +47,7 @@ import numpy as np
 
 from . import _follow_kernel as _fk
 from . import _kernel
-from .filippov import (END_KINDS, FilippovFlow, Section, Segment, _eig_small, _expm,
-                       _run_of_segments)
+from .filippov import END_KINDS, FilippovFlow, Section, Segment, _eig_small, _expm, _run_of_segments
 from .system import RelaySystem
 
 __all__ = ["PeriodicOrbit", "find_periodic_orbit", "attach_sliding_orbits", "orbit_statistics"]
