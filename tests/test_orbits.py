@@ -502,6 +502,43 @@ def test_compiled_follow_loop_is_the_python_loop_bit_for_bit(n, monkeypatch):
     assert escapes >= 1                     # the loop was exercised
 
 
+def test_compiled_approach_check_is_the_python_one(monkeypatch):
+    """``orbits._approaches`` (do the next returns come closer to a fixed point?) in one
+    compiled call against its Python loop of returns, from section points of every orbit
+    of cases 3, 5 and 19 moved by 1e-4 to 0.3 of its size along four directions, for one
+    to four periods: the same answer every time, and both answers occur."""
+    from castor_tsypkin.relay import orbits
+
+    answers = []
+    rng = np.random.default_rng(3)
+    cycles = []
+    for n in (3, 5, 19):
+        pred = predict(paper_case(n))
+        flow = FilippovFlow(pred.limit_cycles[0].system)
+        cycles += [(flow, lc) for lc in pred.limit_cycles]
+    for flow, lc in cycles:
+        for orb in (lc.sliding_orbit, lc.unstable_sliding_orbit):
+            if orb is None:
+                continue
+            sec = orbits._section(orb.system.C, orb.section_level, +1)
+            scale = float(np.max(np.abs(orb.x_section)))
+            for size in (1e-4, 1e-2, 0.3):
+                for _ in range(4):
+                    v = rng.standard_normal(orb.x_section.size)
+                    v -= orb.system.C * (orb.system.C @ v) / (orb.system.C @ orb.system.C)
+                    x = orb.x_section + size * scale * v / np.max(np.abs(v))
+                    for periods in (1, 2, 4):
+                        args = (flow, x, orb.x_section, sec, 4 * orb.period_s, periods,
+                                orb.segments[0].mode)
+                        monkeypatch.setattr(orbits, "_COMPILED_FOLLOW", True)
+                        fast = orbits._approaches(*args)
+                        monkeypatch.setattr(orbits, "_COMPILED_FOLLOW", False)
+                        slow = orbits._approaches(*args)
+                        assert fast == slow
+                        answers.append(fast)
+    assert True in answers and False in answers
+
+
 def test_follow_goes_on_when_a_new_level_is_not_reached_again():
     """Case 19 at 5.41 Hz: the escape from the unstable symmetric 5.40 Hz orbit (two
     unstable multipliers) re-takes its section level from a run in which the motion

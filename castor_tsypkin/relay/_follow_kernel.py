@@ -27,7 +27,7 @@ import numpy as np
 from ._kernel import END_INCONSISTENT, END_SECTION, _maxabs, _njit, _run_end, _work
 
 __all__ = ["FOLLOW_DECIDE", "FOLLOW_FAIL", "FOLLOW_INCONSISTENT", "FOLLOW_CAP",
-           "follow_steps"]
+           "follow_steps", "approach_steps"]
 
 #: why :func:`follow_steps` returned: a period needs a decision; the motion did not
 #: return to the section; the start mode is inconsistent with the state; the time
@@ -159,3 +159,62 @@ def follow_steps(x0, mode0, t_ret, modes_pack, guards_pack, can_slide, CA, dCB, 
                          float(dCB), C, B, float(CB), int(max_switches), float(zeno_window),
                          bool(limit_from_x), float(scale), float(newton_below),
                          bool(need_marks), marks_x, marks_mode, state)
+
+
+@_njit
+def _approach_steps(x0, mode0, x_fixed, periods, t_ret, stacks, taylors, ntay, augs, Ms, bs,
+                    dt, K, Gs, ks, Gds, kds, kinds, prios, poss, secs, absGs, ngs, can_slide,
+                    CA, dCB, C, B, CB, max_switches, zeno_window, limit_from_x):
+    n = x0.size
+    x = x0.copy()
+    mode = mode0
+    Px = np.empty(n)
+    xs = np.empty(n)
+    work = _work(n, K, Gs.shape[1])
+    recent = np.empty(max_switches)
+    kk = ks.copy() if limit_from_x else ks
+    d = _maxabs_diff(x, x_fixed, n)
+    for _ in range(periods):
+        if limit_from_x:
+            lim = 1e6 * max(1.0, _maxabs(x, n))
+            for a in range(kinds.shape[0]):
+                for g in range(ngs[a]):
+                    if kinds[a, g] == 1:
+                        kk[a, g] = lim
+        m1, t1, end, _, _ = _run_end(x, mode, t_ret, stacks, taylors, ntay, augs, Ms, bs,
+                                     dt, K, Gs, kk, Gds, kds, kinds, prios, poss, secs,
+                                     absGs, ngs, can_slide, CA, dCB, C, B, CB,
+                                     max_switches, zeno_window, work, recent, xs, Px)
+        if end == END_INCONSISTENT:
+            return APPROACH_INCONSISTENT
+        if end != END_SECTION:
+            return APPROACH_NO
+        d_new = _maxabs_diff(Px, x_fixed, n)
+        if not d_new < d:
+            return APPROACH_YES if d_new == 0.0 else APPROACH_NO
+        d = d_new
+        for i in range(n):
+            x[i] = Px[i]
+        mode = m1
+    return APPROACH_YES
+
+
+#: results of :func:`approach_steps`
+APPROACH_NO, APPROACH_YES, APPROACH_INCONSISTENT = range(3)
+
+
+def approach_steps(x0, mode0, x_fixed, periods, t_ret, modes_pack, guards_pack, can_slide,
+                   CA, dCB, C, B, CB, max_switches, zeno_window, limit_from_x):
+    """``orbits._approaches`` in one compiled call: whether ``periods`` returns of the
+    motion from ``x0`` (relay ``mode0``) to the section of ``guards_pack`` each come
+    closer (max-norm) to ``x_fixed``.  ``APPROACH_NO``, ``APPROACH_YES``, or
+    ``APPROACH_INCONSISTENT`` (the start mode does not fit the state: the caller raises
+    the numpy kernel's error)."""
+    stacks, taylors, ntay, augs, Ms, bs, dt, K = modes_pack
+    Gs, ks, Gds, kds, kinds, prios, poss, secs, absGs, ngs = guards_pack
+    return _approach_steps(np.array(x0, dtype=float), int(mode0),
+                           np.array(x_fixed, dtype=float), int(periods), float(t_ret),
+                           stacks, taylors, ntay, augs, Ms, bs, float(dt), int(K), Gs, ks,
+                           Gds, kds, kinds, prios, poss, secs, absGs, ngs, bool(can_slide),
+                           CA, float(dCB), C, B, float(CB), int(max_switches),
+                           float(zeno_window), bool(limit_from_x))

@@ -718,7 +718,19 @@ def _known_on_section(flow, known, sec):
 
 def _approaches(flow, x, x_fixed, sec, t_max, periods=2, mode=None):
     """True if ``periods`` returns of the motion from ``x`` (in relay ``mode``) to
-    ``sec`` each come closer to the fixed point ``x_fixed`` of that return map."""
+    ``sec`` each come closer to the fixed point ``x_fixed`` of that return map (in one
+    compiled call with the compiled kernels: the same returns)."""
+    if _COMPILED_FOLLOW and getattr(flow, "_pack", None) is not None and mode is not None:
+        x = np.asarray(x, dtype=float)
+        limit_from_x = flow.divergence_limit is None and flow.system.divergence_limit is None
+        got = _fk.approach_steps(
+            x, int(mode), x_fixed, periods, float(t_max), flow._pack,
+            flow._pack_guards(sec, flow._limit(x)), flow.can_slide, flow._CA_w,
+            flow.d * flow.CB, flow._C_w, flow._B_w, flow.CB if flow.CB != 0 else 1.0,
+            flow.max_switches, flow.zeno_window_s, limit_from_x)
+        if got != _fk.APPROACH_INCONSISTENT:
+            return got == _fk.APPROACH_YES
+        # the Python loop below raises the kernel's error
     d = float(np.abs(x - x_fixed).max())
     for _ in range(periods):
         try:
