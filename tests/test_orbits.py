@@ -539,6 +539,33 @@ def test_compiled_approach_check_is_the_python_one(monkeypatch):
     assert True in answers and False in answers
 
 
+@pytest.mark.parametrize("n", [1, 5, 13, 19])
+def test_compiled_settling_start_is_the_python_one(n):
+    """The start of the orbit search from a Tsypkin candidate (a settling run, the
+    section level from its last period, the first return to that section) in one
+    compiled call (``orbits._settle_compiled``) against the Python path, from every
+    candidate of the case: the same start state, mode and level bit for bit wherever the
+    compiled path answers, and it answers for most candidates (it leaves the fallbacks
+    to Python)."""
+    from castor_tsypkin.relay import orbits
+
+    pred = predict(paper_case(n))
+    flow = FilippovFlow(pred.limit_cycles[0].system)
+    answered = 0
+    for lc in pred.limit_cycles:
+        got = orbits._settle_compiled(flow, lc.system, np.asarray(lc.x0, float), lc.period_s, 2)
+        try:
+            ref = orbits._settle_python(flow, lc.system, np.asarray(lc.x0, float), lc.period_s, 2)
+        except (RuntimeError, ValueError):
+            assert got is None
+            continue
+        if got is None:
+            continue
+        answered += 1
+        assert np.array_equal(got[0], ref[0]) and got[1] == ref[1] and got[2] == ref[2]
+    assert answered >= len(pred.limit_cycles) // 2
+
+
 def test_follow_goes_on_when_a_new_level_is_not_reached_again():
     """Case 19 at 5.41 Hz: the escape from the unstable symmetric 5.40 Hz orbit (two
     unstable multipliers) re-takes its section level from a run in which the motion

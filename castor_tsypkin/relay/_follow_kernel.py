@@ -24,10 +24,23 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._kernel import END_INCONSISTENT, END_SECTION, _maxabs, _njit, _run_end, _work
+from ._kernel import (
+    END_END,
+    END_ENTER,
+    END_EXIT,
+    END_INCONSISTENT,
+    END_SECTION,
+    END_SWITCH,
+    _advance,
+    _maxabs,
+    _njit,
+    _peak_y,
+    _run_end,
+    _work,
+)
 
 __all__ = ["FOLLOW_DECIDE", "FOLLOW_FAIL", "FOLLOW_INCONSISTENT", "FOLLOW_CAP",
-           "follow_steps", "approach_steps"]
+           "follow_steps", "approach_steps", "settle_return"]
 
 #: why :func:`follow_steps` returned: a period needs a decision; the motion did not
 #: return to the section; the start mode is inconsistent with the state; the time
@@ -218,3 +231,112 @@ def approach_steps(x0, mode0, x_fixed, periods, t_ret, modes_pack, guards_pack, 
                            Gds, kds, kinds, prios, poss, secs, absGs, ngs, bool(can_slide),
                            CA, float(dCB), C, B, float(CB), int(max_switches),
                            float(zeno_window), bool(limit_from_x))
+
+
+#: results of :func:`settle_return`: the start is found; anything else (a run that
+#: ended, slid for good, has no positive excursion, or does not return), which the
+#: caller redoes in Python for its fallbacks and messages
+SETTLE_OK, SETTLE_PYTHON = range(2)
+
+
+@_njit
+def _settle_return(x0, mode0, T, settle_periods, max_events, t_ret, stacks, taylors, ntay,
+                   augs, Ms, bs, dt, K, Gs0, ks0, Gds0, kds0, kinds0, prios0, poss0, secs0,
+                   absGs0, ngs0, Gs, ks, Gds, kds, kinds, prios, poss, secs, absGs, ngs,
+                   sec_sign, can_slide, CA, dCB, C, B, CB, max_switches, zeno_window,
+                   limit_from_x):
+    n = x0.size
+    x_start = np.zeros(n)
+    (n_seg, modes, t0s, t1s, X0, X1, ends, nexts, _, _) = _advance(
+        x0, mode0, settle_periods * T, stacks, taylors, ntay, augs, Ms, bs, dt, K, Gs0, ks0,
+        Gds0, kds0, kinds0, prios0, poss0, secs0, absGs0, ngs0, can_slide, CA, dCB, C, B,
+        CB, max_switches, zeno_window, max_events)
+    e = ends[n_seg - 1]
+    if e == END_END or e == END_SECTION:
+        after = modes[n_seg - 1]
+    elif e == END_SWITCH or e == END_ENTER or e == END_EXIT:
+        after = nexts[n_seg - 1]
+    else:
+        return SETTLE_PYTHON, x_start, 0, 0.0          # diverged, zeno, inconsistent
+    t_last = t1s[n_seg - 1]
+    if modes[n_seg - 1] == 0 and t_last - t0s[n_seg - 1] >= T:
+        return SETTLE_PYTHON, x_start, 0, 0.0
+    # the level: half the peak of y at three interior points of the late segments
+    t_from = min((settle_periods - 1) * T, 0.5 * t_last)
+    n_late = 0
+    for i in range(n_seg):
+        if t1s[i] > t_from:
+            n_late += 1
+    if n_late == 0:
+        return SETTLE_PYTHON, x_start, 0, 0.0
+    mis = np.empty(n_late, dtype=np.int64)
+    taus = np.empty(n_late)
+    x0s = np.empty((n_late, n))
+    j = 0
+    for i in range(n_seg):
+        if t1s[i] > t_from:
+            mis[j] = 0 if modes[i] == 1 else (1 if modes[i] == -1 else 2)
+            taus[j] = t1s[i] - t0s[i]
+            for q in range(n):
+                x0s[j, q] = X0[i, q]
+            j += 1
+    ymax = _peak_y(mis, taus, x0s, stacks, augs, dt, C)
+    if not ymax > 0:
+        return SETTLE_PYTHON, x_start, 0, 0.0
+    scale = 0.0
+    for i in range(n_seg + 1):
+        acc = 0.0
+        for q in range(n):
+            v = X0[i, q] if i < n_seg else X1[n_seg - 1, q]
+            acc += abs(v) * abs(C[q])
+        if acc > scale:
+            scale = acc
+    if not ymax > 1e-9 * scale:
+        return SETTLE_PYTHON, x_start, 0, 0.0
+    level = 0.5 * ymax
+    # the return to the section C x = level crossed upwards (the guards of offset 0,
+    # patched as FilippovFlow._pack_guards does)
+    kk = ks.copy()
+    for a in range(kk.shape[0]):
+        for g in range(kk.shape[1]):
+            kk[a, g] = ks[a, g] - sec_sign[a, g] * level
+    x_end = X1[n_seg - 1].copy()
+    if limit_from_x:
+        lim = 1e6 * max(1.0, _maxabs(x_end, n))
+        for a in range(kinds.shape[0]):
+            for g in range(ngs[a]):
+                if kinds[a, g] == 1:
+                    kk[a, g] = lim
+    work = _work(n, K, Gs.shape[1])
+    recent = np.empty(max_switches)
+    xs = np.empty(n)
+    m1, t1, end, _, _ = _run_end(x_end, after, t_ret, stacks, taylors, ntay, augs, Ms, bs,
+                                 dt, K, Gs, kk, Gds, kds, kinds, prios, poss, secs, absGs,
+                                 ngs, can_slide, CA, dCB, C, B, CB, max_switches,
+                                 zeno_window, work, recent, xs, x_start)
+    if end != END_SECTION:
+        return SETTLE_PYTHON, x_start, 0, 0.0
+    return SETTLE_OK, x_start, m1, level
+
+
+def settle_return(x0, mode0, T, settle_periods, max_events, t_ret, modes_pack, guards_none,
+                  guards_sec0, sec_sign, can_slide, CA, dCB, C, B, CB, max_switches,
+                  zeno_window, limit_from_x):
+    """The start of ``orbits._find`` in one compiled call: the settling run of
+    ``settle_periods`` periods ``T`` [s] from ``x0`` (at most ``max_events`` mode
+    changes), the section level (half the peak of ``y`` over its last period, as
+    ``orbits._level_from_run``) and the return to that section (at most ``t_ret`` s).
+    ``guards_none``: the packed guards without a section; ``guards_sec0`` and
+    ``sec_sign``: those of ``C x = 0`` crossed upwards, whose offset is patched in.
+    Returns ``(status, x_start, mode, level)``; with ``SETTLE_PYTHON`` the caller runs
+    the Python path (same numbers; its fallbacks and errors)."""
+    stacks, taylors, ntay, augs, Ms, bs, dt, K = modes_pack
+    Gs0, ks0, Gds0, kds0, kinds0, prios0, poss0, secs0, absGs0, ngs0 = guards_none
+    Gs, ks, Gds, kds, kinds, prios, poss, secs, absGs, ngs = guards_sec0
+    return _settle_return(np.array(x0, dtype=float), int(mode0), float(T), int(settle_periods),
+                          int(max_events), float(t_ret), stacks, taylors, ntay, augs, Ms, bs,
+                          float(dt), int(K), Gs0, ks0, Gds0, kds0, kinds0, prios0, poss0,
+                          secs0, absGs0, ngs0, Gs, ks, Gds, kds, kinds, prios, poss, secs,
+                          absGs, ngs, sec_sign, bool(can_slide), CA, float(dCB), C, B,
+                          float(CB), int(max_switches), float(zeno_window),
+                          bool(limit_from_x))

@@ -611,10 +611,21 @@ class FilippovFlow:
         hit = cache.get(key)
         if hit is not None:
             return hit
-        if section is None:
-            base_key, offset = key, 0.0
-        else:
-            base_key, offset = (key[0], key[2], key[3]), section.offset
+        out, sec_sign = self._pack_guards_base(section, limit)
+        offset = 0.0 if section is None else section.offset
+        if offset != 0.0:
+            out = (out[0], out[1] - sec_sign * offset) + out[2:]
+        if len(cache) > 64:
+            cache.clear()
+        cache[key] = out
+        return out
+
+    def _pack_guards_base(self, section, limit):
+        """``(guards, sec_sign)``: the packed guards of ``section`` moved to offset 0 (its
+        normal and direction) and the sign of each section row, with which
+        :meth:`_pack_guards` patches an offset in (``k - sec_sign offset``); cached."""
+        key = _section_key(section, limit)
+        base_key = key if section is None else (key[0], key[2], key[3])
         bases = self.__dict__.setdefault("_pack_bases", {})
         base = bases.get(base_key)
         other = (bases.get((key[0], -key[2], key[3]))
@@ -639,13 +650,7 @@ class FilippovFlow:
             if len(bases) > 64:
                 bases.clear()
             bases[base_key] = base
-        out, sec_sign = base
-        if offset != 0.0:
-            out = (out[0], out[1] - sec_sign * offset) + out[2:]
-        if len(cache) > 64:
-            cache.clear()
-        cache[key] = out
-        return out
+        return base
 
     def _pack_guards_build(self, section, limit):
         """The stacked guard arrays of every mode, and the sign of each section row (the

@@ -541,6 +541,40 @@ def _find(rs, x_seed, period_guess_s, settle_periods, symmetric, max_iter, flow)
     flow = flow if flow is not None else FilippovFlow(rs)
     T = float(period_guess_s)
     x = np.asarray(x_seed, float)
+    got = _settle_compiled(flow, rs, x, T, settle_periods) if _COMPILED_FOLLOW else None
+    if got is not None:
+        x_start, mode, level = got
+    else:
+        x_start, mode, level = _settle_python(flow, rs, x, T, settle_periods)
+    x, J, segs, it, res = _newton(flow, rs, x_start, level, symmetric, 4 * T, max_iter,
+                                  mode)
+    return _build(flow, rs, x, level, symmetric, J, segs, it, res), x_start, mode
+
+
+def _settle_compiled(flow, rs, x, T, settle_periods):
+    """:func:`_settle_python` in one compiled call
+    (:func:`castor_tsypkin.relay._follow_kernel.settle_return`, the same numbers), or
+    ``None`` where that path needs Python (its fallbacks and errors) or the kernels are
+    numpy."""
+    if getattr(flow, "_pack", None) is None or not np.isfinite(x).all() or x.shape != (flow.n,):
+        return None
+    limit = flow._limit(x)
+    base = flow._pack_guards_base(_section(rs.C, 0.0, +1), limit)
+    limit_from_x = flow.divergence_limit is None and flow.system.divergence_limit is None
+    status, x_start, mode, level = _fk.settle_return(
+        x, flow.initial_mode(x), T, settle_periods, SETTLE_MAX_EVENTS, 4 * T, flow._pack,
+        flow._pack_guards(None, limit), base[0], base[1], flow.can_slide, flow._CA_w,
+        flow.d * flow.CB, flow._C_w, flow._B_w, flow.CB if flow.CB != 0 else 1.0,
+        flow.max_switches, flow.zeno_window_s, limit_from_x)
+    if status != _fk.SETTLE_OK:
+        return None
+    return x_start, int(mode), float(level)
+
+
+def _settle_python(flow, rs, x, T, settle_periods):
+    """``(x_start, mode, level)`` of :func:`_find`: where the motion from the seed ``x``,
+    after settling, first crosses the section ``C x = level`` upwards, ``level`` taken
+    from the settling run."""
     # settle for ``settle_periods`` periods of the seed, or SETTLE_MAX_EVENTS mode changes
     # if the motion is much faster than the seed (a 0.1 Hz crossing of a loop whose
     # motion is a 794 Hz bounce between the hysteresis thresholds: 16000 periods)
@@ -572,9 +606,7 @@ def _find(rs, x_seed, period_guess_s, settle_periods, symmetric, max_iter, flow)
             level = _level_from_run(flow, rs, run, 0.5 * float(run.t1s[-1]))
     x_start, mode, _ = _return_point(flow, x_end, _section(rs.C, level, +1), 4 * T,
                                      run.mode_after)
-    x, J, segs, it, res = _newton(flow, rs, x_start, level, symmetric, 4 * T, max_iter,
-                                  mode)
-    return _build(flow, rs, x, level, symmetric, J, segs, it, res), x_start, mode
+    return x_start, mode, level
 
 
 def _as_run(run):
