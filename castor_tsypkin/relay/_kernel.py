@@ -1105,7 +1105,8 @@ def is_compiled() -> bool:
     from . import _follow_kernel as fk
 
     for disp in (_advance, _end_of_run, _stats, _seg_jacobian, _peak_y, _taylor_terms,
-                 _newton_orbit, fk._follow_steps, ck.build_core, ck.modal_waveform,
+                 _newton_orbit, fk._follow_steps, fk._approach_steps, fk._settle_return,
+                 ck.build_core, ck.modal_waveform,
                  ck.locus_sums, ck.refine_crossings):
         if disp.signatures:
             continue
