@@ -13,6 +13,11 @@ then a Markdown table with the machine (CPU model from /proc/cpuinfo, cores, Pyt
 numpy, scipy and python-control versions) and the load average before and after each
 benchmark (the machine is shared, so load inflates timings; each benchmark reports the
 median and the minimum of repeated runs).  ``--markdown FILE`` also writes the table.
+
+Each benchmark runs in a fresh Python process, as a user's script would call the
+toolkit: run in one process after the locus benchmark (whose 10000-frequency, N = 1000
+sums fill ~160 MB and the caches), ``predict`` was measured 7 % slower, for as long as
+the process lived.
 """
 from __future__ import annotations
 
@@ -77,6 +82,26 @@ def discover(only=None):
     if only:
         names = [n for n in names if n in only or n.removeprefix("bench_") in only]
     return names
+
+
+def run_isolated(name, quick):
+    """``load(name).run(quick)`` in a fresh Python process (its report goes to this
+    process's stdout); the result comes back pickled."""
+    import pickle
+    import subprocess
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as tmp:
+        out = pathlib.Path(tmp) / "result.pickle"
+        code = ("import pickle, sys; sys.path.insert(0, sys.argv[1]); from run import load; "
+                "r = load(sys.argv[2]).run(quick=sys.argv[3] == '1'); "
+                "pickle.dump(r, open(sys.argv[4], 'wb'))")
+        proc = subprocess.run([sys.executable, "-c", code, str(HERE), name,
+                               "1" if quick else "0", str(out)], check=False)
+        if proc.returncode != 0:
+            raise RuntimeError(f"{name} exited with status {proc.returncode}")
+        with open(out, "rb") as fh:
+            return pickle.load(fh)
 
 
 def load(name):
@@ -241,7 +266,7 @@ def main(argv=None):
         t0 = time.perf_counter()
         try:
             mod = load(name)
-            r = mod.run(quick=a.quick)
+            r = run_isolated(name, a.quick)
             status = "ok"
         except Exception as exc:  # a broken benchmark must not hide the others
             traceback.print_exc()
