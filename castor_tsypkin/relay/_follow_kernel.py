@@ -59,18 +59,33 @@ def _maxabs_diff(a, b, n):
 
 
 @_njit
+def _scratch(x0, K, ng, max_switches, ks, limit_from_x):
+    """The state, image and scratch arrays of a return-map loop, and its guard
+    constants (a copy where the divergence rows follow the state)."""
+    n = x0.size
+    kk = ks.copy() if limit_from_x else ks
+    return x0.copy(), np.empty(n), np.empty(n), _work(n, K, ng), np.empty(max_switches), kk
+
+
+@_njit
+def _limit_rows(kk, kinds, ngs, x, n):
+    """``FilippovFlow._limit`` without a set bound, into the divergence rows (kind 1) of
+    the guard constants ``kk``: ``1e6 max(1, max|x|)``."""
+    lim = 1e6 * max(1.0, _maxabs(x, n))
+    for a in range(kinds.shape[0]):
+        for g in range(ngs[a]):
+            if kinds[a, g] == 1:
+                kk[a, g] = lim
+
+
+@_njit
 def _follow_steps(x0, mode0, t_ret, stacks, taylors, ntay, augs, Ms, bs, dt, K, Gs, ks,
                   Gds, kds, kinds, prios, poss, secs, absGs, ngs, can_slide, CA, dCB, C, B,
                   CB, max_switches, zeno_window, limit_from_x, scale, newton_below,
                   need_marks, marks_x, marks_mode, state):
     n = x0.size
-    x = x0.copy()
     mode = mode0
-    Px = np.empty(n)
-    xs = np.empty(n)
-    work = _work(n, K, Gs.shape[1])
-    recent = np.empty(max_switches)
-    kk = ks.copy() if limit_from_x else ks
+    x, Px, xs, work, recent, kk = _scratch(x0, K, Gs.shape[1], max_switches, ks, limit_from_x)
     prev, r_old, r_last, n_r, last_try, t_done, t_cap = (state[0], state[1], state[2],
                                                           state[3], state[4], state[5],
                                                           state[6])
@@ -79,13 +94,7 @@ def _follow_steps(x0, mode0, t_ret, stacks, taylors, ntay, augs, Ms, bs, dt, K, 
     status = FOLLOW_CAP
     while t_done < t_cap:
         if limit_from_x:
-            # FilippovFlow._limit without a set bound: 1e6 max(1, max|x|) on the
-            # divergence rows (kind 1)
-            lim = 1e6 * max(1.0, _maxabs(x, n))
-            for a in range(kinds.shape[0]):
-                for g in range(ngs[a]):
-                    if kinds[a, g] == 1:
-                        kk[a, g] = lim
+            _limit_rows(kk, kinds, ngs, x, n)
         m1, t1, end, _, _ = _run_end(x, mode, t_ret, stacks, taylors, ntay, augs, Ms, bs,
                                      dt, K, Gs, kk, Gds, kds, kinds, prios, poss, secs,
                                      absGs, ngs, can_slide, CA, dCB, C, B, CB,
@@ -179,21 +188,12 @@ def _approach_steps(x0, mode0, x_fixed, periods, t_ret, stacks, taylors, ntay, a
                     dt, K, Gs, ks, Gds, kds, kinds, prios, poss, secs, absGs, ngs, can_slide,
                     CA, dCB, C, B, CB, max_switches, zeno_window, limit_from_x):
     n = x0.size
-    x = x0.copy()
     mode = mode0
-    Px = np.empty(n)
-    xs = np.empty(n)
-    work = _work(n, K, Gs.shape[1])
-    recent = np.empty(max_switches)
-    kk = ks.copy() if limit_from_x else ks
+    x, Px, xs, work, recent, kk = _scratch(x0, K, Gs.shape[1], max_switches, ks, limit_from_x)
     d = _maxabs_diff(x, x_fixed, n)
     for _ in range(periods):
         if limit_from_x:
-            lim = 1e6 * max(1.0, _maxabs(x, n))
-            for a in range(kinds.shape[0]):
-                for g in range(ngs[a]):
-                    if kinds[a, g] == 1:
-                        kk[a, g] = lim
+            _limit_rows(kk, kinds, ngs, x, n)
         m1, t1, end, _, _ = _run_end(x, mode, t_ret, stacks, taylors, ntay, augs, Ms, bs,
                                      dt, K, Gs, kk, Gds, kds, kinds, prios, poss, secs,
                                      absGs, ngs, can_slide, CA, dCB, C, B, CB,
@@ -302,11 +302,7 @@ def _settle_return(x0, mode0, T, settle_periods, max_events, t_ret, stacks, tayl
             kk[a, g] = ks[a, g] - sec_sign[a, g] * level
     x_end = X1[n_seg - 1].copy()
     if limit_from_x:
-        lim = 1e6 * max(1.0, _maxabs(x_end, n))
-        for a in range(kinds.shape[0]):
-            for g in range(ngs[a]):
-                if kinds[a, g] == 1:
-                    kk[a, g] = lim
+        _limit_rows(kk, kinds, ngs, x_end, n)
     work = _work(n, K, Gs.shape[1])
     recent = np.empty(max_switches)
     xs = np.empty(n)

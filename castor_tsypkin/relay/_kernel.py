@@ -258,16 +258,23 @@ def _phi(stack, aug, dt, t):
         return _expm(aug * t)
     k = int(t // dt)
     r = t - k * dt
+    P = _stack_power(stack, k)
+    if r > 0:
+        return _mm(P, _expm(aug * r))
+    return P
+
+
+@_njit
+def _stack_power(stack, k):
+    """``Phi(dt)^k`` from the stack of ``Phi(j dt)``, ``j = 0..K``: a copy of entry
+    ``k mod K`` times ``k // K`` factors of the last."""
     K = stack.shape[0] - 1
-    n1 = aug.shape[0]
     if k % K:
         P = stack[k % K].copy()
     else:
-        P = np.eye(n1)
+        P = np.eye(stack.shape[1])
     for _ in range(k // K):
         P = _mm(stack[K], P)
-    if r > 0:
-        return _mm(P, _expm(aug * r))
     return P
 
 
@@ -303,14 +310,7 @@ def _phi_taylor(stack, taylor, nt, aug, dt, t):
                 R[i, q] = R[i, q] * u + taylor[j, i, q]
     if k == 0:
         return R
-    K = stack.shape[0] - 1
-    if k % K:
-        P = stack[k % K].copy()
-    else:
-        P = np.eye(n1)
-    for _ in range(k // K):
-        P = _mm(stack[K], P)
-    return _mm(P, R)
+    return _mm(_stack_power(stack, k), R)
 
 
 @_njit
