@@ -339,12 +339,6 @@ def _newton_numpy(flow, rs, x, level, symmetric, t_max, max_iter=30, mode=None):
 SETTLE_MAX_EVENTS = 200
 
 
-def _mode_after(segs):
-    """The relay mode at the end of a run (the next mode after an event)."""
-    last = segs[-1]
-    return last.mode if last.end in ("end", "section") else last.next_mode
-
-
 def _mirror(segs, shift_s=0.0):
     """The mirror image ``x -> -x`` of a chain of segments, ``shift_s`` later: modes and
     next modes negated (sliding stays 0), states negated, sections mirrored
