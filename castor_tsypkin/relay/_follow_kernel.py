@@ -79,6 +79,22 @@ def _limit_rows(kk, kinds, ngs, x, n):
 
 
 @_njit
+def _return_once(x, mode, t_ret, stacks, taylors, ntay, augs, Ms, bs, dt, K, Gs, kk, Gds, kds,
+                 kinds, prios, poss, secs, absGs, ngs, can_slide, CA, dCB, C, B, CB,
+                 max_switches, zeno_window, limit_from_x, work, recent, xs, Px):
+    """One return of the motion from ``x`` (relay ``mode``) to the section of the guards,
+    its end state into ``Px``: ``(mode, t, end)`` of :func:`_run_end`; with
+    ``limit_from_x`` the divergence rows of ``kk`` follow ``x`` first."""
+    if limit_from_x:
+        _limit_rows(kk, kinds, ngs, x, x.size)
+    m1, t1, end, _, _ = _run_end(x, mode, t_ret, stacks, taylors, ntay, augs, Ms, bs, dt, K,
+                                 Gs, kk, Gds, kds, kinds, prios, poss, secs, absGs, ngs,
+                                 can_slide, CA, dCB, C, B, CB, max_switches, zeno_window,
+                                 work, recent, xs, Px)
+    return m1, t1, end
+
+
+@_njit
 def _follow_steps(x0, mode0, t_ret, stacks, taylors, ntay, augs, Ms, bs, dt, K, Gs, ks,
                   Gds, kds, kinds, prios, poss, secs, absGs, ngs, can_slide, CA, dCB, C, B,
                   CB, max_switches, zeno_window, limit_from_x, scale, newton_below,
@@ -93,12 +109,10 @@ def _follow_steps(x0, mode0, t_ret, stacks, taylors, ntay, augs, Ms, bs, dt, K, 
     t1 = 0.0
     status = FOLLOW_CAP
     while t_done < t_cap:
-        if limit_from_x:
-            _limit_rows(kk, kinds, ngs, x, n)
-        m1, t1, end, _, _ = _run_end(x, mode, t_ret, stacks, taylors, ntay, augs, Ms, bs,
-                                     dt, K, Gs, kk, Gds, kds, kinds, prios, poss, secs,
-                                     absGs, ngs, can_slide, CA, dCB, C, B, CB,
-                                     max_switches, zeno_window, work, recent, xs, Px)
+        m1, t1, end = _return_once(x, mode, t_ret, stacks, taylors, ntay, augs, Ms, bs, dt, K,
+                                   Gs, kk, Gds, kds, kinds, prios, poss, secs, absGs, ngs,
+                                   can_slide, CA, dCB, C, B, CB, max_switches, zeno_window,
+                                   limit_from_x, work, recent, xs, Px)
         if end == END_INCONSISTENT:
             status = FOLLOW_INCONSISTENT
             break
@@ -192,12 +206,10 @@ def _approach_steps(x0, mode0, x_fixed, periods, t_ret, stacks, taylors, ntay, a
     x, Px, xs, work, recent, kk = _scratch(x0, K, Gs.shape[1], max_switches, ks, limit_from_x)
     d = _maxabs_diff(x, x_fixed, n)
     for _ in range(periods):
-        if limit_from_x:
-            _limit_rows(kk, kinds, ngs, x, n)
-        m1, t1, end, _, _ = _run_end(x, mode, t_ret, stacks, taylors, ntay, augs, Ms, bs,
-                                     dt, K, Gs, kk, Gds, kds, kinds, prios, poss, secs,
-                                     absGs, ngs, can_slide, CA, dCB, C, B, CB,
-                                     max_switches, zeno_window, work, recent, xs, Px)
+        m1, t1, end = _return_once(x, mode, t_ret, stacks, taylors, ntay, augs, Ms, bs, dt, K,
+                                   Gs, kk, Gds, kds, kinds, prios, poss, secs, absGs, ngs,
+                                   can_slide, CA, dCB, C, B, CB, max_switches, zeno_window,
+                                   limit_from_x, work, recent, xs, Px)
         if end == END_INCONSISTENT:
             return APPROACH_INCONSISTENT
         if end != END_SECTION:
@@ -301,15 +313,11 @@ def _settle_return(x0, mode0, T, settle_periods, max_events, t_ret, stacks, tayl
         for g in range(kk.shape[1]):
             kk[a, g] = ks[a, g] - sec_sign[a, g] * level
     x_end = X1[n_seg - 1].copy()
-    if limit_from_x:
-        _limit_rows(kk, kinds, ngs, x_end, n)
-    work = _work(n, K, Gs.shape[1])
-    recent = np.empty(max_switches)
-    xs = np.empty(n)
-    m1, t1, end, _, _ = _run_end(x_end, after, t_ret, stacks, taylors, ntay, augs, Ms, bs,
-                                 dt, K, Gs, kk, Gds, kds, kinds, prios, poss, secs, absGs,
-                                 ngs, can_slide, CA, dCB, C, B, CB, max_switches,
-                                 zeno_window, work, recent, xs, x_start)
+    m1, t1, end = _return_once(x_end, after, t_ret, stacks, taylors, ntay, augs, Ms, bs, dt,
+                               K, Gs, kk, Gds, kds, kinds, prios, poss, secs, absGs, ngs,
+                               can_slide, CA, dCB, C, B, CB, max_switches, zeno_window,
+                               limit_from_x, _work(n, K, Gs.shape[1]),
+                               np.empty(max_switches), np.empty(n), x_start)
     if end != END_SECTION:
         return SETTLE_PYTHON, x_start, 0, 0.0
     return SETTLE_OK, x_start, m1, level
