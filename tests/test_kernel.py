@@ -629,3 +629,40 @@ def test_extended_step_exponential_against_mpmath(n):
             got = _expm_extended(M).astype(float)
             col = np.abs(ref).max(axis=0)
             assert np.max(np.abs(got - ref) / col) <= 1e-16
+
+
+def test_borrowed_arrays_are_the_same_memory_without_a_reference_count():
+    """``_kernel._borrow`` (the kernels' way round numba's atomic reference counts): a
+    borrowed array, and each member of a nested tuple of them, is the same memory with
+    the same shape and strides, so a write through it reaches the owner; its memory-info
+    pointer is null (read back through numba's array model), which is what lets the
+    runtime skip the count.  The kernels' results themselves are compared with the numpy
+    reference by the other tests of this file."""
+    import numba
+    from numba.core import cgutils
+    from numba.extending import intrinsic
+
+    @intrinsic
+    def meminfo_is_null(typingctx, arr):
+        def codegen(context, builder, signature, args):
+            ary = context.make_array(arr)(context, builder, value=args[0])
+            return cgutils.is_null(builder, ary.meminfo)
+        return numba.types.boolean(arr), codegen
+
+    @numba.njit
+    def probe(a, b, c):
+        a_b, (b_b, (c_b,)) = _kernel._borrow((a, (b, (c,))))
+        a_b[1, 2] = 7.0                    # through the borrowed view of a
+        c_b[0] = 3
+        return (meminfo_is_null(a), meminfo_is_null(a_b), meminfo_is_null(b_b),
+                meminfo_is_null(c_b), a_b.shape[0], a_b.shape[1], b_b.strides[0],
+                a_b[0, 1], b_b[2])
+
+    a = np.arange(12.0).reshape(3, 4)
+    b = np.arange(6.0)[::2]                # a strided view: its stride is kept
+    c = np.zeros(2, dtype=np.int64)
+    got = probe(a, b, c)
+    assert got[:4] == (False, True, True, True)
+    assert got[4:7] == (3, 4, 16)
+    assert got[7:] == (1.0, 4.0)
+    assert a[1, 2] == 7.0 and c[0] == 3

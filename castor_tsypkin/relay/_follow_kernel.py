@@ -32,6 +32,8 @@ from ._kernel import (
     END_SECTION,
     END_SWITCH,
     _advance,
+    _borrow,
+    _keep,
     _maxabs,
     _njit,
     _peak_y,
@@ -85,6 +87,13 @@ def _return_once(x, mode, t_ret, stacks, taylors, ntay, augs, Ms, bs, dt, K, Gs,
     """One return of the motion from ``x`` (relay ``mode``) to the section of the guards,
     its end state into ``Px``: ``(mode, t, end)`` of :func:`_run_end`; with
     ``limit_from_x`` the divergence rows of ``kk`` follow ``x`` first."""
+    # borrowed (see _borrow): the arguments outlive the call
+    x, CA, C, B, work, recent, xs, Px = (_borrow(x), _borrow(CA), _borrow(C), _borrow(B),
+                                         _borrow(work), _borrow(recent), _borrow(xs),
+                                         _borrow(Px))
+    stacks, taylors, ntay, augs, Ms, bs = _borrow((stacks, taylors, ntay, augs, Ms, bs))
+    Gs, kk, Gds, kds, kinds, prios, poss, secs, absGs, ngs = _borrow(
+        (Gs, kk, Gds, kds, kinds, prios, poss, secs, absGs, ngs))
     if limit_from_x:
         _limit_rows(kk, kinds, ngs, x, x.size)
     m1, t1, end, _, _ = _run_end(x, mode, t_ret, stacks, taylors, ntay, augs, Ms, bs, dt, K,
@@ -99,9 +108,21 @@ def _follow_steps(x0, mode0, t_ret, stacks, taylors, ntay, augs, Ms, bs, dt, K, 
                   Gds, kds, kinds, prios, poss, secs, absGs, ngs, can_slide, CA, dCB, C, B,
                   CB, max_switches, zeno_window, limit_from_x, scale, newton_below,
                   need_marks, marks_x, marks_mode, state):
+    # borrowed (see _borrow): the arguments outlive the call
+    CA, C, B, marks_x, marks_mode, state = (_borrow(CA), _borrow(C), _borrow(B),
+                                            _borrow(marks_x), _borrow(marks_mode),
+                                            _borrow(state))
+    stacks, taylors, ntay, augs, Ms, bs = _borrow((stacks, taylors, ntay, augs, Ms, bs))
+    Gs, ks, Gds, kds, kinds, prios, poss, secs, absGs, ngs = _borrow(
+        (Gs, ks, Gds, kds, kinds, prios, poss, secs, absGs, ngs))
     n = x0.size
     mode = mode0
-    x, Px, xs, work, recent, kk = _scratch(x0, K, Gs.shape[1], max_switches, ks, limit_from_x)
+    x_own, Px_own, xs_own, work_own, recent_own, kk_own = _scratch(
+        x0, K, Gs.shape[1], max_switches, ks, limit_from_x)
+    # the scratch, borrowed: the owned arrays are kept alive past the loop (_keep), which
+    # is the only way out, and are what is returned
+    x, Px, xs, work, recent, kk = _borrow((x_own, Px_own, xs_own, work_own, recent_own,
+                                           kk_own))
     prev, r_old, r_last, n_r, last_try, t_done, t_cap = (state[0], state[1], state[2],
                                                           state[3], state[4], state[5],
                                                           state[6])
@@ -172,7 +193,11 @@ def _follow_steps(x0, mode0, t_ret, stacks, taylors, ntay, augs, Ms, bs, dt, K, 
     state[3] = n_r
     state[4] = last_try
     state[5] = t_done
-    return status, x, Px, mode, m1, t1
+    _keep(xs_own)
+    _keep(work_own)
+    _keep(recent_own)
+    _keep(kk_own)
+    return status, x_own, Px_own, mode, m1, t1
 
 
 def follow_steps(x0, mode0, t_ret, modes_pack, guards_pack, can_slide, CA, dCB, C, B, CB,
@@ -201,27 +226,39 @@ def follow_steps(x0, mode0, t_ret, modes_pack, guards_pack, can_slide, CA, dCB, 
 def _approach_steps(x0, mode0, x_fixed, periods, t_ret, stacks, taylors, ntay, augs, Ms, bs,
                     dt, K, Gs, ks, Gds, kds, kinds, prios, poss, secs, absGs, ngs, can_slide,
                     CA, dCB, C, B, CB, max_switches, zeno_window, limit_from_x):
+    # borrowed (see _borrow): the arguments outlive the call
+    x_fixed, CA, C, B = _borrow(x_fixed), _borrow(CA), _borrow(C), _borrow(B)
+    stacks, taylors, ntay, augs, Ms, bs = _borrow((stacks, taylors, ntay, augs, Ms, bs))
+    Gs, ks, Gds, kds, kinds, prios, poss, secs, absGs, ngs = _borrow(
+        (Gs, ks, Gds, kds, kinds, prios, poss, secs, absGs, ngs))
     n = x0.size
     mode = mode0
-    x, Px, xs, work, recent, kk = _scratch(x0, K, Gs.shape[1], max_switches, ks, limit_from_x)
+    own = _scratch(x0, K, Gs.shape[1], max_switches, ks, limit_from_x)
+    # the scratch, borrowed: kept alive past the loop (_keep), the only way out
+    x, Px, xs, work, recent, kk = _borrow(own)
     d = _maxabs_diff(x, x_fixed, n)
+    got = APPROACH_YES
     for _ in range(periods):
         m1, t1, end = _return_once(x, mode, t_ret, stacks, taylors, ntay, augs, Ms, bs, dt, K,
                                    Gs, kk, Gds, kds, kinds, prios, poss, secs, absGs, ngs,
                                    can_slide, CA, dCB, C, B, CB, max_switches, zeno_window,
                                    limit_from_x, work, recent, xs, Px)
         if end == END_INCONSISTENT:
-            return APPROACH_INCONSISTENT
+            got = APPROACH_INCONSISTENT
+            break
         if end != END_SECTION:
-            return APPROACH_NO
+            got = APPROACH_NO
+            break
         d_new = _maxabs_diff(Px, x_fixed, n)
         if not d_new < d:
-            return APPROACH_YES if d_new == 0.0 else APPROACH_NO
+            got = APPROACH_YES if d_new == 0.0 else APPROACH_NO
+            break
         d = d_new
         for i in range(n):
             x[i] = Px[i]
         mode = m1
-    return APPROACH_YES
+    _keep(own)
+    return got
 
 
 #: results of :func:`approach_steps`

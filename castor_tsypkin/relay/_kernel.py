@@ -65,6 +65,57 @@ def _njit(fn):
     return numba.njit(cache=True, nogil=True, error_model="numpy")(fn)
 
 
+if HAVE_NUMBA:
+    from numba.core import cgutils as _cgutils
+    from numba.extending import intrinsic as _intrinsic
+
+    @_intrinsic
+    def _borrow(typingctx, arr):
+        """``arr`` (an array, or a tuple of arrays) as a *borrowed* view: the same data,
+        shape and strides, without the memory-info pointer that numba reference-counts.
+
+        Why: every array a compiled function binds (an argument, a view, a member of an
+        unpacked tuple) costs an atomic increment and decrement of its reference count
+        when numba cannot prove the pair redundant, which it cannot across loops.  In the
+        event kernel that was ~30 % of the time (perf: ``NRT_incref``/``NRT_decref``): a
+        call of :func:`_segment` binds ~30 arrays, and each helper it calls a few more.
+        On a borrowed array the count is a null pointer, which the runtime skips.
+
+        Rule: a function may borrow only its *arguments* (its caller keeps them alive for
+        the call), or an array it keeps alive itself until the borrowed one is last used
+        (:func:`_keep`); a borrowed array (or a view of it) must never be returned or
+        stored.  The numbers are unchanged: only reference counting is skipped.
+        """
+        def _ok(typ):
+            return isinstance(typ, numba.types.Array) or (
+                isinstance(typ, numba.types.BaseTuple) and all(_ok(t) for t in typ.types))
+
+        def _null(context, builder, typ, value):
+            if isinstance(typ, numba.types.BaseTuple):       # member by member
+                return context.make_tuple(builder, typ, [
+                    _null(context, builder, t, builder.extract_value(value, i))
+                    for i, t in enumerate(typ.types)])
+            ary = context.make_array(typ)(context, builder, value=value)
+            ary.meminfo = _cgutils.get_null_value(ary.meminfo.type)
+            return ary._getvalue()
+
+        if _ok(arr):
+            def codegen(context, builder, signature, args):
+                return _null(context, builder, arr, args[0])
+            return arr(arr), codegen
+        return None
+else:                                   # pragma: no cover
+    def _borrow(arr):
+        return arr
+
+
+@_njit
+def _keep(arr):
+    """A use of ``arr`` (no-op): keeps an owned array alive up to this point, for the
+    borrowed views of it used before (see :func:`_borrow`)."""
+    return None
+
+
 # ---------------------------------------------------------------- small linear algebra
 @_njit
 def _mm(A, B):
@@ -653,6 +704,12 @@ def _segment(mode, mi, x, t_start, t_end, stacks, taylors, ntay, augs, Ms, bs, d
     ``work``: the scratch arrays of :func:`_work`, stacked by shape: every array a call
     of this function holds costs an atomic reference-count pair (perf: NRT_incref and
     NRT_decref at a quarter of the kernel's time)."""
+    # borrowed views of the arguments, which the caller keeps alive (see _borrow): the
+    # views and helper calls below then skip reference counting
+    x, x_out, CA, work = _borrow(x), _borrow(x_out), _borrow(CA), _borrow(work)
+    stacks, taylors, ntay, augs, Ms, bs = _borrow((stacks, taylors, ntay, augs, Ms, bs))
+    Gs, ks, Gds, kds, kinds, prios, poss, secs, absGs, ngs = _borrow(
+        (Gs, ks, Gds, kds, kinds, prios, poss, secs, absGs, ngs))
     gf, gb, gx, v1, VV, Xg, tg, GD, d_known, cw = work
     n1 = n + 1
     stack = stacks[mi]
@@ -930,6 +987,11 @@ def _next_start(end, x1, C, B, CB, n, x):
 def _advance(x0, mode0, t_end, stacks, taylors, ntay, augs, Ms, bs, dt, K, Gs, ks, Gds,
              kds, kinds, prios, poss, secs, absGs, ngs, can_slide, CA, dCB, C, B, CB,
              max_switches, zeno_window, max_events):
+    # borrowed (see _borrow): the arguments outlive the call
+    CA, C, B = _borrow(CA), _borrow(C), _borrow(B)
+    stacks, taylors, ntay, augs, Ms, bs = _borrow((stacks, taylors, ntay, augs, Ms, bs))
+    Gs, ks, Gds, kds, kinds, prios, poss, secs, absGs, ngs = _borrow(
+        (Gs, ks, Gds, kds, kinds, prios, poss, secs, absGs, ngs))
     n = x0.size
     cap = 64
     modes = np.empty(cap, dtype=np.int64)
@@ -949,11 +1011,14 @@ def _advance(x0, mode0, t_end, stacks, taylors, ntay, augs, Ms, bs, dt, K, Gs, k
     bad_i = -1
     bad_v = 0.0
     work = _work(n, K, Gs.shape[1])
+    # the scratch, borrowed: kept alive by the _keep after the loop, the only way out
+    work_b, recent_b, x_b, x1_b = _borrow(work), _borrow(recent), _borrow(x), _borrow(x1)
     while True:
         mi = 0 if mode == 1 else (1 if mode == -1 else 2)
         t1, end, nxt, bad_i, bad_v = _segment(
-            mode, mi, x, t, t_end, stacks, taylors, ntay, augs, Ms, bs, dt, K, Gs, ks, Gds,
-            kds, kinds, prios, poss, secs, absGs, ngs, can_slide, CA, dCB, n, x1, work)
+            mode, mi, x_b, t, t_end, stacks, taylors, ntay, augs, Ms, bs, dt, K, Gs, ks,
+            Gds, kds, kinds, prios, poss, secs, absGs, ngs, can_slide, CA, dCB, n, x1_b,
+            work_b)
         if n_seg == cap:
             cap *= 2
             modes = _grow_1(modes, cap)
@@ -975,14 +1040,18 @@ def _advance(x0, mode0, t_end, stacks, taylors, ntay, augs, Ms, bs, dt, K, Gs, k
         if end == END_INCONSISTENT or end > END_EXIT:
             break
         n_events += 1
-        if _zeno(recent, n_events, t1, max_switches, zeno_window):
+        if _zeno(recent_b, n_events, t1, max_switches, zeno_window):
             ends[n_seg - 1] = END_ZENO
             break
         if max_events >= 0 and n_events >= max_events:
             break
-        _next_start(end, x1, C, B, CB, n, x)
+        _next_start(end, x1_b, C, B, CB, n, x_b)
         mode = nxt
         t = t1
+    _keep(work)
+    _keep(recent)
+    _keep(x)
+    _keep(x1)
     return (n_seg, modes[:n_seg], t0s[:n_seg], t1s[:n_seg], X0[:n_seg], X1[:n_seg],
             ends[:n_seg], nexts[:n_seg], bad_i, bad_v)
 
@@ -995,6 +1064,13 @@ def _run_end(x0, mode0, t_end, stacks, taylors, ntay, augs, Ms, bs, dt, K, Gs, k
     return-map iterations: ``(mode, t1, end, bad_i, bad_v)`` of the last segment, whose
     end state is written to ``x1``.  ``work`` (:func:`_work`), ``recent``
     (``max_switches``) and ``x`` (``n``) are scratch."""
+    # borrowed (see _borrow): the arguments outlive the call
+    x0, CA, C, B, work, recent, x, x1 = (_borrow(x0), _borrow(CA), _borrow(C), _borrow(B),
+                                         _borrow(work), _borrow(recent), _borrow(x),
+                                         _borrow(x1))
+    stacks, taylors, ntay, augs, Ms, bs = _borrow((stacks, taylors, ntay, augs, Ms, bs))
+    Gs, ks, Gds, kds, kinds, prios, poss, secs, absGs, ngs = _borrow(
+        (Gs, ks, Gds, kds, kinds, prios, poss, secs, absGs, ngs))
     n = x0.size
     for i in range(n):
         x[i] = x0[i]
@@ -1148,6 +1224,9 @@ def _stats(mis, taus, x0s, stacks, taylors, ntay, augs, Ms, bs, dt, rows, rho):
 
     Returns ``(best_max, best_min, integral)``.
     """
+    # borrowed (see _borrow): the arguments outlive the call
+    mis, taus, x0s, rows = _borrow(mis), _borrow(taus), _borrow(x0s), _borrow(rows)
+    stacks, taylors, ntay, augs, Ms, bs = _borrow((stacks, taylors, ntay, augs, Ms, bs))
     nseg = mis.size
     n = x0s.shape[1]
     nr = rows.shape[0]
@@ -1292,6 +1371,11 @@ def _seg_jacobian(mis, taus, x1s, ends, nmis, normal, start_sliding, Pproj, Ms, 
     ``(J, status)``: status 0, or 1 when the motion is tangent to an event surface
     (index of the segment in ``J[0, 0]`` is not used; the caller raises).
     """
+    # borrowed (see _borrow): the arguments outlive the call
+    mis, taus, x1s, ends, nmis = (_borrow(mis), _borrow(taus), _borrow(x1s), _borrow(ends),
+                                  _borrow(nmis))
+    normal, Pproj, C, CA = _borrow(normal), _borrow(Pproj), _borrow(C), _borrow(CA)
+    Ms, bs, stacks, taylors, ntay, augs = _borrow((Ms, bs, stacks, taylors, ntay, augs))
     n = x1s.shape[1]
     nseg = mis.size
     J = np.zeros((n, n))
@@ -1332,6 +1416,8 @@ def _seg_jacobian(mis, taus, x1s, ends, nmis, normal, start_sliding, Pproj, Ms, 
 def _peak_y(mis, taus, x0s, stacks, augs, dt, C):
     """The largest ``y = C x`` at a quarter, half and three quarters of every segment
     (one exponential of a quarter segment per segment, applied three times)."""
+    # borrowed (see _borrow): the arguments outlive the call
+    mis, taus, x0s, stacks, augs, C = _borrow((mis, taus, x0s, stacks, augs, C))
     n = x0s.shape[1]
     best = -np.inf
     xa = np.empty(n + 1)
@@ -1412,6 +1498,11 @@ def _newton_orbit(x0, mode0, level, symmetric, t_max, max_iter, rtol, normal, st
     map there, ``segments`` the arrays of the last map's ``advance`` (as
     :func:`_advance`).
     """
+    # borrowed (see _borrow): the arguments outlive the call
+    normal, CA, C, B, Pproj = _borrow(normal), _borrow(CA), _borrow(C), _borrow(B), _borrow(Pproj)
+    stacks, taylors, ntay, augs, Ms, bs = _borrow((stacks, taylors, ntay, augs, Ms, bs))
+    Gs, ks, Gds, kds, kinds, prios, poss, secs, absGs, ngs = _borrow(
+        (Gs, ks, Gds, kds, kinds, prios, poss, secs, absGs, ngs))
     n = x0.size
     x = x0.copy()
     scale = max(_maxabs(x, n), 1e-300)
