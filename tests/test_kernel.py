@@ -666,3 +666,42 @@ def test_borrowed_arrays_are_the_same_memory_without_a_reference_count():
     assert got[4:7] == (3, 4, 16)
     assert got[7:] == (1.0, 4.0)
     assert a[1, 2] == 7.0 and c[0] == 3
+
+
+@pytest.mark.parametrize("n", ["hysteresis", 1, 5, 19])
+def test_packed_guards_equal_the_per_mode_guards(n):
+    """``_pack_guards_build`` writes the guard rows of every mode into stacked arrays
+    (the shared rows once); they must equal :meth:`FilippovFlow._build_guards`, the
+    per-mode construction the numpy kernel uses, bit for bit, with zeros for a mode the
+    loop does not have (no sliding with hysteresis) and the section rows' signs."""
+    if n == "hysteresis":
+        rs = as_relay_system(control.tf([1.0], [1.0, 2.0, 1.0, 0.5]), relay_height=1.0,
+                             hysteresis=0.1)
+    else:
+        rs = paper_case(n).relay_system()
+    f = FilippovFlow(rs, kernel="compiled")
+    code = {"section": 0, "diverged": 1, "relay": 2, "exit_up": 3, "exit_dn": 4}
+    for sec in (None, Section(rs.C, 0.013, +1), Section(rs.C, -0.2, -1),
+                Section(rs.C, 0.0, 0), Section(np.arange(1.0, rs.n_states + 1), 3.7e-5, 0)):
+        (Gs, ks, Gds, kds, kinds, prios, poss, secs, absGs, ngs), sign = \
+            f._pack_guards_build(sec, 2.5)
+        for i, m in enumerate((1, -1, 0)):
+            if m not in f._modes:
+                for a in (Gs, ks, Gds, kds, kinds, prios, poss, secs, absGs, sign):
+                    assert not np.any(a[i])
+                assert ngs[i] == 0
+                continue
+            G, k, Gd, kd, kind, prio, pos = f._build_guards(m, sec, 2.5)
+            g = len(kind)
+            assert ngs[i] == g
+            for packed, ref in ((Gs, G), (ks, k), (Gds, Gd), (kds, kd)):
+                assert np.array_equal(packed[i, :g], ref)
+                assert np.array_equal(np.signbit(packed[i, :g]), np.signbit(ref))
+                assert not np.any(packed[i, g:])
+            assert kinds[i, :g].tolist() == [code[c] for c in kind]
+            assert np.array_equal(prios[i, :g], prio) and np.array_equal(poss[i, :g], pos)
+            assert secs[i, :g].tolist() == [c == "section" for c in kind]
+            assert np.array_equal(absGs[i, :g], np.abs(G).sum(axis=1))
+            want = [float(np.sign(G[r] @ sec.normal)) if kind[r] == "section" else 0.0
+                    for r in range(g)]
+            assert sign[i, :g].tolist() == want

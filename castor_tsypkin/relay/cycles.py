@@ -969,7 +969,7 @@ def build_limit_cycles(rs: RelaySystem, crossings) -> list:
     m = omega.size
     h = np.pi / omega
     if _kernel.default_kernel() == "compiled":
-        rho = float(np.max(np.abs(rs.eigenvalues)))
+        rho = float(np.abs(rs.eigenvalues).max())
         x0, first_change, best = _cycles_kernel.build_core(
             omega, *prop.compiled_modes, np.asarray(rs.B, float), np.asarray(rs.C, float),
             float(d), float(eps), rho)

@@ -88,6 +88,7 @@ from __future__ import annotations
 
 from collections import deque, namedtuple
 from dataclasses import dataclass, field
+from functools import lru_cache
 
 import numpy as np
 from scipy.linalg.lapack import dgebal, dgeev
@@ -132,7 +133,7 @@ class Section:
 
     def __post_init__(self):
         nrm = np.array(self.normal, dtype=float).reshape(-1)
-        if not np.all(np.isfinite(nrm)) or not np.any(nrm != 0):
+        if np.count_nonzero(np.isfinite(nrm)) != nrm.size or not np.count_nonzero(nrm):
             raise ValueError(f"section normal must be finite and non-zero, got {self.normal!r}")
         nrm.setflags(write=False)
         object.__setattr__(self, "normal", nrm)
@@ -216,7 +217,33 @@ def _eig_small(M):
     wr, wi, _, _, info = dgeev(np.asarray(M, dtype=float), compute_vl=0, compute_vr=0)
     if info != 0:
         return np.linalg.eigvals(M)
-    return wr + 1j * wi if wi.any() else wr
+    return wr + 1j * wi if np.count_nonzero(wi) else wr
+
+
+@lru_cache(maxsize=8)
+def _guard_meta(n_sec, sliding):
+    """``(kinds, prios, poss, secs, ngs)`` of the packed guards with ``n_sec`` section
+    rows, for a loop with (``sliding``) or without the sliding mode (see
+    :meth:`FilippovFlow._pack_guards_build`, which copies them)."""
+    kinds = np.zeros((3, 6), dtype=np.int64)
+    prios = np.zeros((3, 6), dtype=np.int64)
+    poss = np.zeros((3, 6), dtype=np.bool_)
+    ngs = np.zeros(3, dtype=np.int64)
+    nh = n_sec + 2
+    for i, m in enumerate(MODES):
+        if m == 0 and not sliding:
+            continue
+        tail = (2,) if m in (1, -1) else (3, 4)
+        g = nh + len(tail)
+        ngs[i] = g
+        kinds[i, :g] = [0] * n_sec + [1, 1] + list(tail)
+        prios[i, :g] = [0] * n_sec + [1, 1] + [2] * len(tail)
+        poss[i, :g] = [False] * n_sec + [True] * (2 + len(tail))
+    secs = np.zeros((3, 6), dtype=np.bool_)
+    secs[:, :n_sec] = ngs[:, None] > 0
+    for a in (kinds, prios, poss, secs, ngs):
+        a.setflags(write=False)
+    return kinds, prios, poss, secs, ngs
 
 
 def _run_of_segments(segs):
@@ -267,7 +294,7 @@ def _expm(M):
 _TINY_LD = np.longdouble(2.0) ** -72
 
 
-def _expm_extended(M, terms=30):
+def _expm_extended(M, terms=30, balance=None):
     """``expm(M)`` in ``np.longdouble``: scaling-only balancing (``D^-1 M D``, ``D`` a
     diagonal of powers of two: exact), scaling to a 1-norm ``<= 1/4``, a Taylor
     polynomial in Horner form, squaring, and ``D (.) D^-1``.  The degree is the first
@@ -277,18 +304,21 @@ def _expm_extended(M, terms=30):
     1-norm of ~34 to ~0.3, so one squaring instead of eight, which is both cheaper and
     more accurate (the squarings of a non-normal matrix amplify its rounding).  Where
     long double is plain double this is a double-precision exponential, as accurate as
-    :func:`_expm`."""
+    :func:`_expm`.  ``balance``: the output of LAPACK's scaling-only ``dgebal`` of ``M``
+    (as float), if the caller has it (:class:`_Mode` balances the same matrix for its
+    Taylor terms)."""
     Md = np.asarray(M, dtype=float)
     n = Md.shape[0]
     if n == 0:
         return np.zeros((0, 0), dtype=np.longdouble)
-    _, lo, hi, ps, info = dgebal(Md, scale=1, permute=0)
+    _, lo, hi, ps, info = (dgebal(Md, scale=1, permute=0) if balance is None
+                           else balance)
     d = np.ones(n)
     if info == 0:
         d[lo:hi + 1] = ps[lo:hi + 1]
     dl = d.astype(np.longdouble)
     A = np.asarray(M, dtype=np.longdouble) * (dl[None, :] / dl[:, None])
-    nrm = float(np.max(np.sum(np.abs(A), axis=0)))
+    nrm = float(np.abs(A).sum(axis=0).max())
     sq = max(0, int(np.ceil(np.log2(nrm / 0.25)))) if nrm > 0.25 else 0
     A = A / (np.longdouble(2) ** sq)
     b = nrm / 2.0 ** sq
@@ -305,8 +335,11 @@ def _expm_extended(M, terms=30):
     # A / j for every j in one operation: Horner is then a product and a sum a degree
     Aj = A[None, :, :] / np.arange(1, m + 1, dtype=np.longdouble)[:, None, None]
     R = eye + Aj[m - 1]
+    T = np.empty_like(R)
     for j in range(m - 2, -1, -1):
-        R = Aj[j] @ R + eye
+        # R <- Aj[j] R + I in place (the same operations as "Aj[j] @ R + eye")
+        np.matmul(Aj[j], R, out=T)
+        np.add(T, eye, out=R)
     for _ in range(sq):
         R = R @ R
     return R * (dl[:, None] / dl[None, :])
@@ -350,7 +383,7 @@ def _poly_state(V, u):
     return w @ V
 
 
-def _taylor_stack(Mh, max_terms=40, compiled=False):
+def _taylor_stack(Mh, max_terms=40, compiled=False, balance=None):
     """Taylor terms ``(Mh)^j / j!`` as a stack, computed in a balanced basis.
 
     The powers are formed from the diagonally balanced matrix ``D^-1 Mh D`` (whose norm
@@ -360,10 +393,12 @@ def _taylor_stack(Mh, max_terms=40, compiled=False):
     Returns ``None`` if the balanced norm exceeds 2 (then Krylov/expm is used).
     ``compiled``: form the terms with the compiled loop
     (:func:`castor_tsypkin.relay._kernel.taylor_terms_compiled`, same cut-off).
+    ``balance``: the output of ``dgebal`` of ``Mh``, if the caller has it.
     """
     # scipy.linalg.matrix_balance(Mh, permute=False, separate=True), without its
     # wrapper (~12 us of a 15 us call): LAPACK's scaling-only balance
-    Bm, lo, hi, ps, info = dgebal(np.asarray(Mh, dtype=float), scale=1, permute=0)
+    Bm, lo, hi, ps, info = (dgebal(np.asarray(Mh, dtype=float), scale=1, permute=0)
+                            if balance is None else balance)
     if info < 0:                                            # pragma: no cover
         raise ValueError(f"dgebal: illegal argument {-info}")
     sc = np.ones(Mh.shape[0])
@@ -406,10 +441,14 @@ class _Mode:
         # a frequency error (case 5, 5 s: 2e-13 s on the event times with double-
         # precision exponentials).  They are formed in extended precision (long double,
         # 64-bit mantissa on x86) as powers of one exponential and rounded once
-        step = _expm_extended(aug * dt)
+        Mh = aug * dt
+        # one scaling-only balance of the step matrix for both (dgebal does not
+        # overwrite its input: scipy passes a copy)
+        bal = dgebal(Mh, scale=1, permute=0)
+        step = _expm_extended(Mh, balance=bal)
         self.stack = _powers_extended(step, K).astype(float)
         self._cache = {}
-        self.taylor = _taylor_stack(aug * dt, compiled=compiled)
+        self.taylor = _taylor_stack(Mh, compiled=compiled, balance=bal)
 
     def mirrored(self):
         """The mode of the opposite relay output, ``x' = M x - b``, from this one.
@@ -525,7 +564,7 @@ class FilippovFlow:
         self.CA = np.asarray(C @ A)
         self.can_slide = self.eps == 0.0 and self.CB > 0.0
         if self.can_slide:
-            self.P = np.eye(n) - np.outer(B, C) / self.CB
+            self.P = np.eye(n) - B[:, None] * C[None, :] / self.CB
             self.sliding_matrix = self.P @ A
         else:
             self.P = None
@@ -538,9 +577,9 @@ class FilippovFlow:
         if dt is None:
             # modes +1 and -1 share the matrix A, whose eigenvalues the system keeps (the
             # locus and the cycles use them too); the sliding matrix needs its own
-            rho = float(np.max(np.abs(sysm.eigenvalues)))
+            rho = float(np.abs(sysm.eigenvalues).max())
             if 0 in mats:
-                rho = max(rho, float(np.max(np.abs(_eig_small(mats[0])))))
+                rho = max(rho, float(np.abs(_eig_small(mats[0])).max()))
             if rho <= 1e-12 * max(1.0, float(np.linalg.norm(A))):
                 rho = float(np.linalg.norm(A))     # nilpotent: guards are polynomials
             dt = 0.2 / rho if rho > 0 else 1.0
@@ -654,21 +693,15 @@ class FilippovFlow:
 
     def _pack_guards_build(self, section, limit):
         """The stacked guard arrays of every mode, and the sign of each section row (the
-        rows of :meth:`_build_guards`, in its order, written straight into the arrays:
-        a third of the time of stacking its per-mode output, and the same values)."""
+        rows of :meth:`_build_guards`, in its order, written straight into the arrays).
+
+        The rows before a mode's own (the section's, one per direction crossed, then the
+        divergence pair) are the same for every mode and written once; the kinds,
+        priorities and flags depend only on the number of section rows and on whether
+        the loop can slide (:func:`_guard_meta`).  Each mode's ``G M`` and ``G b`` are the same products as in
+        :meth:`_build_guards`, so the values are equal bit for bit (tested)."""
         n = self.n
         ngmax = 6
-        Gs = np.zeros((3, ngmax, n))
-        ks = np.zeros((3, ngmax))
-        Gds = np.zeros((3, ngmax, n))
-        kds = np.zeros((3, ngmax))
-        kinds = np.zeros((3, ngmax), dtype=np.int64)
-        prios = np.zeros((3, ngmax), dtype=np.int64)
-        poss = np.zeros((3, ngmax), dtype=np.bool_)
-        secs = np.zeros((3, ngmax), dtype=np.bool_)
-        absGs = np.zeros((3, ngmax))
-        ngs = np.zeros(3, dtype=np.int64)
-        sec_sign = np.zeros((3, ngmax))
         C = np.asarray(self.system.C, dtype=float)
         ds = self.system.divergence_state
         if ds is None:
@@ -676,8 +709,7 @@ class FilippovFlow:
         else:
             e = np.zeros(n)
             e[int(ds)] = 1.0
-        # (row, k, kind code, priority, must stay positive, sign of a section row)
-        head = []
+        sec_rows, sec_k, sec_s = [], [], []
         if section is not None:
             nrm = section.normal
             if nrm.shape != (n,):
@@ -685,32 +717,45 @@ class FilippovFlow:
             for sgn in ((-1, 1) if section.direction == 0 else (-section.direction,)):
                 # guard sgn*(s) ... crossing from > 0 to < 0; direction +1 -> guard = -s
                 row = sgn * nrm
-                head.append((row, -sgn * section.offset, 0, 0, False,
-                             1.0 if np.dot(row, nrm) > 0 else -1.0))
-        for sgn in (-1.0, 1.0):
-            head.append((sgn * e, limit, 1, 1, True, 0.0))
+                sec_rows.append(row)
+                sec_k.append(-sgn * section.offset)
+                sec_s.append(1.0 if np.dot(row, nrm) > 0 else -1.0)
+        ns = len(sec_rows)
+        nh = ns + 2
+        meta = _guard_meta(ns, 0 in self._modes)
+        kinds, prios, poss, secs, ngs = (a.copy() for a in meta)
+        Gs = np.zeros((3, ngmax, n))
+        ks = np.zeros((3, ngmax))
+        Gds = np.zeros((3, ngmax, n))
+        kds = np.zeros((3, ngmax))
+        absGs = np.zeros((3, ngmax))
+        sec_sign = np.zeros((3, ngmax))
+        head = Gs[0, :nh]
+        if ns:
+            head[:ns] = sec_rows
+            ks[0, :ns] = sec_k
+            sec_sign[ngs > 0, :ns] = sec_s          # the modes the loop has
+        head[ns] = -1.0 * e
+        head[ns + 1] = 1.0 * e
+        ks[0, ns:nh] = limit
         dcb = self.d * self.CB
         for i, m in enumerate(MODES):
             md = self._modes.get(m)
             if md is None:
                 continue
+            if i:
+                Gs[i, :nh] = head
+                ks[i, :nh] = ks[0, :nh]
             if m in (1, -1):
-                tail = [(m * C, self.eps, 2, 2, True, 0.0)]
+                Gs[i, nh] = m * C
+                ks[i, nh] = self.eps
             else:
                 # C A x -> +d C B: leave into +1 (exit_up); -> -d C B: into -1 (exit_dn)
-                tail = [(-self.CA, dcb, 3, 2, True, 0.0),
-                        (np.array(self.CA), dcb, 4, 2, True, 0.0)]
-            rows, k, kind, prio, pos, sign = zip(*(head + tail))
-            g = len(rows)
-            ngs[i] = g
+                Gs[i, nh] = -self.CA
+                Gs[i, nh + 1] = self.CA
+                ks[i, nh:nh + 2] = dcb
+            g = int(ngs[i])
             G = Gs[i, :g]
-            G[:] = rows
-            ks[i, :g] = k
-            kinds[i, :g] = kind
-            prios[i, :g] = prio
-            poss[i, :g] = pos
-            secs[i, :g] = [c == 0 for c in kind]
-            sec_sign[i, :g] = sign
             Gds[i, :g] = G @ md.M
             kds[i, :g] = G @ md.b
             absGs[i, :g] = np.abs(G).sum(axis=1)

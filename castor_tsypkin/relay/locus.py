@@ -248,7 +248,7 @@ class _Modal:
             left = np.linalg.solve(V, rs.B.astype(complex))
             r = (rs.C @ V) * left
             # drop modes that are uncontrollable or unobservable (non-minimal realisations):
-            scale = max(np.max(np.abs(r)), 1e-300)
+            scale = max(np.abs(r).max(), 1e-300)
             keep = np.abs(r) > 1e-13 * scale
             self.lam = lam[keep]
             self.r = r[keep]

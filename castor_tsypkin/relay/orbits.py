@@ -278,7 +278,7 @@ def _newton(flow, rs, x, level, symmetric, t_max, max_iter=30, mode=None):
 
 def _newton_compiled(flow, rs, x, level, symmetric, t_max, max_iter, mode):
     x = np.array(x, dtype=float).reshape(-1)
-    if not np.isfinite(x).all():
+    if np.count_nonzero(np.isfinite(x)) != x.size:
         raise ValueError(f"x0 must be finite, got {x.tolist()}")
     sec = _section(rs.C, -level, -1) if symmetric else _section(rs.C, level, +1)
     guards = flow._pack_guards(sec, flow._limit(x))
@@ -383,7 +383,7 @@ def orbit_statistics(flow, rs: RelaySystem, segments):
     const = flow.__dict__.get("_stat_consts")
     if const is None or const[0] is not rs:
         # per loop: the fastest mode's rate and the rows sampled (states, then y)
-        const = (rs, float(np.max(np.abs(rs.eigenvalues))),
+        const = (rs, float(np.abs(rs.eigenvalues).max()),
                  np.vstack([np.eye(n), rs.C[None, :]]))
         flow.__dict__["_stat_consts"] = const
     _, rho, rows = const
@@ -494,7 +494,7 @@ def _build(flow, rs, x, level, symmetric, J, segs, it, res):
         state_max=stats["state_max"], state_min=stats["state_min"],
         state_mean=stats["state_mean"], output_max=stats["output_max"],
         output_min=stats["output_min"], output_mean=stats["output_mean"],
-        multipliers=mult, orbitally_stable=bool(np.all(mult < 1.0)),
+        multipliers=mult, orbitally_stable=bool(np.count_nonzero(mult < 1.0) == mult.size),
         newton_iterations=it, residual=res, return_jacobian=np.array(J),
         return_eigenvalues=ev)
 
@@ -550,7 +550,8 @@ def _settle_compiled(flow, rs, x, T, settle_periods):
     (:func:`castor_tsypkin.relay._follow_kernel.settle_return`, the same numbers), or
     ``None`` where that path needs Python (its fallbacks and errors) or the kernels are
     numpy."""
-    if getattr(flow, "_pack", None) is None or not np.isfinite(x).all() or x.shape != (flow.n,):
+    if (getattr(flow, "_pack", None) is None or x.shape != (flow.n,)
+            or np.count_nonzero(np.isfinite(x)) != x.size):
         return None
     limit = flow._limit(x)
     base = flow._pack_guards_base(_section(rs.C, 0.0, +1), limit)
@@ -814,13 +815,14 @@ def _settle_asymmetric(rs, orbit: PeriodicOrbit, max_periods=160, flow=None, kic
     if J is None:
         _, J, _ = _map(flow, rs, orbit.x_section, orbit.section_level, True, 4 * T, mode)
     ev, V = np.linalg.eig(J @ J)
-    i = int(np.argmax(np.abs(ev)))
+    i = int(np.abs(ev).argmax())
     v = np.real(V[:, i])
     v = v - rs.C * (rs.C @ v) / (rs.C @ rs.C)
-    if np.max(np.abs(v)) == 0:
+    vmax = np.abs(v).max()
+    if vmax == 0:
         raise _OrbitFailure("no unstable direction to follow")
-    scale = max(np.max(np.abs(orbit.x_section)), 1e-300)
-    x = orbit.x_section + branch * kick * scale * v / np.max(np.abs(v))
+    scale = max(np.abs(orbit.x_section).max(), 1e-300)
+    x = orbit.x_section + branch * kick * scale * v / vmax
 
     def reject(cand):
         # Newton came back to the symmetric orbit the motion is leaving
@@ -958,7 +960,7 @@ def _follow(flow, rs, x, mode, T, scale, max_periods, newton_below, known, rejec
                 # move, and so the jump, lies in the section plane)
                 qq = float(np.mean(q))
                 jump = (qq / (qq - 1.0)) * (Px - x)
-                size = float(np.max(np.abs(jump))) / scale
+                size = float(np.abs(jump).max()) / scale
                 if size > 0.1:
                     jump *= 0.1 / size
                 Px = Px + jump
@@ -1012,7 +1014,7 @@ def _half_period_multiplier(orbit: PeriodicOrbit):
     ev = orbit.return_eigenvalues
     if ev is None:
         ev = _eig_small(J)
-    lam = ev[int(np.argmax(np.abs(ev)))]
+    lam = ev[int(np.abs(ev).argmax())]
     if abs(lam.imag) > 1e-12 * max(abs(lam), 1e-300):
         return None
     return float(lam.real)
@@ -1020,7 +1022,7 @@ def _half_period_multiplier(orbit: PeriodicOrbit):
 
 def _label_symmetry(orbit: PeriodicOrbit) -> None:
     """Set ``orbit.symmetric``: the flow may have come back to a symmetric orbit."""
-    size = max(np.max(np.abs(orbit.state_max)), 1e-300)
+    size = max(np.abs(orbit.state_max).max(), 1e-300)
     orbit.symmetric = (_close(orbit.state_max, -orbit.state_min, 1e-7 * size)
                        and _close(orbit.state_mean, 0.0, 1e-7 * size))
 
@@ -1029,7 +1031,7 @@ def _same_orbit(a: PeriodicOrbit, b: PeriodicOrbit, rtol=1e-7) -> bool:
     """The same orbit, or mirror images (period, extremes and mean to ``rtol``)."""
     if abs(a.period_s - b.period_s) > rtol * b.period_s:
         return False
-    size = max(float(np.max(b.state_max - b.state_min)), 1e-300)
+    size = max(float((b.state_max - b.state_min).max()), 1e-300)
     tol = rtol * size
     same = _close(a.state_max, b.state_max, tol) and _close(a.state_mean, b.state_mean, tol)
     mirror = (_close(a.state_max, -b.state_min, tol)
@@ -1040,7 +1042,8 @@ def _same_orbit(a: PeriodicOrbit, b: PeriodicOrbit, rtol=1e-7) -> bool:
 def _close(a, b, atol) -> bool:
     """``np.allclose(a, b, rtol=0, atol=atol)`` for finite arrays, without its overhead
     (~20 us a call; a prediction makes dozens)."""
-    return bool(np.all(np.abs(np.subtract(a, b)) <= atol))
+    ok = np.abs(np.subtract(a, b)) <= atol
+    return bool(np.count_nonzero(ok) == ok.size)
 
 
 def _far_apart(unstable: PeriodicOrbit, settled: PeriodicOrbit) -> bool:
@@ -1070,7 +1073,7 @@ def _settled_from_seed(flow, rs, lc, orb, x_start, m_start, known):
     other."""
     T = orb.period_s
     sec = _section(rs.C, orb.section_level, +1)
-    scale = max(np.max(np.abs(orb.x_section)), 1e-300)
+    scale = max(np.abs(orb.x_section).max(), 1e-300)
     d0 = float(np.abs(x_start - orb.x_section).max())
     if d0 <= 0.05 * scale and _approaches(flow, x_start, orb.x_section, sec, 4 * T,
                                           periods=3, mode=m_start):

@@ -91,7 +91,7 @@ class RelaySystem:
         if B.shape != (n,) or C.shape != (n,):
             raise ValueError(f"B and C must have length {n}, got {B.shape} and {C.shape}")
         for nm, M in (("A", A), ("B", B), ("C", C)):
-            if not np.all(np.isfinite(M)):
+            if np.count_nonzero(np.isfinite(M)) != M.size:
                 raise ValueError(f"{nm} has non-finite entries")
         for M in (A, B, C):
             M.setflags(write=False)
