@@ -14,7 +14,7 @@
   is given the Filippov logic (sliding field ``(I - B C/(C B)) A x`` and exit events
   ``C A x = +-d C B``, entry by (32)); without it the run chatters and never finishes.
   Three settings are timed (they take 0.1-0.9 s): **RK45**, solve_ivp's default method
-  (the issue names no method: this is the baseline of the targets; it runs three times,
+  (the issue names no method: this is the baseline of the targets; it runs nine times,
   each after a block of case-5 predicts, and the medians of both sides are compared, so
   that a load burst of this shared machine cannot fall on one side only; cases 1 and 13
   are also compared with their own RK45 run);
@@ -67,8 +67,12 @@ BASELINES = {"RK45": {"method": "RK45", "max_step": np.inf},
              "DOP853 max_step 1e-3": {"method": "DOP853", "max_step": 1e-3}}
 #: the setting the targets are judged against: solve_ivp's default method
 PRIMARY = "RK45"
-#: runs of the PRIMARY baseline (median taken); the other settings run once
-PRIMARY_RUNS = 3
+#: runs of the PRIMARY baseline (median taken), each after a block of predicts; the
+#: other settings run once.  Nine, not three: with three blocks the headline ratio moved
+#: by up to +-15 % between runs minutes apart on this shared machine (144-184x with
+#: orbits, 421-598x without), because a slow phase of a few seconds covered a whole
+#: block of predicts; nine blocks (~5 s more) sample more of them
+PRIMARY_RUNS = 9
 SIM_DURATION_S = 5.0
 STEADY_DURATION_S = 20.0
 
