@@ -86,14 +86,9 @@ def _return_once(x, mode, t_ret, stacks, taylors, ntay, augs, Ms, bs, dt, K, Gs,
                  max_switches, zeno_window, limit_from_x, work, recent, xs, Px):
     """One return of the motion from ``x`` (relay ``mode``) to the section of the guards,
     its end state into ``Px``: ``(mode, t, end)`` of :func:`_run_end`; with
-    ``limit_from_x`` the divergence rows of ``kk`` follow ``x`` first."""
-    # borrowed (see _borrow): the arguments outlive the call
-    x, CA, C, B, work, recent, xs, Px = (_borrow(x), _borrow(CA), _borrow(C), _borrow(B),
-                                         _borrow(work), _borrow(recent), _borrow(xs),
-                                         _borrow(Px))
-    stacks, taylors, ntay, augs, Ms, bs = _borrow((stacks, taylors, ntay, augs, Ms, bs))
-    Gs, kk, Gds, kds, kinds, prios, poss, secs, absGs, ngs = _borrow(
-        (Gs, kk, Gds, kds, kinds, prios, poss, secs, absGs, ngs))
+    ``limit_from_x`` the divergence rows of ``kk`` follow ``x`` first.  (The return-map
+    loops call it with borrowed arrays, see ``_kernel._borrow``, so passing them on to
+    :func:`_run_end` costs no reference counts.)"""
     if limit_from_x:
         _limit_rows(kk, kinds, ngs, x, x.size)
     m1, t1, end, _, _ = _run_end(x, mode, t_ret, stacks, taylors, ntay, augs, Ms, bs, dt, K,
