@@ -16,11 +16,13 @@ from .analysis.prediction import Prediction, predict
 from .castor import CastorParameters, paper_case
 from .relay import (
                     LimitCycle,
+                    LocusCrossing,
                     LocusResponse,
                     PeriodicOrbit,
                     RelaySystem,
                     SimulationResult,
-                    limit_cycles,
+                    limit_cycles,  # noqa: F401  (deprecated name of locus_crossings)
+                    locus_crossings,
                     simulate,
                     tf_relay_system,
                     tsypkin_locus,
@@ -31,6 +33,7 @@ __version__ = "0.1.0"
 
 __all__ = [
     "CastorParameters", "paper_case", "RelaySystem", "tf_relay_system", "tsypkin_locus",
-    "LocusResponse", "limit_cycles", "LimitCycle", "PeriodicOrbit", "predict", "Prediction",
+    "LocusResponse", "locus_crossings", "LocusCrossing", "LimitCycle", "PeriodicOrbit",
+    "predict", "Prediction",
     "simulate", "SimulationResult", "sweep", "SweepResult", "__version__",
 ]

@@ -250,12 +250,12 @@ def test_bad_tf(run_cli, command, cid, num, den, fragments):
 def test_bad_tf_python_control_objects(num, den):
     """The analysis API takes python-control objects: the same messages come out."""
     from castor_tsypkin.analysis.prediction import predict
-    from castor_tsypkin.relay.crossings import limit_cycles
+    from castor_tsypkin.relay.crossings import locus_crossings
     from castor_tsypkin.relay.filippov import simulate
 
     ref = api_error(tf_relay_system, num, den)
     G = control.tf(num, den)
-    for fn in (lambda: predict(G, band_hz=(0.1, 10)), lambda: limit_cycles(G, (0.1, 10)),
+    for fn in (lambda: predict(G, band_hz=(0.1, 10)), lambda: locus_crossings(G, (0.1, 10)),
                lambda: simulate(G, initial="small", duration=1.0)):
         assert api_error(fn) == ref
     # a state-space model with feed-through is rejected with its own message
@@ -326,7 +326,7 @@ BAND_CASES = [
 @pytest.mark.parametrize("cid,args,band,fragments", BAND_CASES, ids=[c[0] for c in BAND_CASES])
 def test_bad_band(run_cli, command, cid, args, band, fragments):
     from castor_tsypkin.analysis.prediction import predict
-    from castor_tsypkin.relay.crossings import limit_cycles
+    from castor_tsypkin.relay.crossings import locus_crossings
 
     msg = cli_error(run_cli, _command_argv(command, ["--case", "5", *args]))
     _maybe_skip_other_requirements(msg, command)
@@ -334,7 +334,7 @@ def test_bad_band(run_cli, command, cid, args, band, fragments):
         assert frag in msg, (frag, msg)
     assert msg == _one_line(api_error(check_band, band))
     assert msg == _one_line(api_error(predict, paper_case(5), band_hz=band))
-    assert msg == _one_line(api_error(limit_cycles, paper_case(5), band))
+    assert msg == _one_line(api_error(locus_crossings, paper_case(5), band))
 
 
 @pytest.mark.parametrize("command", [c for c in _commands_with("--tf")

@@ -18,7 +18,7 @@ import pytest
 from castor_tsypkin.analysis import predict
 from castor_tsypkin.castor import paper_case
 from castor_tsypkin.relay import tf_relay_system
-from castor_tsypkin.relay.crossings import LocusCrossing, limit_cycles
+from castor_tsypkin.relay.crossings import LocusCrossing, locus_crossings
 from castor_tsypkin.relay.cycles import (
     affine_flow,
     build_limit_cycle,
@@ -92,7 +92,7 @@ def test_harmonic_waveforms_converge_to_exact(n):
     """theta has relative degree 2 in G, so the sums (42) converge like 1/N^2; y = sigma
     has relative degree 1 and converges like 1/N away from the jumps."""
     rs = paper_case(n).relay_system()
-    lc = build_limit_cycle(rs, limit_cycles(rs)[-1])
+    lc = build_limit_cycle(rs, locus_crossings(rs)[-1])
     ex = exact_waveform(rs, lc.omega, 257)
     errs = []
     for N in (25, 100, 400):
@@ -105,7 +105,7 @@ def test_harmonic_waveforms_converge_to_exact(n):
 
 def _simple_cycles(n):
     rs = paper_case(n).relay_system()
-    cyc = [build_limit_cycle(rs, c) for c in limit_cycles(rs)]
+    cyc = [build_limit_cycle(rs, c) for c in locus_crossings(rs)]
     return rs, [c for c in cyc if c.multipliers is not None]
 
 
@@ -145,17 +145,17 @@ def test_flags_true_and_false():
     """Each validity flag is exercised both ways."""
     rs = paper_case(5).relay_system()
     cyc = {round(c.frequency_hz, 1): c for c in
-           (build_limit_cycle(rs, x) for x in limit_cycles(rs))}
+           (build_limit_cycle(rs, x) for x in locus_crossings(rs))}
     slide, plain = cyc[8.7], cyc[2.9]
     assert slide.sliding_at_switch and not slide.simple
     assert plain.simple and not plain.sliding_at_switch and plain.switch_margin > 0
     assert plain.switch_direction_ok and plain.orbitally_stable is False
     # orbitally stable: the third-order lag 1/(p+1)^3 under a relay (classic stable cycle)
     lag = tf_relay_system([1], [1, 3, 3, 1])
-    (c,) = [build_limit_cycle(lag, x) for x in limit_cycles(lag, (0.01, 2))]
+    (c,) = [build_limit_cycle(lag, x) for x in locus_crossings(lag, (0.01, 2))]
     assert c.simple and c.orbitally_stable is True and np.max(c.multipliers) < 1
     # wrong switch direction: a root of Im F with Re F above lambda (not a crossing of
-    # (45), so limit_cycles drops it; built by hand it must be flagged)
+    # (45), so locus_crossings drops it; built by hand it must be flagged)
     w = 2 * np.pi * np.geomspace(0.01, 2, 4000)
     F, _ = exact_locus(lag, w)
     idx = np.flatnonzero(np.sign(F.imag[:-1]) != np.sign(F.imag[1:]))
@@ -179,7 +179,7 @@ def test_first_order_hysteresis_cycle_closed_form():
     single multiplier is exp(-T0/T) ... for a 1-state loop there is no nontrivial one."""
     K, T, d, eps = 2.0, 0.5, 1.5, 0.4
     rs = tf_relay_system([K / T], [1, 1 / T], relay_height=d, hysteresis=eps)
-    (cr,) = limit_cycles(rs, (0.01, 100))
+    (cr,) = locus_crossings(rs, (0.01, 100))
     T0 = 2 * T * np.log((K * d + eps) / (K * d - eps))
     assert cr.period_s == pytest.approx(T0, rel=1e-10)
     lc = build_limit_cycle(rs, cr)
@@ -190,9 +190,9 @@ def test_first_order_hysteresis_cycle_closed_form():
 
 def test_relay_height_scales_amplitudes_not_frequencies():
     rs = paper_case(19).relay_system()
-    a = [build_limit_cycle(rs, c) for c in limit_cycles(rs)]
+    a = [build_limit_cycle(rs, c) for c in locus_crossings(rs)]
     b = [build_limit_cycle(rs.with_relay(relay_height=3.0), c)
-         for c in limit_cycles(rs.with_relay(relay_height=3.0))]
+         for c in locus_crossings(rs.with_relay(relay_height=3.0))]
     assert [x.frequency_hz for x in b] == pytest.approx([x.frequency_hz for x in a], rel=1e-10)
     for x, y in zip(a, b):
         assert y.state_amplitudes == pytest.approx(3 * x.state_amplitudes, rel=1e-9)
@@ -203,7 +203,7 @@ def test_relay_height_scales_amplitudes_not_frequencies():
 def test_truncated_prediction_uses_harmonic_sums():
     """With N harmonics the cycle is the paper's: x0 and amplitudes from the sums (42)."""
     rs = paper_case(5).relay_system()
-    (cr,) = [c for c in limit_cycles(rs, harmonics=3) if c.frequency_hz > 8]
+    (cr,) = [c for c in locus_crossings(rs, harmonics=3) if c.frequency_hz > 8]
     assert cr.frequency_hz == pytest.approx(8.15, abs=0.01)  # notes: ~8.15 Hz with N = 3
     lc = build_limit_cycle(rs, cr)
     hw = harmonic_waveform(rs, cr.omega, 3, 4001)
@@ -219,10 +219,10 @@ def test_predict_cli_json_contract(run_cli):
             "amplitude_deg", "delta_amplitude_m", "tsypkin_stable", "simple",
             "sliding_at_switch", "switch_margin", "multipliers", "orbitally_stable",
             "sliding_orbit", "unstable_sliding_orbit"}
-    assert d["limit_cycles"] and all(keys <= set(c) for c in d["limit_cycles"])
-    f = [c["frequency_hz"] for c in d["limit_cycles"]]
+    assert d["locus_crossings"] and all(keys <= set(c) for c in d["locus_crossings"])
+    f = [c["frequency_hz"] for c in d["locus_crossings"]]
     assert f == sorted(f)
-    top = d["limit_cycles"][-1]
+    top = d["locus_crossings"][-1]
     assert top["frequency_hz"] == pytest.approx(8.7475, abs=5e-5)
     assert top["multipliers"] is None and top["sliding_at_switch"] is True
 
@@ -235,7 +235,7 @@ def test_predict_cli_tf_and_table(run_cli):
                                 "--no-sliding-orbits"])
     d = json.loads(out)
     assert d["case"] is None
-    (c,) = d["limit_cycles"]
+    (c,) = d["locus_crossings"]
     assert c["amplitude_deg"] is None and c["orbitally_stable"] is True
 
 
@@ -261,15 +261,15 @@ def test_predict_cli_bad_input(run_cli, argv):
 def test_cycle_and_prediction_plots_return_artists(tmp_path):
     pred = predict(paper_case(5), sliding_orbits=False)
     art = pred.plot()
-    assert art["crossings"] is not None and art["ax"].get_xlabel()
+    assert art.artists["crossings"] is not None and art.ax.get_xlabel()
     lc = pred.limit_cycles[-1]
     out = lc.plot(compare_harmonics=3)
     # exact theta and its N = 3 harmonic sum, on a time axis in ms
-    assert len(out["lines"]) == 2 and "ms" in out["ax"].get_xlabel()
-    y_exact = out["lines"][0].get_ydata()
+    assert len(out.artists["lines"]) == 2 and "ms" in out.ax.get_xlabel()
+    y_exact = out.artists["lines"][0].get_ydata()
     assert np.max(np.abs(y_exact)) == pytest.approx(np.degrees(lc.state_amplitude("theta")),
                                                      rel=1e-3)  # 801 samples vs refined max
-    out["figure"].savefig(tmp_path / "cycle.png")
+    out.figure.savefig(tmp_path / "cycle.png")
     assert (tmp_path / "cycle.png").stat().st_size > 10_000
 
 

@@ -27,7 +27,7 @@ from reference import G_of, half_period_closure, sums
 
 from castor_tsypkin.analysis.prediction import predict
 from castor_tsypkin.castor import paper_case
-from castor_tsypkin.relay.crossings import limit_cycles
+from castor_tsypkin.relay.crossings import locus_crossings
 from castor_tsypkin.relay.filippov import simulate
 from castor_tsypkin.relay.locus import exact_locus, truncated_locus
 from castor_tsypkin.relay.system import tf_relay_system
@@ -142,7 +142,7 @@ def test_double_integrator_steady_frequency():
     assert res.steady.frequency_hz == pytest.approx(1 / (4 * np.sqrt(2 * a / d)), rel=1e-9)
     lag = tf_relay_system("1", "1 3 3 1")
     st = simulate(lag, initial="small", duration=60.0).steady
-    (cr,) = limit_cycles(lag, (0.01, 2.0))
+    (cr,) = locus_crossings(lag, (0.01, 2.0))
     # the cycle is stable (multiplier 0.147 per period): after ~16 periods of settling
     # the state is within 0.147^16 ~ 1e-13 of it; 1e-8 on the frequency is generous
     assert st.periodic and st.frequency_hz == pytest.approx(cr.frequency_hz, rel=1e-8)
@@ -163,10 +163,10 @@ def test_integrator_with_lag_locus_closed_form_and_no_cycle(run_cli):
     assert np.max(np.abs(F.imag - ref.imag) / (h / 2)) < 1e-12
     # the same from the sums computed here
     np.testing.assert_allclose(F[::8], richardson(rs, w[::8], 4000), rtol=1e-6)
-    assert limit_cycles(rs, (0.001, 100)) == []
+    assert locus_crossings(rs, (0.001, 100)) == []
     status, out, err = run_cli(["predict", "--tf", "1", "1 1 0", "--fmin", "0.001",
                                 "--fmax", "100", "--json"])
-    assert status == 0 and err == "" and json.loads(out)["limit_cycles"] == []
+    assert status == 0 and err == "" and json.loads(out)["locus_crossings"] == []
 
 
 def test_integrator_with_zero_slides_to_rest():
@@ -178,7 +178,7 @@ def test_integrator_with_zero_slides_to_rest():
     # G(ikw) = -(1 + ikw)/(kw)^2: Re F = -pi^2/(8w^2), Im F = -sum 1/(k^2 w) = -pi^2/(8w)
     np.testing.assert_allclose(F.real, -np.pi ** 2 / (8 * w ** 2), rtol=1e-11)
     np.testing.assert_allclose(F.imag, -np.pi ** 2 / (8 * w), rtol=1e-11)
-    assert limit_cycles(rs, (0.01, 100)) == []
+    assert locus_crossings(rs, (0.01, 100)) == []
     res = simulate(rs, initial=[0.5, 0.0], duration=6.0)
     assert res.status == "ok"
     kinds = [k for _, k in res.events]
@@ -213,7 +213,7 @@ def test_frequency_exactly_at_a_locus_pole():
     assert sing3.tolist() == [True, True, False, False]
     assert not sing1.any() and np.all(np.isfinite(F1))
     # no crossing is ever reported at a pole omega_n / k
-    for c in limit_cycles(rs, (1, 40)):
+    for c in locus_crossings(rs, (1, 40)):
         ratio = wn[:, None] / (c.omega * np.arange(1, 400, 2))[None, :]
         assert np.min(np.abs(ratio - 1)) > 1e-8
 
@@ -272,7 +272,7 @@ def test_unstable_oscillatory_plant_has_no_cycle():
     """1/(p^2 - 0.5p + 4): Im G(iw) = 0.5 w / |4 - w^2 - 0.5iw|^2 > 0 for every w, so every
     term of Im F is positive: no crossing at any frequency."""
     rs = tf_relay_system("1", "1 -0.5 4")
-    assert limit_cycles(rs, (0.001, 100)) == []
+    assert locus_crossings(rs, (0.001, 100)) == []
     w = np.geomspace(0.01, 600, 200)
     assert np.all(exact_locus(rs, w)[0].imag > 0)
 
@@ -293,7 +293,7 @@ def test_even_plant_reports_no_crossings():
 def test_no_crossing_is_an_empty_result(run_cli):
     """1/(p+1)^2: Im G(ikw) = -2kw/(1+k^2w^2)^2 < 0 for every k, so Im F < 0: no crossing."""
     rs = tf_relay_system("1", "1 2 1")
-    assert limit_cycles(rs, (0.01, 100)) == []
+    assert locus_crossings(rs, (0.01, 100)) == []
     assert predict(rs, band_hz=(0.01, 100)).limit_cycles == []
     assert "no crossing" in str(predict(rs, band_hz=(0.01, 100)))
     for cmd in (["predict"], ["locus"]):
@@ -301,12 +301,12 @@ def test_no_crossing_is_an_empty_result(run_cli):
                                     "--fmax", "100", "--json"])
         assert status == 0 and err == ""
         rec = json.loads(out)
-        assert rec.get("limit_cycles", rec.get("crossings")) == []
+        assert rec.get("locus_crossings", rec.get("crossings")) == []
     # a castor band without crossings: case 5 has its last one at 8.7475 Hz
-    assert limit_cycles(paper_case(5), (9.0, 40.0)) == []
+    assert locus_crossings(paper_case(5), (9.0, 40.0)) == []
     status, out, err = run_cli(["predict", "--case", "5", "--fmin", "9", "--fmax", "40",
                                 "--json"])
-    assert status == 0 and json.loads(out)["limit_cycles"] == []
+    assert status == 0 and json.loads(out)["locus_crossings"] == []
 
 
 # ===================================================================== extreme scales
@@ -358,7 +358,7 @@ def test_case5_describing_function_and_exact_locus_disagree():
     assert np.all(np.sign(g.imag) == np.sign(g.imag[0]))
     # the exact locus has one at 8.7475 Hz (MODEL-NOTES), and it is a true periodic
     # solution of the relay loop (independent integration), i.e. the DF misses it
-    exact = [c for c in limit_cycles(rs, (6, 12))]
+    exact = [c for c in locus_crossings(rs, (6, 12))]
     assert len(exact) == 1 and exact[0].frequency_hz == pytest.approx(8.7475, abs=5e-5)
     lc = predict(rs, band_hz=(6, 12), sliding_orbits=False).limit_cycles[0]
     assert half_period_closure(rs, lc.omega, lc.x0) < 1e-9

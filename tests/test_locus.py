@@ -19,7 +19,7 @@ from scipy.integrate import quad_vec, solve_ivp
 
 from castor_tsypkin.castor import paper_case
 from castor_tsypkin.relay import RelaySystem, tf_relay_system
-from castor_tsypkin.relay.crossings import limit_cycles
+from castor_tsypkin.relay.crossings import locus_crossings
 from castor_tsypkin.relay.locus import (
     _exact_expm,
     _exact_modal,
@@ -161,7 +161,7 @@ def test_exact_locus_against_multiprecision_reference(case):
 def test_first_order_plant_with_hysteresis_closed_form():
     K, T, d, eps = 2.0, 0.5, 1.5, 0.4
     rs = tf_relay_system([K], [T, 1], relay_height=d, hysteresis=eps)
-    cr = limit_cycles(rs, (1e-3, 1e3))
+    cr = locus_crossings(rs, (1e-3, 1e3))
     assert len(cr) == 1
     c = cr[0]
     # y' = (-y + K w)/T, w = -d from y = +eps down to y = -eps:
@@ -186,7 +186,7 @@ def test_first_order_plant_with_hysteresis_closed_form():
     assert not c.on_negative_real_axis
     assert c.re_F < c.bound == pytest.approx(np.pi * K / (4 * T * c.omega), rel=1e-12)
     # without hysteresis Im F < 0 everywhere: no crossing, and that is [] not an error
-    assert limit_cycles(rs.with_relay(hysteresis=0.0), (1e-3, 1e3)) == []
+    assert locus_crossings(rs.with_relay(hysteresis=0.0), (1e-3, 1e3)) == []
 
 
 # ---------------------------------------------------------------- truncation facts
@@ -195,14 +195,14 @@ def test_first_order_plant_with_hysteresis_closed_form():
 def test_case5_truncation_facts(harmonics, expected, tol):
     # MODEL-NOTES: 8.15 Hz (N=3), 8.58 (N=10), 8.73 (N=100), 8.7475 (exact); the
     # tolerance is half a unit of the last digit the notes state.
-    cr = [c for c in limit_cycles(castor(5), (1, 40), harmonics) if 7.5 < c.frequency_hz < 10]
+    cr = [c for c in locus_crossings(castor(5), (1, 40), harmonics) if 7.5 < c.frequency_hz < 10]
     assert len(cr) == 1
     assert abs(cr[0].frequency_hz - expected) <= tol
     assert cr[0].on_negative_real_axis and cr[0].tsypkin_stable
 
 
 def test_case5_fundamental_alone_has_no_crossing_near_8_7_hz():
-    cr = limit_cycles(castor(5), (1, 40), 1)
+    cr = locus_crossings(castor(5), (1, 40), 1)
     assert [c for c in cr if 6 < c.frequency_hz < 12] == []
     assert len(cr) >= 1  # it does find the low-frequency DF solution (4.38 Hz)
 
@@ -224,7 +224,7 @@ def test_n1_equals_python_control_describing_function():
     d = 1.5
     G = control.tf([1], [1, 3, 2, 0])  # 1/(p (p+1) (p+2))
     rs = tf_relay_system([1], [1, 3, 2, 0], relay_height=d)
-    (cr,) = limit_cycles(rs, (0.01, 10), 1)
+    (cr,) = locus_crossings(rs, (0.01, 10), 1)
     (a_pc, w_pc), = _df_intersections(G, d, np.geomspace(0.1, 10, 2000),
                                        np.linspace(0.05, 2, 400))
     # Relay DF N(a) = 4d/(pi a); G(iw) N(a) = -1  <=>  Im G = 0 and a = -4 d Re G/(pi),
@@ -244,11 +244,11 @@ def test_case5_describing_function_misses_the_8_7_hz_cycle():
     f_df = sorted(w / TWO_PI for _, w in df)
     assert f_df and not any(6 < f < 12 for f in f_df)
     # the DF solution is our N = 1 crossing (same tolerance as above)
-    ours = limit_cycles(rs, (1, 40), 1)
+    ours = locus_crossings(rs, (1, 40), 1)
     assert len(ours) == len(f_df)
     for c, f in zip(ours, f_df):
         assert c.frequency_hz == pytest.approx(f, rel=1e-5)
-    exact = [c for c in limit_cycles(rs, (1, 40)) if 6 < c.frequency_hz < 12]
+    exact = [c for c in locus_crossings(rs, (1, 40)) if 6 < c.frequency_hz < 12]
     assert len(exact) == 1 and exact[0].frequency_hz == pytest.approx(8.7475, abs=5e-5)
 
 
@@ -262,14 +262,14 @@ def test_relay_height_only_moves_level():
         np.testing.assert_array_equal(r.F, base.F)  # F does not depend on d or eps
         assert r.level == pytest.approx(-np.pi * eps / (4 * d), rel=1e-15)
     # with eps = 0 the crossings do not depend on d at all
-    f1 = [c.omega for c in limit_cycles(rs, (1, 40))]
-    f2 = [c.omega for c in limit_cycles(rs, (1, 40), relay_height=7.0)]
+    f1 = [c.omega for c in locus_crossings(rs, (1, 40))]
+    f2 = [c.omega for c in locus_crossings(rs, (1, 40), relay_height=7.0)]
     assert f1 == f2
 
 
 def test_amplitude_scales_with_d_and_matches_direct_integration():
     rs = castor(5)
-    (c,) = [c for c in limit_cycles(rs, (1, 40)) if c.frequency_hz > 8]
+    (c,) = [c for c in locus_crossings(rs, (1, 40)) if c.frequency_hz > 8]
     h = np.pi / c.omega
     A, B, C = rs.A, rs.B, rs.C
     # Gamma(h) B = int_0^h e^{As} B ds by adaptive quadrature (independent of the
@@ -291,8 +291,8 @@ def test_amplitude_scales_with_d_and_matches_direct_integration():
 @pytest.mark.parametrize("factor", [0.1, 2.5])
 def test_time_scaling_multiplies_every_crossing_frequency(factor):
     rs = castor(5)
-    base = limit_cycles(rs, (1, 40))
-    scaled = limit_cycles(rs.scaled_time(factor), (factor, 40 * factor))
+    base = locus_crossings(rs, (1, 40))
+    scaled = locus_crossings(rs.scaled_time(factor), (factor, 40 * factor))
     assert len(scaled) == len(base) == 8
     for a, b in zip(base, scaled):
         # G_c(p) = G(p/c): F_c(w) = F(w/c) exactly; both refined to 1e-12 relative
@@ -328,7 +328,7 @@ def test_crossings_are_never_locus_poles(case):
     k = np.arange(1, 401, 2)
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        cr = limit_cycles(rs, (1, 40))
+        cr = locus_crossings(rs, (1, 40))
     assert cr
     for c in cr:
         assert np.min(np.abs(c.omega / (wn / k) - 1)) > 1e-6
@@ -337,7 +337,7 @@ def test_crossings_are_never_locus_poles(case):
 
 def test_case5_crossings_satisfy_45_and_empty_band():
     rs = castor(5)
-    cr = limit_cycles(rs, (1, 40))
+    cr = locus_crossings(rs, (1, 40))
     w = np.array([c.omega for c in cr])
     F = exact_locus(rs, w)[0]
     # omega refined to 1e-12 relative and |d Im F/d omega| < 1 s/rad here: |Im F| << 1e-9
@@ -345,7 +345,7 @@ def test_case5_crossings_satisfy_45_and_empty_band():
     assert np.all(F.real < switching_bound(rs, w))
     assert all(c.re_F < c.bound for c in cr)
     # the highest-frequency crossing of case 5 is 8.7475 Hz; above it nothing
-    assert limit_cycles(rs, (10, 40)) == []
+    assert locus_crossings(rs, (10, 40)) == []
 
 
 # --------------------------------------------- integrators, unstable, non-minimal
@@ -380,8 +380,8 @@ def test_non_minimal_realisation_matches_minimal():
     a, b = exact_locus(big, w)[0], exact_locus(small, w)[0]
     # same G(p) exactly; the realisations differ by one dropped mode: rounding only
     np.testing.assert_allclose(a, b, rtol=1e-10)
-    assert [c.omega for c in limit_cycles(big, (0.01, 10), hysteresis=0.1)] == \
-        pytest.approx([c.omega for c in limit_cycles(small, (0.01, 10), hysteresis=0.1)],
+    assert [c.omega for c in locus_crossings(big, (0.01, 10), hysteresis=0.1)] == \
+        pytest.approx([c.omega for c in locus_crossings(small, (0.01, 10), hysteresis=0.1)],
                       rel=1e-10)
     # and via a state-space realisation with an unobservable extra mode
     ss = RelaySystem(sla.block_diag(small.A, [[-7.0]]), np.r_[small.B, 1.0],
@@ -402,7 +402,7 @@ def test_non_minimal_cancelled_undamped_pair_is_not_a_pole():
 @pytest.mark.parametrize("case", range(1, 26))
 def test_every_paper_case_has_valid_exact_crossings(case):
     rs = castor(case)
-    cr = limit_cycles(rs, (1, 40))
+    cr = locus_crossings(rs, (1, 40))
     assert cr, f"case {case}: no crossing in 1-40 Hz"
     w = np.array([c.omega for c in cr])
     F, sing = exact_locus(rs, w)
@@ -424,9 +424,9 @@ def test_locus_plot_breaks_at_poles_and_marks_crossings(monkeypatch):
     wn = undamped_omega(rs)
     w = np.concatenate([TWO_PI * np.geomspace(1, 40, 800), wn / np.array([1, 3, 5])])
     r = tsypkin_locus(rs, w)
-    cr = limit_cycles(rs, (1, 40))
+    cr = locus_crossings(rs, (1, 40))
     art = r.plot(crossings=cr)  # LocusResponse.plot -> locus_plot
-    x, y = art["locus"].get_data()
+    x, y = art.artists["locus"].get_data()
     x, y = np.asarray(x, float), np.asarray(y, float)
     # no inf plotted: masked; and at least one NaN break per pole in the band
     assert np.all(np.isfinite(x) == np.isfinite(y))
@@ -440,12 +440,12 @@ def test_locus_plot_breaks_at_poles_and_marks_crossings(monkeypatch):
     pair = fin[:-1] & fin[1:] & np.isfinite(x[:-1]) & np.isfinite(x[1:])
     gaps = np.searchsorted(poles, np.where(fin, ws, 0))
     assert np.all(gaps[:-1][pair] == gaps[1:][pair])
-    assert len(art["crossings"]) == len(cr)
-    assert all(m.get_markerfacecolor() != "white" for m in art["crossings"])  # all stable
-    assert art["inset"] is not None and art["linthresh"] > 0
-    assert art["ax"].get_xlabel().startswith("Re F") and art["ax"].get_ylabel() == "Im F"
-    assert "case 5" in art["ax"].get_title()
-    assert any("8.748 Hz" in t.get_text() for t in art["annotations"])
+    assert len(art.artists["crossings"]) == len(cr)
+    assert all(m.get_markerfacecolor() != "white" for m in art.artists["crossings"])  # all stable
+    assert art.artists["inset"] is not None and art.info["linthresh"] > 0
+    assert art.ax.get_xlabel().startswith("Re F") and art.ax.get_ylabel() == "Im F"
+    assert "case 5" in art.ax.get_title()
+    assert any("8.748 Hz" in t.get_text() for t in art.artists["annotations"])
 
 
 def test_locus_plot_validity_markers_and_hysteresis_line():
@@ -460,15 +460,15 @@ def test_locus_plot_validity_markers_and_hysteresis_line():
             NS(omega=3.0, frequency_hz=0.48, re_F=-0.05, tsypkin_stable=False, valid=False,
                sliding_at_switch=True)]
     art = locus_plot(r, objs, view="linear", inset=False)
-    assert art["level"] is not None
-    assert art["level"].get_ydata()[0] == pytest.approx(-np.pi * 0.05 / 8)
-    m_ok, m_bad = art["crossings"]
+    assert art.artists["level"] is not None
+    assert art.artists["level"].get_ydata()[0] == pytest.approx(-np.pi * 0.05 / 8)
+    m_ok, m_bad = art.artists["crossings"]
     assert m_ok.get_marker() != m_bad.get_marker()
     assert m_bad.get_markerfacecolor() == "white"  # unstable: open
     assert m_bad.get_markeredgecolor() != m_ok.get_markeredgecolor()  # sliding: red edge
-    labels = [t.get_text() for t in art["legend"].get_texts()]
+    labels = [t.get_text() for t in art.artists["legend"].get_texts()]
     assert any("sliding" in s for s in labels) and any("valid" in s for s in labels)
-    assert "N = 5" in art["ax"].get_title()
+    assert "N = 5" in art.ax.get_title()
 
 
 # ------------------------------------------------------------------------------- CLI

@@ -255,7 +255,7 @@ def test_to_toml_is_toml_with_units():
 
 def test_dict_round_trip():
     p = base(name="x")
-    assert CastorParameters.from_dict(p.as_dict()) == p
+    assert CastorParameters.from_dict(p.to_dict()) == p
 
 
 def test_hand_written_fixture_equals_case5(data_dir):
@@ -274,7 +274,7 @@ def test_unknown_key_lists_known(data_dir):
 
 
 def test_missing_key():
-    d = base().as_dict()
+    d = base().to_dict()
     del d["k"], d["R"]
     with pytest.raises(ValueError, match="missing parameter.*k, R"):
         CastorParameters.from_dict(d)

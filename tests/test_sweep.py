@@ -186,12 +186,12 @@ def test_plots_return_artists(serial):
     one = sweep(paper_case(5), {"k": [5e4, 1e5, 3e5]}, executor="serial")
     fig, ax = plt.subplots()
     art = one.plot(ax=ax)
-    assert art["amplitude"].get_xdata().size == 3 and "[N/m]" in ax.get_xlabel()
+    assert art.artists["amplitude"].get_xdata().size == 3 and "[N/m]" in ax.get_xlabel()
     plt.close(fig)
     two = sweep(paper_case(5), {"k": [5e4, 1e5], "alpha_deg": [10.0, 25.0]}, executor="serial")
     fig, ax = plt.subplots()
     art = two.plot(ax=ax)
-    assert art["mesh"] is not None and art["colorbar"] is not None
+    assert art.artists["mesh"] is not None and art.artists["colorbar"] is not None
     assert "[deg]" in ax.get_ylabel()
     plt.close(fig)
     d = two.to_dict()

@@ -8,11 +8,13 @@ periodic orbit where sliding makes the symmetric cycle invalid).
 """
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..relay.crossings import check_band, default_band_hz, limit_cycles
+from .._protocol import html_table, json_ready
+from ..relay.crossings import check_band, default_band_hz, locus_crossings
 from ..relay.cycles import LimitCycle, build_limit_cycles
 from ..relay.locus import parse_harmonics
 from ..relay.system import RelaySystem, as_relay_system
@@ -72,50 +74,49 @@ class Prediction:
         return self.params is not None
 
     def cycle_dict(self, lc: LimitCycle) -> dict:
-        """The JSON record of one limit cycle (see the CLI contract)."""
-        d = {
-            "frequency_hz": lc.frequency_hz,
-            "omega_rad_s": lc.omega,
-            "period_s": lc.period_s,
-            "re_F": lc.re_F,
-            "bound": lc.crossing.bound,
-            "amplitude_output": lc.amplitude_output,
-            "amplitude_deg": None,
-            "delta_amplitude_m": None,
-            "tsypkin_stable": lc.tsypkin_stable,
-            "simple": lc.simple,
-            "switch_direction_ok": lc.switch_direction_ok,
-            "sliding_at_switch": lc.sliding_at_switch,
-            "switch_margin": lc.switch_margin,
-            "multipliers": None if lc.multipliers is None else [float(m) for m in lc.multipliers],
-            "orbitally_stable": lc.orbitally_stable,
-            "sliding_orbit": None,
-            "unstable_sliding_orbit": None,
-            "notes": list(lc.notes),
-        }
-        if self.is_castor:
-            d["amplitude_deg"] = float(np.degrees(lc.state_amplitude("theta")))
-            d["delta_amplitude_m"] = lc.state_amplitude("delta")
-        for key in ("sliding_orbit", "unstable_sliding_orbit"):
-            orb = getattr(lc, key)
-            if orb is not None:
-                d[key] = orb.to_dict(castor=self.is_castor)
-        return d
+        """Deprecated: ``lc.to_dict(castor=prediction.is_castor)``."""
+        warnings.warn("Prediction.cycle_dict is deprecated, use LimitCycle.to_dict",
+                      DeprecationWarning, stacklevel=2)
+        return lc.to_dict(castor=self.is_castor)
 
     def to_dict(self) -> dict:
-        """JSON-ready dictionary (``castor-tsypkin predict --json``)."""
-        return {
+        """JSON-ready dictionary (``castor-tsypkin predict --json``).
+
+        Each of ``limit_cycles`` is :meth:`LimitCycle.to_dict` (theta in degrees when the
+        loop is a castor).
+        """
+        return json_ready({
             "case": self.case,
             "system": self.system.name,
             "harmonics": self.harmonics,
             "band_hz": list(self.band_hz),
             "relay_height": self.system.relay_height,
             "hysteresis": self.system.hysteresis,
-            "limit_cycles": [self.cycle_dict(lc) for lc in self.limit_cycles],
-        }
+            "limit_cycles": [lc.to_dict(castor=self.is_castor) for lc in self.limit_cycles],
+        })
+
+    def _repr_html_(self):
+        d = self.to_dict()
+        h = "exact locus" if self.harmonics == "exact" else f"N = {self.harmonics}"
+        amp = "theta amplitude [deg]" if self.is_castor else "max |y|"
+        body = [[c["frequency_hz"], c["amplitude_deg"] if self.is_castor else c["amplitude_output"],
+                 c["tsypkin_stable"], c["simple"], c["sliding_at_switch"], c["switch_margin"],
+                 None if c["multipliers"] is None else max(c["multipliers"], default=None),
+                 c["orbitally_stable"],
+                 None if c["sliding_orbit"] is None else c["sliding_orbit"]["frequency_hz"]]
+                for c in d["limit_cycles"]]
+        return html_table(
+            f"Prediction for {self.system.name or 'relay loop'}",
+            [("locus", h), ("band [Hz]", d["band_hz"]), ("relay height", d["relay_height"]),
+             ("hysteresis", d["hysteresis"]), ("limit cycles", len(body))],
+            header=["f [Hz]", amp, "(47) stable", "simple", "sliding (32)", "margin",
+                    "max multiplier", "orbitally stable", "sliding orbit f [Hz]"],
+            body=body,
+            notes=[f"{c['frequency_hz']:.6g} Hz: {n}" for c in d["limit_cycles"]
+                   for n in c["notes"]])
 
     def plot(self, ax=None, **kwargs):
-        """Tsypkin locus with every crossing marked (Fig. 9 analogue)."""
+        """Tsypkin locus with every crossing marked (Fig. 9 analogue); returns a PlotResult."""
         from ..plotting.prediction_plot import prediction_plot
 
         return prediction_plot(self, ax=ax, **kwargs)
@@ -183,7 +184,7 @@ def predict(params_or_sys, harmonics="exact", band_hz=(1.0, 40.0), relay_height=
         band_hz = (1.0, 40.0) if params is not None else default_band_hz(rs)
     band = check_band(band_hz)
     N = parse_harmonics(harmonics)
-    crossings = limit_cycles(rs, band, harmonics=N)
+    crossings = locus_crossings(rs, band, harmonics=N)
     cycles = build_limit_cycles(rs, crossings)
     if sliding_orbits and any(not lc.valid for lc in cycles):
         from ..relay.filippov import FilippovFlow

@@ -20,9 +20,12 @@ from __future__ import annotations
 import json
 import math
 import numbers
+import warnings
 from dataclasses import dataclass, field, fields
 
 import numpy as np
+
+from .._protocol import html_table, json_ready
 
 try:  # Python >= 3.11
     import tomllib
@@ -319,14 +322,21 @@ class CastorParameters:
         return type(self)(**kw)
 
     def as_dict(self) -> dict:
-        """Plain dict of the fields (``t_prime_m`` left out when it is ``None``)."""
+        """Deprecated old name of :meth:`to_dict`."""
+        warnings.warn("CastorParameters.as_dict is deprecated, use to_dict",
+                      DeprecationWarning, stacklevel=2)
+        return self.to_dict()
+
+    def to_dict(self) -> dict:
+        """Plain dict of the fields (``t_prime_m`` left out when it is ``None``), JSON-ready;
+        :meth:`from_dict` reads it back to an equal object."""
         out = {}
         for f in fields(self):
             value = getattr(self, f.name)
             if f.name == "t_prime_m" and value is None:
                 continue
             out[f.name] = value
-        return out
+        return json_ready(out)
 
     @classmethod
     def from_dict(cls, data, source="parameters") -> "CastorParameters":
@@ -371,7 +381,7 @@ class CastorParameters:
         lines = ["# Flexible castor parameters (castor-tsypkin), SI units, alpha in degrees"]
         if self.name:
             lines.append(f"name = {_toml_string(self.name)}")
-        for nm, value in self.as_dict().items():
+        for nm, value in self.to_dict().items():
             if nm == "name":
                 continue
             lines.append(f"{nm} = {float(value)!r}  # [{PARAMETER_UNITS[nm]}] "
@@ -381,12 +391,21 @@ class CastorParameters:
     def summary(self) -> str:
         """Multi-line human-readable listing with units and the derived ``t'``."""
         rows = [f"{self.name or 'castor'}:"]
-        for nm, value in self.as_dict().items():
+        for nm, value in self.to_dict().items():
             if nm == "name":
                 continue
             rows.append(f"  {nm:<11s}= {value:<12g} [{PARAMETER_UNITS[nm]}]")
         rows.append(f"  t'         = {self.t_prime:<12.6g} [m]")
         return "\n".join(rows)
+
+    def __str__(self):
+        return self.summary()
+
+    def _repr_html_(self):
+        rows = [(f"{nm} [{PARAMETER_UNITS[nm]}]", value)
+                for nm, value in self.to_dict().items() if nm != "name"]
+        rows.append(("t' [m]", self.t_prime))
+        return html_table(self.name or "castor", rows)
 
 
 def _check_keys(mapping, source):

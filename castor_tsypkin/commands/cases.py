@@ -41,7 +41,7 @@ def cases_table(numbers=None) -> list:
     for n in numbers or range(1, 26):
         params = paper_case(n)
         row = {"case": n, "repeats": REPEATS.get(n)}
-        row.update({k: v for k, v in params.as_dict().items() if k != "name"})
+        row.update({k: v for k, v in params.to_dict().items() if k != "name"})
         row["t_prime_m"] = params.t_prime
         row["x0"] = initial_condition(n).tolist()
         rows.append(row)

@@ -48,7 +48,7 @@ def derive_report(params, case=None) -> dict:
         "coefficients": num["coefficients"],
         "G": num["G"],
         "GH": num["GH"],
-        "parameters": params.as_dict(),
+        "parameters": params.to_dict(),
     }
 
 

@@ -135,9 +135,7 @@ def crossing_records(crossings, markers=None):
     """JSON records of the crossings (plus ``simple``/``sliding_at_switch`` if known)."""
     recs = []
     for c in crossings:
-        rec = {"frequency_hz": c.frequency_hz, "omega_rad_s": c.omega, "period_s": c.period_s,
-               "re_F": c.re_F, "bound": c.bound, "tsypkin_stable": c.tsypkin_stable,
-               "on_negative_real_axis": c.on_negative_real_axis}
+        rec = c.to_dict()
         if markers:
             m = min(markers, key=lambda m: abs(m.omega - c.omega))
             if abs(m.omega - c.omega) <= 1e-9 * c.omega:
@@ -149,7 +147,7 @@ def crossing_records(crossings, markers=None):
 
 def run(args):
     """Run ``castor-tsypkin locus``."""
-    from ..relay.crossings import limit_cycles
+    from ..relay.crossings import locus_crossings
     from ..relay.locus import tsypkin_locus
 
     harmonics = parse_harmonics(args.harmonics)
@@ -161,7 +159,7 @@ def run(args):
     choice = resolve_system(args)
     band = resolve_band(args, choice)
     rs = choice.system
-    crossings = limit_cycles(rs, band, harmonics=harmonics)
+    crossings = locus_crossings(rs, band, harmonics=harmonics)
     markers = predicted_markers(rs, band, harmonics)
 
     if args.output:
@@ -176,9 +174,9 @@ def run(args):
         art = locus_plot(response, markers if markers is not None else crossings,
                          view=args.view)
         try:
-            art["figure"].savefig(args.output, dpi=120)
+            art.figure.savefig(args.output, dpi=120)
         finally:
-            plt.close(art["figure"])
+            plt.close(art.figure)
 
     if args.json:
         print_json({"case": choice.case, "harmonics": harmonics, "band_hz": list(band),

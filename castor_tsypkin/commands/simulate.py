@@ -46,16 +46,11 @@ def run(args):
         import matplotlib.pyplot as plt
 
         out = res.plot()
-        out["ax"].figure.savefig(args.plot, dpi=120, bbox_inches="tight")
-        plt.close(out["ax"].figure)
+        out.figure.savefig(args.plot, dpi=120, bbox_inches="tight")
+        plt.close(out.figure)
     if args.json:
-        d = res.as_dict()
+        d = res.to_dict()
         d["case"] = choice.case
-        st = d["steady"]
-        if st is not None:
-            for key in ("amplitude_deg", "peak_deg", "mean_deg"):
-                st.setdefault(key, None)
-        d["events_count"] = len(res.events)
         print_json(d)
     else:
         print(res)

@@ -3,6 +3,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from ._result import PlotResult
+
 __all__ = ["limit_cycle_plot"]
 
 
@@ -22,8 +24,10 @@ def limit_cycle_plot(cycle, ax=None, states=None, n_points=801, compare_harmonic
 
     Returns
     -------
-    dict
-        ``figure``, ``ax``, ``lines`` (list of Line2D), ``relay`` (Line2D on a twin axis).
+    PlotResult
+        ``axes``: the state axes and the twin axes of the relay output.  ``artists``:
+        ``lines`` (list of Line2D: time in ms, the state, theta in degrees) and
+        ``relay`` (Line2D of ``w`` on the twin axes).
     """
     import matplotlib.pyplot as plt
 
@@ -59,4 +63,4 @@ def limit_cycle_plot(cycle, ax=None, states=None, n_points=801, compare_harmonic
                  f"(simple={cycle.simple}, sliding at switch={cycle.sliding_at_switch})")
     ax.axhline(0, color="k", lw=0.5)
     ax.legend(loc="upper right")
-    return {"figure": ax.figure, "ax": ax, "lines": lines, "relay": relay}
+    return PlotResult(ax.figure, (ax, ax2), {"lines": lines, "relay": relay})

@@ -24,6 +24,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from ._result import PlotResult
+
 __all__ = ["locus_plot", "choose_linthresh", "locus_segments"]
 
 #: marker styles of the crossing categories
@@ -200,10 +202,11 @@ def locus_plot(response, crossings=None, ax=None, view="symlog", inset=True, tit
 
     Returns
     -------
-    dict
-        Artists: ``figure``, ``ax``, ``locus``, ``negative_axis``, ``level`` (or None),
-        ``crossings`` (markers), ``annotations``, ``legend``, ``inset`` (Axes or None),
-        ``linthresh`` (float or None).
+    PlotResult
+        ``axes``: the main axes, then the inset if drawn.  ``artists``: ``locus``
+        (Line2D), ``negative_axis``, ``level`` (or None), ``crossings`` (markers),
+        ``annotations``, ``legend``, ``inset`` (Axes or None).  ``info``:
+        ``linthresh`` (float, or None for the linear view).
     """
     import matplotlib.pyplot as plt
 
@@ -263,8 +266,8 @@ def locus_plot(response, crossings=None, ax=None, view="symlog", inset=True, tit
     art["inset"] = None
     if inset:
         art["inset"] = _inset(ax, re, im, crossings, level, cre, lim)
-    art.update(figure=fig, ax=ax, linthresh=linthresh)
-    return art
+    axes = (ax,) if art["inset"] is None else (ax, art["inset"])
+    return PlotResult(fig, axes, art, {"linthresh": linthresh})
 
 
 def _inset(ax, re, im, crossings, level, cre, lim):

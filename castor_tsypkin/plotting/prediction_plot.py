@@ -21,8 +21,8 @@ def prediction_plot(prediction, ax=None, points=4000, **kwargs):
 
     Returns
     -------
-    dict
-        The artists returned by ``locus_plot``.
+    PlotResult
+        As returned by :func:`~castor_tsypkin.plotting.locus_plot.locus_plot`.
     """
     from ..relay.locus import tsypkin_locus
     from .locus_plot import locus_plot

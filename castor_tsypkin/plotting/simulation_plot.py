@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from ._result import PlotResult
+
 __all__ = ["simulation_plot"]
 
 
@@ -21,8 +23,9 @@ def simulation_plot(result, ax=None, states=None):
 
     Returns
     -------
-    dict
-        ``{"ax": Axes, "lines": [Line2D, ...], "sliding": [PolyCollection, ...]}``.
+    PlotResult
+        ``artists``: ``lines`` (Line2D per state against ``result.t``, then the stop
+        line of a diverged/Zeno run) and ``sliding`` (the shaded sliding stretches).
         ``plt.show()`` is never called.
     """
     import matplotlib.pyplot as plt
@@ -62,4 +65,4 @@ def simulation_plot(result, ax=None, states=None):
                   f"{result.steady.sliding_percent:.3g} % sliding")
     ax.set_title(title)
     ax.legend(loc="upper right", fontsize="small")
-    return {"ax": ax, "lines": lines, "sliding": shades}
+    return PlotResult(ax.figure, (ax,), {"lines": lines, "sliding": shades})

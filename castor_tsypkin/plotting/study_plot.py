@@ -1,11 +1,12 @@
 """Figures of the paper report: parameter studies, Fig. 11 small multiples, design maps.
 
-Nothing here calls ``plt.show()``; every function returns the figure or artists.
+Nothing here calls ``plt.show()``; every function returns a :class:`PlotResult`.
 """
 from __future__ import annotations
 
 import numpy as np
 
+from ._result import PlotResult
 from .sweep_plot import _is_log
 
 __all__ = ["study_plot", "fig11_grid", "delta_plot", "fig10_plot"]
@@ -23,7 +24,8 @@ def study_plot(sr, fig=None):
 
     Returns
     -------
-    matplotlib Figure
+    PlotResult
+        ``axes``: amplitude and frequency axes; ``artists``: ``lines`` (every Line2D).
     """
     import matplotlib.pyplot as plt
 
@@ -77,7 +79,7 @@ def study_plot(sr, fig=None):
     fig.suptitle(f"({s.key}) {s.title} -- paper cases marked by number; verdict: {sr.agrees}",
                  fontsize=11)
     fig.tight_layout()
-    return fig
+    return PlotResult(fig, (axa, axf), {"lines": list(axa.get_lines()) + list(axf.get_lines())})
 
 
 def fig11_grid(sims, fig=None, ncols=3, max_time_s=None):
@@ -94,7 +96,9 @@ def fig11_grid(sims, fig=None, ncols=3, max_time_s=None):
 
     Returns
     -------
-    matplotlib Figure
+    PlotResult
+        ``axes``: one per case (in the order of ``sims``); ``artists``: ``lines``, the
+        theta [deg] Line2D of each case.
     """
     import matplotlib.pyplot as plt
 
@@ -103,9 +107,10 @@ def fig11_grid(sims, fig=None, ncols=3, max_time_s=None):
     if fig is None:
         fig = plt.figure(figsize=(4.2 * ncols, 2.5 * nrows))
     axes = np.atleast_1d(fig.subplots(nrows, ncols, squeeze=False)).ravel()
+    lines = []
     for ax, n in zip(axes, cases):
         r = sims[n]
-        ax.plot(r.t, np.degrees(r.x[:, 0]), lw=0.7, color="tab:blue")
+        lines += ax.plot(r.t, np.degrees(r.x[:, 0]), lw=0.7, color="tab:blue")
         st = r.steady
         if r.status != "ok":
             info = f"{r.status} at {r.status_time:.2f} s"
@@ -123,11 +128,18 @@ def fig11_grid(sims, fig=None, ncols=3, max_time_s=None):
     for ax in axes[len(cases):]:
         ax.set_visible(False)
     fig.tight_layout()
-    return fig
+    return PlotResult(fig, tuple(axes[:len(cases)]), {"lines": lines})
 
 
 def delta_plot(sim, ax=None, max_time_s=None):
-    """theta(t) [deg] and delta(t) [mm] of one run (case 6 in the paper's Fig. 11)."""
+    """theta(t) [deg] and delta(t) [mm] of one run (case 6 in the paper's Fig. 11).
+
+    Returns
+    -------
+    PlotResult
+        ``axes``: theta axes and the twin delta axes; ``artists``: ``theta``, ``delta``
+        (Line2D).
+    """
     import matplotlib.pyplot as plt
 
     if ax is None:
@@ -144,7 +156,7 @@ def delta_plot(sim, ax=None, max_time_s=None):
     ax.set_title(f"{name}: theta(t) and delta(t) from the paper's start")
     ax.legend(handles=[l1, l2], loc="upper right")
     ax.grid(True, alpha=0.3)
-    return {"theta": l1, "delta": l2, "ax2": ax2}
+    return PlotResult(ax.figure, (ax, ax2), {"theta": l1, "delta": l2})
 
 
 def fig10_plot(rows, ax=None):
@@ -154,6 +166,12 @@ def fig10_plot(rows, ax=None):
     ----------
     rows : list of dict
         As built by :func:`castor_tsypkin.studies.paper.fig10_rows`.
+
+    Returns
+    -------
+    PlotResult
+        ``artists``: one Line2D of markers per series (``paper_theory``, ``paper_sim``,
+        ``trunc``, ``exact``, ``orbit``, ``sim``).
     """
     import matplotlib.pyplot as plt
 
@@ -181,4 +199,4 @@ def fig10_plot(rows, ax=None):
     ax.set_title("Fig. 10 cases 1, 2, 3, 5, 10: paper vs ours")
     ax.legend(fontsize=8)
     ax.grid(True, alpha=0.3)
-    return arts
+    return PlotResult(ax.figure, (ax,), arts)

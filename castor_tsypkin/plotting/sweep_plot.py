@@ -12,6 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..studies.sweep import AXIS_UNITS
+from ._result import PlotResult
 
 __all__ = ["sweep_plot", "axis_label"]
 
@@ -56,9 +57,11 @@ def sweep_plot(result, ax=None, quantity="amplitude_deg", title=None, cmap="viri
 
     Returns
     -------
-    dict
-        Artists: 1-D ``{"amplitude", "frequency", "none", "ax2"}``; 2-D ``{"mesh",
-        "colorbar", "hatch"}`` (``hatch``: the markers of the points without oscillation).
+    PlotResult
+        1-D: ``axes`` ``(ax, twin)``, ``artists`` ``{"amplitude", "frequency", "none"}``
+        (Line2D; ``none`` marks the points without oscillation, or is None).  2-D:
+        ``axes`` ``(ax, colour-bar axes)``, ``artists`` ``{"mesh", "colorbar", "hatch"}``
+        (``hatch``: the markers of the points without oscillation, or None).
     """
     import matplotlib.pyplot as plt
 
@@ -89,7 +92,8 @@ def sweep_plot(result, ax=None, quantity="amplitude_deg", title=None, cmap="viri
         ax.legend(handles=handles, loc="best", fontsize=9)
         ax.set_title(title)
         ax.grid(True, alpha=0.3)
-        return {"amplitude": la, "frequency": lf, "none": none, "ax2": ax2}
+        return PlotResult(ax.figure, (ax, ax2), {"amplitude": la, "frequency": lf,
+                                                 "none": none})
     if len(names) != 2:
         raise ValueError(f"sweep_plot draws 1-D and 2-D sweeps, got {len(names)} axes")
     xn, yn = names
@@ -114,4 +118,4 @@ def sweep_plot(result, ax=None, quantity="amplitude_deg", title=None, cmap="viri
     if _is_log(y):
         ax.set_yscale("log")
     ax.set_title(title + "\n(grey with x: no stable small-angle oscillation predicted)")
-    return {"mesh": mesh, "colorbar": cb, "hatch": hatch}
+    return PlotResult(ax.figure, (ax, cb.ax), {"mesh": mesh, "colorbar": cb, "hatch": hatch})

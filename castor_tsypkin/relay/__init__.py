@@ -2,7 +2,7 @@
 
 Nothing in this sub-package knows about castors; it works on a :class:`RelaySystem`.
 """
-from .crossings import LocusCrossing, limit_cycles
+from .crossings import LocusCrossing, limit_cycles, locus_crossings
 from .cycles import LimitCycle, Waveforms, build_limit_cycle, build_limit_cycles
 from .filippov import DEFAULT_DURATION_S, FilippovFlow, Section, Segment, SimulationResult, simulate
 from .locus import LocusResponse, exact_locus, truncated_locus, tsypkin_locus
@@ -13,7 +13,7 @@ from .system import RelaySystem, as_relay_system, parse_coefficients, tf_relay_s
 __all__ = [
     "RelaySystem", "as_relay_system", "parse_coefficients", "tf_relay_system",
     "tsypkin_locus", "LocusResponse", "exact_locus", "truncated_locus",
-    "limit_cycles", "LocusCrossing", "LimitCycle", "Waveforms", "build_limit_cycle",
+    "locus_crossings", "limit_cycles", "LocusCrossing", "LimitCycle", "Waveforms", "build_limit_cycle",
     "build_limit_cycles",
     "PeriodicOrbit", "find_periodic_orbit", "attach_sliding_orbits",
     "FilippovFlow", "Section", "Segment", "simulate", "SimulationResult", "DEFAULT_DURATION_S",

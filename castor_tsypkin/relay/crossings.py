@@ -1,18 +1,25 @@
 """Crossings of the Tsypkin locus with the line ``Im F = -pi eps / (4 d)`` (eq. 45).
 
-:func:`limit_cycles` brackets every crossing on a grid that resolves the locus poles
+:func:`locus_crossings` brackets every crossing on a grid that resolves the locus poles
 (``omega_n / k`` for every undamped pole and odd ``k``; the grid never straddles one,
 so a pole, where ``Im F`` changes sign through infinity, is never reported), refines
 all brackets at once (Newton with the analytic slope for a diagonalisable ``A``,
 Chandrupatla's method otherwise) to ``1e-12`` relative in ``omega`` and judges each
 crossing by (45)-(47).
+
+The names keep the two stages apart: a :class:`LocusCrossing` is a solution of (45), a
+*candidate*; :func:`~castor_tsypkin.relay.cycles.build_limit_cycle` turns it into a
+checked :class:`~castor_tsypkin.relay.cycles.LimitCycle` (what ``Prediction.limit_cycles``
+holds).  ``limit_cycles`` here is the deprecated old name of :func:`locus_crossings`.
 """
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
 
+from .._protocol import html_table, json_ready
 from . import _cycles_kernel, _kernel
 from .locus import (
     UNDAMPED_RTOL,
@@ -27,7 +34,8 @@ from .locus import (
 from .roots import chandrupatla
 from .system import RelaySystem, _finite_positive, as_relay_system
 
-__all__ = ["LocusCrossing", "limit_cycles", "check_band", "crossing_grid", "default_band_hz"]
+__all__ = ["LocusCrossing", "locus_crossings", "limit_cycles", "check_band", "crossing_grid",
+           "default_band_hz"]
 
 #: relative tolerance on omega of the refined crossings
 OMEGA_RTOL = 1e-12
@@ -68,6 +76,28 @@ class LocusCrossing:
     slope: float
     tsypkin_stable: bool
     harmonics: object
+
+    def to_dict(self) -> dict:
+        """JSON-ready record (the ``crossings`` of ``castor-tsypkin locus --json``)."""
+        return json_ready({
+            "frequency_hz": self.frequency_hz, "omega_rad_s": self.omega,
+            "period_s": self.period_s, "re_F": self.re_F, "bound": self.bound,
+            "tsypkin_stable": self.tsypkin_stable,
+            "on_negative_real_axis": self.on_negative_real_axis, "slope": self.slope,
+            "harmonics": self.harmonics})
+
+    def __str__(self):
+        h = "exact locus" if self.harmonics == "exact" else f"N = {self.harmonics}"
+        return (f"LocusCrossing at {self.frequency_hz:.6g} Hz ({h}): Re F = {self.re_F:.6g} "
+                f"(bound {self.bound:.4g}), (47) "
+                f"{'stable' if self.tsypkin_stable else 'unstable'}, slope {self.slope:.4g} s/rad")
+
+    def _repr_html_(self):
+        return html_table("LocusCrossing", [
+            ("frequency [Hz]", self.frequency_hz), ("omega [rad/s]", self.omega),
+            ("period [s]", self.period_s), ("Re F", self.re_F), ("bound (46)", self.bound),
+            ("d Im F / d omega [s/rad]", self.slope),
+            ("(47) Tsypkin-stable", self.tsypkin_stable), ("locus", self.harmonics)])
 
 
 def check_band(band_hz):
@@ -159,8 +189,17 @@ def crossing_grid(rs: RelaySystem, lo, hi, harmonics, per_decade=160, per_gap=12
     return np.unique(pts), poles
 
 
-def limit_cycles(sys, band_hz=(1.0, 40.0), harmonics="exact", relay_height=None,
-                 hysteresis=None):
+def limit_cycles(*args, **kwargs):
+    """Deprecated old name of :func:`locus_crossings` (it returns crossings, not the
+    checked :class:`~castor_tsypkin.relay.cycles.LimitCycle` objects)."""
+    warnings.warn("castor_tsypkin.relay.limit_cycles is deprecated: it returns "
+                  "LocusCrossing candidates; call locus_crossings(), or predict() for the "
+                  "checked LimitCycles", DeprecationWarning, stacklevel=2)
+    return locus_crossings(*args, **kwargs)
+
+
+def locus_crossings(sys, band_hz=(1.0, 40.0), harmonics="exact", relay_height=None,
+                    hysteresis=None):
     """Every crossing of the Tsypkin locus that satisfies (45) in a band.
 
     Parameters

@@ -42,6 +42,7 @@ import numpy as np
 import scipy.linalg as sla
 from scipy.optimize import brentq
 
+from .._protocol import html_table, json_ready
 from . import _cycles_kernel, _kernel
 from .crossings import LocusCrossing
 from .roots import newton_bracketed, newton_bracketed_batch
@@ -381,6 +382,41 @@ class Waveforms:
     def state(self, name):
         """Waveform of the state called ``name``."""
         return self.x[:, list(self.state_names).index(name)]
+
+    def _names(self):
+        return list(self.state_names) or [f"x{i + 1}" for i in range(self.x.shape[1])]
+
+    def to_dict(self) -> dict:
+        """JSON-ready samples: ``t_s``, ``y``, ``w``, ``states`` (one list per state name)
+        and ``method``."""
+        return json_ready({"method": self.method, "t_s": self.t, "y": self.y, "w": self.w,
+                           "states": {n: self.x[:, i] for i, n in enumerate(self._names())}})
+
+    def plot(self, ax=None, **kwargs):
+        """Plot the waveforms; see :func:`castor_tsypkin.plotting.orbit_plot.waveforms_plot`.
+
+        Returns
+        -------
+        PlotResult
+        """
+        from ..plotting.orbit_plot import waveforms_plot
+
+        return waveforms_plot(self, ax=ax, **kwargs)
+
+    def __str__(self):
+        period = float(self.t[-1] - self.t[0]) if self.t.size else 0.0
+        peaks = ", ".join(f"{n} {np.max(np.abs(self.x[:, i])):.4g}"
+                          for i, n in enumerate(self._names()))
+        return (f"Waveforms ({self.method}): {self.t.size} samples over {period:.6g} s; "
+                f"max |y| {np.max(np.abs(self.y)):.4g}; max |x|: {peaks}")
+
+    def _repr_html_(self):
+        rows = [("method", self.method), ("samples", int(self.t.size)),
+                ("period [s]", float(self.t[-1] - self.t[0])),
+                ("max |y| (samples)", float(np.max(np.abs(self.y))))]
+        rows += [(f"max |{n}| (samples)", float(np.max(np.abs(self.x[:, i]))))
+                 for i, n in enumerate(self._names())]
+        return html_table("Waveforms", rows)
 
 
 def exact_waveform(rs: RelaySystem, omega, n_points=401, x0=None):
@@ -724,10 +760,76 @@ class LimitCycle:
         raise ValueError(f"method must be 'exact' or 'harmonic', got {method!r}")
 
     def plot(self, ax=None, **kwargs):
-        """Plot the waveforms; see :func:`castor_tsypkin.plotting.cycle_plot.limit_cycle_plot`."""
+        """Plot the waveforms; see :func:`castor_tsypkin.plotting.cycle_plot.limit_cycle_plot`.
+
+        Returns
+        -------
+        PlotResult
+        """
         from ..plotting.cycle_plot import limit_cycle_plot
 
         return limit_cycle_plot(self, ax=ax, **kwargs)
+
+    def to_dict(self, castor=None) -> dict:
+        """JSON-ready record (one of the ``limit_cycles`` of ``predict --json``).
+
+        Parameters
+        ----------
+        castor : bool or None
+            Report ``amplitude_deg`` (theta, degrees) and ``delta_amplitude_m``;
+            ``None`` does so when the loop has ``theta`` and ``delta`` states.  They are
+            ``None`` otherwise, as are ``multipliers`` and ``orbitally_stable`` where
+            the cycle is not simple or slides (see ``simple``, ``sliding_at_switch``).
+        """
+        if castor is None:
+            castor = {"theta", "delta"} <= set(self.system.state_names)
+        d = {
+            "frequency_hz": self.frequency_hz,
+            "omega_rad_s": self.omega,
+            "period_s": self.period_s,
+            "re_F": self.re_F,
+            "bound": self.crossing.bound,
+            "amplitude_output": self.amplitude_output,
+            "amplitude_deg": None,
+            "delta_amplitude_m": None,
+            "tsypkin_stable": self.tsypkin_stable,
+            "simple": self.simple,
+            "switch_direction_ok": self.switch_direction_ok,
+            "sliding_at_switch": self.sliding_at_switch,
+            "switch_margin": self.switch_margin,
+            "multipliers": None if self.multipliers is None else [float(m) for m in self.multipliers],
+            "orbitally_stable": self.orbitally_stable,
+            "sliding_orbit": None,
+            "unstable_sliding_orbit": None,
+            "notes": list(self.notes),
+        }
+        if castor:
+            d["amplitude_deg"] = float(np.degrees(self.state_amplitude("theta")))
+            d["delta_amplitude_m"] = self.state_amplitude("delta")
+        for key in ("sliding_orbit", "unstable_sliding_orbit"):
+            orb = getattr(self, key)
+            if orb is not None:
+                d[key] = orb.to_dict(castor=castor)
+        return json_ready(d)
+
+    def _repr_html_(self):
+        d = self.to_dict()
+        rows = [("frequency [Hz]", d["frequency_hz"]), ("Re F", d["re_F"]),
+                ("bound (46)", d["bound"]), ("max |y|", d["amplitude_output"])]
+        if d["amplitude_deg"] is not None:
+            rows += [("theta amplitude [deg]", d["amplitude_deg"]),
+                     ("delta amplitude [m]", d["delta_amplitude_m"])]
+        rows += [("(47) Tsypkin-stable", d["tsypkin_stable"]), ("simple", d["simple"]),
+                 ("switch direction ok", d["switch_direction_ok"]),
+                 ("sliding at switch (32)", d["sliding_at_switch"]),
+                 ("switch margin", d["switch_margin"]), ("multipliers", d["multipliers"]),
+                 ("orbitally stable", d["orbitally_stable"])]
+        for key in ("sliding_orbit", "unstable_sliding_orbit"):
+            orb = getattr(self, key)
+            if orb is not None:
+                rows.append((key.replace("_", " "), orb.summary(castor=d["amplitude_deg"] is not None)))
+        return html_table(f"LimitCycle of {self.system.name or 'relay loop'}", rows,
+                          notes=self.notes)
 
     def __str__(self):
         mult = ("-" if self.multipliers is None

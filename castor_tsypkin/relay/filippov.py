@@ -86,6 +86,7 @@ Guards
 """
 from __future__ import annotations
 
+import warnings
 from collections import deque, namedtuple
 from dataclasses import dataclass, field
 from functools import lru_cache
@@ -93,6 +94,7 @@ from functools import lru_cache
 import numpy as np
 from scipy.linalg.lapack import dgebal, dgeev
 
+from .._protocol import html_table, json_ready
 from . import _kernel
 from .roots import newton_bracketed
 from .system import RelaySystem, as_relay_system
@@ -1486,17 +1488,32 @@ class SimulationResult:
     notes: list = field(default_factory=list)
 
     def plot(self, ax=None, states=None):
-        """Plot the run (see :func:`castor_tsypkin.plotting.simulation_plot.simulation_plot`)."""
+        """Plot the run (see :func:`castor_tsypkin.plotting.simulation_plot.simulation_plot`).
+
+        Returns
+        -------
+        PlotResult
+        """
         from ..plotting.simulation_plot import simulation_plot
 
         return simulation_plot(self, ax=ax, states=states)
 
     def as_dict(self) -> dict:
-        """Summary as a JSON-ready dict (no time series)."""
+        """Deprecated old name of :meth:`to_dict`."""
+        warnings.warn("SimulationResult.as_dict is deprecated, use to_dict",
+                      DeprecationWarning, stacklevel=2)
+        return self.to_dict()
+
+    def to_dict(self) -> dict:
+        """Summary as a JSON-ready dict, no time series (``simulate --json``).
+
+        ``steady`` is ``None`` when the end of the run is not analysable (see
+        ``status`` and ``notes``); ``events_count`` is ``len(events)``.
+        """
         st = None
         if self.steady is not None:
-            st = self.steady.as_dict()
-        return {
+            st = self.steady.to_dict()
+        return json_ready({
             "case": self.case,
             "system": self.system.name,
             "status": self.status,
@@ -1509,7 +1526,23 @@ class SimulationResult:
             "grid_step_s": self.flow.dt,
             "steady": st,
             "notes": list(self.notes),
-        }
+            "events_count": len(self.events),
+        })
+
+    def _repr_html_(self):
+        rows = [("system", self.system.name or "relay loop"), ("status", self.status),
+                ("stopped at [s]", self.status_time), ("duration [s]", self.duration_s),
+                ("initial state", f"{self.initial_label}: "
+                 + ", ".join(f"{v:.4g}" for v in self.initial_state)),
+                ("mode changes", self.switches)]
+        st = self.steady
+        if st is not None:
+            rows += [("steady frequency [Hz]", st.frequency_hz),
+                     ("steady amplitude [deg]" if st.amplitude_deg is not None
+                      else "steady output amplitude",
+                      st.amplitude_deg if st.amplitude_deg is not None else st.amplitude_output),
+                     ("sliding [%]", st.sliding_percent), ("periodic", st.periodic)]
+        return html_table("SimulationResult", rows, notes=self.notes)
 
     def __str__(self):
         name = self.system.name or "relay loop"

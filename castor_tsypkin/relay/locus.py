@@ -50,6 +50,7 @@ from functools import lru_cache
 import numpy as np
 import scipy.linalg as sla
 
+from .._protocol import html_table, json_ready
 from . import _cycles_kernel, _kernel
 from .system import RelaySystem, as_relay_system
 
@@ -492,10 +493,39 @@ class LocusResponse:
         return switching_bound(self.system, self.omega)
 
     def plot(self, ax=None, **kwargs):
-        """Plot the locus; see :func:`castor_tsypkin.plotting.locus_plot.locus_plot`."""
+        """Plot the locus; see :func:`castor_tsypkin.plotting.locus_plot.locus_plot`.
+
+        Returns
+        -------
+        PlotResult
+        """
         from ..plotting.locus_plot import locus_plot
 
         return locus_plot(self, ax=ax, **kwargs)
+
+    def to_dict(self) -> dict:
+        """JSON-ready samples: ``omega_rad_s``, ``frequency_hz``, ``re_F``, ``im_F``.
+
+        ``re_F``/``im_F`` are ``None`` exactly where ``singular`` is true (an odd
+        harmonic on an undamped pole: the locus is infinite there).
+        """
+        return json_ready({
+            "system": self.system.name, "harmonics": self.harmonics, "level": self.level,
+            "omega_rad_s": self.omega, "frequency_hz": self.frequency_hz,
+            "re_F": self.F.real, "im_F": self.F.imag, "singular": self.singular})
+
+    def _repr_html_(self):
+        f = self.frequency_hz
+        fin = np.isfinite(self.F)
+        h = "exact (N -> inf)" if self.harmonics == "exact" else f"N = {self.harmonics}"
+        rows = [("system", self.system.name or "relay loop"), ("locus", h),
+                ("frequencies", int(self.omega.size)),
+                ("band [Hz]", [float(f.min()), float(f.max())] if f.size else None),
+                ("singular samples", int((~fin).sum())), ("crossing level Im F", self.level)]
+        if fin.any():
+            rows += [("min Re F", float(self.F.real[fin].min())),
+                     ("max Re F", float(self.F.real[fin].max()))]
+        return html_table("LocusResponse", rows)
 
     def __str__(self):
         h = "exact (N -> inf)" if self.harmonics == "exact" else f"N = {self.harmonics} odd harmonics"

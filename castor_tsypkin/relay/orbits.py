@@ -45,6 +45,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .._protocol import html_table, json_ready
 from . import _follow_kernel as _fk
 from . import _kernel
 from .filippov import END_KINDS, FilippovFlow, Section, Segment, _eig_small, _expm, _run_of_segments
@@ -138,9 +139,17 @@ class PeriodicOrbit:
         """Half peak-to-peak of ``y``."""
         return 0.5 * (self.output_max - self.output_min)
 
-    def to_dict(self, castor=False) -> dict:
+    def _is_castor(self, castor):
+        return ("theta" in self.system.state_names) if castor is None else bool(castor)
+
+    def to_dict(self, castor=None) -> dict:
         """JSON record: frequency, amplitude (theta in degrees for a castor), mean,
-        sliding %, multipliers, stability and symmetry."""
+        sliding %, multipliers, stability and symmetry.
+
+        ``castor=None`` reports theta in degrees when the loop has a ``theta`` state;
+        the ``*_deg`` keys are ``None`` for a generic loop.
+        """
+        castor = self._is_castor(castor)
         d = {
             "frequency_hz": self.frequency_hz,
             "period_s": self.period_s,
@@ -160,7 +169,32 @@ class PeriodicOrbit:
             d["amplitude_deg"] = float(np.degrees(self.amplitude("theta")))
             d["mean_deg"] = float(np.degrees(self.mean("theta")))
             d["peak_deg"] = float(np.degrees(max(abs(self.state_max[i]), abs(self.state_min[i]))))
-        return d
+        return json_ready(d)
+
+    def plot(self, ax=None, **kwargs):
+        """Plot one period; see :func:`castor_tsypkin.plotting.orbit_plot.orbit_plot`.
+
+        Returns
+        -------
+        PlotResult
+        """
+        from ..plotting.orbit_plot import orbit_plot
+
+        return orbit_plot(self, ax=ax, **kwargs)
+
+    def _repr_html_(self):
+        d = self.to_dict()
+        rows = [("frequency [Hz]", d["frequency_hz"]), ("period [s]", d["period_s"])]
+        if d["amplitude_deg"] is not None:
+            rows += [("theta amplitude [deg]", d["amplitude_deg"]),
+                     ("theta mean [deg]", d["mean_deg"]), ("theta peak [deg]", d["peak_deg"])]
+        rows += [("output amplitude", d["amplitude_output"]),
+                 ("output mean", d["mean_output"]), ("sliding [%]", d["sliding_percent"]),
+                 ("symmetric", d["symmetric"]), ("orbitally stable", d["orbitally_stable"]),
+                 ("multipliers", d["multipliers"]),
+                 ("segments per period", d["segments_per_period"])]
+        return html_table(f"PeriodicOrbit of {self.system.name or 'relay loop'}", rows,
+                          notes=self.notes)
 
     def summary(self, castor=False) -> str:
         """One-line description."""

@@ -29,11 +29,14 @@ converge like ``mu^k``, so a 1e-6 mismatch leaves the amplitude within about
 """
 from __future__ import annotations
 
+import warnings
 from dataclasses import asdict, dataclass
 
 import numpy as np
 from scipy.linalg import expm
 from scipy.optimize import brentq
+
+from .._protocol import html_table, json_ready
 
 __all__ = ["SteadyState", "analyse_steady"]
 
@@ -97,9 +100,35 @@ class SteadyState:
     mean_deg: float | None = None
     delta_amplitude_m: float | None = None
 
+    def to_dict(self) -> dict:
+        """JSON-ready dict of every field (the ``steady`` of ``simulate --json``).
+
+        The castor-only fields are ``None`` for a generic loop; a non-finite number
+        (none is expected) would be ``None``.
+        """
+        return json_ready(asdict(self))
+
     def as_dict(self) -> dict:
-        """Plain-dict form (JSON-ready)."""
-        return asdict(self)
+        """Deprecated old name of :meth:`to_dict`."""
+        warnings.warn("SteadyState.as_dict is deprecated, use to_dict", DeprecationWarning,
+                      stacklevel=2)
+        return self.to_dict()
+
+    def _repr_html_(self):
+        rows = [("periodic", self.periodic), ("mismatch", self.mismatch),
+                ("frequency [Hz]", self.frequency_hz), ("period [s]", self.period_s),
+                ("periods analysed", self.n_periods),
+                ("interval [s]", [self.t_start_s, self.t_end_s])]
+        if self.amplitude_deg is not None:
+            rows += [("theta amplitude [deg]", self.amplitude_deg),
+                     ("theta peak [deg]", self.peak_deg), ("theta mean [deg]", self.mean_deg),
+                     ("delta amplitude [m]", self.delta_amplitude_m)]
+        rows += [("output amplitude", self.amplitude_output),
+                 ("output peak", self.peak_output), ("output mean", self.mean_output),
+                 ("sliding [%]", self.sliding_percent),
+                 ("mode changes per period", self.switches_per_period),
+                 ("section", self.section_event)]
+        return html_table("SteadyState", rows)
 
     def __str__(self):
         lines = [f"steady state over {self.n_periods} period(s), "

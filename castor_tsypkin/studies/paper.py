@@ -421,7 +421,7 @@ def build_report(out_dir="paper-results", quick=False, progress=True, workers=2)
            "delta = 0.01 m; 22-25 from 1e-5). Panel titles give the steady state of the last "
            "30 % of the run.", ""]
     for cases in (range(1, 10), range(10, 19), range(19, 26)):
-        fig = fig11_grid({n: sims[n] for n in cases}, max_time_s=min(dur, 5.0))
+        fig = fig11_grid({n: sims[n] for n in cases}, max_time_s=min(dur, 5.0)).figure
         fig.suptitle(f"Fig. 11 analogue, cases {cases[0]}-{cases[-1]}: theta(t)", y=1.01)
         figs.append(_save(fig, out / f"fig11_theta_cases_{cases[0]}_{cases[-1]}.png"))
         md += [f"![Fig. 11 cases {cases[0]}-{cases[-1]}]({figs[-1]})", ""]
@@ -466,7 +466,7 @@ def build_report(out_dir="paper-results", quick=False, progress=True, workers=2)
            "envelope of |theta| stays within 10 % of its steady peak.", ""]
     for sr in studies:
         s = sr.study
-        fig = study_plot(sr)
+        fig = study_plot(sr).figure
         figs.append(_save(fig, out / f"study_{s.key}.png"))
         md += [f"### ({s.key}) {s.title}", "", f"Paper: *{s.claim}*", "",
                f"![study {s.key}]({figs[-1]})", ""]

@@ -90,6 +90,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .._protocol import html_table, json_ready
 from ..relay.cycles import _phi1
 from ..relay.roots import chandrupatla
 
@@ -509,11 +510,11 @@ def _record_from_cycle(lc):
 
 def _serial_point(rs, band, harmonics):
     """The code path of ``predict(..., sliding_orbits=False)`` for one point."""
-    from ..relay.crossings import limit_cycles
+    from ..relay.crossings import locus_crossings
     from ..relay.cycles import build_limit_cycle
 
     return [_record_from_cycle(build_limit_cycle(rs, c))
-            for c in limit_cycles(rs, band, harmonics=harmonics)]
+            for c in locus_crossings(rs, band, harmonics=harmonics)]
 
 
 def _predict_chunk(systems, band, harmonics):
@@ -812,7 +813,12 @@ class SweepResult:
         return self.base.replace(**point_changes(self.base, self.assignment(index)))
 
     def plot(self, ax=None, **kwargs):
-        """Plot the sweep; see :func:`castor_tsypkin.plotting.sweep_plot.sweep_plot`."""
+        """Plot the sweep; see :func:`castor_tsypkin.plotting.sweep_plot.sweep_plot`.
+
+        Returns
+        -------
+        PlotResult
+        """
         from ..plotting.sweep_plot import sweep_plot
 
         return sweep_plot(self, ax=ax, **kwargs)
@@ -820,10 +826,12 @@ class SweepResult:
     def to_dict(self, crossings=False) -> dict:
         """JSON-ready dict: axes, settings and every array as nested lists.
 
-        ``crossings=True`` adds the per-point crossing records.
+        ``crossings=True`` adds the per-point crossing records.  The arrays are
+        ``None`` (JSON null) where a point has no value, as ``has_oscillation`` and
+        ``kind`` say (NaN in the arrays).
         """
         d = {
-            "base": self.base.as_dict(),
+            "base": self.base.to_dict(),
             "axes": {n: v.tolist() for n, v in self.axes.items()},
             "units": {n: AXIS_UNITS.get(n, "") for n in self.axes},
             "what": self.what,
@@ -837,7 +845,29 @@ class SweepResult:
             d[k] = getattr(self, k).tolist()
         if crossings:
             d["crossings"] = self.crossings.tolist()
-        return d
+        return json_ready(d)
+
+    def _repr_html_(self):
+        osc = self.has_oscillation
+        rows = [("base", self.base.name or "castor"), ("what", self.what),
+                ("points", self.size), ("with oscillation", int(osc.sum())),
+                ("elapsed [s]", self.elapsed_s)]
+        rows += [(f"{n} [{AXIS_UNITS.get(n, '')}]", [float(v.min()), float(v.max()), v.size])
+                 for n, v in self.axes.items()]
+        if osc.any():
+            rows += [("amplitude [deg]", [float(np.nanmin(self.amplitude_deg[osc])),
+                                          float(np.nanmax(self.amplitude_deg[osc]))]),
+                     ("frequency [Hz]", [float(np.nanmin(self.frequency_hz[osc])),
+                                         float(np.nanmax(self.frequency_hz[osc]))])]
+        header = body = None
+        if len(self.axes) == 1 and self.size <= 60:
+            (name, vals), = self.axes.items()
+            header = [name, "oscillation", "kind", "f [Hz]", "amplitude [deg]", "sliding %"]
+            body = [[float(v), bool(osc[i]), int(self.kind[i]),
+                     json_ready(self.frequency_hz[i]), json_ready(self.amplitude_deg[i]),
+                     json_ready(self.sliding_percent[i])] for i, v in enumerate(vals)]
+        return html_table("SweepResult", rows, header=header, body=body or (),
+                          notes=self.notes)
 
     def __str__(self):
         ax = ", ".join(f"{n} [{AXIS_UNITS.get(n, '')}] {v.min():g}..{v.max():g} ({v.size})"
