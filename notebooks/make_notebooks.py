@@ -24,13 +24,13 @@ books = {
 ],
 "02_tsypkin_locus.ipynb": [
  ("md", "# 02 - The Tsypkin locus: crossings, truncation against exact, and the describing function's failure"),
- ("code", HEAD + "from castor_tsypkin.castor import paper_case\nfrom castor_tsypkin.relay.locus import tsypkin_locus\nfrom castor_tsypkin.relay.crossings import limit_cycles\nfrom castor_tsypkin.analysis.prediction import predict\np = paper_case(5)"),
+ ("code", HEAD + "from castor_tsypkin.castor import paper_case\nfrom castor_tsypkin.relay.locus import tsypkin_locus\nfrom castor_tsypkin.relay.crossings import locus_crossings\nfrom castor_tsypkin.analysis.prediction import predict\np = paper_case(5)"),
  ("md", "Every crossing of the exact locus (N -> infinity) in 1-40 Hz, with its checks: the wobble crossing near 8.75 Hz slides at the switch (32), so the motion is a Filippov orbit with sliding."),
  ("code", "pred = predict(p)\nprint(pred)\nfig, ax = plt.subplots(figsize=(8, 6))\npred.plot(ax=ax)\nax.set_title('case 5: exact Tsypkin locus')\nplt.close(fig)"),
  ("md", "Truncated sums converge like 1/N (relative degree one): the wobble crossing moves with N."),
- ("code", "rows = []\nfor N in (1, 3, 10, 100, 'exact'):\n    cr = [c for c in limit_cycles(p, harmonics=N) if 7 < c.frequency_hz < 10]\n    rows.append((N, [round(c.frequency_hz, 4) for c in cr]))\nrows"),
+ ("code", "rows = []\nfor N in (1, 3, 10, 100, 'exact'):\n    cr = [c for c in locus_crossings(p, harmonics=N) if 7 < c.frequency_hz < 10]\n    rows.append((N, [round(c.frequency_hz, 4) for c in cr]))\nrows"),
  ("md", "With the fundamental alone (the classical describing function, N = 1) there is no crossing near 8.7 Hz at all: the describing function misses the wobble."),
- ("code", "dfc = [c.frequency_hz for c in limit_cycles(p, harmonics=1)]\nprint('N=1 crossings [Hz]:', np.round(dfc, 3))\nassert not any(7 < f < 10 for f in dfc)"),
+ ("code", "dfc = [c.frequency_hz for c in locus_crossings(p, harmonics=1)]\nprint('N=1 crossings [Hz]:', np.round(dfc, 3))\nassert not any(7 < f < 10 for f in dfc)"),
  ("code", "w = 2 * np.pi * np.geomspace(5, 15, 2000)\nfig, ax = plt.subplots(figsize=(8, 5))\nfor N in (1, 3, 10, 'exact'):\n    r = tsypkin_locus(p, w, harmonics=N)\n    ax.plot(r.frequency_hz, r.F.imag, label=f'N = {N}')\nax.axhline(0, color='k', lw=0.8)\nax.set_ylim(-0.05, 0.05)\nax.set_xlabel('frequency [Hz]'); ax.set_ylabel('Im F [-]'); ax.legend(); ax.set_title('case 5: Im F near the wobble crossing')\nplt.close(fig)"),
 ],
 "03_paper_fig10_fig11.ipynb": [
@@ -38,7 +38,7 @@ books = {
  ("code", HEAD + "from castor_tsypkin.castor import paper_case, FIG10\nfrom castor_tsypkin.analysis.prediction import predict\nfrom castor_tsypkin.relay.filippov import simulate\nfrom castor_tsypkin.studies.paper import wobble_cycle"),
  ("code", "rows = []\nfor n in (1, 2, 3, 5, 10):\n    lc = wobble_cycle(predict(paper_case(n)))\n    orb = lc.sliding_orbit\n    st = simulate(paper_case(n), initial='small', duration=8).steady\n    rows.append((n, FIG10[n]['theory_frequency_hz'], round(lc.frequency_hz, 4), round(orb.frequency_hz, 4),\n                 FIG10[n]['sim_frequency_hz'], round(st.frequency_hz, 4), FIG10[n]['sim_amplitude_deg'], round(st.amplitude_deg, 3)))\nprint('case, paper theory f, exact f, orbit f, paper sim f, our sim f, paper sim amp, our sim amp')\nfor r in rows: print(r)"),
  ("md", "Fig. 11: theta(t) from the paper's initial conditions (cases 1-21: 0.2 rad, 0.01 m)."),
- ("code", "from castor_tsypkin.plotting.study_plot import fig11_grid, delta_plot\nsims = {n: simulate(paper_case(n), duration=3) for n in (1, 5, 6, 9, 10, 17)}\nfig = fig11_grid(sims, max_time_s=3)\nplt.close(fig)\nfig, ax = plt.subplots(figsize=(9, 3.5))\ndelta_plot(sims[6], ax=ax)\nplt.close(fig)"),
+ ("code", "from castor_tsypkin.plotting.study_plot import fig11_grid, delta_plot\nsims = {n: simulate(paper_case(n), duration=3) for n in (1, 5, 6, 9, 10, 17)}\nfig = fig11_grid(sims, max_time_s=3).figure\nplt.close(fig)\nfig, ax = plt.subplots(figsize=(9, 3.5))\ndelta_plot(sims[6], ax=ax)\nplt.close(fig)"),
 ],
 "04_design_study.ipynb": [
  ("md", "# 04 - Design study of case 5: lateral stiffness and speed\n\nThe paper's message: high lateral stiffness of the wheel mounting cures wobble. In this undamped model v acts only through sliding, so the map uses the sliding-aware orbits (`what='orbits'`)."),

@@ -219,10 +219,10 @@ def test_predict_cli_json_contract(run_cli):
             "amplitude_deg", "delta_amplitude_m", "tsypkin_stable", "simple",
             "sliding_at_switch", "switch_margin", "multipliers", "orbitally_stable",
             "sliding_orbit", "unstable_sliding_orbit"}
-    assert d["locus_crossings"] and all(keys <= set(c) for c in d["locus_crossings"])
-    f = [c["frequency_hz"] for c in d["locus_crossings"]]
+    assert d["limit_cycles"] and all(keys <= set(c) for c in d["limit_cycles"])
+    f = [c["frequency_hz"] for c in d["limit_cycles"]]
     assert f == sorted(f)
-    top = d["locus_crossings"][-1]
+    top = d["limit_cycles"][-1]
     assert top["frequency_hz"] == pytest.approx(8.7475, abs=5e-5)
     assert top["multipliers"] is None and top["sliding_at_switch"] is True
 
@@ -235,7 +235,7 @@ def test_predict_cli_tf_and_table(run_cli):
                                 "--no-sliding-orbits"])
     d = json.loads(out)
     assert d["case"] is None
-    (c,) = d["locus_crossings"]
+    (c,) = d["limit_cycles"]
     assert c["amplitude_deg"] is None and c["orbitally_stable"] is True
 
 

@@ -166,7 +166,7 @@ def test_integrator_with_lag_locus_closed_form_and_no_cycle(run_cli):
     assert locus_crossings(rs, (0.001, 100)) == []
     status, out, err = run_cli(["predict", "--tf", "1", "1 1 0", "--fmin", "0.001",
                                 "--fmax", "100", "--json"])
-    assert status == 0 and err == "" and json.loads(out)["locus_crossings"] == []
+    assert status == 0 and err == "" and json.loads(out)["limit_cycles"] == []
 
 
 def test_integrator_with_zero_slides_to_rest():
@@ -301,12 +301,12 @@ def test_no_crossing_is_an_empty_result(run_cli):
                                     "--fmax", "100", "--json"])
         assert status == 0 and err == ""
         rec = json.loads(out)
-        assert rec.get("locus_crossings", rec.get("crossings")) == []
+        assert rec.get("limit_cycles", rec.get("crossings")) == []
     # a castor band without crossings: case 5 has its last one at 8.7475 Hz
     assert locus_crossings(paper_case(5), (9.0, 40.0)) == []
     status, out, err = run_cli(["predict", "--case", "5", "--fmin", "9", "--fmax", "40",
                                 "--json"])
-    assert status == 0 and json.loads(out)["locus_crossings"] == []
+    assert status == 0 and json.loads(out)["limit_cycles"] == []
 
 
 # ===================================================================== extreme scales
