@@ -1487,8 +1487,9 @@ class SimulationResult:
     flow: "FilippovFlow"
     notes: list = field(default_factory=list)
 
-    def plot(self, ax=None, states=None):
-        """Plot the run (see :func:`castor_tsypkin.plotting.simulation_plot.simulation_plot`).
+    def plot(self, ax=None, **kwargs):
+        """Plot the run (see :func:`castor_tsypkin.plotting.simulation_plot.simulation_plot`,
+        which takes ``states``).
 
         Returns
         -------
@@ -1496,7 +1497,7 @@ class SimulationResult:
         """
         from ..plotting.simulation_plot import simulation_plot
 
-        return simulation_plot(self, ax=ax, states=states)
+        return simulation_plot(self, ax=ax, **kwargs)
 
     def as_dict(self) -> dict:
         """Deprecated old name of :meth:`to_dict`."""
