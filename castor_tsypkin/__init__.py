@@ -12,20 +12,32 @@ Layers (each imports only the ones above it):
 * :mod:`castor_tsypkin.plotting` and :mod:`castor_tsypkin.cli`: pictures and the
   command line.
 """
-from .analysis.prediction import Prediction, predict
-from .castor import CastorParameters, paper_case
-from .relay import (
-                    LimitCycle,
-                    LocusResponse,
-                    PeriodicOrbit,
-                    RelaySystem,
-                    SimulationResult,
-                    limit_cycles,
-                    simulate,
-                    tf_relay_system,
-                    tsypkin_locus,
-)
-from .studies import SweepResult, sweep
+# The public names are imported on first use (PEP 562), so that ``import castor_tsypkin``
+# costs nothing and a command pays only for the layers it runs; python-control, sympy
+# and matplotlib are imported only inside the functions that need them.
+_LAZY = {
+    "Prediction": "analysis.prediction", "predict": "analysis.prediction",
+    "CastorParameters": "castor", "paper_case": "castor",
+    "LimitCycle": "relay", "LocusResponse": "relay", "PeriodicOrbit": "relay",
+    "RelaySystem": "relay", "SimulationResult": "relay", "limit_cycles": "relay",
+    "simulate": "relay", "tf_relay_system": "relay", "tsypkin_locus": "relay",
+    "SweepResult": "studies", "sweep": "studies",
+}
+
+
+def __getattr__(name):
+    if name in _LAZY:
+        import importlib
+
+        value = getattr(importlib.import_module(f".{_LAZY[name]}", __name__), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_LAZY))
+
 
 __version__ = "0.1.0"
 

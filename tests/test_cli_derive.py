@@ -180,3 +180,22 @@ def test_python_m_bad_input_no_traceback():
     assert proc.returncode == 2
     assert proc.stdout == ""
     assert proc.stderr == "castor-tsypkin: error: no paper case 26; cases are 1–25\n"
+
+
+@pytest.mark.parametrize("n", [1, 5, 19, 25])
+def test_derive_json_H(run_cli, n):
+    """``H`` has the format of ``G`` and ``GH`` and G H = GH as polynomials:
+    G_num H_num = GH_num H_den (the shared denominator cancels).  The products are sums
+    of a few terms of the JSON's double-precision numbers: rel 1e-12 of the largest."""
+    status, out, _ = run_cli(["derive", "--case", n, "--json"])
+    rep = json.loads(out)
+    H = rep["H"]
+    assert set(H) == {"num", "den"} and H["den"][0] == 1.0
+    assert len(H["num"]) == 4 and len(H["den"]) in (1, 3)
+    lhs = np.polymul(rep["G"]["num"], H["num"])
+    rhs = np.polymul(rep["GH"]["num"], H["den"])
+    k = max(len(lhs), len(rhs))
+    lhs = np.concatenate([np.zeros(k - len(lhs)), lhs])
+    rhs = np.concatenate([np.zeros(k - len(rhs)), rhs])
+    np.testing.assert_allclose(lhs, rhs, rtol=1e-12, atol=1e-12 * np.abs(rhs).max())
+    assert "H" in rep["symbolic"]

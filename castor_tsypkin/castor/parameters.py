@@ -280,7 +280,8 @@ class CastorParameters:
     def G_tf(self):
         """``G(p) = e1^T (pI - A)^-1 u`` (theta channel) as a ``control.TransferFunction``.
 
-        Coefficients come from the symbolic derivation (:func:`derive_model`).
+        Coefficients come from the symbolic derivation, through the module generated
+        from it (:mod:`castor_tsypkin.castor._numeric`, no sympy at run time).
         """
         import control
 
@@ -294,10 +295,27 @@ class CastorParameters:
         num = self._numeric()
         return control.tf(num["GH"]["num"], num["GH"]["den"])
 
-    def _numeric(self):
-        from .symbolic import derive_model
+    def H_tf(self):
+        """``H(p) = GH(p)/G(p)`` (the feedback block of Fig. 8) as a
+        ``control.TransferFunction``: GH's numerator over G's, monic denominator.
 
-        return derive_model().numeric(self)
+        Raises
+        ------
+        ValueError
+            If G's numerator is identically zero (then H is undefined).
+        """
+        import control
+
+        H = self._numeric()["H"]
+        if H is None:
+            raise ValueError(f"H(p) = GH(p)/G(p) is undefined for {self.name or 'this castor'}: "
+                             "G(p) = 0 (c = 0 and a n = 0)")
+        return control.tf(H["num"], H["den"])
+
+    def _numeric(self):
+        from ._numeric import numeric
+
+        return numeric(self)
 
     # ------------------------------------------------------------- variations and I/O
     @classmethod

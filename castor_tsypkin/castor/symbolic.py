@@ -31,7 +31,8 @@ import math
 
 import sympy as sp
 
-__all__ = ["CastorDerivation", "derive_model", "PARAMETER_SYMBOL_NAMES", "EQ23", "EQ35"]
+__all__ = ["CastorDerivation", "derive_model", "PARAMETER_SYMBOL_NAMES", "EQ23", "EQ35",
+           "numeric_module_source"]
 
 #: names of the parameter symbols, in the order ``numeric`` passes their values;
 #: ``alpha`` is in radians and ``t_prime`` is the perpendicular trail t' [m]
@@ -106,6 +107,9 @@ class CastorDerivation:
     G, GH : sympy.Expr
         ``G(p) = e1^T (pI - A)^-1 u`` and ``GH(p) = q^T (pI - A)^-1 u`` as rational
         functions of ``p`` in the coefficient symbols.
+    H : sympy.Expr
+        ``H(p) = GH(p)/G(p)``, the feedback block of the paper's Fig. 8: GH's numerator
+        over G's (their common denominator ``det(pI - A)`` cancels).
     alpha_i : tuple
         ``(alpha_1, alpha_2, alpha_3)`` of the common denominator (``alpha_3 = 1``).
     beta_G : tuple
@@ -182,6 +186,8 @@ class CastorDerivation:
         gh_num = sp.expand((self.q.T * adj * self.u)[0, 0])
         self.G = g_num / den
         self.GH = gh_num / den
+        # H = GH / G (Fig. 8's feedback block): the common denominator det(pI - A) cancels
+        self.H = gh_num / g_num
         self._den_poly = sp.Poly(den, p)
         self._g_poly = sp.Poly(g_num, p)
         self._gh_poly = sp.Poly(gh_num, p)
@@ -244,31 +250,28 @@ class CastorDerivation:
                 params.g, params.h, params.t_prime]
 
     def numeric(self, params) -> dict:
-        """Numbers of the model for ``params`` (a :class:`CastorParameters`).
+        """Numbers of the model for ``params`` (a :class:`CastorParameters`), through
+        functions lambdified from this derivation.
+
+        The run-time route without sympy, :func:`castor_tsypkin.castor._numeric.numeric`
+        (generated from the same expressions by :func:`numeric_module_source`), returns
+        the same dict; the tests compare the two.
 
         Returns
         -------
         dict
             ``t_prime_m`` [m], ``qTu`` [1/s], ``coefficients`` (``a ... n, d, e``) and
-            ``G``/``GH`` as ``{"num": [...], "den": [...]}`` with coefficients from the
-            highest power of ``p`` down and a monic denominator; G's numerator has 3
-            entries (degree 2), GH's 4 (degree 3), the denominator 5 (degree 4).
+            ``G``/``GH``/``H`` as ``{"num": [...], "den": [...]}`` with coefficients from
+            the highest power of ``p`` down and a monic denominator; G's numerator has 3
+            entries (degree 2), GH's 4 (degree 3), their denominator 5 (degree 4);
+            ``H = GH/G`` has GH's numerator over G's (see :func:`~._numeric.pack`).
         """
+        from ._numeric import pack
+
         if self._compiled is None:
             self._compiled = self.lambdify(self._numeric_exprs())
         vals = [float(x) for x in self._compiled(*self.parameter_values(params))]
-        coeff = dict(zip(_COEFF_NAMES, vals[:8]))
-        qtu = vals[8]
-        g_num, gh_num, den = vals[9:12], vals[12:16], vals[16:21]
-        lead = den[0]
-        den = [x / lead for x in den]
-        return {
-            "t_prime_m": float(params.t_prime),
-            "qTu": qtu,
-            "coefficients": coeff,
-            "G": {"num": [x / lead for x in g_num], "den": list(den)},
-            "GH": {"num": [x / lead for x in gh_num], "den": list(den)},
-        }
+        return pack(vals, params)
 
     # ------------------------------------------------------------------ presentation
     def _ratio(self, betas, powers):
@@ -293,6 +296,7 @@ class CastorDerivation:
         hn, hd = self._ratio(self.beta_GH, (0, 1, 2, 3))
         lines.append(f"G(p)  = e1^T (pI - A)^-1 u = ({sp.sstr(gn)}) / ({sp.sstr(gd)})")
         lines.append(f"GH(p) = q^T (pI - A)^-1 u  = ({sp.sstr(hn)}) / ({sp.sstr(hd)})")
+        lines.append(f"H(p)  = GH(p) / G(p)       = ({sp.sstr(hn)}) / ({sp.sstr(gn)})")
         for i, x in enumerate(self.alpha_i, 1):
             lines.append(f"  alpha_{i} = {sp.sstr(x)}")
         for i, x in enumerate(self.beta_G, 1):
@@ -312,6 +316,7 @@ class CastorDerivation:
         hn, hd = self._ratio(self.beta_GH, (0, 1, 2, 3))
         lines.append(f"G(p) = \\frac{{{L(gn)}}}{{{L(gd)}}}")
         lines.append(f"G(p)H(p) = \\frac{{{L(hn)}}}{{{L(hd)}}}")
+        lines.append(f"H(p) = \\frac{{{L(hn)}}}{{{L(gn)}}}")
         for i, x in enumerate(self.alpha_i, 1):
             lines.append(f"\\alpha_{i} = {L(x)}")
         for i, x in enumerate(self.beta_G, 1):
@@ -330,7 +335,101 @@ class CastorDerivation:
             "beta_GH": [sp.sstr(x) for x in self.beta_GH],
             "G": sp.sstr(self.G),
             "GH": sp.sstr(self.GH),
+            "H": sp.sstr(self.H),
         }
+
+
+_NUMERIC_HEADER = '''# ruff: noqa: E501  (generated expressions, one per line)
+"""Numbers of the castor model without sympy: GENERATED, do not edit.
+
+Written by ``python tools/generate_numeric.py`` from the sympy derivation
+(:func:`castor_tsypkin.castor.symbolic.numeric_module_source`); a test checks that
+this file is what the derivation gives today.  :func:`model_values` is the derivation's
+expressions for the coefficients (23)/(25), ``q^T u`` and the numerators and
+denominator of G and GH, in the parameters (``alpha`` in rad, ``t_prime`` = t' in m),
+unnormalised; :func:`numeric` packs them as
+:meth:`~castor_tsypkin.castor.symbolic.CastorDerivation.numeric` does.
+"""
+from __future__ import annotations
+
+{imports}
+
+__all__ = ["model_values", "numeric", "pack", "COEFFICIENT_NAMES"]
+
+#: names of the coefficients, in the order :func:`model_values` returns them first
+COEFFICIENT_NAMES = {coeff_names!r}
+
+
+def numeric(params) -> dict:
+    """The model's numbers for ``params`` (see ``CastorDerivation.numeric``)."""
+    vals = model_values(params.I_s, params.I_wo, params.M_s, params.M_w, params.k,
+                        math.radians(params.alpha_deg), params.s, params.v, params.mu,
+                        params.R, params.g, params.h, params.t_prime)
+    return pack([float(x) for x in vals], params)
+
+
+def _trim(coeffs):
+    """Coefficients without exactly-zero leading entries (at least one kept)."""
+    i = 0
+    while i < len(coeffs) - 1 and coeffs[i] == 0.0:
+        i += 1
+    return list(coeffs[i:])
+
+
+def pack(vals, params) -> dict:
+    """The dict of ``numeric`` from the 21 values of :func:`model_values`.
+
+    G and GH share the monic denominator ``det(pI - A)``.  ``H = GH/G`` is GH's
+    numerator over G's, made monic by G's leading non-zero coefficient (for
+    ``t' + s = 0``, so ``c = 0``, G's numerator drops to degree 0).  ``"H"`` is
+    ``None`` when G's numerator is identically zero (then ``GH/G`` is undefined).
+    """
+    coeff = dict(zip(COEFFICIENT_NAMES, vals[:8]))
+    qtu = vals[8]
+    g_num, gh_num, den = vals[9:12], vals[12:16], vals[16:21]
+    lead = den[0]
+    den = [x / lead for x in den]
+    out = {{
+        "t_prime_m": float(params.t_prime),
+        "qTu": qtu,
+        "coefficients": coeff,
+        "G": {{"num": [x / lead for x in g_num], "den": list(den)}},
+        "GH": {{"num": [x / lead for x in gh_num], "den": list(den)}},
+    }}
+    h_den = _trim(g_num)
+    if h_den[0] == 0.0:
+        out["H"] = None
+    else:
+        out["H"] = {{"num": [x / h_den[0] for x in gh_num], "den": [x / h_den[0] for x in h_den]}}
+    return out
+
+
+'''
+
+
+def numeric_module_source() -> str:
+    """Source text of :mod:`castor_tsypkin.castor._numeric` from this derivation.
+
+    The expressions of :meth:`CastorDerivation._numeric_exprs` printed by sympy's
+    Python code printer (as ``lambdify`` prints them), so that the numbers need no
+    sympy at run time; ``tools/generate_numeric.py`` writes the file.
+    """
+    D = derive_model()
+    tp = sp.Symbol("t_prime", real=True)
+    exprs = [sp.sympify(x).subs(D.symbols["t_prime"], tp) for x in D._numeric_exprs()]
+    args = [D.symbols[nm] if nm != "t_prime" else tp for nm in PARAMETER_SYMBOL_NAMES]
+    f = sp.lambdify(args, exprs, modules="math")
+    import inspect
+
+    body = inspect.getsource(f).replace("_lambdifygenerated", "model_values")
+    used = sorted(nm for nm in f.__code__.co_names if hasattr(math, nm))
+    imports = "import math" + (f"\nfrom math import {', '.join(used)}" if used else "")
+    head = _NUMERIC_HEADER.format(imports=imports, coeff_names=_COEFF_NAMES)
+    lines = body.rstrip().split("\n")
+    sig, ret = lines[0], "\n".join(lines[1:])
+    doc = ('    """The derivation\'s expressions (see the module docstring); '
+           'alpha in rad."""\n')
+    return head + sig + "\n" + doc + ret.replace(", ", ",\n        ") + "\n"
 
 
 @functools.lru_cache(maxsize=None)

@@ -6,10 +6,13 @@ numbers; ``--json`` prints::
 
     {"case": N|null, "t_prime_m": float, "qTu": float,
      "coefficients": {"a", "b", "c", "l", "m", "n", "d", "e"},
-     "G": {"num": [...], "den": [...]}, "GH": {"num": [...], "den": [...]}}
+     "G": {"num": [...], "den": [...]}, "GH": {"num": [...], "den": [...]},
+     "H": {"num": [...], "den": [...]} or null}
 
 (plus ``name``, ``parameters`` and ``symbolic``), with polynomial coefficients from the
 highest power of ``p`` down and monic denominators, as python-control writes them.
+``H = GH/G`` (Fig. 8's feedback block) is GH's numerator over G's; it is null only when
+G's numerator vanishes identically.
 """
 from __future__ import annotations
 
@@ -48,6 +51,7 @@ def derive_report(params, case=None) -> dict:
         "coefficients": num["coefficients"],
         "G": num["G"],
         "GH": num["GH"],
+        "H": num["H"],
         "parameters": params.as_dict(),
     }
 
@@ -92,6 +96,7 @@ def run(args):
     for nm, val in rep["coefficients"].items():
         print(f"  {nm} = {val:.10g} [{units[nm]}]")
     print(f"  q^T u = {rep['qTu']:.10g} [1/s]")
-    for key in ("G", "GH"):
-        print(f"  {key}(p) = ({_poly(rep[key]['num'])}) / ({_poly(rep[key]['den'])})")
+    for key in ("G", "GH", "H"):
+        if rep[key] is not None:
+            print(f"  {key}(p) = ({_poly(rep[key]['num'])}) / ({_poly(rep[key]['den'])})")
     return 0

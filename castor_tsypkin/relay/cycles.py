@@ -40,7 +40,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.linalg as sla
-from scipy.optimize import brentq
 
 from . import _cycles_kernel, _kernel
 from .crossings import LocusCrossing
@@ -469,6 +468,8 @@ def half_period_map(rs: RelaySystem, x, h_guess):
 
     Used to check :func:`half_period_jacobian` by finite differences.
     """
+    from scipy.optimize import brentq  # here: scipy.optimize costs ~0.15 s to import
+
     b = -rs.relay_height * rs.B
     eps = rs.hysteresis
 

@@ -33,7 +33,6 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 from scipy.linalg import expm
-from scipy.optimize import brentq
 
 __all__ = ["SteadyState", "analyse_steady"]
 
@@ -123,6 +122,8 @@ class SteadyState:
 def _poly_extremum(a):
     """Interior extremum value on [0, 1] of the polynomial ``a`` (lowest power first),
     by Brent's method on its derivative (called when the derivative changes sign)."""
+    from scipy.optimize import brentq  # here: scipy.optimize costs ~0.15 s to import
+
     pa = a[::-1].copy()
     pda = np.polyder(pa)
     ue = brentq(lambda u: float(np.polyval(pda, u)), 0.0, 1.0, xtol=1e-15, rtol=8.9e-16)
