@@ -99,7 +99,9 @@ class Prediction:
         for key in ("sliding_orbit", "unstable_sliding_orbit"):
             orb = getattr(lc, key)
             if orb is not None:
-                d[key] = orb.to_dict(castor=self.is_castor)
+                d[key] = orb.to_dict()
+                for nm in ("amplitude_deg", "mean_deg", "peak_deg"):  # the JSON contract:
+                    d[key].setdefault(nm, None)                        # null for a --tf loop
         return d
 
     def to_dict(self) -> dict:
@@ -137,7 +139,7 @@ class Prediction:
             mm = "-" if lc.multipliers is None else f"{np.max(lc.multipliers):.3g}"
             ost = {None: "-", True: "stable", False: "unstable"}[lc.orbitally_stable]
             so = lc.sliding_orbit
-            sot = "-" if so is None else so.summary(castor=self.is_castor)
+            sot = "-" if so is None else so.summary()
             lines.append(
                 f"  {lc.frequency_hz:9.4f} {a:10.4g} {('stable' if lc.tsypkin_stable else 'unstable'):>8} "
                 f"{str(lc.simple):>6} {str(lc.sliding_at_switch):>5} {lc.switch_margin:+9.3g} "
@@ -146,7 +148,7 @@ class Prediction:
             uso = lc.unstable_sliding_orbit
             if uso is not None:
                 lines.append(f"  {lc.frequency_hz:9.4f} Hz: unstable symmetric sliding orbit "
-                             f"{uso.summary(castor=self.is_castor)}")
+                             f"{uso.summary()}")
             for note in lc.notes:
                 lines.append(f"  {lc.frequency_hz:9.4f} Hz: note: {note}")
         return "\n".join(lines)

@@ -255,19 +255,53 @@ class CastorParameters:
         """``q^T u`` [1/s] (eq. 35): jump of ``sigma'`` per unit relay output; > 0."""
         return float(self.q @ self.u)
 
+    @property
+    def case_number(self) -> int | None:
+        """The paper case this castor is named after (``name == "case N"``), else ``None``."""
+        from .cases import PAPER_CASES
+
+        name = self.name or ""
+        if name.startswith("case "):
+            try:
+                n = int(name.split()[1])
+            except (IndexError, ValueError):
+                return None
+            return n if n in PAPER_CASES else None
+        return None
+
     def relay_system(self):
         """The loop ``x' = A x - u sgn(q^T x)`` as a :class:`castor_tsypkin.relay.RelaySystem`.
 
         Relay height 1, no hysteresis; a simulation is called diverged when
-        ``|theta| > 1 rad``, where the small-angle model stops holding.
+        ``|theta| > 1 rad``, where the small-angle model stops holding.  What the relay
+        layer reports for a castor travels as data on the system: theta in degrees and
+        delta in metres (``display``), the named starts ``"paper"`` (the case's Fig. 7
+        start; for a castor that is not a paper case the cases 1-21 start, with a note)
+        and ``"small"`` (1e-5 in theta and delta), and the case number (``meta``).
         """
         from ..relay import RelaySystem
+        from .cases import _LARGE_IC, _SMALL_IC, initial_condition
 
+        case = self.case_number
+        notes = {}
+        if case is not None:
+            paper = tuple(float(x) for x in initial_condition(case))
+        else:
+            paper = _LARGE_IC
+            notes["paper"] = ("not a paper case: 'paper' uses the Fig. 7 start of cases 1-21, "
+                              "theta = 0.2 rad, delta = 0.01 m, rates 0")
         return RelaySystem(self.A, self.u, self.q, relay_height=1.0, hysteresis=0.0,
                            name=self.name or "castor",
                            state_names=("theta", "theta_dot", "delta", "delta_dot"),
                            output_name="sigma", divergence_limit=1.0, divergence_state=0,
-                           meta={"params": self})
+                           divergence_note="rad (small-angle model no longer valid)",
+                           label=self.name or "castor",
+                           display={"theta": ("deg", 180.0 / math.pi), "delta": ("m", 1.0)},
+                           initial_states={"paper": paper, "small": _SMALL_IC},
+                           initial_notes=notes,
+                           state_description="theta [rad], theta' [rad/s], delta [m], "
+                                             "delta' [m/s]",
+                           meta={"params": self, "case": case})
 
     def state_space(self):
         """``control.StateSpace`` of GH: input ``w`` (= -eps'), output ``sigma = q^T x``."""

@@ -53,7 +53,7 @@ def run(args):
         d["case"] = choice.case
         st = d["steady"]
         if st is not None:
-            for key in ("amplitude_deg", "peak_deg", "mean_deg"):
+            for key in ("amplitude_deg", "peak_deg", "mean_deg", "delta_amplitude_m"):
                 st.setdefault(key, None)
         d["events_count"] = len(res.events)
         print_json(d)

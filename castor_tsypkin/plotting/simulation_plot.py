@@ -2,8 +2,6 @@
 with the sliding stretches shaded and the stop of a diverged/Zeno run marked."""
 from __future__ import annotations
 
-import numpy as np
-
 __all__ = ["simulation_plot"]
 
 
@@ -32,19 +30,22 @@ def simulation_plot(result, ax=None, states=None):
     sysm = result.system
     names = list(sysm.state_names)
     lines = []
+    display = dict(sysm.display)   # castor: theta in degrees
+
+    def one(i):
+        nm = names[i]
+        if nm in display and i == names.index(next(iter(display))):
+            unit, factor = display[nm]
+            return (f"{nm} [{unit}]", factor * result.x[:, i])
+        return (nm, result.x[:, i])
+
     if states is None:
-        if result.castor:
-            series = [("theta [deg]", np.degrees(result.x[:, 0]))]
+        if display:
+            series = [one(names.index(next(iter(display))))]
         else:
             series = [(sysm.output_name, result.y)]
     else:
-        series = []
-        for st in states:
-            i = names.index(st) if isinstance(st, str) else int(st)
-            if result.castor and i == 0:
-                series.append(("theta [deg]", np.degrees(result.x[:, 0])))
-            else:
-                series.append((names[i], result.x[:, i]))
+        series = [one(names.index(st) if isinstance(st, str) else int(st)) for st in states]
     for label, values in series:
         lines.extend(ax.plot(result.t, values, lw=0.9, label=label))
     shades = []
@@ -56,8 +57,9 @@ def simulation_plot(result, ax=None, states=None):
                                 label=f"{result.status} at {result.status_time:.3g} s"))
     ax.set_xlabel("t [s]")
     title = result.system.name or "relay loop"
-    if result.steady is not None and result.steady.amplitude_deg is not None:
-        title += (f": {result.steady.amplitude_deg:.3g} deg, "
+    if result.steady is not None and display:
+        unit = next(iter(display.values()))[0]
+        title += (f": {result.steady.measures[f'amplitude_{unit}']:.3g} {unit}, "
                   f"{result.steady.frequency_hz:.3g} Hz, "
                   f"{result.steady.sliding_percent:.3g} % sliding")
     ax.set_title(title)

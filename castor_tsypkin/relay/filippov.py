@@ -1417,7 +1417,6 @@ class FilippovFlow:
 
 
 # ====================================================================== simulate
-_CASTOR_STATES = ("theta", "theta_dot", "delta", "delta_dot")
 #: default run length [s]; see :func:`simulate`
 DEFAULT_DURATION_S = 20.0
 
@@ -1455,11 +1454,10 @@ class SimulationResult:
     segments : list of Segment
         The exact piecewise solution.
     system : RelaySystem
-        The simulated loop.
-    castor : bool
-        Whether the loop is a castor (theta in degrees is reported).
+        The simulated loop (its ``display``, ``initial_states`` and ``label`` say how
+        it is reported).
     case : int or None
-        Paper case number when known.
+        ``system.meta["case"]``: the paper case number when the producer gave one.
     flow : FilippovFlow
         The kernel used.
     notes : list of str
@@ -1480,7 +1478,6 @@ class SimulationResult:
     steady: object
     segments: list
     system: RelaySystem
-    castor: bool
     case: int | None
     flow: "FilippovFlow"
     notes: list = field(default_factory=list)
@@ -1523,8 +1520,9 @@ class SimulationResult:
             lim = self.flow._limit(self.initial_state)
             what = (self.system.state_names[self.system.divergence_state]
                     if self.system.divergence_state is not None else self.system.output_name)
+            note = self.system.divergence_note
             lines.append(f"  |{what}| passed the divergence limit {lim:g}"
-                         + (" rad (small-angle model no longer valid)" if self.castor else ""))
+                         + (f" {note}" if note else ""))
         if self.steady is not None:
             lines.append(str(self.steady))
         elif self.status == "ok":
@@ -1545,38 +1543,32 @@ def _number_array(value, n, name, units):
     return arr
 
 
-def _resolve_initial(initial, sysm, castor, case):
-    """(state, label, notes) for the ``initial`` argument of :func:`simulate`."""
+def _resolve_initial(initial, sysm):
+    """(state, label, notes) for the ``initial`` argument of :func:`simulate`; the named
+    starts come from ``sysm.initial_states`` (and ``initial_notes``)."""
     n = sysm.n_states
-    units = ("theta [rad], theta' [rad/s], delta [m], delta' [m/s]" if castor
-             else f"{n} states of the loop")
+    units = sysm.state_description
     notes = []
     if isinstance(initial, str):
         key = initial.strip().lower()
+        if key in sysm.initial_states:
+            if key in sysm.initial_notes:
+                notes.append(sysm.initial_notes[key])
+            return np.array(sysm.initial_states[key], dtype=float), key, notes
         if key == "paper":
-            if case is not None:
-                from ..castor import initial_condition
-
-                return initial_condition(case), "paper", notes
-            if castor:
-                notes.append("not a paper case: 'paper' uses the Fig. 7 start of cases 1-21, "
-                             "theta = 0.2 rad, delta = 0.01 m, rates 0")
-                return np.array([0.2, 0.0, 0.01, 0.0]), "paper", notes
             raise ValueError("initial='paper' needs a paper castor case; for a generic loop "
                              "use initial='small' (1e-5 in the first state) or give the "
                              f"{n} initial states as numbers")
         if key == "small":
             x0 = np.zeros(n)
-            if castor:
-                x0[0] = 1e-5
-                x0[2] = 1e-5
-            else:
-                x0[0] = 1e-5
+            x0[0] = 1e-5
             return x0, "small", notes
         if "," in initial or " " in initial.strip() or _is_number(initial):
             parts = [p for p in initial.replace(",", " ").split() if p]
             return _number_array(parts, n, "initial", units), "user", notes
-        raise ValueError(f"initial must be 'paper', 'small' or {n} numbers ({units}), "
+        names = list(dict.fromkeys(("paper", "small", *sysm.initial_states)))
+        named = ", ".join(repr(k) for k in names)
+        raise ValueError(f"initial must be {named} or {n} numbers ({units}), "
                          f"got {initial!r}")
     return _number_array(initial, n, "initial", units), "user", notes
 
@@ -1599,10 +1591,11 @@ def simulate(params_or_sys, initial="paper", duration=None, *, relay_height=None
     params_or_sys : CastorParameters, RelaySystem or python-control LTI
         The loop (see :func:`~castor_tsypkin.relay.system.as_relay_system`).
     initial : {"paper", "small"} or array_like, default "paper"
-        ``"paper"``: the case's Fig. 7 start (cases 1-21: theta = 0.2 rad, delta = 0.01 m;
-        22-25: 1e-5); for a castor that is not a paper case the cases 1-21 start (noted
-        in the result); an error for a generic loop.  ``"small"``: 1e-5 in theta and
-        delta (castor) or in the first state (generic loop).  Or the ``n`` states.
+        A name of ``system.initial_states`` (castor: ``"paper"``, the case's Fig. 7
+        start, cases 1-21: theta = 0.2 rad, delta = 0.01 m; 22-25: 1e-5; for a castor
+        that is not a paper case the cases 1-21 start, noted in the result; ``"small"``,
+        1e-5 in theta and delta).  Without such an entry ``"small"`` is 1e-5 in the
+        first state and ``"paper"`` is an error.  Or the ``n`` states.
     duration : float, optional
         Simulated time [s], > 0.  Default :data:`DEFAULT_DURATION_S` = 20 s, measured:
         from the small start (1e-5) cases 1, 2, 3, 5, 11, 12 and 13 are periodic to 1e-6
@@ -1638,16 +1631,7 @@ def simulate(params_or_sys, initial="paper", duration=None, *, relay_height=None
         (the message names the parameter, the value and the unit).
     """
     sysm = as_relay_system(params_or_sys, relay_height=relay_height, hysteresis=hysteresis)
-    castor = tuple(sysm.state_names) == _CASTOR_STATES
-    case = None
-    pname = getattr(params_or_sys, "name", "") if hasattr(params_or_sys, "relay_system") else ""
-    if not pname and castor:
-        pname = sysm.name
-    if isinstance(pname, str) and pname.startswith("case "):
-        try:
-            case = int(pname.split()[1])
-        except (IndexError, ValueError):
-            case = None
+    case = sysm.meta.get("case")
     if duration is None:
         duration = DEFAULT_DURATION_S
     try:
@@ -1656,7 +1640,7 @@ def simulate(params_or_sys, initial="paper", duration=None, *, relay_height=None
         raise ValueError(f"duration must be a number of seconds, got {duration!r} [s]") from None
     if not (np.isfinite(duration) and duration > 0):
         raise ValueError(f"duration must be > 0, got {duration!r} [s]")
-    x0, label, notes = _resolve_initial(initial, sysm, castor, case)
+    x0, label, notes = _resolve_initial(initial, sysm)
     flow = FilippovFlow(sysm, divergence_limit=divergence_limit, max_switches=max_switches,
                         zeno_window_s=zeno_window_s)
     if output_step is None:
@@ -1680,13 +1664,12 @@ def simulate(params_or_sys, initial="paper", duration=None, *, relay_height=None
     if status == "ok":
         from .steady import analyse_steady
 
-        steady = analyse_steady(flow, segs, steady_fraction=steady_fraction, castor=castor,
+        steady = analyse_steady(flow, segs, steady_fraction=steady_fraction,
                                 periodic_rtol=periodic_rtol)
     return SimulationResult(t=t, x=X, y=X @ np.asarray(sysm.C), mode=M, events=events,
                             status=status, status_time=float(last.t1), switches=switches,
                             duration_s=duration, initial_state=x0, initial_label=label,
-                            steady=steady, segments=segs, system=sysm, castor=castor,
-                            case=case, flow=flow, notes=notes)
+                            steady=steady, segments=segs, system=sysm, case=case, flow=flow, notes=notes)
 
 
 def _sample(flow, segs, h):

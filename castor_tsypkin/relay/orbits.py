@@ -48,7 +48,7 @@ import numpy as np
 from . import _follow_kernel as _fk
 from . import _kernel
 from .filippov import END_KINDS, FilippovFlow, Section, Segment, _eig_small, _expm, _run_of_segments
-from .system import RelaySystem
+from .system import RelaySystem, display_measures
 
 __all__ = ["PeriodicOrbit", "find_periodic_orbit", "attach_sliding_orbits", "orbit_statistics"]
 
@@ -138,15 +138,14 @@ class PeriodicOrbit:
         """Half peak-to-peak of ``y``."""
         return 0.5 * (self.output_max - self.output_min)
 
-    def to_dict(self, castor=False) -> dict:
-        """JSON record: frequency, amplitude (theta in degrees for a castor), mean,
-        sliding %, multipliers, stability and symmetry."""
+    def to_dict(self) -> dict:
+        """JSON record: frequency, amplitude and mean of ``y``, sliding %, multipliers,
+        stability and symmetry, and the display measures of the system's ``display``
+        states (castor: ``amplitude_deg``, ``mean_deg``, ``peak_deg`` of theta, and
+        ``delta_amplitude_m``, ...; see :func:`~castor_tsypkin.relay.system.display_measures`)."""
         d = {
             "frequency_hz": self.frequency_hz,
             "period_s": self.period_s,
-            "amplitude_deg": None,
-            "mean_deg": None,
-            "peak_deg": None,
             "sliding_percent": self.sliding_percent,
             "multipliers": [float(m) for m in self.multipliers],
             "orbitally_stable": self.orbitally_stable,
@@ -155,17 +154,23 @@ class PeriodicOrbit:
             "mean_output": self.output_mean,
             "segments_per_period": len(self.segments),
         }
-        if castor:
-            i = list(self.system.state_names).index("theta")
-            d["amplitude_deg"] = float(np.degrees(self.amplitude("theta")))
-            d["mean_deg"] = float(np.degrees(self.mean("theta")))
-            d["peak_deg"] = float(np.degrees(max(abs(self.state_max[i]), abs(self.state_min[i]))))
+        d.update(self.display_measures())
         return d
 
-    def summary(self, castor=False) -> str:
-        """One-line description."""
-        if castor:
-            a = f"{np.degrees(self.amplitude('theta')):.4g} deg, mean {np.degrees(self.mean('theta')):+.3g} deg"
+    def display_measures(self) -> dict:
+        """:func:`~castor_tsypkin.relay.system.display_measures` of this orbit."""
+        names = list(self.system.state_names)
+        return display_measures(
+            self.system, {nm: self.state_max[names.index(nm)] for nm in self.system.display},
+            {nm: self.state_min[names.index(nm)] for nm in self.system.display},
+            {nm: self.mean(nm) for nm in self.system.display})
+
+    def summary(self) -> str:
+        """One-line description (the first display state in its unit, else ``y``)."""
+        if self.system.display:
+            nm, (unit, factor) = next(iter(self.system.display.items()))
+            a = (f"{factor * self.amplitude(nm):.4g} {unit}, "
+                 f"mean {factor * self.mean(nm):+.3g} {unit}")
         else:
             a = f"|y| {self.amplitude_output:.4g}, mean {self.output_mean:+.3g}"
         st = "stable" if self.orbitally_stable else "unstable"
@@ -174,7 +179,7 @@ class PeriodicOrbit:
                 f"{sym}, {st} (max mult {np.max(self.multipliers) if self.multipliers.size else 0:.3g})")
 
     def __str__(self):
-        return "PeriodicOrbit: " + self.summary(castor="theta" in self.system.state_names)
+        return "PeriodicOrbit: " + self.summary()
 
 
 # --------------------------------------------------------------------- machinery
@@ -1102,9 +1107,8 @@ def _settled_from_seed(flow, rs, lc, orb, x_start, m_start, known):
     if _same_orbit(other, orb):
         return orb
     _label_symmetry(other)
-    castor = "theta" in rs.state_names
     lc.notes.append(f"Newton from the candidate found another stable orbit, which the "
-                    f"motion from the candidate does not settle on: {orb.summary(castor=castor)}")
+                    f"motion from the candidate does not settle on: {orb.summary()}")
     if not other.symmetric:
         other = _canonical(flow, rs, other)
     return other
@@ -1185,9 +1189,8 @@ def attach_sliding_orbits(lc, settle_periods=2, flow=None, known=None):
                 near = None
             if near is not None and near.orbitally_stable and not _same_orbit(near, other):
                 _label_symmetry(near)
-                castor = "theta" in rs.state_names
                 lc.notes.append(f"a kick of 30 % along the unstable direction leads to "
-                                f"another orbit instead: {other.summary(castor=castor)}")
+                                f"another orbit instead: {other.summary()}")
                 other = near
             elif near is None or not near.orbitally_stable:
                 lc.notes.append(
@@ -1215,9 +1218,8 @@ def attach_sliding_orbits(lc, settle_periods=2, flow=None, known=None):
                     lc.notes.append(head + "the other one reaches no stable orbit" + tail)
                 elif not _same_orbit(alt, other):
                     _label_symmetry(alt)
-                    castor = "theta" in rs.state_names
                     lc.notes.append(head + "the other one leads to another orbit, "
-                                    + alt.summary(castor=castor) + tail)
+                                    + alt.summary() + tail)
         if all(other is not k for k in known):
             known.append(other)
         if not other.symmetric:

@@ -29,10 +29,12 @@ converge like ``mu^k``, so a 1e-6 mismatch leaves the amplitude within about
 """
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 
 import numpy as np
 from scipy.linalg import expm
+
+from .system import display_measures
 
 __all__ = ["SteadyState", "analyse_steady"]
 
@@ -63,10 +65,12 @@ class SteadyState:
         The analysed interval [s] (both are event times).
     amplitude_output, peak_output, mean_output : float
         Half peak-to-peak, max ``|y|`` and time average of the relay input ``y``.
-    amplitude_deg, peak_deg, mean_deg : float or None
-        Castor only: the same for ``theta``, in degrees.
-    delta_amplitude_m : float or None
-        Castor only: half peak-to-peak of ``delta`` [m].
+    measures : dict
+        The display measures of the system's ``display`` states
+        (:func:`~castor_tsypkin.relay.system.display_measures`; castor:
+        ``amplitude_deg``, ``peak_deg``, ``mean_deg`` of theta and ``delta_amplitude_m``,
+        ``delta_peak_m``, ``delta_mean_m``).  Each is also an attribute
+        (``steady.amplitude_deg``) and a key of :meth:`as_dict`.
     sliding_percent : float
         Percentage of the time spent sliding.
     switches_per_period : float
@@ -91,14 +95,24 @@ class SteadyState:
     switches_per_period: float
     section_event: str
     periodic_rtol: float
-    amplitude_deg: float | None = None
-    peak_deg: float | None = None
-    mean_deg: float | None = None
-    delta_amplitude_m: float | None = None
+    measures: dict = field(default_factory=dict)
+    #: the system's ``display`` items the measures come from (for ``__str__``)
+    display: tuple = field(default=(), repr=False)
+
+    def __getattr__(self, name):
+        # the display measures read as attributes (only called for missing attributes)
+        measures = self.__dict__.get("measures", {})
+        if name in measures:
+            return measures[name]
+        raise AttributeError(f"{type(self).__name__!r} has no attribute {name!r} (display "
+                             f"measures: {', '.join(measures) or 'none'})")
 
     def as_dict(self) -> dict:
-        """Plain-dict form (JSON-ready)."""
-        return asdict(self)
+        """Plain-dict form (JSON-ready): the fields, then the display measures."""
+        d = asdict(self)
+        d.pop("display")
+        d.update(d.pop("measures"))
+        return d
 
     def __str__(self):
         lines = [f"steady state over {self.n_periods} period(s), "
@@ -106,11 +120,16 @@ class SteadyState:
                  f"({'periodic' if self.periodic else 'NOT converged'}, mismatch "
                  f"{self.mismatch:.2e}, tol {self.periodic_rtol:.0e})",
                  f"  frequency        {self.frequency_hz:.6g} Hz (period {self.period_s:.6g} s)"]
-        if self.amplitude_deg is not None:
-            lines += [f"  theta amplitude  {self.amplitude_deg:.6g} deg (half peak-to-peak)",
-                      f"  theta peak       {self.peak_deg:.6g} deg",
-                      f"  theta mean       {self.mean_deg:.4g} deg",
-                      f"  delta amplitude  {self.delta_amplitude_m:.4g} m"]
+        for i, (nm, (unit, _)) in enumerate(self.display):
+            pre = "" if i == 0 else f"{nm}_"
+            m = self.measures
+            if i == 0:
+                lines += [f"  {nm} amplitude  {m[f'amplitude_{unit}']:.6g} {unit} "
+                          "(half peak-to-peak)",
+                          f"  {nm} peak       {m[f'peak_{unit}']:.6g} {unit}",
+                          f"  {nm} mean       {m[f'mean_{unit}']:.4g} {unit}"]
+            else:
+                lines.append(f"  {nm} amplitude  {m[f'{pre}amplitude_{unit}']:.4g} {unit}")
         lines += [f"  output amplitude {self.amplitude_output:.6g} (peak {self.peak_output:.6g}, "
                   f"mean {self.mean_output:.3g})",
                   f"  sliding          {self.sliding_percent:.4g} % of the time",
@@ -201,7 +220,7 @@ def _crossing_period(flow, segments, row, level, fallback):
     return (ups[-1] - ups[0]) / (len(ups) - 1)
 
 
-def analyse_steady(flow, segments, steady_fraction=0.3, castor=False, periodic_rtol=1e-6):
+def analyse_steady(flow, segments, steady_fraction=0.3, periodic_rtol=1e-6):
     """Steady-state measures from the last part of a run.
 
     Parameters
@@ -212,8 +231,6 @@ def analyse_steady(flow, segments, steady_fraction=0.3, castor=False, periodic_r
         One run (``advance`` from ``t = 0``); it should end with ``"end"``.
     steady_fraction : float, default 0.3
         The analysis uses the last ``steady_fraction`` of the run (at least one period).
-    castor : bool
-        Report ``theta`` (state 0) in degrees and ``delta`` (state 2) in metres too.
     periodic_rtol : float, default 1e-6
         Tolerance of the periodicity test (see the module docstring).
 
@@ -283,10 +300,9 @@ def analyse_steady(flow, segments, steady_fraction=0.3, castor=False, periodic_r
     t_a, t_b = segments[i_a].t1, segments[i_b].t1
     span = t_b - t_a
     C = np.asarray(flow.system.C, dtype=float)
-    rows = [C]
-    if castor:
-        rows += [np.eye(flow.n)[0], np.eye(flow.n)[2]]
-    rows = np.array(rows)
+    display = list(flow.system.display.items())
+    idx = [flow.system.state_names.index(nm) for nm, _ in display]
+    rows = np.array([C] + [np.eye(flow.n)[i] for i in idx])
     lo = np.full(len(rows), np.inf)
     hi = np.full(len(rows), -np.inf)
     integ = np.zeros(flow.n)
@@ -304,8 +320,9 @@ def analyse_steady(flow, segments, steady_fraction=0.3, castor=False, periodic_r
             changes += 1
     mean = integ / span
     if not periodic:
-        period = _crossing_period(flow, win, rows[-2] if castor else C,
-                                  float((rows[-2] if castor else C) @ mean), period)
+        # the dominant oscillation of the first display state (castor: theta), else y
+        row = rows[1] if display else C
+        period = _crossing_period(flow, win, row, float(row @ mean), period)
         p = max(1, int(round(span / period)))
     lo_y, hi_y = lo[0], hi[0]
     names = {1: "+1", -1: "-1", 0: "0"}
@@ -317,10 +334,10 @@ def analyse_steady(flow, segments, steady_fraction=0.3, castor=False, periodic_r
         sliding_percent=100.0 * sliding / span, switches_per_period=changes / p,
         section_event=f"{names[sig_last[0]]}->{names[sig_last[1]]}",
         periodic_rtol=periodic_rtol)
-    if castor:
-        lo_th, hi_th, lo_de, hi_de = lo[1], hi[1], lo[2], hi[2]
-        out.amplitude_deg = float(np.degrees(0.5 * (hi_th - lo_th)))
-        out.peak_deg = float(np.degrees(max(abs(hi_th), abs(lo_th))))
-        out.mean_deg = float(np.degrees(mean[0]))
-        out.delta_amplitude_m = float(0.5 * (hi_de - lo_de))
+    if display:
+        names = [nm for nm, _ in display]
+        out.measures = display_measures(
+            flow.system, dict(zip(names, hi[1:])), dict(zip(names, lo[1:])),
+            {nm: mean[i] for nm, i in zip(names, idx)})
+    out.display = tuple(display)
     return out

@@ -19,7 +19,8 @@ from functools import cached_property
 
 import numpy as np
 
-__all__ = ["RelaySystem", "as_relay_system", "parse_coefficients", "tf_relay_system"]
+__all__ = ["RelaySystem", "as_relay_system", "parse_coefficients", "tf_relay_system",
+           "display_measures"]
 
 
 def _finite_positive(name, value, unit, allow_zero=False):
@@ -64,6 +65,29 @@ class RelaySystem:
         model stops holding).  ``None`` lets the simulator choose a bound.
     divergence_state : int or None
         Index of the state the bound applies to; ``None`` means the output ``y``.
+    divergence_note : str
+        Unit and reason appended to the divergence limit in reports (castor:
+        ``"rad (small-angle model no longer valid)"``).
+    label : str
+        Short label of the loop (castor paper case: ``"case 5"``); default ``name``.
+    display : mapping of str to (str, float)
+        States reported in display units: ``{state_name: (unit, factor)}``, ``factor``
+        converting the state's own unit to ``unit`` (castor: ``{"theta": ("deg",
+        180/pi), "delta": ("m", 1.0)}``).  The results report, for the first entry,
+        ``amplitude_<unit>``, ``peak_<unit>`` and ``mean_<unit>``, and for the others
+        ``<name>_amplitude_<unit>``, ``<name>_peak_<unit>`` and ``<name>_mean_<unit>``
+        (see :func:`display_measures`).
+    initial_states : mapping of str to tuple of float
+        Named initial states for :func:`~castor_tsypkin.relay.filippov.simulate`
+        (castor: ``"paper"`` and ``"small"``).  Without ``"small"``, ``"small"`` is 1e-5
+        in the first state; without ``"paper"``, ``"paper"`` is an error.
+    initial_notes : mapping of str to str
+        A note the simulation records when it starts from that named state.
+    state_description : str
+        The states with their units, for error messages (default ``"n states of the
+        loop"``).
+    meta : dict
+        Anything else the producer wants to keep (castor: ``params``, ``case``).
     """
 
     A: np.ndarray
@@ -77,6 +101,12 @@ class RelaySystem:
     divergence_limit: float | None = None
     divergence_state: int | None = None
     meta: dict = field(default_factory=dict)
+    divergence_note: str = ""
+    label: str = ""
+    display: dict = field(default_factory=dict)
+    initial_states: dict = field(default_factory=dict)
+    initial_notes: dict = field(default_factory=dict)
+    state_description: str = ""
 
     def __post_init__(self):
         try:
@@ -107,6 +137,22 @@ class RelaySystem:
             object.__setattr__(self, "state_names", tuple(f"x{i}" for i in range(n)))
         if len(self.state_names) != n:
             raise ValueError(f"state_names must have {n} entries, got {len(self.state_names)}")
+        object.__setattr__(self, "state_names", tuple(self.state_names))
+        if not self.label:
+            object.__setattr__(self, "label", self.name)
+        if not self.state_description:
+            object.__setattr__(self, "state_description", f"{n} states of the loop")
+        for nm, spec in self.display.items():
+            if nm not in self.state_names:
+                raise ValueError(f"display names the state {nm!r}, which is not one of "
+                                 f"{', '.join(self.state_names)}")
+            if len(spec) != 2 or not isinstance(spec[0], str):
+                raise ValueError(f"display[{nm!r}] must be (unit, factor), got {spec!r}")
+            _finite_positive(f"display[{nm!r}] factor", spec[1], "-")
+        for nm, x0 in self.initial_states.items():
+            if np.shape(x0) != (n,) or not np.all(np.isfinite(np.asarray(x0, float))):
+                raise ValueError(f"initial_states[{nm!r}] must be {n} finite numbers, "
+                                 f"got {x0!r}")
 
     # ------------------------------------------------------------------ basic facts
     @property
@@ -182,6 +228,27 @@ class RelaySystem:
     def __repr__(self):
         return (f"RelaySystem(name={self.name!r}, n_states={self.n_states}, "
                 f"relay_height={self.relay_height}, hysteresis={self.hysteresis})")
+
+
+def display_measures(system, state_max, state_min, state_mean) -> dict:
+    """The display measures of ``system.display`` from per-state extremes and means.
+
+    ``state_max``, ``state_min`` and ``state_mean`` map a state name to its maximum,
+    minimum and time average (in the state's own unit).  For the first display entry
+    ``(name, (unit, factor))`` the keys are ``amplitude_<unit>`` (half peak-to-peak),
+    ``peak_<unit>`` (max ``|x|``) and ``mean_<unit>``; the other entries get the prefix
+    ``<name>_``.  For the castor: ``amplitude_deg``, ``peak_deg``, ``mean_deg``,
+    ``delta_amplitude_m``, ``delta_peak_m``, ``delta_mean_m``.
+    """
+    out = {}
+    for i, (nm, (unit, factor)) in enumerate(system.display.items()):
+        pre = "" if i == 0 else f"{nm}_"
+        hi, lo = float(state_max[nm]), float(state_min[nm])
+        # factor * (...) as np.degrees rounds it: the castor numbers stay bit-identical
+        out[f"{pre}amplitude_{unit}"] = float(factor * (0.5 * (hi - lo)))
+        out[f"{pre}peak_{unit}"] = float(factor * max(abs(hi), abs(lo)))
+        out[f"{pre}mean_{unit}"] = float(factor * float(state_mean[nm]))
+    return out
 
 
 def parse_coefficients(text, name="coefficients"):

@@ -401,7 +401,7 @@ def build_report(out_dir="paper-results", quick=False, progress=True, workers=2)
             md.append(f"| {lc.frequency_hz:.4f} | {np.degrees(lc.state_amplitude('theta')):.3f} | "
                       f"{'stable' if lc.tsypkin_stable else 'unstable'} | {lc.simple} | "
                       f"{lc.sliding_at_switch} | {lc.orbitally_stable} | "
-                      f"{'-' if so is None else so.summary(castor=True)} |")
+                      f"{'-' if so is None else so.summary()} |")
         md.append("")
     pN = predict(paper_case(1), harmonics=N, sliding_orbits=False)
     fig, ax = plt.subplots(figsize=(8.5, 6))

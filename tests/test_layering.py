@@ -1,0 +1,74 @@
+"""Import layering, read from the source with ``ast`` (no import is executed).
+
+* ``castor_tsypkin/relay/`` never imports ``castor``, ``analysis``, ``studies`` or
+  ``commands`` (nor ``plotting`` or ``cli`` at module level; ``.plot`` methods import
+  plotting lazily inside functions);
+* ``castor_tsypkin/studies/`` imports no private (underscore) relay name or module.
+"""
+from __future__ import annotations
+
+import ast
+import pathlib
+
+import pytest
+
+PKG = pathlib.Path(__file__).resolve().parents[1] / "castor_tsypkin"
+FORBIDDEN_FOR_RELAY = ("castor", "analysis", "studies", "commands", "cli")
+
+
+def _imports(path):
+    """``(module, names, lineno, at_module_level)`` of every import in ``path``,
+    ``module`` absolute (``castor_tsypkin.x.y``)."""
+    tree = ast.parse(path.read_text(), filename=str(path))
+    parts = list(path.relative_to(PKG.parent).with_suffix("").parts)
+    if parts[-1] == "__init__":
+        parts = parts[:-1]
+    package = parts if path.name == "__init__.py" else parts[:-1]
+    top = {id(n) for n in tree.body}
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            for a in node.names:
+                yield a.name, (), node.lineno, id(node) in top
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = package[:len(package) - node.level + 1]
+                mod = ".".join(base + ([node.module] if node.module else []))
+            else:
+                mod = node.module or ""
+            yield mod, tuple(a.name for a in node.names), node.lineno, id(node) in top
+
+
+def _modules(sub):
+    return sorted((PKG / sub).rglob("*.py"))
+
+
+def test_the_parser_sees_relative_imports():
+    """The check itself: a known import of filippov is resolved to its absolute name."""
+    found = {m for m, _, _, _ in _imports(PKG / "relay" / "filippov.py")}
+    assert "castor_tsypkin.relay.system" in found and "castor_tsypkin.relay.roots" in found
+
+
+@pytest.mark.parametrize("path", _modules("relay"), ids=lambda p: p.name)
+def test_relay_imports_no_upper_layer(path):
+    bad = []
+    for mod, names, line, top in _imports(path):
+        targets = [mod] + ([f"{mod}.{n}" for n in names] if mod == "castor_tsypkin" else [])
+        for t in targets:
+            for layer in FORBIDDEN_FOR_RELAY:
+                if t == f"castor_tsypkin.{layer}" or t.startswith(f"castor_tsypkin.{layer}."):
+                    bad.append(f"line {line}: {t}")
+            if top and (t == "castor_tsypkin.plotting" or t.startswith("castor_tsypkin.plotting.")):
+                bad.append(f"line {line}: {t} at module level")
+    assert not bad, bad
+
+
+@pytest.mark.parametrize("path", _modules("studies"), ids=lambda p: p.name)
+def test_studies_import_no_private_relay_name(path):
+    bad = []
+    for mod, names, line, _ in _imports(path):
+        if not (mod == "castor_tsypkin.relay" or mod.startswith("castor_tsypkin.relay.")):
+            continue
+        if any(part.startswith("_") for part in mod.split(".")):
+            bad.append(f"line {line}: module {mod}")
+        bad += [f"line {line}: {mod}.{n}" for n in names if n.startswith("_")]
+    assert not bad, bad
