@@ -95,3 +95,14 @@ def test_predict_command_json_needs_no_sympy():
     from castor_tsypkin import paper_case, predict
 
     assert n_cycles == len(predict(paper_case(5)).limit_cycles)
+
+
+def test_cli_parser_loads_no_engine():
+    """Building the CLI (every sub-command's help) loads neither the heavy three nor the
+    relay engine (numba, scipy): ``cases`` and ``--help`` do not pay for them."""
+    code = ("import sys, json\n"
+            "from castor_tsypkin.cli import build_parser\n"
+            "build_parser()\n"
+            f"print(json.dumps([{_LOADED}, 'numba' in sys.modules, 'scipy' in sys.modules]))")
+    loaded, numba_loaded, scipy_loaded = _run(code)
+    assert loaded == [] and not numba_loaded and not scipy_loaded

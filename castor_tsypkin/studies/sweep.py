@@ -90,8 +90,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..relay.batch import ModalBatch, batch_checks, batch_crossings
-
 __all__ = ["sweep", "SweepResult", "sweep_axis", "SWEEP_ALIASES", "KNOWN_AXES",
            "parse_axis_spec", "point_changes", "KIND_NAMES", "AXIS_UNITS", "transient_time"]
 
@@ -248,6 +246,9 @@ def _serial_point(rs, band, harmonics):
 
 def _predict_chunk(systems, band, harmonics):
     """Per point, the list of crossing records (sorted by frequency)."""
+    # here, not at module level: the CLI imports this module for the help text of
+    # ``sweep``, and the relay engine (numba) is not needed for that
+    from ..relay.batch import ModalBatch, batch_checks, batch_crossings
     from ..relay.crossings import LocusCrossing
     from ..relay.cycles import build_limit_cycle
 
