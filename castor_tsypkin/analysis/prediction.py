@@ -27,16 +27,6 @@ def resolve_params_or_sys(params_or_sys, relay_height=None, hysteresis=None):
     return params, rs
 
 
-def _case_number(params):
-    name = getattr(params, "name", "") or ""
-    if name.startswith("case "):
-        try:
-            return int(name.split()[1])
-        except ValueError:
-            return None
-    return None
-
-
 @dataclass(eq=False)
 class Prediction:
     """Limit cycles predicted for one relay loop.
@@ -64,7 +54,7 @@ class Prediction:
     @property
     def case(self):
         """Paper case number, or ``None``."""
-        return _case_number(self.params) if self.params is not None else None
+        return self.params.case_number if self.params is not None else None
 
     @property
     def is_castor(self):
