@@ -71,4 +71,17 @@ def test_studies_import_no_private_relay_name(path):
         if any(part.startswith("_") for part in mod.split(".")):
             bad.append(f"line {line}: module {mod}")
         bad += [f"line {line}: {mod}.{n}" for n in names if n.startswith("_")]
+    # nor a private attribute of a relay module imported by name (``locus._tanhc``)
+    relay_names = set()
+    tree = ast.parse(path.read_text())
+    for node in ast.walk(tree):
+        if isinstance(node, ast.ImportFrom) and node.module and "relay" in node.module.split("."):
+            relay_names |= {a.asname or a.name for a in node.names}
+        elif isinstance(node, ast.Import):
+            relay_names |= {a.asname or a.name for a in node.names if "relay" in a.name}
+    for node in ast.walk(tree):
+        if (isinstance(node, ast.Attribute) and isinstance(node.value, ast.Name)
+                and node.value.id in relay_names and node.attr.startswith("_")
+                and not node.attr.startswith("__")):
+            bad.append(f"line {node.lineno}: {node.value.id}.{node.attr}")
     assert not bad, bad
