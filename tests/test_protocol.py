@@ -131,8 +131,10 @@ def _checks(name, o):
         if name == "steady":
             c.append((("amplitude_deg",), o.amplitude_deg, ".6g"))
         else:
-            c += [(("amplitude_deg",), None, None), (("amplitude_output",), o.amplitude_output,
-                                                     ".6g")]
+            # a generic loop has no display states: no castor keys at the relay level
+            # (the CLI adds them as null; tests/test_simulate_cli.py)
+            assert "amplitude_deg" not in o.to_dict()
+            c += [(("amplitude_output",), o.amplitude_output, ".6g")]
         return c
     if name == "sweep":
         i = int(np.flatnonzero(o.has_oscillation)[0])
@@ -306,7 +308,7 @@ def test_simulation_plot_draws_the_run(objs, name):
     sim = objs[name]
     r = _is_plot_result(sim.plot())
     line = r.artists["lines"][0]
-    want = np.degrees(sim.x[:, 0]) if sim.castor else sim.y
+    want = np.degrees(sim.x[:, 0]) if sim.system.display else sim.y
     assert np.array_equal(line.get_xdata(), sim.t) and np.array_equal(line.get_ydata(), want)
     assert len(r.artists["sliding"]) == sum(s.mode == 0 and s.t1 > s.t0 for s in sim.segments)
 

@@ -29,16 +29,6 @@ def resolve_params_or_sys(params_or_sys, relay_height=None, hysteresis=None):
     return params, rs
 
 
-def _case_number(params):
-    name = getattr(params, "name", "") or ""
-    if name.startswith("case "):
-        try:
-            return int(name.split()[1])
-        except ValueError:
-            return None
-    return None
-
-
 @dataclass(eq=False)
 class Prediction:
     """Limit cycles predicted for one relay loop.
@@ -66,7 +56,7 @@ class Prediction:
     @property
     def case(self):
         """Paper case number, or ``None``."""
-        return _case_number(self.params) if self.params is not None else None
+        return self.params.case_number if self.params is not None else None
 
     @property
     def is_castor(self):
@@ -74,10 +64,10 @@ class Prediction:
         return self.params is not None
 
     def cycle_dict(self, lc: LimitCycle) -> dict:
-        """Deprecated: ``lc.to_dict(castor=prediction.is_castor)``."""
+        """Deprecated: ``lc.to_dict()``."""
         warnings.warn("Prediction.cycle_dict is deprecated, use LimitCycle.to_dict",
                       DeprecationWarning, stacklevel=2)
-        return lc.to_dict(castor=self.is_castor)
+        return lc.to_dict()
 
     def to_dict(self) -> dict:
         """JSON-ready dictionary (``castor-tsypkin predict --json``).
@@ -92,7 +82,7 @@ class Prediction:
             "band_hz": list(self.band_hz),
             "relay_height": self.system.relay_height,
             "hysteresis": self.system.hysteresis,
-            "limit_cycles": [lc.to_dict(castor=self.is_castor) for lc in self.limit_cycles],
+            "limit_cycles": [lc.to_dict() for lc in self.limit_cycles],
         })
 
     def _repr_html_(self):
@@ -138,7 +128,7 @@ class Prediction:
             mm = "-" if lc.multipliers is None else f"{np.max(lc.multipliers):.3g}"
             ost = {None: "-", True: "stable", False: "unstable"}[lc.orbitally_stable]
             so = lc.sliding_orbit
-            sot = "-" if so is None else so.summary(castor=self.is_castor)
+            sot = "-" if so is None else so.summary()
             lines.append(
                 f"  {lc.frequency_hz:9.4f} {a:10.4g} {('stable' if lc.tsypkin_stable else 'unstable'):>8} "
                 f"{str(lc.simple):>6} {str(lc.sliding_at_switch):>5} {lc.switch_margin:+9.3g} "
@@ -147,7 +137,7 @@ class Prediction:
             uso = lc.unstable_sliding_orbit
             if uso is not None:
                 lines.append(f"  {lc.frequency_hz:9.4f} Hz: unstable symmetric sliding orbit "
-                             f"{uso.summary(castor=self.is_castor)}")
+                             f"{uso.summary()}")
             for note in lc.notes:
                 lines.append(f"  {lc.frequency_hz:9.4f} Hz: note: {note}")
         return "\n".join(lines)

@@ -51,6 +51,10 @@ def run(args):
     if args.json:
         d = res.to_dict()
         d["case"] = choice.case
+        st = d["steady"]
+        if st is not None:
+            for key in ("amplitude_deg", "peak_deg", "mean_deg", "delta_amplitude_m"):
+                st.setdefault(key, None)
         print_json(d)
     else:
         print(res)

@@ -40,7 +40,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.linalg as sla
-from scipy.optimize import brentq
 
 from .._protocol import html_table, json_ready
 from . import _cycles_kernel, _kernel
@@ -505,6 +504,8 @@ def half_period_map(rs: RelaySystem, x, h_guess):
 
     Used to check :func:`half_period_jacobian` by finite differences.
     """
+    from scipy.optimize import brentq  # here: scipy.optimize costs ~0.15 s to import
+
     b = -rs.relay_height * rs.B
     eps = rs.hysteresis
 
@@ -770,19 +771,16 @@ class LimitCycle:
 
         return limit_cycle_plot(self, ax=ax, **kwargs)
 
-    def to_dict(self, castor=None) -> dict:
+    def to_dict(self) -> dict:
         """JSON-ready record (one of the ``limit_cycles`` of ``predict --json``).
 
-        Parameters
-        ----------
-        castor : bool or None
-            Report ``amplitude_deg`` (theta, degrees) and ``delta_amplitude_m``;
-            ``None`` does so when the loop has ``theta`` and ``delta`` states.  They are
-            ``None`` otherwise, as are ``multipliers`` and ``orbitally_stable`` where
-            the cycle is not simple or slides (see ``simple``, ``sliding_at_switch``).
+        The amplitudes of the system's ``display`` states are reported in their display
+        units: the first as ``amplitude_<unit>``, the others as ``<name>_amplitude_<unit>``
+        (castor: ``amplitude_deg`` of theta and ``delta_amplitude_m``).  The castor keys
+        are ``None`` for a loop without them, as are ``multipliers`` and
+        ``orbitally_stable`` where the cycle is not simple or slides (see ``simple``,
+        ``sliding_at_switch``).
         """
-        if castor is None:
-            castor = {"theta", "delta"} <= set(self.system.state_names)
         d = {
             "frequency_hz": self.frequency_hz,
             "omega_rad_s": self.omega,
@@ -803,13 +801,15 @@ class LimitCycle:
             "unstable_sliding_orbit": None,
             "notes": list(self.notes),
         }
-        if castor:
-            d["amplitude_deg"] = float(np.degrees(self.state_amplitude("theta")))
-            d["delta_amplitude_m"] = self.state_amplitude("delta")
+        for i, (nm, (unit, factor)) in enumerate(self.system.display.items()):
+            # factor * x as np.degrees rounds it (castor numbers bit-identical)
+            d[f"{'' if i == 0 else nm + '_'}amplitude_{unit}"] = float(factor * self.state_amplitude(nm))
         for key in ("sliding_orbit", "unstable_sliding_orbit"):
             orb = getattr(self, key)
             if orb is not None:
-                d[key] = orb.to_dict(castor=castor)
+                d[key] = orb.to_dict()
+                for nm in ("amplitude_deg", "mean_deg", "peak_deg"):  # the JSON contract:
+                    d[key].setdefault(nm, None)                        # null for a --tf loop
         return json_ready(d)
 
     def _repr_html_(self):
@@ -827,7 +827,7 @@ class LimitCycle:
         for key in ("sliding_orbit", "unstable_sliding_orbit"):
             orb = getattr(self, key)
             if orb is not None:
-                rows.append((key.replace("_", " "), orb.summary(castor=d["amplitude_deg"] is not None)))
+                rows.append((key.replace("_", " "), orb.summary()))
         return html_table(f"LimitCycle of {self.system.name or 'relay loop'}", rows,
                           notes=self.notes)
 
