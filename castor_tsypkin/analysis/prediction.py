@@ -179,6 +179,9 @@ def predict(params_or_sys, harmonics="exact", band_hz=(1.0, 40.0), relay_height=
     Prediction
     """
     params, rs = resolve_params_or_sys(params_or_sys, relay_height, hysteresis)
+    if rs.delay > 0:
+        raise ValueError(f"predict() analyses delay-free loops, got delay = {rs.delay} [s]; "
+                         "use castor_tsypkin.relay.delay.predict_delayed")
     if band_hz is None:
         band_hz = (1.0, 40.0) if params is not None else default_band_hz(rs)
     band = check_band(band_hz)

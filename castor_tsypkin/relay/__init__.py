@@ -4,6 +4,15 @@ Nothing in this sub-package knows about castors; it works on a :class:`RelaySyst
 """
 from .crossings import LocusCrossing, limit_cycles
 from .cycles import LimitCycle, Waveforms, build_limit_cycle, build_limit_cycles
+from .delay import (
+    DelayedLimitCycle,
+    DelayedPrediction,
+    DelayedSimulationResult,
+    delayed_crossings,
+    delayed_locus,
+    predict_delayed,
+    simulate_delayed,
+)
 from .filippov import DEFAULT_DURATION_S, FilippovFlow, Section, Segment, SimulationResult, simulate
 from .locus import LocusResponse, exact_locus, truncated_locus, tsypkin_locus
 from .orbits import PeriodicOrbit, attach_sliding_orbits, find_periodic_orbit
@@ -18,4 +27,6 @@ __all__ = [
     "PeriodicOrbit", "find_periodic_orbit", "attach_sliding_orbits",
     "FilippovFlow", "Section", "Segment", "simulate", "SimulationResult", "DEFAULT_DURATION_S",
     "SteadyState", "analyse_steady",
+    "delayed_locus", "delayed_crossings", "DelayedLimitCycle", "DelayedPrediction",
+    "predict_delayed", "simulate_delayed", "DelayedSimulationResult",
 ]

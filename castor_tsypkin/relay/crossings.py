@@ -181,6 +181,10 @@ def limit_cycles(sys, band_hz=(1.0, 40.0), harmonics="exact", relay_height=None,
         Sorted by frequency; empty if there is no crossing in the band.
     """
     rs = as_relay_system(sys, relay_height, hysteresis)
+    if rs.delay > 0:   # a dead time in the loop: castor_tsypkin.relay.delay
+        from .delay import delayed_crossings
+
+        return delayed_crossings(rs, band_hz, harmonics)
     lo_hz, hi_hz = check_band(band_hz)
     N = parse_harmonics(harmonics)
     lo, hi = 2 * np.pi * lo_hz, 2 * np.pi * hi_hz

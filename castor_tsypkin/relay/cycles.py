@@ -739,7 +739,12 @@ class LimitCycle:
 
 
 def build_limit_cycle(rs: RelaySystem, crossing: LocusCrossing) -> LimitCycle:
-    """Waveform, checks and stability of the symmetric cycle at ``crossing``."""
+    """Waveform, checks and stability of the symmetric cycle at ``crossing``
+    (a :class:`~castor_tsypkin.relay.delay.DelayedLimitCycle` for a loop with delay)."""
+    if rs.delay > 0:
+        from .delay import build_delayed_cycle
+
+        return build_delayed_cycle(rs, crossing)
     omega = crossing.omega
     h = np.pi / omega
     d = rs.relay_height
@@ -959,7 +964,7 @@ def build_limit_cycles(rs: RelaySystem, crossings) -> list:
     if not crossings:
         return []
     prop = system_propagator(rs)
-    if not prop.modal or any(c.harmonics != "exact" for c in crossings):
+    if rs.delay > 0 or not prop.modal or any(c.harmonics != "exact" for c in crossings):
         return [build_limit_cycle(rs, c) for c in crossings]
     n = rs.n_states
     d = rs.relay_height

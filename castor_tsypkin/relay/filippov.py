@@ -1630,6 +1630,9 @@ def simulate(params_or_sys, initial="paper", duration=None, *, relay_height=None
     Returns
     -------
     SimulationResult
+        (a :class:`~castor_tsypkin.relay.delay.DelayedSimulationResult`, with the same
+        attributes for ``t``, ``x``, ``y``, ``events``, ``status``, ``steady`` and
+        ``as_dict``, for a loop with ``delay > 0``)
 
     Raises
     ------
@@ -1638,6 +1641,13 @@ def simulate(params_or_sys, initial="paper", duration=None, *, relay_height=None
         (the message names the parameter, the value and the unit).
     """
     sysm = as_relay_system(params_or_sys, relay_height=relay_height, hysteresis=hysteresis)
+    if sysm.delay > 0:   # a dead time: the event-exact delayed simulator
+        from .delay import simulate_delayed
+
+        return simulate_delayed(sysm, initial, duration, output_step=output_step,
+                                divergence_limit=divergence_limit, max_switches=max_switches,
+                                zeno_window_s=zeno_window_s, steady_fraction=steady_fraction,
+                                periodic_rtol=periodic_rtol)
     castor = tuple(sysm.state_names) == _CASTOR_STATES
     case = None
     pname = getattr(params_or_sys, "name", "") if hasattr(params_or_sys, "relay_system") else ""

@@ -211,6 +211,10 @@ def switching_bound(sys, omega):
     rises through the threshold just before the switch.
     """
     rs = as_relay_system(sys)
+    if rs.delay > 0:
+        from .delay import delayed_bound
+
+        return delayed_bound(rs, omega)
     return np.pi * rs.CB / (4.0 * np.asarray(omega, float))
 
 
@@ -403,6 +407,10 @@ def exact_locus(sys, omega):
         True where an odd harmonic hits an undamped pole.
     """
     rs = as_relay_system(sys)
+    if rs.delay > 0:   # a dead time: every harmonic delayed (castor_tsypkin.relay.delay)
+        from .delay import exact_delayed_locus
+
+        return exact_delayed_locus(rs, omega)
     w = _check_omega(omega)
     singular = _singular_mask(rs, w)
     F = np.full(w.shape, complex(np.inf, np.inf))
@@ -433,6 +441,10 @@ def truncated_locus(sys, omega, harmonics):
     N = parse_harmonics(harmonics)
     if N == "exact":
         return exact_locus(rs, omega)
+    if rs.delay > 0:
+        from .delay import truncated_delayed_locus
+
+        return truncated_delayed_locus(rs, omega, N)
     w = _check_omega(omega)
     k = np.arange(1, 2 * N, 2, dtype=float)
     tf = rs.tf
@@ -526,6 +538,10 @@ def tsypkin_locus(sys, omega, harmonics="exact", relay_height=None, hysteresis=N
     """
     rs = as_relay_system(sys, relay_height, hysteresis)
     N = parse_harmonics(harmonics)
+    if rs.delay > 0:
+        from .delay import delayed_locus
+
+        return delayed_locus(rs, omega, N)
     if N == "exact":
         F, sing = exact_locus(rs, omega)
     else:

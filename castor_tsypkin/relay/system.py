@@ -64,6 +64,10 @@ class RelaySystem:
         model stops holding).  ``None`` lets the simulator choose a bound.
     divergence_state : int or None
         Index of the state the bound applies to; ``None`` means the output ``y``.
+    delay : float, default 0
+        Dead time ``tau >= 0`` [s] between the relay and the plant: the loop is
+        ``y = G(p) e^{-p tau} w``.  ``0`` is the delay-free loop, analysed exactly as
+        before; for ``tau > 0`` see :mod:`castor_tsypkin.relay.delay`.
     """
 
     A: np.ndarray
@@ -77,6 +81,7 @@ class RelaySystem:
     divergence_limit: float | None = None
     divergence_state: int | None = None
     meta: dict = field(default_factory=dict)
+    delay: float = 0.0
 
     def __post_init__(self):
         try:
@@ -103,6 +108,8 @@ class RelaySystem:
         object.__setattr__(self, "hysteresis",
                            _finite_positive("hysteresis", self.hysteresis, "units of y",
                                             allow_zero=True))
+        object.__setattr__(self, "delay", _finite_positive("delay", self.delay, "s",
+                                                           allow_zero=True))
         if not self.state_names:
             object.__setattr__(self, "state_names", tuple(f"x{i}" for i in range(n)))
         if len(self.state_names) != n:
@@ -177,11 +184,18 @@ class RelaySystem:
         from dataclasses import replace
 
         factor = _finite_positive("factor", factor, "-")
-        return replace(self, A=self.A * factor, B=self.B * factor)
+        return replace(self, A=self.A * factor, B=self.B * factor, delay=self.delay / factor)
+
+    def with_delay(self, delay) -> "RelaySystem":
+        """Copy with another dead time ``delay`` [s] (``>= 0``)."""
+        from dataclasses import replace
+
+        return replace(self, delay=delay)
 
     def __repr__(self):
+        extra = f", delay={self.delay}" if self.delay > 0 else ""
         return (f"RelaySystem(name={self.name!r}, n_states={self.n_states}, "
-                f"relay_height={self.relay_height}, hysteresis={self.hysteresis})")
+                f"relay_height={self.relay_height}, hysteresis={self.hysteresis}{extra})")
 
 
 def parse_coefficients(text, name="coefficients"):
@@ -218,8 +232,10 @@ def parse_coefficients(text, name="coefficients"):
     return np.array(out)
 
 
-def tf_relay_system(num, den, relay_height=1.0, hysteresis=0.0, name=None) -> RelaySystem:
-    """Relay loop around ``G(p) = num(p)/den(p)`` (coefficients highest power first).
+def tf_relay_system(num, den, relay_height=1.0, hysteresis=0.0, name=None,
+                    delay=0.0) -> RelaySystem:
+    """Relay loop around ``G(p) = num(p)/den(p)`` (coefficients highest power first),
+    optionally with a dead time ``delay`` [s]: ``y = G(p) e^{-p delay} w``.
 
     ``G`` must be strictly proper (deg num < deg den), which is what a relay loop with a
     well-defined switching needs.  A realisation in controllable canonical form is used.
@@ -251,18 +267,22 @@ def tf_relay_system(num, den, relay_height=1.0, hysteresis=0.0, name=None) -> Re
     B[-1] = 1.0
     C = np.zeros(n)
     C[: len(num)] = num[::-1]
+    delay = _finite_positive("delay", delay, "s", allow_zero=True)
     label = name or f"G(p) = [{' '.join(f'{c:g}' for c in num)}] / [{' '.join(f'{c:g}' for c in den)}]"
+    if delay > 0 and not name:
+        label += f" e^(-{delay:g} p)"
     return RelaySystem(A, B, C, relay_height=relay_height, hysteresis=hysteresis, name=label,
-                       meta={"num": num.tolist(), "den": den.tolist()})
+                       meta={"num": num.tolist(), "den": den.tolist()}, delay=delay)
 
 
-def as_relay_system(sys, relay_height=None, hysteresis=None) -> RelaySystem:
+def as_relay_system(sys, relay_height=None, hysteresis=None, delay=None) -> RelaySystem:
     """Coerce ``sys`` to a :class:`RelaySystem`.
 
     Accepts a :class:`RelaySystem`, a SISO python-control ``StateSpace`` or
     ``TransferFunction`` (strictly proper), or any object with a ``relay_system()``
-    method (for example ``CastorParameters``).  ``relay_height`` / ``hysteresis``
-    override the system's own values when given.
+    method (for example ``CastorParameters``).  ``relay_height`` / ``hysteresis`` /
+    ``delay`` [s] override the system's own values when given (python-control has no
+    delay type, so a dead time in front of an LTI is passed as ``delay=``).
     """
     if isinstance(sys, RelaySystem):
         rs = sys
@@ -296,4 +316,8 @@ def as_relay_system(sys, relay_height=None, hysteresis=None) -> RelaySystem:
                 f"TransferFunction/StateSpace, got {type(sys).__name__}")
     if relay_height is not None or hysteresis is not None:
         rs = rs.with_relay(relay_height, hysteresis)
+    if delay is not None:
+        delay = _finite_positive("delay", delay, "s", allow_zero=True)
+        if delay != rs.delay:
+            rs = rs.with_delay(delay)
     return rs
