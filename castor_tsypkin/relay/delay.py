@@ -85,7 +85,7 @@ __all__ = [
     "delayed_crossings", "delayed_start", "DelayedLimitCycle", "build_delayed_cycle",
     "delayed_limit_cycles", "delayed_multipliers", "simulate_delayed",
     "DelayedSimulationResult", "DelayedPrediction", "predict_delayed",
-    "fopdt_relay_cycle",
+    "fopdt_relay_cycle", "delayed_default_band",
 ]
 
 #: relative tolerance of the refined crossings and half periods
@@ -421,7 +421,7 @@ def _refine_half_period(rs, h_guess):
 def _half_samples(rs, x0, w1, s, h, n=None):
     """Exact samples of the first half period (both sides of the input switch)."""
     if n is None:
-        n = 400
+        n = 128   # brackets only: the extremes are refined on the exact flow
     ta = np.linspace(0.0, s, max(2, int(np.ceil(n * s / h)) + 1)) if s > 0 else np.zeros(1)
     Xa = _affine(rs.A, w1 * rs.B, x0, ta)
     xs = Xa[-1]
@@ -774,13 +774,25 @@ class DelayedPrediction:
         return locus_plot(resp, self.limit_cycles, ax=ax, **kwargs)
 
 
+def delayed_default_band(sys):
+    """:func:`~castor_tsypkin.relay.crossings.default_band_hz`, with the upper end raised
+    to at least ``2/tau`` Hz: a relay cycle with delay can be faster than every pole
+    (its half period is at least comparable to ``tau``; the ultimate frequency of a
+    FOPDT process is below ``1/(2 tau)`` Hz)."""
+    from .crossings import default_band_hz
+
+    rs = as_relay_system(sys)
+    lo, hi = default_band_hz(rs)
+    if rs.delay > 0:
+        hi = max(hi, 2.0 / rs.delay)
+    return lo, hi
+
+
 def predict_delayed(sys, band_hz=None, delay=None, relay_height=None, hysteresis=None):
     """Exact cycles and the DF crossings of a delayed loop in ``band_hz`` (Hz; default
     :func:`~castor_tsypkin.relay.crossings.default_band_hz`)."""
-    from .crossings import default_band_hz
-
     rs = _system(sys, delay, relay_height, hysteresis)
-    band = check_band(default_band_hz(rs) if band_hz is None else band_hz)
+    band = check_band(delayed_default_band(rs) if band_hz is None else band_hz)
     cycles = [build_delayed_cycle(rs, c) for c in delayed_crossings(rs, band)]
     df = delayed_crossings(rs, band, harmonics=1)
     return DelayedPrediction(rs, band, cycles, df)
