@@ -14,7 +14,7 @@ import sys
 __all__ = ["main", "build_parser", "UsageError", "COMMANDS"]
 
 #: sub-command modules, in the order ``--help`` lists them
-COMMANDS = ("cases", "derive", "locus", "predict", "simulate", "sweep", "paper")
+COMMANDS = ("cases", "derive", "locus", "predict", "simulate", "sweep", "paper", "autotune")
 
 PROG = "castor-tsypkin"
 

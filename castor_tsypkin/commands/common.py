@@ -15,7 +15,7 @@ import numpy as np
 __all__ = [
     "add_system_arguments", "add_band_arguments", "add_harmonics_argument",
     "resolve_system", "resolve_band", "parse_harmonics", "SystemChoice", "print_json",
-    "jsonable", "save_plot",
+    "jsonable", "save_plot", "check_harmonics_exact",
 ]
 
 
@@ -67,6 +67,9 @@ def add_system_arguments(parser, tf=True, required=True):
                             help="relay height d > 0 (default 1)")
         parser.add_argument("--hysteresis", type=_number("hysteresis", "units of y"), default=None, metavar="EPS",
                             help="relay hysteresis half-width eps >= 0, units of y (default 0)")
+        parser.add_argument("--delay", type=_number("delay", "s"), default=None, metavar="TAU",
+                            help="dead time tau >= 0 [s] in the loop, y = G(p) e^{-p tau} w "
+                                 "(with --tf; default 0)")
 
 
 #: default band of the castor, Hz
@@ -90,6 +93,13 @@ def parse_harmonics(text):
     return _parse(text)
 
 
+def check_harmonics_exact(text):
+    """``predict``/``simulate`` with a delay use the exact locus only."""
+    if parse_harmonics(text) != "exact":
+        raise ValueError(f"--harmonics must be 'exact' with --delay (the delayed cycles are "
+                         f"built exactly), got {text!r}")
+
+
 def add_harmonics_argument(parser, default="exact"):
     parser.add_argument("--harmonics", default=default, metavar="N|exact",
                         help="number of odd harmonics in the Tsypkin sums, or 'exact' for "
@@ -106,7 +116,11 @@ def resolve_band(args, choice=None):
 
     lo, hi = getattr(args, "fmin", None), getattr(args, "fmax", None)
     if lo is None or hi is None:
-        if choice is not None and choice.params is None:
+        if choice is not None and choice.params is None and choice.system.delay > 0:
+            from ..relay.delay import delayed_default_band
+
+            dlo, dhi = delayed_default_band(choice.system)
+        elif choice is not None and choice.params is None:
             dlo, dhi = default_band_hz(choice.system)
         else:
             dlo, dhi = CASTOR_BAND_HZ
@@ -121,12 +135,16 @@ def resolve_system(args) -> SystemChoice:
 
     rh = getattr(args, "relay_height", None)
     hy = getattr(args, "hysteresis", None)
+    tau = getattr(args, "delay", None)
     if getattr(args, "tf", None):
         num, den = args.tf
         rs = tf_relay_system(num, den,
                              relay_height=1.0 if rh is None else rh,
-                             hysteresis=0.0 if hy is None else hy)
+                             hysteresis=0.0 if hy is None else hy,
+                             delay=0.0 if tau is None else tau)
         return SystemChoice(None, None, rs)
+    if tau is not None:
+        raise ValueError("--delay needs a --tf loop (the castor model has no dead time)")
     from ..castor import CastorParameters, paper_case
 
     if getattr(args, "case", None) is not None:

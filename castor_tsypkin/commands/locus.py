@@ -131,6 +131,20 @@ def predicted_markers(system, band_hz, harmonics):
     return out
 
 
+def _delayed_markers(rs, crossings, harmonics):
+    """Markers of a delayed loop: the exact delayed cycles (exact locus only)."""
+    if harmonics != "exact":
+        return None
+    from ..relay.delay import build_delayed_cycle
+
+    out = []
+    for c in crossings:
+        lc = build_delayed_cycle(rs, c)
+        out.append(_Marker(float(c.omega), float(c.frequency_hz), float(c.re_F),
+                           bool(c.tsypkin_stable), bool(lc.valid), False, bool(lc.simple)))
+    return out
+
+
 def crossing_records(crossings, markers=None):
     """JSON records of the crossings (plus ``simple``/``sliding_at_switch`` if known)."""
     recs = []
@@ -162,7 +176,8 @@ def run(args):
     band = resolve_band(args, choice)
     rs = choice.system
     crossings = limit_cycles(rs, band, harmonics=harmonics)
-    markers = predicted_markers(rs, band, harmonics)
+    markers = (_delayed_markers(rs, crossings, harmonics) if rs.delay > 0
+               else predicted_markers(rs, band, harmonics))
 
     if args.output:
         import matplotlib

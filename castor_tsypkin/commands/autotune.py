@@ -1,0 +1,98 @@
+"""``castor-tsypkin autotune``: the relay autotuning experiment predicted exactly.
+
+::
+
+    castor-tsypkin autotune --tf NUM DEN --delay TAU [--relay-height D] [--hysteresis EPS]
+                            [--fmin HZ --fmax HZ] [--json] [--plot FILE.png]
+    castor-tsypkin autotune --measured-period P --measured-amplitude A --static-gain K
+                            [--relay-height D] [--hysteresis EPS] [--json]
+
+The first form predicts the relay experiment of ``G(p) e^{-p tau}``: its exact
+oscillation, the describing-function (DF) estimates of the ultimate gain and period,
+the true ultimate point and PID settings from both.  The second identifies a
+first-order-plus-dead-time model from a measured experiment by the exact cycle
+conditions (not the DF) and then predicts its experiment the same way.
+"""
+from __future__ import annotations
+
+from .common import _number, add_band_arguments, print_json, resolve_band
+
+__all__ = ["register", "run"]
+
+
+def register(subparsers):
+    """Add the ``autotune`` sub-command."""
+    p = subparsers.add_parser(
+        "autotune", help="relay autotuning: exact oscillation, DF vs true ultimate point, PID",
+        description="Predict the Astrom-Hagglund relay experiment of G(p) e^{-p tau} exactly "
+                    "(period_s, amplitude_output), the describing-function estimates of the "
+                    "ultimate gain and period, the true ultimate point (phase -180 deg), their "
+                    "errors and Ziegler-Nichols / Tyreus-Luyben PID settings; or identify a "
+                    "FOPDT model from a measured experiment.")
+    p.add_argument("--tf", nargs=2, metavar=("NUM", "DEN"),
+                   help="process G(p)=NUM/DEN, coefficients highest power first (quote them)")
+    p.add_argument("--delay", type=_number("delay", "s"), default=None, metavar="TAU",
+                   help="dead time tau >= 0 [s] (default 0)")
+    p.add_argument("--relay-height", type=_number("relay_height", "units of w"), default=None,
+                   metavar="D", help="relay height d > 0 (default 1)")
+    p.add_argument("--hysteresis", type=_number("hysteresis", "units of y"), default=None,
+                   metavar="EPS", help="relay hysteresis eps >= 0, units of y (default 0)")
+    p.add_argument("--measured-period", type=_number("measured_period", "s"), default=None,
+                   metavar="P", help="measured period of the relay oscillation [s]")
+    p.add_argument("--measured-amplitude", type=_number("measured_amplitude", "units of y"),
+                   default=None, metavar="A", help="measured amplitude (max |y|)")
+    p.add_argument("--static-gain", type=_number("static_gain", "units of y per unit of w"),
+                   default=None, metavar="K", help="static gain K of the process")
+    add_band_arguments(p)
+    p.add_argument("--json", action="store_true", help="print JSON")
+    p.add_argument("--plot", metavar="FILE", help="write the oscillation and Nyquist plot (PNG)")
+    p.set_defaults(func=run)
+    return p
+
+
+def run(args):
+    """Run the command; returns the exit status."""
+    from ..relay.autotune import identify_fopdt, relay_autotune
+    from ..relay.system import tf_relay_system
+    from .common import SystemChoice
+
+    d = 1.0 if args.relay_height is None else args.relay_height
+    eps = 0.0 if args.hysteresis is None else args.hysteresis
+    measured = (args.measured_period, args.measured_amplitude, args.static_gain)
+    identified = None
+    if any(v is not None for v in measured):
+        if any(v is None for v in measured):
+            raise ValueError("the inverse problem needs --measured-period, "
+                             "--measured-amplitude and --static-gain together")
+        if args.tf is not None:
+            raise ValueError("give either --tf or the measured experiment, not both")
+        identified = identify_fopdt(*measured, relay_height=d, hysteresis=eps)
+        rs = identified.relay_system(relay_height=d, hysteresis=eps)
+    elif args.tf is None:
+        raise ValueError("give --tf NUM DEN (with --delay TAU) or a measured experiment "
+                         "(--measured-period, --measured-amplitude, --static-gain)")
+    else:
+        num, den = args.tf
+        rs = tf_relay_system(num, den, relay_height=d, hysteresis=eps,
+                             delay=0.0 if args.delay is None else args.delay)
+    band = None
+    if args.fmin is not None or args.fmax is not None:
+        band = resolve_band(args, SystemChoice(None, None, rs))
+    res = relay_autotune(rs, band_hz=band)
+    res.identified = identified
+    if args.plot:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        art = res.plot()
+        try:
+            art["figure"].savefig(args.plot, dpi=120, bbox_inches="tight")
+        finally:
+            plt.close(art["figure"])
+    if args.json:
+        print_json(res.to_dict())
+    else:
+        print(res)
+    return 0
