@@ -251,15 +251,20 @@ def exact_delayed_locus(sys, omega, delay=None):
         if md.ok:
             y0, dy, w1, s = _start_modal(md, h, tau, d)
         else:
-            y0 = np.empty(wg.size)
-            dy = np.empty(wg.size)
-            w1 = np.empty(wg.size)
-            s = np.empty(wg.size)
-            one = rs.with_relay(relay_height=1.0)
-            for i, om in enumerate(wg):
-                x0, w1[i], s[i], _ = delayed_start(one, om, tau)
-                y0[i] = rs.C @ x0
-                dy[i] = rs.CA @ x0 + w1[i] * rs.CB
+            # defective or ill-conditioned A: the matrix form, batched over omega
+            m, s = _split(tau, h)
+            w1 = np.where(m % 2 == 0, 1.0, -1.0)
+            n = rs.n_states
+            M = _aug(rs.A, np.asarray(rs.B, float))
+            Eh = sla.expm(h[:, None, None] * M[None])
+            Ehs = sla.expm((h - s)[:, None, None] * M[None])
+            Es = sla.expm(s[:, None, None] * M[None])
+            rhs = w1[:, None] * (Ehs[:, :n, n] - np.einsum("kij,kj->ki", Ehs[:, :n, :n],
+                                                            Es[:, :n, n]))
+            with np.errstate(all="ignore"):
+                x0 = np.linalg.solve(np.eye(n)[None] + Eh[:, :n, :n], rhs[..., None])[..., 0]
+            y0 = x0 @ rs.C
+            dy = x0 @ rs.CA + w1 * rs.CB
         # at s == 0 the input jumps at the switch: the Fourier sum gives the mean slope
         dy = np.where(s == 0, dy - w1 * rs.CB, dy)
         F[good] = -(np.pi / (4.0 * d)) * (dy / wg + 1j * y0)
@@ -1182,7 +1187,8 @@ def _steady_delayed(rs, flow, segs, sw_t, sw_x, sw_age, duration, steady_fractio
     # the plant state is compared against its largest component at the last sections
     # (one scale for all: y itself is ~0 there), the pending-switch ages against the
     # period
-    x_scale = max(float(np.max(np.abs(np.asarray(sw_x[-4:])))), 1e-300)
+    x_scale = max(float(np.max(np.abs(np.asarray(sw_x[-4:])))),
+                  max(float(np.max(np.abs(sg[1]))) for sg in segs[-8:]), 1e-300)
     best = None
     for mrep in (1, 2):
         if L - mrep < 0:
