@@ -1,4 +1,4 @@
-"""Generate notebooks/01-04 (stored without outputs)."""
+"""Generate notebooks/01-05 (stored without outputs)."""
 from pathlib import Path
 
 import nbformat as nbf
@@ -47,6 +47,16 @@ books = {
  ("code", "m = sweep(paper_case(5), {'k': np.geomspace(2e4, 1e6, 4), 'v': [10, 20, 40]}, what='orbits', executor='serial')\nprint(m)\nfig, ax = plt.subplots(figsize=(8, 6)); m.plot(ax=ax); plt.close(fig)\nnp.round(m.amplitude_deg, 3)"),
  ("md", "Read the map per speed: NaN means no bounded steady oscillation (at the softest k the motion leaves the small-angle range). From the first stiffness with a bounded wobble to k = 1e6 N/m the amplitude drops at every speed, though not always monotonically (another crossing can take over)."),
  ("code", "a = m.amplitude_deg\nfor j, v in enumerate(m.axes['v']):\n    col = a[:, j]\n    first = col[np.isfinite(col)][0]\n    print(f'v = {v:g} m/s: {first:.3g} deg -> {col[-1]:.3g} deg at k = 1e6 N/m')\n    assert col[-1] < first"),
+],
+"05_relay_autotuning.ipynb": [
+ ("md", "# 05 - The relay autotuning experiment, predicted exactly\n\nA process with dead time `G(p) e^{-p tau}` under relay feedback (Astrom-Hagglund). The describing function reads the ultimate gain as `Ku = 4d/(pi a)` from the oscillation amplitude `a`; the exact delayed cycle gives the oscillation itself, and the phase crossover of `G(iw) e^{-iw tau}` the true ultimate point."),
+ ("code", HEAD + "from castor_tsypkin.relay import tf_relay_system\nfrom castor_tsypkin.relay.autotune import relay_autotune, identify_fopdt\nfrom castor_tsypkin.relay.delay import simulate_delayed, fopdt_relay_cycle"),
+ ("md", "FOPDT `1/(s+1) e^{-Ls}`: the exact oscillation matches the closed form `P = 2T ln(2e^{L/T}-1)`, `a = Kd(1-e^{-L/T})`, and the DF error of the ultimate gain depends on `L/T`."),
+ ("code", "rows = []\nfor r in (0.05, 0.1, 0.2, 0.5, 1, 2, 5):\n    res = relay_autotune(tf_relay_system([1], [1, 1], delay=r))\n    P, a = fopdt_relay_cycle(1, 1, r)\n    assert abs(res.period_s / P - 1) < 1e-9 and abs(res.amplitude_output / a - 1) < 1e-9\n    rows.append((r, res.df_gain_error_percent, res.df_period_error_percent))\nprint('tau/T   DF error Ku [%]   DF error Tu [%]')\nfor r, eg, ep in rows:\n    print(f'{r:5g}   {eg:+10.2f}        {ep:+10.2f}')\nfig, ax = plt.subplots(figsize=(7, 4))\nax.semilogx([r[0] for r in rows], [r[1] for r in rows], 'o-', label='Ku')\nax.semilogx([r[0] for r in rows], [r[2] for r in rows], 's-', label='Tu')\nax.axhline(0, color='k', lw=0.5); ax.set_xlabel('tau / T'); ax.set_ylabel('DF error [%]'); ax.legend()\nplt.close(fig)"),
+ ("md", "A higher-order process, `1/(s+1)^3 e^{-0.5 s}`: the oscillation is nearly sinusoidal and the DF does much better. The event-exact simulator confirms the predicted oscillation."),
+ ("code", "res = relay_autotune(tf_relay_system([1], [1, 3, 3, 1], delay=0.5))\nprint(res)\nsim = simulate_delayed(res.system, 'small', 20 * res.period_s)\nprint('simulated period', sim.steady.period_s, 'amplitude', sim.steady.amplitude_output)\nassert abs(sim.steady.period_s / res.period_s - 1) < 1e-8\nart = res.plot(); plt.close(art['figure'])"),
+ ("md", "The inverse problem: from a measured experiment (period, amplitude) and the static gain, the FOPDT model follows from the exact cycle conditions, not from the DF."),
+ ("code", "true = tf_relay_system([2.0], [3.0, 1], relay_height=0.5, delay=1.2)\nst = simulate_delayed(true, 'small', 120).steady\nm = identify_fopdt(st.period_s, st.amplitude_output, 2.0, relay_height=0.5)\nprint(m)\nassert abs(m.T - 3.0) < 1e-6 and abs(m.L - 1.2) < 1e-6"),
 ],
 }
 out = Path(__file__).resolve().parent
