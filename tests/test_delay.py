@@ -193,3 +193,48 @@ def test_cli_delay_errors_and_predict(capsys):
     out = json.loads(capsys.readouterr().out)
     P = 2 * 1.5 * np.log(2 * np.exp(0.7 / 1.5) - 1)
     assert out["limit_cycles"][0]["period_s"] == pytest.approx(P, rel=1e-9)
+
+
+def test_control_lti_with_delay_and_dispatch():
+    import control
+
+    G = control.tf([2.0], [1.5, 1.0])
+    from castor_tsypkin.relay.filippov import simulate
+    from castor_tsypkin.relay.system import as_relay_system
+
+    rs = as_relay_system(G, delay=0.7)
+    assert rs.delay == 0.7
+    P = 2 * 1.5 * np.log(2 * np.exp(0.7 / 1.5) - 1)
+    # simulate() and limit_cycles() hand a delayed loop to the delayed analysis
+    sim = simulate(rs, "small", 30 * P)
+    assert sim.steady.period_s == pytest.approx(P, rel=1e-9)
+    from castor_tsypkin.relay.crossings import limit_cycles
+
+    assert limit_cycles(rs, (0.01, 2.0))[0].period_s == pytest.approx(P, rel=1e-9)
+    with pytest.raises(ValueError, match="delay"):
+        from castor_tsypkin.analysis.prediction import predict
+
+        predict(rs)
+
+
+def test_delayed_locus_plot_and_prediction_objects():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    rs = tf_relay_system([1], [0.5, 1.5, 1], delay=0.3)
+    pred = D.predict_delayed(rs)
+    assert pred.limit_cycles[0].valid
+    assert "sliding cannot occur" in str(pred)
+    import json
+
+    json.dumps(pred.to_dict())
+    art = pred.plot()
+    plt.close(art["figure"])
+    cyc = pred.limit_cycles[0]
+    wf = cyc.waveforms(201)
+    # half-wave symmetry of the exact waveform and the input switch tau after y = 0
+    assert np.allclose(wf.y[100:], -wf.y[:101], atol=1e-12 * cyc.amplitude_output)
+    art = cyc.plot()
+    plt.close(art["ax"].figure)

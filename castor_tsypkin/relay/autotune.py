@@ -31,7 +31,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.optimize import brentq
 
-from .delay import build_delayed_cycle, delayed_crossings, delayed_default_band
+from .delay import build_delayed_cycle, delayed_default_band, iter_delayed_crossings
 from .system import RelaySystem, _finite_positive, as_relay_system, tf_relay_system
 
 __all__ = ["relay_autotune", "AutotuneResult", "ultimate_point", "pid_rules",
@@ -232,7 +232,7 @@ def relay_autotune(sys, delay=None, relay_height=None, hysteresis=None, band_hz=
     rs = as_relay_system(sys, relay_height, hysteresis, delay=delay)
     band = delayed_default_band(rs) if band_hz is None else band_hz
     cyc = None
-    for cr in delayed_crossings(rs, band):      # ascending frequency
+    for cr in iter_delayed_crossings(rs, band):      # ascending frequency
         c = build_delayed_cycle(rs, cr)
         if c.valid and c.orbitally_stable:
             cyc = c

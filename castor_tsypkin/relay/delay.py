@@ -85,7 +85,7 @@ __all__ = [
     "delayed_crossings", "delayed_start", "DelayedLimitCycle", "build_delayed_cycle",
     "delayed_limit_cycles", "delayed_multipliers", "simulate_delayed",
     "DelayedSimulationResult", "DelayedPrediction", "predict_delayed",
-    "fopdt_relay_cycle", "delayed_default_band",
+    "fopdt_relay_cycle", "delayed_default_band", "iter_delayed_crossings",
 ]
 
 #: relative tolerance of the refined crossings and half periods
@@ -349,6 +349,14 @@ def delayed_crossings(sys, band_hz=(1.0, 40.0), harmonics="exact", delay=None,
         except at whole numbers of half periods).
     """
     rs = _system(sys, delay, relay_height, hysteresis)
+    return list(iter_delayed_crossings(rs, band_hz, harmonics))
+
+
+def iter_delayed_crossings(rs: RelaySystem, band_hz, harmonics="exact"):
+    """The crossings of :func:`delayed_crossings`, each refined only when asked for
+    (ascending frequency): :func:`~castor_tsypkin.relay.autotune.relay_autotune` stops
+    at the first stable cycle."""
+    rs = as_relay_system(rs)
     lo_hz, hi_hz = check_band(band_hz)
     N = parse_harmonics(harmonics)
     lo, hi = 2 * np.pi * lo_hz, 2 * np.pi * hi_hz
@@ -373,7 +381,6 @@ def delayed_crossings(sys, band_hz=(1.0, 40.0), harmonics="exact", delay=None,
     def gfun(w):
         return float(evaluate(w)[0].imag[0]) - level
 
-    out = []
     for a, b in zip(grid[idx[j]], grid[idx[j + 1]]):
         try:
             w = brentq(gfun, a, b, xtol=1e-300, rtol=4 * np.finfo(float).eps, maxiter=200)
@@ -390,11 +397,10 @@ def delayed_crossings(sys, band_hz=(1.0, 40.0), harmonics="exact", delay=None,
         bound = float(delayed_bound(rs, w))
         if not re < bound:
             continue
-        out.append(LocusCrossing(
+        yield LocusCrossing(
             omega=float(w), frequency_hz=float(w) / (2 * np.pi), period_s=2 * np.pi / float(w),
             re_F=re, bound=bound, on_negative_real_axis=bool(re < 0), slope=slope,
-            tsypkin_stable=bool(slope > 0), harmonics=N))
-    return out
+            tsypkin_stable=bool(slope > 0), harmonics=N)
 
 
 # --------------------------------------------------------------------- cycles
@@ -428,11 +434,24 @@ def _half_samples(rs, x0, w1, s, h, n=None):
     if n is None:
         n = 128   # brackets only: the extremes are refined on the exact flow
     ta = np.linspace(0.0, s, max(2, int(np.ceil(n * s / h)) + 1)) if s > 0 else np.zeros(1)
-    Xa = _affine(rs.A, w1 * rs.B, x0, ta)
-    xs = Xa[-1]
+    Xa = _uniform(rs, w1, x0, ta)
+    xs = _affine(rs.A, w1 * rs.B, x0, s) if s > 0 else x0
     tb = np.linspace(0.0, h - s, max(2, int(np.ceil(n * (h - s) / h)) + 1))
-    Xb = _affine(rs.A, -w1 * rs.B, xs, tb)
+    Xb = _uniform(rs, -w1, xs, tb)
     return (ta, Xa, w1), (s + tb, Xb, -w1)
+
+
+def _uniform(rs, w, x0, ts):
+    """Samples of the exact flow on a uniform grid ``ts`` (from 0) by powers of one step
+    map; used for brackets only (the extremes are refined on the exact flow)."""
+    X = np.empty((ts.size, rs.n_states))
+    X[0] = x0
+    if ts.size > 1:
+        E = sla.expm(_aug(rs.A, w * np.asarray(rs.B, float)) * (ts[1] - ts[0]))
+        Phi, gam = E[:-1, :-1], E[:-1, -1]
+        for k in range(1, ts.size):
+            X[k] = Phi @ X[k - 1] + gam
+    return X
 
 
 def _extremes(rs, pieces, row, drow, dconst):
