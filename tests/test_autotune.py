@@ -98,3 +98,14 @@ def test_result_object_and_plot():
     art = res.plot()
     assert len(art["lines"]) >= 3
     plt.close(art["figure"])
+
+
+def test_delay_free_autotune_uses_delay_free_cycles():
+    # 1/(s+1)^3: ultimate point at w = sqrt(3) (phase -3 atan w = -pi), Ku = 8
+    rs = tf_relay_system([1], [1, 3, 3, 1])
+    res = relay_autotune(rs)
+    assert res.ultimate_omega == pytest.approx(np.sqrt(3), rel=1e-12)
+    assert res.ultimate_gain == pytest.approx(8.0, rel=1e-12)
+    from castor_tsypkin.relay.crossings import limit_cycles
+
+    assert res.period_s == pytest.approx(limit_cycles(rs, (0.01, 3))[0].period_s, rel=1e-12)

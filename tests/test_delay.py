@@ -238,3 +238,29 @@ def test_delayed_locus_plot_and_prediction_objects():
     assert np.allclose(wf.y[100:], -wf.y[:101], atol=1e-12 * cyc.amplitude_output)
     art = cyc.plot()
     plt.close(art["ax"].figure)
+
+
+@pytest.mark.parametrize("num,den", [([1], [1, 1.5, -1]),          # unstable pole
+                                     ([1, 0.5], [1, 0.4, 4, 0]),    # integrator + complex
+                                     ([-1, 2], [1, 2, 1.25])])     # NMP, complex pair
+@pytest.mark.parametrize("tau", [0.05, 0.9, 4.0])
+def test_partial_fractions_against_matrix_form(num, den, tau):
+    # the locus by partial fractions (with its stable/unstable forms) against the
+    # time-domain matrix exponentials of delayed_start: two independent evaluations
+    rs = tf_relay_system(num, den, delay=tau)
+    w = np.array([0.3, 1.0, 2.7, 6.0])
+    F, sing = D.exact_delayed_locus(rs, w)
+    assert not sing.any()
+    for om, f in zip(w, F):
+        x0, w1, s, _ = D.delayed_start(rs, om)
+        y0 = rs.C @ x0
+        dy = rs.CA @ x0 + w1 * rs.CB
+        ref = -(np.pi / 4) * (dy / om + 1j * y0)
+        assert abs(f - ref) <= 1e-10 * max(1.0, abs(ref))
+
+
+def test_diverging_delayed_loop_reports_status():
+    rs = tf_relay_system([1], [1, -1], delay=0.5)     # unstable plant, relay too weak at y=5
+    sim = D.simulate_delayed(rs, [5.0], 50.0)
+    assert sim.status == "diverged" and sim.steady is None
+    assert np.all(np.isfinite(sim.y))

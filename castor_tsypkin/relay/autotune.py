@@ -158,7 +158,7 @@ class AutotuneResult:
             "cycle_multipliers": None if c.multipliers is None else
             [float(v) for v in c.multipliers],
             "cycle_orbitally_stable": c.orbitally_stable,
-            "pending_switches": c.pending_switches,
+            "pending_switches": getattr(c, "pending_switches", 1),
             "df_ultimate_gain": self.df_ultimate_gain,
             "df_ultimate_period_s": self.df_ultimate_period_s,
             "ultimate_gain": self.ultimate_gain, "ultimate_period_s": self.ultimate_period_s,
@@ -232,8 +232,14 @@ def relay_autotune(sys, delay=None, relay_height=None, hysteresis=None, band_hz=
     rs = as_relay_system(sys, relay_height, hysteresis, delay=delay)
     band = delayed_default_band(rs) if band_hz is None else band_hz
     cyc = None
-    for cr in iter_delayed_crossings(rs, band):      # ascending frequency
-        c = build_delayed_cycle(rs, cr)
+    if rs.delay > 0:
+        cands = (build_delayed_cycle(rs, cr) for cr in iter_delayed_crossings(rs, band))
+    else:   # delay-free: the delay-free cycles, with their sliding check (32)
+        from .crossings import limit_cycles
+        from .cycles import build_limit_cycles
+
+        cands = iter(build_limit_cycles(rs, limit_cycles(rs, band)))
+    for c in cands:      # ascending frequency
         if c.valid and c.orbitally_stable:
             cyc = c
             break
