@@ -264,3 +264,17 @@ def test_diverging_delayed_loop_reports_status():
     sim = D.simulate_delayed(rs, [5.0], 50.0)
     assert sim.status == "diverged" and sim.steady is None
     assert np.all(np.isfinite(sim.y))
+
+
+def test_one_switch_check_confirmed_by_simulation():
+    # 1/(p^2 + 0.1p + 1) e^{-2p}: the lowest crossing (period ~31 s) is not simple; the
+    # simulator started on it, with its pending switch, switches long before h
+    rs = tf_relay_system([1], [1, 0.1, 1], delay=2.0)
+    cyc = D.predict_delayed(rs, (0.005, 2)).limit_cycles[0]
+    assert not cyc.simple and not cyc.valid and cyc.multipliers is None
+    sim = D.simulate_delayed(rs, cyc.x0, 1.5 * cyc.half_period_s, history=cyc)
+    first = min(t for t, kind in sim.events if kind == "relay")
+    # both find the first crossing of -eps by Brent's method on the exact flow (from
+    # different grids and start states): agreement to ~1e-12 s
+    assert cyc.first_sign_change_s == pytest.approx(first, rel=1e-9)
+    assert first < 0.5 * cyc.half_period_s

@@ -560,7 +560,8 @@ class DelayedLimitCycle:
     simple : bool
         ``y > -eps`` inside the first half period: one relay switch per half period.
     first_sign_change_s : float or None
-        First time in ``(0, h)`` where ``y <= -eps`` when not simple.
+        First time in ``(0, h)`` where ``y`` reaches ``-eps`` (refined on the exact
+        flow) when not simple: the relay would switch there.
     switch_direction_ok : bool
         ``y'(0) > 0``: ``y`` rises through ``+eps`` at the switch.
     switch_margin : float
@@ -704,12 +705,22 @@ def build_delayed_cycle(rs: RelaySystem, crossing: LocusCrossing) -> DelayedLimi
     # one switch per half period: y > -eps on (0, h) (the end point is the next switch)
     first = None
     scale = max(amp, 1e-300)
-    for j, (ts, X, _w) in enumerate(pieces):
+    for j, (ts, X, w) in enumerate(pieces):
         y = X @ rs.C
         inner = (ts > 0) if j == 0 else (ts < h * (1 - 1e-9))
         bad = np.flatnonzero(inner & (y + eps <= -1e-9 * scale))
         if bad.size:
-            first = float(ts[bad[0]])
+            i = int(bad[0])
+            first = float(ts[i])
+            if i > 0 and y[i - 1] + eps > 0:
+                # the first crossing of -eps, refined on the exact flow
+                xa, t_a = X[i - 1], float(ts[i - 1])
+
+                def cross(u, xa=xa, w=w):
+                    return float(_affine(rs.A, w * rs.B, xa, u) @ rs.C) + eps
+
+                first = t_a + brentq(cross, 0.0, float(ts[i]) - t_a, xtol=1e-15,
+                                     maxiter=200)
             break
     if first is None and ymin < -eps - 1e-9 * scale:
         # the refined minimum dips below -eps between samples
