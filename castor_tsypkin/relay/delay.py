@@ -146,6 +146,29 @@ def _aug(A, b):
     return M
 
 
+def _expm_batch(M):
+    """``expm`` of a stack of small matrices (k, m, m) in batched numpy operations.
+
+    Scaling to a 1-norm <= 1/2 and a Taylor polynomial of degree 18 (remainder below
+    ``0.5^19/19! < 1e-22`` relative), then squaring back; each matrix keeps its own
+    number of squarings.  scipy's ``expm`` loops over a stack in Python, which made
+    the locus of a defective ``A`` (e.g. 1/(s+1)^3) 20x slower.
+    """
+    M = np.asarray(M, float)
+    k, m, _ = M.shape
+    norm = np.max(np.sum(np.abs(M), axis=1), axis=1)
+    sq = np.maximum(0, np.ceil(np.log2(np.maximum(norm, 1e-300) / 0.5))).astype(int)
+    X = M * np.ldexp(1.0, -sq)[:, None, None]
+    eye = np.broadcast_to(np.eye(m), X.shape)
+    E = eye + X / 18.0
+    for j in range(17, 0, -1):
+        E = eye + np.matmul(X, E) / j
+    for step in range(int(sq.max(initial=0))):
+        sel = sq > step
+        E[sel] = np.matmul(E[sel], E[sel])
+    return E
+
+
 def _affine(A, b, x0, t):
     """``x(t) = e^{At} x0 + Gamma(t) b`` for scalar ``t`` or a 1-D array of times."""
     t = np.asarray(t, float)
@@ -256,9 +279,9 @@ def exact_delayed_locus(sys, omega, delay=None):
             w1 = np.where(m % 2 == 0, 1.0, -1.0)
             n = rs.n_states
             M = _aug(rs.A, np.asarray(rs.B, float))
-            Eh = sla.expm(h[:, None, None] * M[None])
-            Ehs = sla.expm((h - s)[:, None, None] * M[None])
-            Es = sla.expm(s[:, None, None] * M[None])
+            Eh = _expm_batch(h[:, None, None] * M[None])
+            Ehs = _expm_batch((h - s)[:, None, None] * M[None])
+            Es = _expm_batch(s[:, None, None] * M[None])
             rhs = w1[:, None] * (Ehs[:, :n, n] - np.einsum("kij,kj->ki", Ehs[:, :n, :n],
                                                             Es[:, :n, n]))
             with np.errstate(all="ignore"):
