@@ -278,3 +278,14 @@ def test_one_switch_check_confirmed_by_simulation():
     # different grids and start states): agreement to ~1e-12 s
     assert cyc.first_sign_change_s == pytest.approx(first, rel=1e-9)
     assert first < 0.5 * cyc.half_period_s
+
+
+def test_batched_exponential_against_scipy():
+    import scipy.linalg as sla
+
+    rng = np.random.default_rng(1)
+    M = rng.normal(size=(40, 4, 4)) * rng.uniform(0.01, 30, size=(40, 1, 1))
+    E, R = D._expm_batch(M), sla.expm(M)
+    scale = np.abs(R).max(axis=(1, 2), keepdims=True)
+    # Taylor degree 18 after scaling to norm 1/2, then up to ~8 squarings: ~1e-13-1e-12
+    assert np.max(np.abs(E - R) / scale) < 1e-11
