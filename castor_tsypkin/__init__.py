@@ -21,6 +21,7 @@ from .relay import (
                     RelaySystem,
                     SimulationResult,
                     limit_cycles,
+                    relay_autotune,
                     simulate,
                     tf_relay_system,
                     tsypkin_locus,
@@ -32,5 +33,5 @@ __version__ = "0.1.0"
 __all__ = [
     "CastorParameters", "paper_case", "RelaySystem", "tf_relay_system", "tsypkin_locus",
     "LocusResponse", "limit_cycles", "LimitCycle", "PeriodicOrbit", "predict", "Prediction",
-    "simulate", "SimulationResult", "sweep", "SweepResult", "__version__",
+    "simulate", "SimulationResult", "sweep", "SweepResult", "relay_autotune", "__version__",
 ]

@@ -109,3 +109,15 @@ def test_delay_free_autotune_uses_delay_free_cycles():
     from castor_tsypkin.relay.crossings import limit_cycles
 
     assert res.period_s == pytest.approx(limit_cycles(rs, (0.01, 3))[0].period_s, rel=1e-12)
+
+
+def test_autotune_with_hysteresis_closed_form():
+    K, T, L, d, eps = 1.0, 2.0, 0.4, 1.0, 0.1
+    res = relay_autotune(tf_relay_system([K], [T, 1], relay_height=d, hysteresis=eps,
+                                         delay=L))
+    a = K * d - (K * d - eps) * np.exp(-L / T)
+    P = 2 * (L + T * np.log((a + K * d) / (K * d - eps)))
+    assert res.period_s == pytest.approx(P, rel=1e-9)
+    assert res.amplitude_output == pytest.approx(a, rel=1e-9)
+    m = identify_fopdt(res.period_s, res.amplitude_output, K, d, eps)
+    assert (m.T, m.L) == pytest.approx((T, L), rel=1e-9)

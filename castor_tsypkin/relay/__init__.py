@@ -2,6 +2,7 @@
 
 Nothing in this sub-package knows about castors; it works on a :class:`RelaySystem`.
 """
+from .autotune import AutotuneResult, FOPDTModel, identify_fopdt, relay_autotune
 from .crossings import LocusCrossing, limit_cycles
 from .cycles import LimitCycle, Waveforms, build_limit_cycle, build_limit_cycles
 from .delay import (
@@ -29,4 +30,5 @@ __all__ = [
     "SteadyState", "analyse_steady",
     "delayed_locus", "delayed_crossings", "DelayedLimitCycle", "DelayedPrediction",
     "predict_delayed", "simulate_delayed", "DelayedSimulationResult",
+    "relay_autotune", "AutotuneResult", "identify_fopdt", "FOPDTModel",
 ]

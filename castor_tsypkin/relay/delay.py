@@ -441,15 +441,15 @@ def _refine_half_period(rs, h_guess):
     hi_lim = tau / m0 if (tau > 0 and m0 > 0) else np.inf
     f0 = _half_period_residual(rs, h_guess)
     if f0 == 0.0:
-        return h_guess
+        return h_guess, True
     for rel in (1e-9, 1e-7, 1e-5, 1e-3):
         a = max(h_guess * (1 - rel), lo_lim * (1 + 1e-15))
         b = min(h_guess * (1 + rel), hi_lim * (1 - 1e-15))
         fa, fb = _half_period_residual(rs, a), _half_period_residual(rs, b)
         if fa * fb <= 0:
             return brentq(lambda hh: _half_period_residual(rs, hh), a, b, xtol=1e-300,
-                          rtol=4 * np.finfo(float).eps, maxiter=200)
-    return h_guess
+                          rtol=4 * np.finfo(float).eps, maxiter=200), True
+    return h_guess, False
 
 
 def _half_samples(rs, x0, w1, s, h, n=None):
@@ -720,7 +720,7 @@ def build_delayed_cycle(rs: RelaySystem, crossing: LocusCrossing) -> DelayedLimi
     """Exact cycle of the delayed loop at a locus crossing (see the module docstring)."""
     rs = as_relay_system(rs)
     eps = rs.hysteresis
-    h = _refine_half_period(rs, np.pi / crossing.omega)
+    h, refined = _refine_half_period(rs, np.pi / crossing.omega)
     x0, w1, s, m = delayed_start(rs, np.pi / h)
     pieces = _half_samples(rs, x0, w1, s, h)
     ymax, ymin = _extremes(rs, pieces, rs.C, rs.CA, rs.CB)
@@ -755,6 +755,9 @@ def build_delayed_cycle(rs: RelaySystem, crossing: LocusCrossing) -> DelayedLimi
     direction_ok = slope > 0
     simple = first is None
     notes = [_NOTE_NO_SLIDING] if rs.delay > 0 else []
+    if not refined:
+        notes.append("the time-domain half period found no sign change within 1e-3 of the "
+                     "locus crossing; the crossing's half period is used")
     if m > 0:
         notes.append(f"delay longer than the half period: {m + 1} input switches pending "
                      f"after each relay switch (tau/h = {rs.delay / h:.4g})")
