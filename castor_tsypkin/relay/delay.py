@@ -576,6 +576,8 @@ class DelayedLimitCycle:
         State at the upward relay switch ``t = 0``.
     input_switch_s : float
         Time after the relay switch at which the plant input switches [s].
+    w1 : float
+        Plant input on ``[0, input_switch_s)`` (``d (-1)^m``); ``-w1`` until ``h``.
     pending_switches : int
         Input switches pending just after a relay switch (``floor(tau/h) + 1``).
     amplitude_output : float
@@ -919,6 +921,8 @@ class DelayedSimulationResult:
     system : RelaySystem
     grid_step_s : float
         Step of the crossing detection [s].
+    relay_switch_times, relay_switch_states : ndarray
+        Times [s] and states of the upward relay switches (the Poincaré section).
     notes : list of str
     """
 
@@ -1160,10 +1164,15 @@ def simulate_delayed(sys, initial="small", duration=None, *, delay=None, relay_h
             def f(u, x_lo=x_lo, w=w, sgn=sgn, thr=thr):
                 return sgn * (float(C @ flow.at(x_lo, w, u)) - thr)
 
+            span = t_hi - t_lo
             if f(0.0) >= 0:
                 u = 0.0
+            elif f(span) < 0:
+                # the grid sample was at the threshold to rounding, the exact flow from
+                # x_lo not quite: the crossing is at the end of the step
+                u = span
             else:
-                u = brentq(f, 0.0, t_hi - t_lo, xtol=1e-15, rtol=4 * np.finfo(float).eps,
+                u = brentq(f, 0.0, span, xtol=1e-15, rtol=4 * np.finfo(float).eps,
                            maxiter=200)
             t_sw = t_lo + u
             x_sw = flow.at(x, w, t_sw - t)   # from the segment start, in one step
