@@ -22,6 +22,7 @@ _LAZY = {
     "PeriodicOrbit": "relay", "RelaySystem": "relay", "SimulationResult": "relay",
     "limit_cycles": "relay", "locus_crossings": "relay",
     "simulate": "relay", "tf_relay_system": "relay", "tsypkin_locus": "relay",
+    "relay_autotune": "relay",
     "SweepResult": "studies", "sweep": "studies",
 }
 
@@ -45,6 +46,6 @@ __version__ = "0.1.0"
 __all__ = [
     "CastorParameters", "paper_case", "RelaySystem", "tf_relay_system", "tsypkin_locus",
     "LocusResponse", "locus_crossings", "LocusCrossing", "LimitCycle", "PeriodicOrbit",
-    "predict", "Prediction",
+    "predict", "Prediction", "relay_autotune",
     "simulate", "SimulationResult", "sweep", "SweepResult", "__version__",
 ]

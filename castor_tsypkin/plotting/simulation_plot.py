@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from ._result import PlotResult
 
-__all__ = ["simulation_plot"]
+__all__ = ["simulation_plot", "delayed_simulation_plot"]
 
 
 def simulation_plot(result, ax=None, states=None):
@@ -68,3 +68,28 @@ def simulation_plot(result, ax=None, states=None):
     ax.set_title(title)
     ax.legend(loc="upper right", fontsize="small")
     return PlotResult(ax.figure, (ax,), {"lines": lines, "sliding": shades})
+
+
+def delayed_simulation_plot(result, ax=None):
+    """Plot a delayed run (:class:`~castor_tsypkin.relay.delay.DelayedSimulationResult`):
+    the relay input ``y`` and, on a second axis, the plant input ``w`` (the relay output
+    delayed by ``tau``).
+
+    Returns
+    -------
+    PlotResult
+        ``artists``: ``lines`` (the ``y`` line) and ``relay`` (the ``w`` step line).
+    """
+    import matplotlib.pyplot as plt
+
+    if ax is None:
+        _, ax = plt.subplots(figsize=(9, 4))
+    line = ax.plot(result.t, result.y, label=result.system.output_name)[0]
+    ax2 = ax.twinx()
+    relay = ax2.step(result.t, result.w, where="post", color="0.6", lw=1, label="input w")[0]
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel(result.system.output_name)
+    ax2.set_ylabel("plant input w")
+    ax.set_title(f"{result.system.name or 'relay loop'}: delay {result.system.delay:g} s, "
+                 f"status {result.status}")
+    return PlotResult(ax.figure, (ax, ax2), {"lines": [line], "relay": relay})
