@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..relay.census import attractor_census, spurious_crossings
 from ..relay.crossings import check_band, default_band_hz, limit_cycles
 from ..relay.cycles import LimitCycle, build_limit_cycles
 from ..relay.locus import parse_harmonics
@@ -52,7 +53,13 @@ class Prediction:
     band_hz : tuple of float
         Frequency band searched, in Hz.
     limit_cycles : list of LimitCycle
-        One per crossing, sorted by frequency.
+        One per crossing, sorted by frequency (spurious crossings excluded).
+    attractors : list of Attractor
+        Every distinct attractor the motion from the crossings reaches
+        (:func:`~castor_tsypkin.relay.census.attractor_census`).
+    spurious : list of (LimitCycle, str)
+        Crossings that are rounding artefacts, with the reason
+        (:func:`~castor_tsypkin.relay.census.spurious_crossings`).
     """
 
     system: RelaySystem
@@ -60,6 +67,8 @@ class Prediction:
     harmonics: object
     band_hz: tuple
     limit_cycles: list = field(default_factory=list)
+    attractors: list = field(default_factory=list)
+    spurious: list = field(default_factory=list)
 
     @property
     def case(self):
@@ -112,7 +121,18 @@ class Prediction:
             "relay_height": self.system.relay_height,
             "hysteresis": self.system.hysteresis,
             "limit_cycles": [self.cycle_dict(lc) for lc in self.limit_cycles],
+            "attractors": [self._attractor_dict(a) for a in self.attractors],
+            "spurious_crossings": [{"frequency_hz": lc.frequency_hz, "re_F": lc.re_F,
+                                    "amplitude_output": lc.amplitude_output,
+                                    "reason": why} for lc, why in self.spurious],
         }
+
+    def _attractor_dict(self, a) -> dict:
+        d = a.to_dict()
+        if not self.is_castor:
+            for key in ("amplitude_deg", "mean_deg", "delta_amplitude_m"):
+                d.pop(key)
+        return d
 
     def plot(self, ax=None, **kwargs):
         """Tsypkin locus with every crossing marked (Fig. 9 analogue)."""
@@ -125,8 +145,11 @@ class Prediction:
         head = (f"Prediction for {self.system.name or 'relay loop'} ({h}, "
                 f"{self.band_hz[0]:g}-{self.band_hz[1]:g} Hz): "
                 f"{len(self.limit_cycles)} limit cycle(s)")
+        tail = [f"  attractor: {a.summary()}" for a in self.attractors]
+        tail += [f"  {lc.frequency_hz:9.4f} Hz: spurious crossing, not a limit cycle: {why}"
+                 for lc, why in self.spurious]
         if not self.limit_cycles:
-            return head + "\n  (no crossing of (45) in the band)"
+            return "\n".join([head + "\n  (no crossing of (45) in the band)"] + tail)
         amp = "theta deg" if self.is_castor else "|y|max"
         lines = [head,
                  f"  {'f [Hz]':>9} {amp:>10} {'(47)':>8} {'simple':>6} {'slide':>5} "
@@ -149,7 +172,7 @@ class Prediction:
                              f"{uso.summary(castor=self.is_castor)}")
             for note in lc.notes:
                 lines.append(f"  {lc.frequency_hz:9.4f} Hz: note: {note}")
-        return "\n".join(lines)
+        return "\n".join(lines + tail)
 
 
 def predict(params_or_sys, harmonics="exact", band_hz=(1.0, 40.0), relay_height=None,
@@ -173,6 +196,8 @@ def predict(params_or_sys, harmonics="exact", band_hz=(1.0, 40.0), relay_height=
         cycle is invalid or sliding starts.  The crossings are searched from the highest
         frequency down, and the orbits found are shared between them (a search that
         reaches an orbit already found stops there; the result is the same orbit).
+        With it, the motion from every crossing is followed to its attractor
+        (``attractors``); without it, only the stable simple cycles are listed there.
 
     Returns
     -------
@@ -184,7 +209,8 @@ def predict(params_or_sys, harmonics="exact", band_hz=(1.0, 40.0), relay_height=
     band = check_band(band_hz)
     N = parse_harmonics(harmonics)
     crossings = limit_cycles(rs, band, harmonics=N)
-    cycles = build_limit_cycles(rs, crossings)
+    cycles, spurious = spurious_crossings(build_limit_cycles(rs, crossings))
+    flow = None
     if sliding_orbits and any(not lc.valid for lc in cycles):
         from ..relay.filippov import FilippovFlow
         from ..relay.orbits import attach_sliding_orbits
@@ -193,4 +219,11 @@ def predict(params_or_sys, harmonics="exact", band_hz=(1.0, 40.0), relay_height=
         known = []               # orbits found so far, shared between the crossings
         for lc in sorted(cycles, key=lambda c: -c.frequency_hz):
             attach_sliding_orbits(lc, flow=flow, known=known)
-    return Prediction(system=rs, params=params, harmonics=N, band_hz=band, limit_cycles=cycles)
+    if sliding_orbits and flow is None and any(lc.orbitally_stable is False
+                                               for lc in cycles):
+        from ..relay.filippov import FilippovFlow
+
+        flow = FilippovFlow(rs)
+    attractors = attractor_census(rs, cycles, flow=flow, follow=sliding_orbits)
+    return Prediction(system=rs, params=params, harmonics=N, band_hz=band, limit_cycles=cycles,
+                      attractors=attractors, spurious=spurious)

@@ -580,8 +580,10 @@ def _settle_python(flow, rs, x, T, settle_periods):
     x_end = run.x_end
     t_last = float(run.t1s[-1])
     if run.modes[-1] == 0 and t_last - float(run.t0s[-1]) >= T:
-        raise _OrbitFailure("no periodic orbit near the candidate: the motion enters sliding "
-                            "for good and slides towards rest")
+        # not "rest": sliding may be unstable (zeros of the loop in the right half
+        # plane) and the motion leave the surface later; the census follows it on
+        raise _OrbitFailure("no periodic orbit found from the candidate: the settling run "
+                            "ends inside a sliding segment longer than a period")
     # level: halfway up the positive excursion of y over the last period (or the last
     # half of a run cut short by the event cap); failing that, over the whole run, and
     # then over a run ten times longer: the motion from a candidate can slide through

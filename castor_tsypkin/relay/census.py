@@ -1,0 +1,858 @@
+r"""Where the motion goes: the attractor census of a relay loop.
+
+:func:`attractor_census` takes the limit cycles of a prediction (with the Filippov
+orbits :func:`~castor_tsypkin.relay.orbits.attach_sliding_orbits` found) and answers,
+for every crossing of the locus, where the motion from that candidate settles.  Every
+distinct attractor reached is one :class:`Attractor`, with the crossings whose motion
+goes there (``reached_from``) and the share of the followed directions that reach it
+(``reached_fraction``).
+
+How each crossing is followed
+-----------------------------
+* A simple cycle that is orbitally stable is its own attractor (``symmetric``).
+* A stable Filippov orbit found from the candidate is the attractor (``symmetric`` or
+  ``asymmetric``); so is the orbit reached along the single unstable direction of an
+  unstable symmetric Filippov orbit.
+* Where an orbit (a simple cycle or a symmetric Filippov orbit) has unstable
+  multipliers and the outcome is not fixed by the symmetry, the motion is followed from
+  a fixed, documented set of start points, :data:`KICK` (3 %) of the orbit size off the
+  orbit's section point along each direction of :func:`unstable_directions`: both
+  signs of each real unstable eigenvector of the half-period map, and four directions
+  ``Re(v e^{i k pi/2})``, ``k = 0..3``, in the plane of each complex pair.  The
+  eigenvectors are normalised deterministically (the largest component real and
+  positive), so the directions, and the outcome, are the same on every CPU.  A single
+  real unstable direction whose half-period eigenvalue is negative breaks the symmetry:
+  its two branches are mirror images, and one is followed.
+* Each start is first followed by the one-loop search of :mod:`.orbits`
+  (:func:`~castor_tsypkin.relay.orbits._follow`: exact return map, Newton on the
+  full-period map once the motion contracts).  If that finds no one-loop orbit, or
+  Newton fails, the exact flow itself is followed (:func:`follow_flow`):
+
+  - the motion is run in chunks; a run that leaves the divergence bound is
+    ``divergence``;
+  - a run that ends in a long sliding segment is ``rest`` only if the sliding dynamics
+    are asymptotically stable (:func:`sliding_eigenvalues`: the eigenvalues of the
+    sliding motion on ``y = 0`` are the zeros of the loop) and the state has shrunk by
+    1e3 over the run; otherwise the run goes on;
+  - returns to a section ``y = level`` (half the peak of ``y``) are collected; when the
+    point after ``k`` returns (``k <= MAX_LOOPS = 64``) repeats the one ``k`` returns
+    before to 1e-5 twice in a row, Newton on the exact ``k``-fold return map
+    (:func:`newton_k_fold`, its Jacobian the product of the saltation-matrix Jacobians
+    of the ``k`` returns) polishes the orbit: ``multi_loop`` for ``k > 1``;
+  - a motion that neither closes nor diverges within :data:`MAX_RETURNS` returns is
+    non-periodic.  Its largest Lyapunov exponent is the mean growth rate of a tangent
+    vector under the exact return-map Jacobians over :data:`LYAPUNOV_RETURNS` further
+    returns, with the standard error of ten block means as its confidence: ``chaotic``
+    when the exponent exceeds three standard errors, ``quasi_periodic`` otherwise.  Its
+    dominant frequency is the peak of the Hann-windowed spectrum of ``y`` over those
+    returns (parabolic interpolation between bins), and its amplitudes are half the
+    peak-to-peak over them (the envelope).
+
+Neutral families and spurious crossings
+---------------------------------------
+:func:`neutral_family` recognises an undamped second-order loop ``G = K / (p^2 +
+w0^2)``, ``K d > 0`` (a conservative motion: ``y'' + w0^2 y = -K d sgn y`` has the energy
+``y'^2/2 + w0^2 y^2/2 + K d |y|``).  Every level of that energy is a periodic orbit:
+one half period is an arc of a circle about ``y = -K d/w0^2`` from ``y = 0`` to ``y = 0``,
+of duration ``(2/w0) arccos(K d/(K d + w0^2 A))`` for the peak ``A``.  The period
+``(4/w0) arccos(.)`` runs from 0 (``A -> 0``) to ``2 pi/w0`` (``A -> inf``), so every
+frequency above ``w0/(2 pi)`` carries one neutral orbit, and none below.  On the locus
+this shows as ``Im F = 0`` at every frequency, so no crossing is bracketed.
+
+:func:`spurious_crossings` splits off crossings that are no limit cycles: those whose
+``|Re F|`` is below :data:`SPURIOUS_RTOL` of ``pi/(4 d)`` times the cycle's output
+amplitude, i.e. the relay input's slope at the switch is at rounding level (it grazes
+zero, so the switch is no transversal crossing).  They come in dozens near locus poles
+(1/((p+1)(p^2+1)): 39 crossings at ``|Re F| ~ 1e-12``).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .filippov import EVENT_KINDS, FilippovFlow, Segment, _eig_small
+from .orbits import (
+    PeriodicOrbit,
+    _build,
+    _canonical,
+    _follow,
+    _KickDiverged,
+    _label_symmetry,
+    _level_from_run,
+    _OrbitFailure,
+    _same_orbit,
+    _section,
+    orbit_statistics,
+)
+from .system import RelaySystem
+
+__all__ = ["Attractor", "attractor_census", "follow_flow", "newton_k_fold",
+           "unstable_directions", "sliding_eigenvalues", "neutral_family",
+           "spurious_crossings", "KINDS", "KICK", "MAX_LOOPS", "MAX_RETURNS",
+           "LYAPUNOV_RETURNS", "SPURIOUS_RTOL"]
+
+#: the kinds of :class:`Attractor`
+KINDS = ("symmetric", "asymmetric", "multi_loop", "quasi_periodic", "chaotic",
+         "neutral_family", "rest", "divergence")
+#: size of the kick off an unstable orbit, relative to the orbit size (max-norm of its
+#: section point): large enough that rounding (1e-16) cannot choose the branch, small
+#: enough to stay near the unstable manifold
+KICK = 0.03
+#: largest number of loops of a multi-loop orbit looked for
+MAX_LOOPS = 64
+#: returns to the section followed before a motion is called non-periodic
+MAX_RETURNS = 1200
+#: returns over which the Lyapunov exponent, spectrum and envelope are measured
+LYAPUNOV_RETURNS = 500
+#: a crossing with |Re F| below this times pi A / (4 d) is a rounding artefact
+SPURIOUS_RTOL = 1e-9
+#: periodicity test of the followed returns (relative, max-norm, twice in a row)
+REPEAT_RTOL = 1e-5
+
+
+@dataclass(eq=False)
+class Attractor:
+    """One attractor of a relay loop, as the census found it.
+
+    Attributes
+    ----------
+    kind : str
+        One of :data:`KINDS`.
+    frequency_hz, period_s : float or None
+        Frequency [Hz] and period [s]; for non-periodic motion the dominant frequency
+        and its inverse; ``None`` for rest and divergence.
+    amplitude_output : float or None
+        Half peak-to-peak of the relay input ``y`` (the envelope for non-periodic motion).
+    amplitude_deg, mean_deg : float or None
+        Castor only: half peak-to-peak and time average of theta [deg].
+    delta_amplitude_m : float or None
+        Castor only: half peak-to-peak of delta [m].
+    sliding_percent : float or None
+        Share of the time spent sliding [%].
+    switches_per_period : float or None
+        Mode changes (switches, entries into and exits from sliding) per period.
+    multipliers : list of float or None
+        Nontrivial Floquet multipliers (periodic kinds; absolute values, ascending).
+    lyapunov_exponent, lyapunov_confidence : float or None
+        Non-periodic kinds: largest Lyapunov exponent [1/s] from the exact saltation
+        Jacobians, and its standard error [1/s].
+    reached_from : list of float
+        Frequencies [Hz] of the crossings whose motion goes here.
+    reached_fraction : list of float
+        For each of ``reached_from``, the share of the followed directions that do.
+    frequency_range_hz : list or None
+        ``neutral_family`` only: ``[lowest, highest]`` frequency [Hz] carrying a neutral
+        orbit (``None`` for no upper bound).
+    notes : list of str
+    orbit : PeriodicOrbit or None
+        The orbit, for the Filippov kinds.
+    """
+
+    kind: str
+    frequency_hz: float | None = None
+    period_s: float | None = None
+    amplitude_output: float | None = None
+    mean_output: float | None = None
+    amplitude_deg: float | None = None
+    mean_deg: float | None = None
+    delta_amplitude_m: float | None = None
+    sliding_percent: float | None = None
+    switches_per_period: float | None = None
+    multipliers: list | None = None
+    lyapunov_exponent: float | None = None
+    lyapunov_confidence: float | None = None
+    reached_from: list = field(default_factory=list)
+    reached_fraction: list = field(default_factory=list)
+    frequency_range_hz: list | None = None
+    loops: int | None = None
+    notes: list = field(default_factory=list)
+    orbit: PeriodicOrbit | None = field(default=None, repr=False)
+
+    @property
+    def periodic(self) -> bool:
+        """A periodic kind (``symmetric``, ``asymmetric``, ``multi_loop``)."""
+        return self.kind in ("symmetric", "asymmetric", "multi_loop")
+
+    def to_dict(self) -> dict:
+        """JSON record (the keys of ``predict --json``'s ``attractors``)."""
+        return {
+            "kind": self.kind,
+            "frequency_hz": self.frequency_hz,
+            "period_s": self.period_s,
+            "amplitude_output": self.amplitude_output,
+            "mean_output": self.mean_output,
+            "amplitude_deg": self.amplitude_deg,
+            "mean_deg": self.mean_deg,
+            "delta_amplitude_m": self.delta_amplitude_m,
+            "sliding_percent": self.sliding_percent,
+            "switches_per_period": self.switches_per_period,
+            "multipliers": None if self.multipliers is None else [float(m) for m in
+                                                                   self.multipliers],
+            "lyapunov_exponent": self.lyapunov_exponent,
+            "lyapunov_confidence": self.lyapunov_confidence,
+            "loops": self.loops,
+            "frequency_range_hz": self.frequency_range_hz,
+            "reached_from": [float(f) for f in self.reached_from],
+            "reached_fraction": [float(f) for f in self.reached_fraction],
+            "notes": list(self.notes),
+        }
+
+    def summary(self) -> str:
+        """One-line description."""
+        if self.kind in ("rest", "divergence"):
+            head = self.kind
+        elif self.kind == "neutral_family":
+            lo, hi = self.frequency_range_hz
+            head = (f"neutral family: a neutral orbit at every frequency "
+                    f"{lo:.6g}-{'inf' if hi is None else f'{hi:.6g}'} Hz")
+        else:
+            a = (f"{self.amplitude_deg:.4g} deg, mean {self.mean_deg:+.3g} deg"
+                 if self.amplitude_deg is not None else
+                 f"|y| {self.amplitude_output:.4g}, mean {self.mean_output:+.3g}")
+            head = f"{self.kind} {self.frequency_hz:.6g} Hz, {a}"
+            if self.sliding_percent is not None:
+                head += f", {self.sliding_percent:.1f}% sliding"
+            if self.periodic and self.multipliers:
+                head += f", max mult {max(self.multipliers):.3g}"
+            if self.lyapunov_exponent is not None:
+                head += (f", Lyapunov {self.lyapunov_exponent:+.3g} "
+                         f"+- {self.lyapunov_confidence:.2g} 1/s")
+        if self.reached_from:
+            head += " <- " + ", ".join(f"{f:.5g} Hz ({100 * q:.0f}%)" for f, q in
+                                       zip(self.reached_from, self.reached_fraction))
+        return head
+
+    def __str__(self):
+        return "Attractor: " + self.summary()
+
+    def _repr_html_(self):
+        import html
+
+        return f"<p><b>Attractor</b>: {html.escape(self.summary())}</p>"
+
+
+# ------------------------------------------------------------------ building blocks
+def _castor(rs):
+    return "theta" in rs.state_names
+
+
+def _from_orbit(orbit: PeriodicOrbit, rs, kind=None, loops=1) -> Attractor:
+    """The attractor record of a periodic orbit."""
+    castor = _castor(rs)
+    switches = sum(1 for s in orbit.segments if s.end in EVENT_KINDS)
+    if kind is None:
+        kind = "symmetric" if orbit.symmetric else "asymmetric"
+    a = Attractor(kind=kind, frequency_hz=orbit.frequency_hz, period_s=orbit.period_s,
+                  amplitude_output=orbit.amplitude_output,
+                  mean_output=float(orbit.output_mean),
+                  sliding_percent=float(orbit.sliding_percent),
+                  switches_per_period=float(switches),
+                  multipliers=[float(m) for m in orbit.multipliers], loops=loops,
+                  orbit=orbit)
+    if castor:
+        a.amplitude_deg = float(np.degrees(orbit.amplitude("theta")))
+        a.mean_deg = float(np.degrees(orbit.mean("theta")))
+        a.delta_amplitude_m = float(orbit.amplitude("delta"))
+    return a
+
+
+def _from_simple(lc) -> Attractor:
+    """The attractor record of a stable simple (symmetric, bang-bang) cycle."""
+    a = Attractor(kind="symmetric", frequency_hz=lc.frequency_hz, period_s=lc.period_s,
+                  amplitude_output=float(lc.amplitude_output), mean_output=0.0,
+                  sliding_percent=0.0, switches_per_period=2.0,
+                  multipliers=[float(m) for m in lc.multipliers], loops=1)
+    if _castor(lc.system):
+        a.amplitude_deg = float(np.degrees(lc.state_amplitude("theta")))
+        a.mean_deg = 0.0
+        a.delta_amplitude_m = float(lc.state_amplitude("delta"))
+    return a
+
+
+def _same(a: Attractor, b: Attractor) -> bool:
+    """The same attractor (mirror images count as one)."""
+    if a.kind in ("rest", "divergence", "neutral_family") or b.kind in (
+            "rest", "divergence", "neutral_family"):
+        return a.kind == b.kind
+    if a.periodic != b.periodic:
+        return False
+    if a.orbit is not None and b.orbit is not None:
+        return _same_orbit(a.orbit, b.orbit, rtol=1e-6)
+    if a.periodic:
+        # a simple cycle against an orbit: period and output amplitude to 1e-6, and the
+        # |mean| (mirror images)
+        scale = max(a.amplitude_output, b.amplitude_output, 1e-300)
+        return (abs(a.period_s - b.period_s) <= 1e-6 * b.period_s
+                and abs(a.amplitude_output - b.amplitude_output) <= 1e-6 * scale
+                and abs(abs(a.mean_output) - abs(b.mean_output)) <= 1e-6 * scale)
+    # two non-periodic motions: the same dominant frequency (2 %) and envelope (5 %);
+    # the two estimates come from finite runs of one motion
+    return (abs(a.frequency_hz - b.frequency_hz) <= 0.02 * b.frequency_hz
+            and abs(a.amplitude_output - b.amplitude_output) <= 0.05 * b.amplitude_output)
+
+
+def sliding_eigenvalues(rs: RelaySystem) -> np.ndarray:
+    """Eigenvalues of the sliding motion on ``y = 0`` (equivalent control).
+
+    The sliding vector field is ``x' = (I - B C/(C B)) A x``; of its eigenvalues one
+    is the structural zero (``y`` stays 0) and the other ``n - 1`` are the zeros of
+    ``G(p) = C (pI - A)^-1 B`` (for ``C B != 0``).  Returned: those ``n - 1``, sorted by
+    real part; empty where the loop cannot slide (``C B <= 0``).
+    """
+    CB = float(rs.C @ rs.B)
+    if not CB > 0:
+        return np.zeros(0, dtype=complex)
+    n = rs.n_states
+    P = np.eye(n) - np.outer(rs.B, rs.C) / CB
+    ev = _eig_small(P @ rs.A)
+    ev = ev[np.argsort(np.abs(ev))][1:]      # drop the structural zero
+    return ev[np.argsort(ev.real)]
+
+
+def _sliding_stable(rs) -> bool:
+    ev = sliding_eigenvalues(rs)
+    return bool(ev.size == rs.n_states - 1 and np.all(ev.real < 0))
+
+
+def unstable_directions(J):
+    """The fixed set of directions followed off an unstable orbit.
+
+    ``J`` is the orbit's half-period map with the symmetry (or its full-period map).
+    For each real eigenvalue outside the unit circle: its eigenvector ``v`` and ``-v``;
+    for each complex pair: ``Re(v e^{i k pi / 2})``, ``k = 0..3``, four directions in the
+    pair's plane (the real and imaginary parts of ``v``, both signs).  Each eigenvector
+    is first scaled so that its largest component is real and positive (a deterministic
+    choice of the arbitrary factor LAPACK leaves).
+    Returns ``(directions, eigenvalues)``: unit max-norm real vectors, and the unstable
+    eigenvalues (one per real one, one per pair).
+    """
+    ev, V = np.linalg.eig(np.asarray(J, float))
+    dirs = []
+    lams = []
+    order = np.argsort(-np.abs(ev), kind="stable")
+    for i in order:
+        lam = ev[i]
+        if not abs(lam) > 1.0:
+            continue
+        if lam.imag < -1e-12 * abs(lam):
+            continue                             # the conjugate of a pair already taken
+        v = V[:, i]
+        j = int(np.argmax(np.abs(v)))
+        v = v * (abs(v[j]) / v[j])
+        if abs(lam.imag) <= 1e-12 * abs(lam):
+            v = np.real(v)
+            dirs += [v / np.abs(v).max(), -v / np.abs(v).max()]
+            lams.append(float(lam.real))
+        else:
+            for k in range(4):
+                d = np.real(v * np.exp(0.5j * k * np.pi))
+                dirs.append(d / np.abs(d).max())
+            lams.append(complex(lam))
+    return dirs, lams
+
+
+# ---------------------------------------------------------------- following the flow
+def _ret(flow, x, sec, t_max, mode):
+    """``(x, mode, t, end)`` of the next crossing of ``sec`` from ``x`` in ``mode``."""
+    if getattr(flow, "_pack", None) is not None:
+        return flow._end_of_run(x, int(mode), float(t_max), sec)
+    segs = flow.advance(x, mode, t_max, section=sec)
+    last = segs[-1]
+    return last.x1, last.mode, last.t1, last.end
+
+
+def _shifted(segs, t0):
+    return [Segment(s.mode, s.t0 + t0, s.t1 + t0, s.x0, s.x1, s.end, s.next_mode, s.section)
+            for s in segs]
+
+
+def newton_k_fold(flow, rs, x, level, k, mode, t_max, max_iter=30, rtol=1e-12):
+    """Newton on the ``k``-fold exact return map of the section ``C x = level``
+    (crossed upwards) from ``x`` in relay ``mode``.
+
+    The Jacobian is the product of the ``k`` return-map Jacobians, each the exact
+    product of mode exponentials and saltation matrices with the section projection
+    (:meth:`~castor_tsypkin.relay.filippov.FilippovFlow.segment_jacobian`); the step
+    solves ``[J - I; C] dx = [x - P^k(x); 0]`` in the least-squares sense (the section
+    constraint) and is damped to 30 % of the orbit size.  Returns the
+    :class:`~castor_tsypkin.relay.orbits.PeriodicOrbit` (its segments: one full period
+    of ``k`` loops), else raises ``RuntimeError``.
+    """
+    n = rs.n_states
+    sec = _section(rs.C, level, +1)
+    normal = np.asarray(rs.C, float)
+    x = np.asarray(x, float).copy()
+    scale = max(float(np.abs(x).max()), 1e-300)
+    res = np.inf
+    for it in range(1, max_iter + 1):
+        J = np.eye(n)
+        xs, m, t = x, int(mode), 0.0
+        full = []
+        for _ in range(k):
+            segs = flow.advance(xs, m, t_max, section=sec)
+            if segs[-1].end != "section":
+                raise _OrbitFailure(f"the {k}-fold map did not return to the section "
+                                    f"(ended: {segs[-1].end})")
+            J = flow.segment_jacobian(segs) @ J
+            full += _shifted(segs, t)
+            t = full[-1].t1
+            xs, m = segs[-1].x1, segs[-1].mode
+        if m != mode:
+            raise _OrbitFailure(f"the {k}-fold return map changes the relay mode")
+        r = xs - x
+        res = float(np.abs(r).max()) / scale
+        if res < rtol:
+            return _build(flow, rs, x, level, False, J, full, it, res)
+        M = np.vstack([J - np.eye(n), normal[None, :]])
+        dx, *_ = np.linalg.lstsq(M, np.concatenate([-r, [0.0]]), rcond=None)
+        step = float(np.abs(dx).max()) / scale
+        if step > 0.3:
+            dx *= 0.3 / step
+        x = x + dx
+        x = x + normal * (level - normal @ x) / (normal @ normal)
+    raise _OrbitFailure(f"Newton on the {k}-fold map did not converge (residual {res:.2e})")
+
+
+def _repeat(P, j, scale, rtol):
+    """Smallest ``k <= MAX_LOOPS`` with the points ``j`` and ``j - 1`` of ``P`` (an array of
+    section points) each repeating the one ``k`` returns before to ``rtol`` (relative,
+    max-norm); ``None`` if none."""
+    kmax = min(MAX_LOOPS, j - 1)
+    if kmax < 1:
+        return None
+    ks = np.arange(1, kmax + 1)
+    d0 = np.abs(P[j - ks] - P[j]).max(axis=1)
+    d1 = np.abs(P[j - 1 - ks] - P[j - 1]).max(axis=1)
+    hit = np.flatnonzero((d0 <= rtol * scale) & (d1 <= rtol * scale))
+    return int(ks[hit[0]]) if hit.size else None
+
+
+@dataclass
+class _Outcome:
+    kind: str
+    orbit: PeriodicOrbit | None = None
+    attractor: Attractor | None = None
+    note: str | None = None
+
+
+def _dominant_frequency(flow, rs, segs, h):
+    """Peak of the Hann-windowed periodogram of ``y`` over ``segs`` (one chain of
+    segments), sampled exactly every ``h`` seconds, refined by a parabola through the
+    log magnitudes of the peak bin and its neighbours.  Each segment's first sample is
+    one exponential of the augmented mode matrix, the others one step each."""
+    from scipy.linalg import expm
+
+    from .orbits import _mode_matrices
+
+    n = rs.n_states
+    aug, step = {}, {}
+    for m in (1, -1, 0):
+        if any(s.mode == m for s in segs):
+            M, b = _mode_matrices(flow, m, n)
+            a = np.zeros((n + 1, n + 1))
+            a[:n, :n], a[:n, n] = M, b
+            aug[m], step[m] = a, expm(a * h)
+    c = np.append(np.asarray(rs.C, float), 0.0)
+    t0 = segs[0].t0
+    ys = []
+    k = 0                                   # next grid index
+    for s in segs:
+        t_k = t0 + k * h
+        if t_k >= s.t1:
+            continue
+        xa = expm(aug[s.mode] * (t_k - s.t0)) @ np.append(s.x0, 1.0)
+        E = step[s.mode]
+        while t_k < s.t1:
+            ys.append(float(c @ xa))
+            xa = E @ xa
+            k += 1
+            t_k = t0 + k * h
+    y = np.asarray(ys) - float(np.mean(ys))
+    S = np.abs(np.fft.rfft(y * np.hanning(y.size)))
+    f = np.fft.rfftfreq(y.size, h)
+    i = int(np.argmax(S[1:]) + 1)
+    if i < S.size - 1 and S[i - 1] > 0 and S[i + 1] > 0:
+        la, lb, lc = np.log(S[i - 1]), np.log(S[i]), np.log(S[i + 1])
+        den = la - 2 * lb + lc
+        return float(f[i] + (0.5 * (la - lc) / den if den != 0 else 0.0) * (f[1] - f[0]))
+    return float(f[i])
+
+
+def _non_periodic(flow, rs, x, mode, sec, t_max, n_returns):
+    """Lyapunov exponent, dominant frequency and envelope over ``n_returns`` returns of
+    the motion from ``x`` to ``sec`` (see the module docstring)."""
+    n = rs.n_states
+    normal = np.asarray(rs.C, float)
+    v = np.ones(n) - normal * (normal.sum() / (normal @ normal))
+    if not np.abs(v).max() > 0:
+        v = np.eye(n)[0] - normal * (normal[0] / (normal @ normal))
+    v = v / np.linalg.norm(v)
+    logs, times, segs_all = [], [], []
+    t = 0.0
+    for _ in range(n_returns):
+        segs = flow.advance(x, mode, t_max, section=sec)
+        if segs[-1].end != "section":
+            return None, segs[-1].end
+        J = flow.segment_jacobian(segs)
+        w = J @ v
+        g = float(np.linalg.norm(w))
+        if not g > 0:
+            # the tangent vector fell into the kernel (sliding): restart it
+            w = J @ (np.eye(n)[int(np.argmax(np.abs(J).sum(axis=0)))])
+            g = float(np.linalg.norm(w))
+            if not g > 0:
+                return None, "degenerate Jacobian"
+            logs.append(np.nan)
+        else:
+            logs.append(np.log(g))
+        v = w / g
+        segs_all += _shifted(segs, t)
+        t = segs_all[-1].t1
+        times.append(segs[-1].t1)
+        x, mode = segs[-1].x1, segs[-1].mode
+    logs = np.array(logs)
+    times = np.array(times)
+    ok = np.isfinite(logs)
+    lam = float(logs[ok].sum() / times[ok].sum())
+    blocks = np.array_split(np.arange(logs.size), 10)
+    est = [float(logs[b][ok[b]].sum() / times[b][ok[b]].sum()) for b in blocks if ok[b].any()]
+    se = float(np.std(est, ddof=1) / np.sqrt(len(est)))
+    # the dominant frequency: the spectral peak of y, sampled 32 times per mean loop
+    # (entries into the mode +1); the envelope, the
+    # means and the sliding share: exact, over the segments of the returns
+    modes = np.array([s.mode for s in segs_all])
+    f_rise = float(np.count_nonzero((modes[1:] == 1) & (modes[:-1] != 1))) / t
+    f_dom = _dominant_frequency(flow, rs, segs_all, 1.0 / (32 * f_rise))
+    st = orbit_statistics(flow, rs, segs_all)
+    n_events = sum(1 for s in segs_all if s.end in EVENT_KINDS)
+    kind = "chaotic" if lam > 3 * se else "quasi_periodic"
+    a = Attractor(kind=kind, frequency_hz=f_dom, period_s=1.0 / f_dom,
+                  amplitude_output=0.5 * (st["output_max"] - st["output_min"]),
+                  mean_output=float(st["output_mean"]),
+                  sliding_percent=float(st["sliding_percent"]),
+                  switches_per_period=n_events / (t * f_dom),
+                  lyapunov_exponent=lam, lyapunov_confidence=se)
+    if _castor(rs):
+        i, j = list(rs.state_names).index("theta"), list(rs.state_names).index("delta")
+        a.amplitude_deg = float(np.degrees(0.5 * (st["state_max"][i] - st["state_min"][i])))
+        a.mean_deg = float(np.degrees(st["state_mean"][i]))
+        a.delta_amplitude_m = 0.5 * float(st["state_max"][j] - st["state_min"][j])
+    a.notes.append(f"measured over {n_returns} returns ({t:.4g} s) of the exact flow; "
+                   f"largest Lyapunov exponent {lam:+.3g} 1/s, standard error {se:.2g} 1/s "
+                   f"({'> 3' if kind == 'chaotic' else '<= 3'} standard errors above 0)")
+    return a, None
+
+
+def follow_flow(flow, rs, x, mode, T, t_cap=None, known_np=None):
+    """Where the exact flow from ``x`` (relay ``mode``) goes; ``T``: a period scale [s].
+
+    Returns ``(kind, result)``: ``("divergence", None)``, ``("rest", None)``,
+    ``("periodic", PeriodicOrbit)`` with the orbit's loop count in its notes,
+    ``("nonperiodic", Attractor)`` or ``("failed", reason)``.  See the module docstring.
+    ``t_cap``: simulated time after which the settling stops (default ``400 T``).
+    ``known_np``: a list of ``(level, section points, Attractor)`` of the non-periodic
+    attractors found so far; a motion that comes to lie on one of them
+    (:func:`_on_cloud`) is that attractor, and a new one is appended.
+    """
+    t_cap = 400 * T if t_cap is None else t_cap
+    t_done = 0.0
+    chunk = 40 * T
+    level = None
+    while t_done < t_cap:
+        x_start = np.array(x, float)
+        run = flow._run_arrays(x, mode, chunk)
+        t_done += float(run.t1s[-1])
+        if run.end == "diverged":
+            return "divergence", None
+        if run.end == "zeno":
+            return "failed", "the motion chatters (Zeno) and was not followed further"
+        x, mode = run.x_end, run.mode_after
+        tail = float(run.t1s[-1] - run.t0s[-1])
+        if run.modes[-1] == 0 and tail >= 0.5 * float(run.t1s[-1]):
+            # a long sliding segment: rest only where sliding is asymptotically stable
+            # and the state has shrunk
+            if _sliding_stable(rs) and (np.abs(x).max() <= 1e-3 * np.abs(x_start).max()):
+                return "rest", None
+            chunk = min(2 * chunk, t_cap)
+            continue
+        try:
+            level = _level_from_run(flow, rs, run, 0.5 * float(run.t1s[-1]))
+        except _OrbitFailure:
+            if _sliding_stable(rs) and (np.abs(x).max() <= 1e-3 * np.abs(x_start).max()):
+                return "rest", None
+            continue
+        break
+    else:
+        return "failed", f"the motion was not seen to oscillate within {t_cap:.4g} s"
+    t_ret = chunk
+    for known_level, cloud, att in (known_np or ()):
+        if _on_cloud(flow, rs, x, mode, known_level, cloud, t_ret):
+            return "nonperiodic", att
+    sec = _section(rs.C, level, +1)
+    P = np.zeros((MAX_RETURNS, rs.n_states))
+    last_try = np.inf
+    for j in range(MAX_RETURNS):
+        x1, m1, t1, end = _ret(flow, x, sec, t_ret, mode)
+        if end == "diverged":
+            return "divergence", None
+        if end != "section":
+            # it no longer reaches the level: follow it afresh
+            return follow_flow(flow, rs, x1, m1, T, t_cap - t_done, known_np) \
+                if t_cap - t_done > chunk \
+                else ("failed", f"the motion stopped crossing its section (ended: {end})")
+        t_done += t1
+        x, mode = x1, m1
+        P[j] = x
+        scale = max(float(np.abs(x).max()), 1e-300)
+        if j < 2:
+            continue
+        k = _repeat(P, j, scale, REPEAT_RTOL)
+        if k is None:
+            continue
+        miss = float(np.abs(P[j] - P[j - k]).max()) / scale
+        if not miss < 0.5 * last_try:
+            continue
+        last_try = miss
+        try:
+            orb = newton_k_fold(flow, rs, x, level, k, mode, t_ret)
+        except (RuntimeError, ValueError, np.linalg.LinAlgError):
+            continue
+        if orb.orbitally_stable:
+            orb.notes.append(f"{k} loop(s) per period")
+            return "periodic", (orb, k)
+    a, why = _non_periodic(flow, rs, x, mode, sec, t_ret, LYAPUNOV_RETURNS)
+    if a is None:
+        return "failed", f"the non-periodic motion could not be measured ({why})"
+    if known_np is not None:
+        known_np.append((level, P[-LYAPUNOV_RETURNS:].copy(), a))
+    return "nonperiodic", a
+
+
+def _on_cloud(flow, rs, x, mode, level, cloud, t_ret, n=30):
+    """True if at least 80 % of ``n`` returns of the motion from ``x`` to the section
+    ``C x = level`` come within 5 % (of the cloud's size) of a point of ``cloud``, the
+    section points of a known non-periodic attractor on that section: the motion is on
+    that attractor."""
+    sec = _section(rs.C, level, +1)
+    scale = float(np.abs(cloud).max())
+    near = 0
+    for _ in range(n):
+        x, mode, _, end = _ret(flow, x, sec, t_ret, mode)
+        if end != "section":
+            return False
+        if float(np.abs(cloud - x).max(axis=1).min()) <= 0.05 * scale:
+            near += 1
+    return near >= 0.8 * n
+
+
+def _follow_from(flow, rs, x, mode, T, scale, level, known, known_np=None):
+    """One start: the one-loop search, then the flow itself.  Returns an _Outcome."""
+    try:
+        orb = _follow(flow, rs, x, mode, T, scale, 160, 3e-2, known, lambda c: False,
+                      "the motion", level=level)
+    except _KickDiverged:
+        # the perturbed motion left the divergence bound
+        return _Outcome("divergence", attractor=Attractor(kind="divergence"))
+    except (RuntimeError, ValueError, np.linalg.LinAlgError):
+        orb = None
+    if orb is not None and orb.orbitally_stable:
+        _label_symmetry(orb)
+        if not orb.symmetric:
+            orb = _canonical(flow, rs, orb)
+        return _Outcome("periodic", orbit=orb)
+    try:
+        kind, res = follow_flow(flow, rs, x, mode, T, known_np=known_np)
+    except (ValueError, np.linalg.LinAlgError) as exc:
+        return _Outcome("failed", note=str(exc))
+    if kind == "periodic":
+        orb, k = res
+        _label_symmetry(orb)
+        if k == 1 and not orb.symmetric:
+            orb = _canonical(flow, rs, orb)
+        return _Outcome("periodic", orbit=orb, attractor=_from_orbit(
+            orb, rs, kind="multi_loop" if k > 1 else None, loops=k))
+    if kind == "nonperiodic":
+        return _Outcome("nonperiodic", attractor=_copy_np(res))
+    if kind in ("divergence", "rest"):
+        return _Outcome(kind, attractor=Attractor(kind=kind))
+    return _Outcome("failed", note=res)
+
+
+def _copy_np(a):
+    from dataclasses import replace
+
+    return replace(a, reached_from=[], reached_fraction=[], notes=list(a.notes))
+
+
+# ------------------------------------------------------------------ spurious, neutral
+def spurious_crossings(cycles):
+    """Split ``cycles`` into ``(real, spurious)``; ``spurious``: a list of
+    ``(LimitCycle, reason)`` (see the module docstring)."""
+    real, spurious = [], []
+    for lc in cycles:
+        d = lc.system.relay_height
+        scale = np.pi * max(float(lc.amplitude_output), 1e-300) / (4 * d)
+        if abs(lc.re_F) <= SPURIOUS_RTOL * scale:
+            spurious.append((lc, f"|Re F| = {abs(lc.re_F):.2g} is at rounding level "
+                                 f"(below {SPURIOUS_RTOL:g} of pi A/(4 d) = {scale:.3g}): "
+                                 "the relay input grazes zero at the switch, no "
+                                 "transversal crossing (an artefact of rounding near "
+                                 "a locus pole)"))
+        else:
+            real.append(lc)
+    return real, spurious
+
+
+def neutral_family(rs: RelaySystem):
+    """The neutral family of an undamped second-order loop, or ``None``.
+
+    ``G = K / (p^2 + w0^2)`` with ``K d > 0`` and no hysteresis: every frequency above
+    ``w0 / (2 pi)`` carries one neutral (multiplier 1) symmetric orbit, of peak
+    ``A = (K d / w0^2) (1 / cos(pi f0 / f) - 1)`` at frequency ``f`` (from the half
+    period ``(2/w0) arccos(K d / (K d + w0^2 A)) = 1 / (2 f)``).  Returns an
+    :class:`Attractor` of kind ``neutral_family``.
+    """
+    if rs.n_states != 2 or rs.hysteresis != 0:
+        return None
+    A, B, C = np.asarray(rs.A, float), np.asarray(rs.B, float), np.asarray(rs.C, float)
+    tr = float(np.trace(A))
+    det = float(np.linalg.det(A))
+    CB = float(C @ B)
+    if not (abs(tr) <= 1e-12 * max(1.0, abs(det)) ** 0.5 and det > 0
+            and abs(CB) <= 1e-12 * float(np.abs(C @ A @ B))):
+        return None
+    K = float(C @ A @ B)                 # G = (C A B) / (p^2 + w0^2) when C B = 0, tr A = 0
+    if not K * rs.relay_height > 0:
+        return None
+    w0 = np.sqrt(det)
+    f0 = w0 / (2 * np.pi)
+    a = Attractor(kind="neutral_family", frequency_range_hz=[float(f0), None],
+                  multipliers=[1.0], sliding_percent=0.0, switches_per_period=2.0)
+    a.notes.append(
+        f"undamped loop G = {K:.6g}/(p^2 + {det:.6g}): the motion conserves "
+        f"y'^2/2 + w0^2 y^2/2 + K d |y|, so every frequency above w0/(2 pi) = {f0:.6g} Hz "
+        f"carries one neutral orbit, of peak (K d/w0^2)(1/cos(pi f0/f) - 1); none is "
+        f"isolated, so the locus has Im F = 0 everywhere and no crossing")
+    return a
+
+
+# ---------------------------------------------------------------------- the census
+def _add(atts, a: Attractor, f_hz, share):
+    for b in atts:
+        if _same(a, b):
+            if f_hz in b.reached_from:
+                i = b.reached_from.index(f_hz)
+                b.reached_fraction[i] += share
+            else:
+                b.reached_from.append(f_hz)
+                b.reached_fraction.append(share)
+            return b
+    a.reached_from = [f_hz]
+    a.reached_fraction = [share]
+    atts.append(a)
+    return a
+
+
+def _orbit_attractor(rs, orb):
+    return _from_orbit(orb, rs)
+
+
+def attractor_census(rs: RelaySystem, cycles, flow=None, follow=True):
+    """Every distinct attractor reached from the crossings ``cycles``.
+
+    Parameters
+    ----------
+    rs : RelaySystem
+    cycles : list of LimitCycle
+        With their Filippov orbits attached (where they were searched).
+    flow : FilippovFlow, optional
+        The kernel the orbits were found with (its caches are reused).
+    follow : bool, default True
+        Follow the motion from unstable orbits (else only the stable cycles and orbits
+        already found are listed).
+
+    Returns
+    -------
+    list of Attractor
+        Deduplicated, in order of discovery; each with ``reached_from`` and
+        ``reached_fraction``.
+    """
+    atts: list = []
+    fam = neutral_family(rs)
+    if fam is not None:
+        atts.append(fam)
+    if flow is None and follow:
+        flow = FilippovFlow(rs)
+    known = [lc.sliding_orbit for lc in cycles if lc.sliding_orbit is not None]
+    known_np = []            # non-periodic attractors found: (level, section points, att)
+    # the stable cycles and orbits already found first (their records, and their kinds,
+    # are the reference a followed motion is matched against), then the follows
+    order = sorted(cycles, key=lambda c: (not (c.orbitally_stable or (
+        c.sliding_orbit is not None and c.unstable_sliding_orbit is None)), -c.frequency_hz))
+    for lc in order:
+        f = float(lc.frequency_hz)
+        if lc.valid:
+            if lc.orbitally_stable:
+                _add(atts, _from_simple(lc), f, 1.0)
+                continue
+            if lc.orbitally_stable is None or not follow:
+                continue
+            from .cycles import half_period_jacobian, symmetric_start
+
+            x0, E = symmetric_start(rs, lc.omega)
+            W = half_period_jacobian(rs, lc.omega, x0, E)
+            _census_of_unstable(atts, flow, rs, f, W, lc.x0, flow.initial_mode(lc.x0),
+                                lc.period_s, None, known, known_np, lc)
+            continue
+        u = lc.unstable_sliding_orbit
+        n_unst = 0 if u is None else int(np.count_nonzero(np.asarray(u.multipliers) > 1.0))
+        if lc.sliding_orbit is not None and (u is None or n_unst < 2 or not follow):
+            _add(atts, _orbit_attractor(rs, lc.sliding_orbit), f, 1.0)
+            continue
+        if not follow:
+            continue
+        if u is not None and u.return_jacobian is not None:
+            _census_of_unstable(atts, flow, rs, f, u.return_jacobian, u.x_section,
+                                u.segments[0].mode, u.period_s, u.section_level, known,
+                                known_np, lc)
+            continue
+        # no orbit from the candidate (Newton failed, or the motion was misread): the
+        # flow from the candidate itself
+        x = np.asarray(lc.x0, float)
+        out = _follow_from(flow, rs, x, flow.initial_mode(x), lc.period_s,
+                           max(float(np.abs(x).max()), 1e-300), None, known, known_np)
+        _record(atts, rs, out, f, 1.0, known, lc)
+    return atts
+
+
+def _record(atts, rs, out, f, share, known, lc):
+    if out.kind == "failed":
+        lc.notes.append(f"census: {out.note}")
+        return
+    a = out.attractor if out.attractor is not None else _orbit_attractor(rs, out.orbit)
+    if out.orbit is not None and all(out.orbit is not k for k in known):
+        known.append(out.orbit)
+    _add(atts, a, f, share)
+
+
+def _census_of_unstable(atts, flow, rs, f, J, x_orbit, mode, T, level, known, known_np,
+                        lc):
+    """Follow the fixed direction set off an unstable orbit (section point ``x_orbit``,
+    half-period map ``J`` with the symmetry); see :func:`unstable_directions`."""
+    dirs, lams = unstable_directions(J)
+    if not dirs:
+        return
+    if len(lams) == 1 and isinstance(lams[0], float) and lams[0] < 0:
+        dirs = dirs[:1]          # the two branches are mirror images
+    normal = np.asarray(rs.C, float)
+    scale = max(float(np.abs(x_orbit).max()), 1e-300)
+    share = 1.0 / len(dirs)
+    for v in dirs:
+        v = v - normal * (normal @ v) / (normal @ normal)    # stay on the section
+        vmax = float(np.abs(v).max())
+        if not vmax > 0:
+            continue
+        x = np.asarray(x_orbit, float) + KICK * scale * v / vmax
+        out = _follow_from(flow, rs, x, mode, T, scale, level, known, known_np)
+        _record(atts, rs, out, f, share, known, lc)
