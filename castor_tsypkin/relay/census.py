@@ -78,8 +78,10 @@ from .orbits import (
     _canonical,
     _follow,
     _KickDiverged,
+    _known_on_section,
     _label_symmetry,
     _level_from_run,
+    _mirrored,
     _OrbitFailure,
     _same_orbit,
     _section,
@@ -90,7 +92,7 @@ from .system import RelaySystem
 __all__ = ["Attractor", "attractor_census", "follow_flow", "newton_k_fold",
            "unstable_directions", "sliding_eigenvalues", "neutral_family",
            "spurious_crossings", "KINDS", "KICK", "MAX_LOOPS", "MAX_RETURNS",
-           "LYAPUNOV_RETURNS", "SPURIOUS_RTOL"]
+           "LYAPUNOV_RETURNS", "SPURIOUS_RTOL", "KNOWN_RTOL"]
 
 #: the kinds of :class:`Attractor`
 KINDS = ("symmetric", "asymmetric", "multi_loop", "quasi_periodic", "chaotic",
@@ -101,12 +103,17 @@ KINDS = ("symmetric", "asymmetric", "multi_loop", "quasi_periodic", "chaotic",
 KICK = 0.03
 #: largest number of loops of a multi-loop orbit looked for
 MAX_LOOPS = 64
+#: periods of the one-loop search (:func:`~castor_tsypkin.relay.orbits._follow`) before
+#: the flow itself is followed
+FOLLOW_PERIODS = 60
 #: returns to the section followed before a motion is called non-periodic
 MAX_RETURNS = 1200
 #: returns over which the Lyapunov exponent, spectrum and envelope are measured
 LYAPUNOV_RETURNS = 500
 #: a crossing with |Re F| below this times pi A / (4 d) is a rounding artefact
 SPURIOUS_RTOL = 1e-9
+#: a followed return this close (relative) to a known stable orbit is on that orbit
+KNOWN_RTOL = 1e-4
 #: periodicity test of the followed returns (relative, max-norm, twice in a row)
 REPEAT_RTOL = 1e-5
 
@@ -544,7 +551,7 @@ def _non_periodic(flow, rs, x, mode, sec, t_max, n_returns):
     return a, None
 
 
-def follow_flow(flow, rs, x, mode, T, t_cap=None, known_np=None):
+def follow_flow(flow, rs, x, mode, T, t_cap=None, known_np=None, known=()):
     """Where the exact flow from ``x`` (relay ``mode``) goes; ``T``: a period scale [s].
 
     Returns ``(kind, result)``: ``("divergence", None)``, ``("rest", None)``,
@@ -553,7 +560,11 @@ def follow_flow(flow, rs, x, mode, T, t_cap=None, known_np=None):
     ``t_cap``: simulated time after which the settling stops (default ``400 T``).
     ``known_np``: a list of ``(level, section points, Attractor)`` of the non-periodic
     attractors found so far; a motion that comes to lie on one of them
-    (:func:`_on_cloud`) is that attractor, and a new one is appended.
+    (:func:`_on_cloud`) is that attractor, and a new one is appended.  ``known``:
+    stable periodic orbits found so far; a return within :data:`KNOWN_RTOL` of where one
+    crosses the section is that orbit (a stable orbit attracts a neighbourhood, and at
+    1e-4 of its size the motion is well inside it; a rotating approach, multipliers
+    0.976 in case 19, is not monotone, so no "closer every return" test is made).
     """
     t_cap = 400 * T if t_cap is None else t_cap
     t_done = 0.0
@@ -590,6 +601,7 @@ def follow_flow(flow, rs, x, mode, T, t_cap=None, known_np=None):
         if _on_cloud(flow, rs, x, mode, known_level, cloud, t_ret):
             return "nonperiodic", att
     sec = _section(rs.C, level, +1)
+    marks = _known_on_section(flow, [k for k in known if k.orbitally_stable], sec)
     P = np.zeros((MAX_RETURNS, rs.n_states))
     last_try = np.inf
     for j in range(MAX_RETURNS):
@@ -598,15 +610,18 @@ def follow_flow(flow, rs, x, mode, T, t_cap=None, known_np=None):
             return "divergence", None
         if end != "section":
             # it no longer reaches the level: follow it afresh
-            return follow_flow(flow, rs, x1, m1, T, t_cap - t_done, known_np) \
+            return follow_flow(flow, rs, x1, m1, T, t_cap - t_done, known_np, known) \
                 if t_cap - t_done > chunk \
                 else ("failed", f"the motion stopped crossing its section (ended: {end})")
         t_done += t1
         x, mode = x1, m1
         P[j] = x
         scale = max(float(np.abs(x).max()), 1e-300)
-        if j < 2:
-            continue
+        for xk, mk, (orb, flip) in marks:
+            if mk == mode and float(np.abs(x - xk).max()) <= KNOWN_RTOL * scale:
+                return "periodic", (_mirrored(orb) if flip else orb, None)
+        if j < 2 or j % 4:
+            continue                     # the repeat test every fourth return
         k = _repeat(P, j, scale, REPEAT_RTOL)
         if k is None:
             continue
@@ -619,7 +634,15 @@ def follow_flow(flow, rs, x, mode, T, t_cap=None, known_np=None):
         except (RuntimeError, ValueError, np.linalg.LinAlgError):
             continue
         if orb.orbitally_stable:
-            orb.notes.append(f"{k} loop(s) per period")
+            k1 = _fewest_loops(orb, k)
+            if k1 < k:
+                # the orbit is a k1-loop one gone round k / k1 times (a slow, rotating
+                # approach repeats better after k loops than after one)
+                try:
+                    orb = newton_k_fold(flow, rs, x, level, k1, mode, t_ret)
+                except (RuntimeError, ValueError, np.linalg.LinAlgError):
+                    continue
+                k = k1
             return "periodic", (orb, k)
     a, why = _non_periodic(flow, rs, x, mode, sec, t_ret, LYAPUNOV_RETURNS)
     if a is None:
@@ -627,6 +650,17 @@ def follow_flow(flow, rs, x, mode, T, t_cap=None, known_np=None):
     if known_np is not None:
         known_np.append((level, P[-LYAPUNOV_RETURNS:].copy(), a))
     return "nonperiodic", a
+
+
+def _fewest_loops(orb, k):
+    """The fewest loops ``d`` (a divisor of ``k``) after which the ``k``-loop orbit
+    ``orb`` is back at its section point to 1e-8 of its size."""
+    secs = [s for s in orb.segments if s.end == "section"]
+    scale = max(float(np.abs(orb.x_section).max()), 1e-300)
+    for d in range(1, k):
+        if k % d == 0 and float(np.abs(secs[d - 1].x1 - orb.x_section).max()) <= 1e-8 * scale:
+            return d
+    return k
 
 
 def _on_cloud(flow, rs, x, mode, level, cloud, t_ret, n=30):
@@ -649,7 +683,7 @@ def _on_cloud(flow, rs, x, mode, level, cloud, t_ret, n=30):
 def _follow_from(flow, rs, x, mode, T, scale, level, known, known_np=None):
     """One start: the one-loop search, then the flow itself.  Returns an _Outcome."""
     try:
-        orb = _follow(flow, rs, x, mode, T, scale, 160, 3e-2, known, lambda c: False,
+        orb = _follow(flow, rs, x, mode, T, scale, FOLLOW_PERIODS, 3e-2, known, lambda c: False,
                       "the motion", level=level)
     except _KickDiverged:
         # the perturbed motion left the divergence bound
@@ -662,11 +696,15 @@ def _follow_from(flow, rs, x, mode, T, scale, level, known, known_np=None):
             orb = _canonical(flow, rs, orb)
         return _Outcome("periodic", orbit=orb)
     try:
-        kind, res = follow_flow(flow, rs, x, mode, T, known_np=known_np)
+        kind, res = follow_flow(flow, rs, x, mode, T, known_np=known_np, known=known)
     except (ValueError, np.linalg.LinAlgError) as exc:
         return _Outcome("failed", note=str(exc))
     if kind == "periodic":
         orb, k = res
+        if k is None:                            # a known orbit: its own record
+            if not orb.symmetric:
+                orb = _canonical(flow, rs, orb)
+            return _Outcome("periodic", orbit=orb)
         _label_symmetry(orb)
         if k == 1 and not orb.symmetric:
             orb = _canonical(flow, rs, orb)
@@ -831,7 +869,7 @@ def _record(atts, rs, out, f, share, known, lc):
         lc.notes.append(f"census: {out.note}")
         return
     a = out.attractor if out.attractor is not None else _orbit_attractor(rs, out.orbit)
-    if out.orbit is not None and all(out.orbit is not k for k in known):
+    if out.orbit is not None and not any(_same_orbit(out.orbit, k, rtol=1e-9) for k in known):
         known.append(out.orbit)
     _add(atts, a, f, share)
 
