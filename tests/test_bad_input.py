@@ -435,7 +435,7 @@ def test_non_numeric_duration_names_parameter_and_value(run_cli, command):
     from castor_tsypkin.relay.filippov import simulate
 
     api = api_error(simulate, paper_case(5), duration="abc")
-    assert api == "duration must be a number of seconds, got 'abc' [s]"
+    assert api == "duration must be a number of seconds or 'steady', got 'abc' [s]"
     assert msg == api  # the CLI hands the text to the API, one message for both
 
 

@@ -19,9 +19,11 @@ def register(subparsers):
                         "delta; 1e-5 in the first state of a --tf loop) or the states "
                         "separated by commas, e.g. \"0.1,0,0.01,0\" (default: paper for "
                         "a castor, small for a --tf loop)")
-    p.add_argument("--duration", type=str, default=None, metavar="S",
+    p.add_argument("--duration", type=str, default=None, metavar="S|steady",
                    help="simulated time in seconds (default 20: long enough for the paper "
-                        "cases to settle; see the simulate() docstring)")
+                        "cases to settle; see the simulate() docstring), or 'steady': run "
+                        "until the periodicity test passes (20 s, doubling up to 320 s; "
+                        "the output says which happened)")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     p.add_argument("--plot", metavar="FILE", help="save a plot of the run to FILE")
     p.set_defaults(func=run)

@@ -1464,6 +1464,10 @@ class SimulationResult:
         The kernel used.
     notes : list of str
         Remarks (for example which default initial state was used).
+    stopped_by : str or None
+        With ``duration="steady"``: why the run stopped, ``"periodic"`` (the periodicity
+        test passed), ``"cap"`` (it did not within the cap), ``"diverged"`` or ``"zeno"``;
+        else ``None``.
     """
 
     t: np.ndarray
@@ -1484,6 +1488,7 @@ class SimulationResult:
     case: int | None
     flow: "FilippovFlow"
     notes: list = field(default_factory=list)
+    stopped_by: str | None = None
 
     def plot(self, ax=None, states=None):
         """Plot the run (see :func:`castor_tsypkin.plotting.simulation_plot.simulation_plot`)."""
@@ -1508,6 +1513,7 @@ class SimulationResult:
             "sliding_possible": bool(self.flow.can_slide),
             "grid_step_s": self.flow.dt,
             "steady": st,
+            "steady_stop": self.stopped_by,
             "notes": list(self.notes),
         }
 
@@ -1603,8 +1609,12 @@ def simulate(params_or_sys, initial="paper", duration=None, *, relay_height=None
         22-25: 1e-5); for a castor that is not a paper case the cases 1-21 start (noted
         in the result); an error for a generic loop.  ``"small"``: 1e-5 in theta and
         delta (castor) or in the first state (generic loop).  Or the ``n`` states.
-    duration : float, optional
-        Simulated time [s], > 0.  Default :data:`DEFAULT_DURATION_S` = 20 s, measured:
+    duration : float or "steady", optional
+        ``"steady"``: run until the periodicity test passes, 20 s first, then doubling up
+        to 320 s (:func:`~castor_tsypkin.relay.settle.run_until_steady`); the result's
+        ``stopped_by`` and a note say which happened.  A run of a fixed duration whose
+        periodicity test fails carries a warning note.
+        Else the simulated time [s], > 0.  Default :data:`DEFAULT_DURATION_S` = 20 s, measured:
         from the small start (1e-5) cases 1, 2, 3, 5, 11, 12 and 13 are periodic to 1e-6
         after 5-10 s (case 13: 20 s), and from the Fig. 7 start cases 2, 3, 5 and 12
         after 5-10 s.  Some runs converge more slowly (case 10 from either start, the
@@ -1648,12 +1658,14 @@ def simulate(params_or_sys, initial="paper", duration=None, *, relay_height=None
             case = int(pname.split()[1])
         except (IndexError, ValueError):
             case = None
-    if duration is None:
+    until_steady = isinstance(duration, str) and duration.strip().lower() == "steady"
+    if duration is None or until_steady:
         duration = DEFAULT_DURATION_S
     try:
         duration = float(duration)
     except (TypeError, ValueError):
-        raise ValueError(f"duration must be a number of seconds, got {duration!r} [s]") from None
+        raise ValueError(f"duration must be a number of seconds or 'steady', got "
+                         f"{duration!r} [s]") from None
     if not (np.isfinite(duration) and duration > 0):
         raise ValueError(f"duration must be > 0, got {duration!r} [s]")
     x0, label, notes = _resolve_initial(initial, sysm, castor, case)
@@ -1668,7 +1680,21 @@ def simulate(params_or_sys, initial="paper", duration=None, *, relay_height=None
             from None
     if not (np.isfinite(output_step) and output_step > 0):
         raise ValueError(f"output_step must be > 0, got {output_step!r} [s]")
-    segs = flow.advance(x0, flow.initial_mode(x0), duration)
+    stopped_by = None
+    if until_steady:
+        from .settle import run_until_steady
+
+        segs, duration, steady_run, stopped_by = run_until_steady(
+            flow, x0, castor, steady_fraction, periodic_rtol)
+        output_step = min(output_step, flow.dt / 4, duration / 500)
+        notes.append({"periodic": f"duration 'steady': ran {duration:g} s, until the "
+                                  f"periodicity test passed",
+                      "cap": f"duration 'steady': the periodicity test did not pass within "
+                             f"the cap of {duration:g} s (the motion has not settled, or "
+                             f"is not periodic)"}.get(stopped_by, f"duration 'steady': the "
+                                                                 f"run ended: {stopped_by}"))
+    else:
+        segs = flow.advance(x0, flow.initial_mode(x0), duration)
     t, X, M = _sample(flow, segs, output_step)
     last = segs[-1]
     status = last.end if last.end in ("diverged", "zeno") else "ok"
@@ -1680,13 +1706,18 @@ def simulate(params_or_sys, initial="paper", duration=None, *, relay_height=None
     if status == "ok":
         from .steady import analyse_steady
 
-        steady = analyse_steady(flow, segs, steady_fraction=steady_fraction, castor=castor,
-                                periodic_rtol=periodic_rtol)
+        steady = (steady_run if until_steady else
+                  analyse_steady(flow, segs, steady_fraction=steady_fraction, castor=castor,
+                                 periodic_rtol=periodic_rtol))
+        if steady is not None and not steady.periodic and not until_steady:
+            notes.append("warning: the run has not settled (the periodicity test failed), "
+                         "so the steady numbers describe a transient; duration='steady' "
+                         "(CLI --duration steady) runs until it settles")
     return SimulationResult(t=t, x=X, y=X @ np.asarray(sysm.C), mode=M, events=events,
                             status=status, status_time=float(last.t1), switches=switches,
                             duration_s=duration, initial_state=x0, initial_label=label,
                             steady=steady, segments=segs, system=sysm, castor=castor,
-                            case=case, flow=flow, notes=notes)
+                            case=case, flow=flow, notes=notes, stopped_by=stopped_by)
 
 
 def _sample(flow, segs, h):
