@@ -570,21 +570,30 @@ def test_follow_goes_on_when_a_new_level_is_not_reached_again():
     """Case 19 at 5.41 Hz: the escape from the unstable symmetric 5.40 Hz orbit (two
     unstable multipliers) re-takes its section level from a run in which the motion
     rises above a level it does not reach again (it is still collapsing).  That return
-    used to end the search ("did not return to the section"); the search now goes on
-    from the run's end with a new level and reports a stable asymmetric orbit.
-    Independently, a 20 s simulation from 1e-3 off that orbit's section point settles
-    back on it, periodic to 1e-6 (frequency to 1e-9: both exact): a stable orbit of
-    the loop.  Which orbit the motion near the unstable one reaches depends on the
-    perturbation here (a 3 % kick along the dominant direction reaches this 12.58 Hz
-    orbit or an 8.93 Hz one as the direction changes in its last digits), as the
-    cycle's note on the two unstable multipliers says."""
-    lc = min(predict(paper_case(19)).limit_cycles, key=lambda c: abs(c.frequency_hz - 5.4068))
-    u, orb = lc.unstable_sliding_orbit, lc.sliding_orbit
+    used to end the search ("did not return to the section").  Which orbit the motion
+    near the unstable one reaches depends on the perturbation (a 3 % kick along the
+    dominant direction reaches a 12.58 Hz orbit or an 8.93 Hz one as the direction
+    changes in its last digits, so ``sliding_orbit`` hangs on rounding and is not
+    asserted).  The census follows the fixed set of directions instead (four in the
+    plane of the complex pair): every direction reaches a stable periodic orbit, the
+    shares are whole quarters summing to 1, and, independently, a 60 s simulation from
+    1e-3 off each orbit's section point settles back on it, periodic to 1e-6 (frequency
+    to 1e-9: both exact): each is a stable orbit of the loop (the 8.93 Hz one has the
+    multiplier 0.976: 1e-3 to 1e-6 takes some 290 periods, 32 s)."""
+    pred = predict(paper_case(19))
+    lc = min(pred.limit_cycles, key=lambda c: abs(c.frequency_hz - 5.4068))
+    u = lc.unstable_sliding_orbit
     assert u is not None and np.count_nonzero(u.multipliers > 1) == 2
     assert not any("did not return" in note for note in lc.notes)
     assert any("2 unstable multipliers" in note for note in lc.notes)
-    assert orb is not None and orb.orbitally_stable and not orb.symmetric
-    x0 = orb.x_section * (1 + 1e-3 * np.array([0.3, -0.2, 0.5, 0.1]))
-    st = simulate(orb.system, initial=x0, duration=20.0).steady
-    assert st.periodic
-    assert st.frequency_hz == pytest.approx(orb.frequency_hz, rel=1e-9)
+    reached = [(a, a.reached_fraction[a.reached_from.index(lc.frequency_hz)])
+               for a in pred.attractors if lc.frequency_hz in a.reached_from]
+    assert reached and sum(q for _, q in reached) == pytest.approx(1.0, abs=1e-12)
+    for a, q in reached:
+        assert a.periodic and a.orbit is not None and a.orbit.orbitally_stable
+        assert (4 * q) == pytest.approx(round(4 * q), abs=1e-12)
+        orb = a.orbit
+        x0 = orb.x_section * (1 + 1e-3 * np.array([0.3, -0.2, 0.5, 0.1]))
+        st = simulate(orb.system, initial=x0, duration=60.0).steady
+        assert st.periodic
+        assert st.frequency_hz == pytest.approx(orb.frequency_hz, rel=1e-9)
