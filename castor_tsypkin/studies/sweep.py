@@ -38,7 +38,12 @@ down; the first *plausible steady oscillation* is reported:
 (b') ``kind = 2`` (``"predict"`` only, the orbit is not computed) -- the cycle slides at
     the switch by (32), satisfies (47) and has amplitude ``<= max_amplitude_deg``: a
     sliding orbit is *expected* there (true for every Fig. 10 case), but not verified;
-    frequency and amplitude are the Tsypkin cycle's.
+    frequency and amplitude are the Tsypkin cycle's;
+(c) ``kind = 5`` (``"orbits"`` only) -- none of the above at any crossing: the bounded
+    attractor (a multi-loop orbit, quasi-periodic or chaotic motion, ...) that the
+    attractor census reaches from the highest-frequency crossing of amplitude ``<=
+    max_amplitude_deg``, as ``predict()``'s ``attractors`` (the dominant frequency and
+    the envelope for non-periodic motion).
 
 ``has_oscillation = kind > 0``.  The highest-frequency rule picks the wobble mode: in
 the castor the crossings below ~5 Hz are simple but orbitally unstable cycles of large
@@ -114,7 +119,7 @@ AXIS_UNITS = {
 
 #: ``kind`` codes of the reported oscillation
 KIND_NAMES = {0: "none", 1: "valid stable symmetric cycle", 2: "sliding at switch (orbit not computed)",
-              3: "stable Filippov sliding orbit"}
+              3: "stable Filippov sliding orbit", 5: "attractor census (multi-loop or non-periodic)"}
 
 _FIELDS = ("I_s", "I_wo", "M_s", "M_w", "k", "alpha_deg", "s", "v", "mu", "R", "g", "h",
            "rw_plus_rt", "t_prime_m")
@@ -575,7 +580,7 @@ def _empty_point():
             "tsypkin_amplitude_deg": _NAN, "n_crossings": 0, "n_stable_cycles": 0,
             "simple": False, "sliding_at_switch": False, "max_multiplier": _NAN,
             "orbit_symmetric": False, "periodic": False, "status": "", "transient_s": _NAN,
-            "crossings": []}
+            "attractor_kind": "", "crossings": []}
 
 
 def _select(rs, recs, what, max_amp):
@@ -612,7 +617,59 @@ def _select(rs, recs, what, max_amp):
                   max_multiplier=_NAN if rec["max_multiplier"] is None else rec["max_multiplier"],
                   orbit_symmetric=sym)
         break
+    if what == "orbits" and not pt["has_oscillation"]:
+        _census_point(rs, recs, max_amp, pt)
     return pt
+
+
+def _census_point(rs, recs, max_amp, pt):
+    """``kind = 5``: no stable cycle or orbit; the bounded attractor the census
+    (:func:`castor_tsypkin.relay.census.attractor_census`) reaches from the
+    highest-frequency crossing of amplitude ``<= max_amp`` (the one most of its followed
+    directions reach)."""
+    from ..relay.census import attractor_census
+    from ..relay.filippov import FilippovFlow
+
+    cands = [r for r in recs if r["amplitude_deg"] <= max_amp]
+    if not cands:
+        return
+    rec = max(cands, key=lambda r: r["frequency_hz"])
+    lc = _cycle_for(rs, rec)
+    flow = FilippovFlow(rs)
+    if not lc.valid:
+        from ..relay.orbits import attach_sliding_orbits
+
+        attach_sliding_orbits(lc, flow=flow)
+    best = None
+    for a in attractor_census(rs, [lc], flow=flow):
+        if a.kind in ("rest", "divergence", "neutral_family") or a.amplitude_deg is None:
+            continue
+        if a.amplitude_deg > max_amp:
+            continue
+        if best is None or a.reached_fraction[0] > best.reached_fraction[0]:
+            best = a
+    if best is None:
+        return
+    pt.update(has_oscillation=True, kind=5, frequency_hz=best.frequency_hz,
+              amplitude_deg=best.amplitude_deg, mean_deg=best.mean_deg,
+              sliding_percent=best.sliding_percent,
+              tsypkin_frequency_hz=rec["frequency_hz"],
+              tsypkin_amplitude_deg=rec["amplitude_deg"], simple=rec["simple"],
+              sliding_at_switch=rec["sliding_at_switch"],
+              max_multiplier=_NAN if rec["max_multiplier"] is None else rec["max_multiplier"],
+              orbit_symmetric=best.kind == "symmetric", attractor_kind=best.kind)
+
+
+def _cycle_for(rs, rec):
+    """The :class:`~castor_tsypkin.relay.cycles.LimitCycle` of the crossing ``rec``."""
+    from ..relay.crossings import LocusCrossing
+    from ..relay.cycles import build_limit_cycle
+
+    w = rec["omega_rad_s"]
+    cr = LocusCrossing(omega=w, frequency_hz=w / (2 * np.pi), period_s=2 * np.pi / w,
+                       re_F=rec["re_F"], bound=_NAN, on_negative_real_axis=rec["re_F"] < 0,
+                       slope=_NAN, tsypkin_stable=rec["tsypkin_stable"], harmonics="exact")
+    return build_limit_cycle(rs, cr)
 
 
 def _orbit_for(rs, rec):
