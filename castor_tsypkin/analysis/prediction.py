@@ -149,7 +149,9 @@ class Prediction:
         tail += [f"  {lc.frequency_hz:9.4f} Hz: spurious crossing, not a limit cycle: {why}"
                  for lc, why in self.spurious]
         if not self.limit_cycles:
-            return "\n".join([head + "\n  (no crossing of (45) in the band)"] + tail)
+            why = ("every crossing of (45) in the band is spurious" if self.spurious
+                   else "no crossing of (45) in the band")
+            return "\n".join([head + f"\n  ({why})"] + tail)
         amp = "theta deg" if self.is_castor else "|y|max"
         lines = [head,
                  f"  {'f [Hz]':>9} {amp:>10} {'(47)':>8} {'simple':>6} {'slide':>5} "
