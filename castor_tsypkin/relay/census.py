@@ -112,6 +112,9 @@ MAX_RETURNS = 1200
 LYAPUNOV_RETURNS = 500
 #: a crossing with |Re F| below this times pi A / (4 d) is a rounding artefact
 SPURIOUS_RTOL = 1e-9
+#: mode changes after which one settling run of :func:`follow_flow` stops (a motion
+#: much faster than the candidate's period scale)
+MAX_EVENTS = 20000
 #: a followed return this close (relative) to a known stable orbit is on that orbit
 KNOWN_RTOL = 1e-4
 #: periodicity test of the followed returns (relative, max-norm, twice in a row)
@@ -572,7 +575,7 @@ def follow_flow(flow, rs, x, mode, T, t_cap=None, known_np=None, known=()):
     level = None
     while t_done < t_cap:
         x_start = np.array(x, float)
-        run = flow._run_arrays(x, mode, chunk)
+        run = flow._run_arrays(x, mode, chunk, max_events=MAX_EVENTS)
         t_done += float(run.t1s[-1])
         if run.end == "diverged":
             return "divergence", None
@@ -829,39 +832,49 @@ def attractor_census(rs: RelaySystem, cycles, flow=None, follow=True):
     order = sorted(cycles, key=lambda c: (not (c.orbitally_stable or (
         c.sliding_orbit is not None and c.unstable_sliding_orbit is None)), -c.frequency_hz))
     for lc in order:
-        f = float(lc.frequency_hz)
-        if lc.valid:
-            if lc.orbitally_stable:
-                _add(atts, _from_simple(lc), f, 1.0)
-                continue
-            if lc.orbitally_stable is None or not follow:
-                continue
-            from .cycles import half_period_jacobian, symmetric_start
-
-            x0, E = symmetric_start(rs, lc.omega)
-            W = half_period_jacobian(rs, lc.omega, x0, E)
-            _census_of_unstable(atts, flow, rs, f, W, lc.x0, flow.initial_mode(lc.x0),
-                                lc.period_s, None, known, known_np, lc)
-            continue
-        u = lc.unstable_sliding_orbit
-        n_unst = 0 if u is None else int(np.count_nonzero(np.asarray(u.multipliers) > 1.0))
-        if lc.sliding_orbit is not None and (u is None or n_unst < 2 or not follow):
-            _add(atts, _orbit_attractor(rs, lc.sliding_orbit), f, 1.0)
-            continue
-        if not follow:
-            continue
-        if u is not None and u.return_jacobian is not None:
-            _census_of_unstable(atts, flow, rs, f, u.return_jacobian, u.x_section,
-                                u.segments[0].mode, u.period_s, u.section_level, known,
-                                known_np, lc)
-            continue
-        # no orbit from the candidate (Newton failed, or the motion was misread): the
-        # flow from the candidate itself
-        x = np.asarray(lc.x0, float)
-        out = _follow_from(flow, rs, x, flow.initial_mode(x), lc.period_s,
-                           max(float(np.abs(x).max()), 1e-300), None, known, known_np)
-        _record(atts, rs, out, f, 1.0, known, lc)
+        try:
+            _census_of_crossing(atts, flow, rs, lc, known, known_np, follow)
+        except (RuntimeError, ValueError, np.linalg.LinAlgError) as exc:
+            # the census of one crossing is abandoned, not the prediction
+            lc.notes.append(f"census: the motion from this crossing could not be followed: "
+                            f"{exc}")
     return atts
+
+
+def _census_of_crossing(atts, flow, rs, lc, known, known_np, follow):
+    """Follow the motion from one crossing and add what it reaches to ``atts``."""
+    f = float(lc.frequency_hz)
+    if lc.valid:
+        if lc.orbitally_stable:
+            _add(atts, _from_simple(lc), f, 1.0)
+            return
+        if lc.orbitally_stable is None or not follow:
+            return
+        from .cycles import half_period_jacobian, symmetric_start
+
+        x0, E = symmetric_start(rs, lc.omega)
+        W = half_period_jacobian(rs, lc.omega, x0, E)
+        _census_of_unstable(atts, flow, rs, f, W, lc.x0, flow.initial_mode(lc.x0),
+                            lc.period_s, None, known, known_np, lc)
+        return
+    u = lc.unstable_sliding_orbit
+    n_unst = 0 if u is None else int(np.count_nonzero(np.asarray(u.multipliers) > 1.0))
+    if lc.sliding_orbit is not None and (u is None or n_unst < 2 or not follow):
+        _add(atts, _orbit_attractor(rs, lc.sliding_orbit), f, 1.0)
+        return
+    if not follow:
+        return
+    if u is not None and u.return_jacobian is not None:
+        _census_of_unstable(atts, flow, rs, f, u.return_jacobian, u.x_section,
+                            u.segments[0].mode, u.period_s, u.section_level, known,
+                            known_np, lc)
+        return
+    # no orbit from the candidate (Newton failed, or the motion was misread): the
+    # flow from the candidate itself
+    x = np.asarray(lc.x0, float)
+    out = _follow_from(flow, rs, x, flow.initial_mode(x), lc.period_s,
+                       max(float(np.abs(x).max()), 1e-300), None, known, known_np)
+    _record(atts, rs, out, f, 1.0, known, lc)
 
 
 def _record(atts, rs, out, f, share, known, lc):
