@@ -238,3 +238,18 @@ def test_predict_json_has_the_attractor_contract():
             shares[f] = shares.get(f, 0.0) + q
     assert all(abs(q - 1.0) < 1e-12 for q in shares.values())
     assert set(shares) == {lc.frequency_hz for lc in pred.limit_cycles}
+
+
+def test_sweep_orbits_reports_the_census_attractor_where_no_orbit_is_stable(sims):
+    """Conclusion (vii)'s larger trail: case 5 with t' = 0.20357 m set through the offset
+    is case 15, where no cycle or orbit is stable; the sweep point reports the census's
+    non-periodic attractor (kind 5), which the 40 s simulation of case 15 from the small
+    start confirms (dominant frequency 1 %, envelope 2 %, as above)."""
+    from castor_tsypkin import sweep
+
+    st = _sim(sims, 15).steady
+    res = sweep(paper_case(5), {"t_prime_via_s": [0.20357]}, what="orbits",
+                executor="serial")
+    assert res.kind[0] == 5 and res.has_oscillation[0]
+    assert res.frequency_hz[0] == pytest.approx(st.frequency_hz, rel=0.01)
+    assert res.amplitude_deg[0] == pytest.approx(st.amplitude_deg, rel=0.02)
