@@ -92,7 +92,7 @@ from .system import RelaySystem
 __all__ = ["Attractor", "attractor_census", "follow_flow", "newton_k_fold",
            "unstable_directions", "sliding_eigenvalues", "neutral_family",
            "spurious_crossings", "KINDS", "KICK", "MAX_LOOPS", "MAX_RETURNS",
-           "LYAPUNOV_RETURNS", "SPURIOUS_RTOL", "KNOWN_RTOL"]
+           "LYAPUNOV_RETURNS", "SPURIOUS_RTOL", "KNOWN_RTOL", "STRUCTURAL_ZERO"]
 
 #: the kinds of :class:`Attractor`
 KINDS = ("symmetric", "asymmetric", "multi_loop", "quasi_periodic", "chaotic",
@@ -117,6 +117,8 @@ SPURIOUS_RTOL = 1e-9
 MAX_EVENTS = 20000
 #: a followed return this close (relative) to a known stable orbit is on that orbit
 KNOWN_RTOL = 1e-4
+#: a multiplier of a k-fold orbit at or below this is a structural zero
+STRUCTURAL_ZERO = 1e-9
 #: periodicity test of the followed returns (relative, max-norm, twice in a row)
 REPEAT_RTOL = 1e-5
 
@@ -385,7 +387,9 @@ def newton_k_fold(flow, rs, x, level, k, mode, t_max, max_iter=30, rtol=1e-12):
     product of mode exponentials and saltation matrices with the section projection
     (:meth:`~castor_tsypkin.relay.filippov.FilippovFlow.segment_jacobian`); the step
     solves ``[J - I; C] dx = [x - P^k(x); 0]`` in the least-squares sense (the section
-    constraint) and is damped to 30 % of the orbit size.  Returns the
+    constraint) and is damped to 30 % of the orbit size.  For ``k > 1`` the multipliers
+    at or below :data:`STRUCTURAL_ZERO` are dropped (each sliding episode can add a
+    structural zero).  Returns the
     :class:`~castor_tsypkin.relay.orbits.PeriodicOrbit` (its segments: one full period
     of ``k`` loops), else raises ``RuntimeError``.
     """
@@ -413,7 +417,16 @@ def newton_k_fold(flow, rs, x, level, k, mode, t_max, max_iter=30, rtol=1e-12):
         r = xs - x
         res = float(np.abs(r).max()) / scale
         if res < rtol:
-            return _build(flow, rs, x, level, False, J, full, it, res)
+            orb = _build(flow, rs, x, level, False, J, full, it, res)
+            if k > 1:
+                # each sliding episode can add a structural zero (the image of the map
+                # loses a direction at each entry into sliding): case 14's 10-loop orbit
+                # has three zeros, one at 5e-12 (rounding of the product); multipliers
+                # at or below STRUCTURAL_ZERO are dropped as structural
+                m = orb.multipliers
+                orb.multipliers = m[m > STRUCTURAL_ZERO]
+                orb.orbitally_stable = bool(np.all(orb.multipliers < 1.0))
+            return orb
         M = np.vstack([J - np.eye(n), normal[None, :]])
         dx, *_ = np.linalg.lstsq(M, np.concatenate([-r, [0.0]]), rcond=None)
         step = float(np.abs(dx).max()) / scale
