@@ -836,8 +836,9 @@ def attractor_census(rs: RelaySystem, cycles, flow=None, follow=True):
     fam = neutral_family(rs)
     if fam is not None:
         atts.append(fam)
-    if flow is None and follow:
-        flow = FilippovFlow(rs)
+    if flow is None and follow and any(not (lc.valid and lc.orbitally_stable)
+                                       for lc in cycles):
+        flow = FilippovFlow(rs)         # only where a motion is to be followed
     known = [lc.sliding_orbit for lc in cycles if lc.sliding_orbit is not None]
     known_np = []            # non-periodic attractors found: (level, section points, att)
     # the stable cycles and orbits already found first (their records, and their kinds,
