@@ -892,8 +892,12 @@ def _census_of_crossing(atts, flow, rs, lc, known, known_np, follow):
 
 
 def _record(atts, rs, out, f, share, known, lc):
+    """Add the outcome of one followed start; a failure becomes one note per crossing
+    and reason (the share of that start goes to no attractor)."""
     if out.kind == "failed":
-        lc.notes.append(f"census: {out.note}")
+        note = f"census: {out.note}"
+        if note not in lc.notes:
+            lc.notes.append(note)
         return
     a = out.attractor if out.attractor is not None else _orbit_attractor(rs, out.orbit)
     if out.orbit is not None and not any(_same_orbit(out.orbit, k, rtol=1e-9) for k in known):
