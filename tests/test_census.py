@@ -253,3 +253,24 @@ def test_sweep_orbits_reports_the_census_attractor_where_no_orbit_is_stable(sims
     assert res.kind[0] == 5 and res.has_oscillation[0]
     assert res.frequency_hz[0] == pytest.approx(st.frequency_hz, rel=0.01)
     assert res.amplitude_deg[0] == pytest.approx(st.amplitude_deg, rel=0.02)
+
+
+def test_attractor_plot_draws_one_period_of_the_orbit():
+    """The plotted theta over one period spans twice the attractor's amplitude (exact
+    extremes against 801 exact samples: the sampled peak-to-peak is below the exact one
+    by at most (pi/800)^2/2 of the amplitude per extreme for a smooth peak; 1e-3)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    a = [a for a in predict(paper_case(5)).attractors if a.periodic][0]
+    out = a.plot()
+    v = out["lines"][0].get_ydata()
+    assert (v.max() - v.min()) / 2 == pytest.approx(a.amplitude_deg, rel=1e-3)
+    assert (v.max() - v.min()) / 2 <= a.amplitude_deg * (1 + 1e-12)
+    plt.close(out["figure"])
+    div = [a for a in predict(paper_case(5)).attractors if a.kind == "divergence"][0]
+    out = div.plot()
+    assert out["lines"] == []
+    plt.close(out["figure"])

@@ -238,6 +238,13 @@ class Attractor:
     def __str__(self):
         return "Attractor: " + self.summary()
 
+    def plot(self, ax=None, **kwargs):
+        """Waveform over one period (periodic kinds), else the summary
+        (:func:`castor_tsypkin.plotting.attractor_plot.attractor_plot`)."""
+        from ..plotting.attractor_plot import attractor_plot
+
+        return attractor_plot(self, ax=ax, **kwargs)
+
     def _repr_html_(self):
         import html
 
