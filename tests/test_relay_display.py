@@ -44,7 +44,7 @@ def test_generic_loop_reports_its_own_display_units():
     res = simulate(rs, "rest", 10.0)
     assert res.initial_label == "rest" and res.notes == ["from 50 mV"]
     assert res.initial_state.tolist() == [0.05]
-    st = res.steady.as_dict()
+    st = res.steady.to_dict()
     # x0 = y swings between -0.2 and +0.2 exactly (the switches are located to
     # rounding), mean 0 by symmetry: 200 mV amplitude and peak, rel 1e-10
     assert st["amplitude_mV"] == pytest.approx(200.0, rel=1e-10)

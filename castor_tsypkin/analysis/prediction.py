@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .._protocol import html_table, json_ready
+from ..relay.census import attractor_census, spurious_crossings
 from ..relay.crossings import check_band, default_band_hz, locus_crossings
 from ..relay.cycles import LimitCycle, build_limit_cycles
 from ..relay.locus import parse_harmonics
@@ -44,7 +45,13 @@ class Prediction:
     band_hz : tuple of float
         Frequency band searched, in Hz.
     limit_cycles : list of LimitCycle
-        One per crossing, sorted by frequency.
+        One per crossing, sorted by frequency (spurious crossings excluded).
+    attractors : list of Attractor
+        Every distinct attractor the motion from the crossings reaches
+        (:func:`~castor_tsypkin.relay.census.attractor_census`).
+    spurious : list of (LimitCycle, str)
+        Crossings that are rounding artefacts, with the reason
+        (:func:`~castor_tsypkin.relay.census.spurious_crossings`).
     """
 
     system: RelaySystem
@@ -52,6 +59,8 @@ class Prediction:
     harmonics: object
     band_hz: tuple
     limit_cycles: list = field(default_factory=list)
+    attractors: list = field(default_factory=list)
+    spurious: list = field(default_factory=list)
 
     @property
     def case(self):
@@ -83,6 +92,10 @@ class Prediction:
             "relay_height": self.system.relay_height,
             "hysteresis": self.system.hysteresis,
             "limit_cycles": [lc.to_dict() for lc in self.limit_cycles],
+            "attractors": [self._attractor_dict(a) for a in self.attractors],
+            "spurious_crossings": [{"frequency_hz": lc.frequency_hz, "re_F": lc.re_F,
+                                    "amplitude_output": lc.amplitude_output,
+                                    "reason": why} for lc, why in self.spurious],
         })
 
     def _repr_html_(self):
@@ -98,12 +111,22 @@ class Prediction:
         return html_table(
             f"Prediction for {self.system.name or 'relay loop'}",
             [("locus", h), ("band [Hz]", d["band_hz"]), ("relay height", d["relay_height"]),
-             ("hysteresis", d["hysteresis"]), ("limit cycles", len(body))],
+             ("hysteresis", d["hysteresis"]), ("limit cycles", len(body)),
+             ("attractors", "; ".join(f"{a['kind']} {a['frequency_hz']:.6g} Hz"
+                                      if a.get("frequency_hz") is not None else a["kind"]
+                                      for a in d["attractors"]) or "none")],
             header=["f [Hz]", amp, "(47) stable", "simple", "sliding (32)", "margin",
                     "max multiplier", "orbitally stable", "sliding orbit f [Hz]"],
             body=body,
             notes=[f"{c['frequency_hz']:.6g} Hz: {n}" for c in d["limit_cycles"]
                    for n in c["notes"]])
+
+    def _attractor_dict(self, a) -> dict:
+        d = a.to_dict()
+        if self.is_castor:   # the JSON contract: the castor keys, null for rest/divergence
+            for key in ("amplitude_deg", "mean_deg", "delta_amplitude_m"):
+                d.setdefault(key, None)
+        return d
 
     def plot(self, ax=None, **kwargs):
         """Tsypkin locus with every crossing marked (Fig. 9 analogue); returns a PlotResult."""
@@ -116,8 +139,13 @@ class Prediction:
         head = (f"Prediction for {self.system.name or 'relay loop'} ({h}, "
                 f"{self.band_hz[0]:g}-{self.band_hz[1]:g} Hz): "
                 f"{len(self.limit_cycles)} limit cycle(s)")
+        tail = [f"  attractor: {a.summary()}" for a in self.attractors]
+        tail += [f"  {lc.frequency_hz:9.4f} Hz: spurious crossing, not a limit cycle: {why}"
+                 for lc, why in self.spurious]
         if not self.limit_cycles:
-            return head + "\n  (no crossing of (45) in the band)"
+            why = ("every crossing of (45) in the band is spurious" if self.spurious
+                   else "no crossing of (45) in the band")
+            return "\n".join([head + f"\n  ({why})"] + tail)
         amp = "theta deg" if self.is_castor else "|y|max"
         lines = [head,
                  f"  {'f [Hz]':>9} {amp:>10} {'(47)':>8} {'simple':>6} {'slide':>5} "
@@ -140,7 +168,7 @@ class Prediction:
                              f"{uso.summary()}")
             for note in lc.notes:
                 lines.append(f"  {lc.frequency_hz:9.4f} Hz: note: {note}")
-        return "\n".join(lines)
+        return "\n".join(lines + tail)
 
 
 def predict(params_or_sys, harmonics="exact", band_hz=(1.0, 40.0), relay_height=None,
@@ -164,6 +192,8 @@ def predict(params_or_sys, harmonics="exact", band_hz=(1.0, 40.0), relay_height=
         cycle is invalid or sliding starts.  The crossings are searched from the highest
         frequency down, and the orbits found are shared between them (a search that
         reaches an orbit already found stops there; the result is the same orbit).
+        With it, the motion from every crossing is followed to its attractor
+        (``attractors``); without it, only the stable simple cycles are listed there.
 
     Returns
     -------
@@ -178,7 +208,8 @@ def predict(params_or_sys, harmonics="exact", band_hz=(1.0, 40.0), relay_height=
     band = check_band(band_hz)
     N = parse_harmonics(harmonics)
     crossings = locus_crossings(rs, band, harmonics=N)
-    cycles = build_limit_cycles(rs, crossings)
+    cycles, spurious = spurious_crossings(build_limit_cycles(rs, crossings))
+    flow = None
     if sliding_orbits and any(not lc.valid for lc in cycles):
         from ..relay.filippov import FilippovFlow
         from ..relay.orbits import attach_sliding_orbits
@@ -187,4 +218,11 @@ def predict(params_or_sys, harmonics="exact", band_hz=(1.0, 40.0), relay_height=
         known = []               # orbits found so far, shared between the crossings
         for lc in sorted(cycles, key=lambda c: -c.frequency_hz):
             attach_sliding_orbits(lc, flow=flow, known=known)
-    return Prediction(system=rs, params=params, harmonics=N, band_hz=band, limit_cycles=cycles)
+    if sliding_orbits and flow is None and any(lc.orbitally_stable is False
+                                               for lc in cycles):
+        from ..relay.filippov import FilippovFlow
+
+        flow = FilippovFlow(rs)
+    attractors = attractor_census(rs, cycles, flow=flow, follow=sliding_orbits)
+    return Prediction(system=rs, params=params, harmonics=N, band_hz=band, limit_cycles=cycles,
+                      attractors=attractors, spurious=spurious)
