@@ -14,7 +14,10 @@ import sys
 __all__ = ["main", "build_parser", "UsageError", "COMMANDS"]
 
 #: sub-command modules, in the order ``--help`` lists them
-COMMANDS = ("cases", "derive", "locus", "predict", "simulate", "sweep", "paper")
+COMMANDS = ("cases", "derive", "locus", "predict", "simulate", "sweep", "continue", "paper")
+
+#: command -> module under castor_tsypkin.commands, where the name is a Python keyword
+_MODULES = {"continue": "continue_"}
 
 PROG = "castor-tsypkin"
 
@@ -36,10 +39,11 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     sub.required = True
     for name in COMMANDS:
+        modname = _MODULES.get(name, name)
         try:
-            mod = importlib.import_module(f"castor_tsypkin.commands.{name}")
+            mod = importlib.import_module(f"castor_tsypkin.commands.{modname}")
         except ModuleNotFoundError as exc:
-            if exc.name == f"castor_tsypkin.commands.{name}":
+            if exc.name == f"castor_tsypkin.commands.{modname}":
                 continue  # command not built yet
             raise
         mod.register(sub)
@@ -52,7 +56,7 @@ def _one_line(exc) -> str:
 
 
 #: commands that run the Filippov kernel (orbit search or simulation)
-_KERNEL_COMMANDS = ("locus", "predict", "simulate", "paper", "sweep")
+_KERNEL_COMMANDS = ("locus", "predict", "simulate", "paper", "sweep", "continue")
 
 
 def _compile_notice(args):

@@ -1,0 +1,87 @@
+"""``castor-tsypkin continue``: branches and bifurcations of the oscillations in one
+parameter (pseudo-arclength continuation of cycles and Filippov orbits)."""
+from __future__ import annotations
+
+from .common import add_band_arguments, add_system_arguments, print_json, resolve_band, resolve_system
+
+__all__ = ["register", "run", "parse_span"]
+
+
+def register(sub):
+    p = sub.add_parser(
+        "continue", help="bifurcation diagram in one parameter (continuation of cycles and orbits)",
+        description="Trace every symmetric cycle (exact Tsypkin conditions) and every Filippov "
+                    "orbit (exact return map) found at the start value, and those born inside "
+                    "the range, by pseudo-arclength continuation; locate folds, pitchforks, "
+                    "period doublings, Neimark-Sacker and sliding bifurcations. NAME is any "
+                    "parameter sweep accepts (castor), or relay_height, hysteresis, num<i>, "
+                    "den<i> (--tf loop, coefficients indexed highest power first).")
+    add_system_arguments(p)
+    add_band_arguments(p)
+    p.add_argument("--param", nargs=2, required=True, metavar=("NAME", "START:STOP"),
+                   help="the continued parameter and its range")
+    p.add_argument("--steps", type=int, default=100, metavar="N",
+                   help="largest step 1/N of the range (default 100)")
+    p.add_argument("--json", action="store_true", help="print the diagram as JSON")
+    p.add_argument("-o", "--output", metavar="FILE.png", help="write the diagram (PNG)")
+    p.add_argument("--sliding", action="store_true", help="add a sliding-percentage panel to -o")
+    p.set_defaults(func=run)
+    return p
+
+
+def parse_span(name, spec):
+    """``START:STOP`` -> ``(start, stop)`` floats (different, finite)."""
+    import math
+
+    parts = str(spec).split(":")
+    if len(parts) != 2:
+        raise ValueError(f"--param {name}: expected START:STOP, got {spec!r}")
+    try:
+        a, b = float(parts[0]), float(parts[1])
+    except ValueError:
+        raise ValueError(f"--param {name}: START and STOP must be numbers, got {spec!r}") from None
+    if not (math.isfinite(a) and math.isfinite(b)) or a == b:
+        raise ValueError(f"--param {name}: START and STOP must be different finite numbers, "
+                         f"got {spec!r}")
+    return a, b
+
+
+def run(args):
+    from ..studies.continuation import continuation, family_of
+
+    name, spec = args.param
+    span = parse_span(name, spec)
+    if args.steps < 2:
+        raise ValueError(f"--steps must be an integer >= 2, got {args.steps}")
+    choice = resolve_system(args)
+    band = resolve_band(args, choice)
+    if choice.params is not None:
+        family, unit, label = family_of(choice.params, name)
+        rh, hy = args.relay_height, args.hysteresis
+        if rh is not None or hy is not None:
+            base = family
+
+            def family(v):
+                return base(v).with_relay(rh, hy)
+        diagram = continuation(family, name, span, band_hz=band, steps=args.steps, unit=unit,
+                               label=label)
+    else:
+        diagram = continuation(choice.system, name, span, band_hz=band, steps=args.steps)
+    if args.output:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        try:
+            out = diagram.plot(sliding=args.sliding)
+            out["figure"].savefig(args.output, dpi=120, bbox_inches="tight")
+        finally:
+            plt.close("all")
+    if args.json:
+        d = diagram.to_dict()
+        d["case"] = choice.case
+        print_json(d)
+    else:
+        print(diagram)
+    return 0

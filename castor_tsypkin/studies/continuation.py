@@ -1,0 +1,110 @@
+"""``continuation``: bifurcation diagrams of a castor or a ``--tf`` loop in one parameter.
+
+The generic engine is :func:`castor_tsypkin.relay.continuation.continue_family`, which
+works on any callable ``value -> RelaySystem``.  This module turns the parameter names
+users know into such a family:
+
+* a castor (:class:`~castor_tsypkin.castor.CastorParameters`): every axis name
+  :func:`~castor_tsypkin.studies.sweep.sweep` accepts (the fields and
+  :data:`~castor_tsypkin.studies.sweep.SWEEP_ALIASES`), applied with the same
+  :func:`~castor_tsypkin.studies.sweep.point_changes`;
+* a transfer-function loop (a :class:`~castor_tsypkin.relay.system.RelaySystem` made by
+  :func:`~castor_tsypkin.relay.system.tf_relay_system`): ``relay_height``,
+  ``hysteresis``, and the coefficients ``num0, num1, ...`` and ``den0, den1, ...``
+  (highest power first, as ``--tf`` takes them; ``den0`` is the leading coefficient);
+* any other :class:`RelaySystem`: ``relay_height`` and ``hysteresis``.
+"""
+from __future__ import annotations
+
+import re
+from dataclasses import replace
+
+from ..relay.continuation import BifurcationDiagram, continue_family
+from ..relay.system import RelaySystem, tf_relay_system
+from .sweep import AXIS_UNITS, KNOWN_AXES, point_changes
+
+__all__ = ["continuation", "family_of", "RELAY_NAMES"]
+
+#: parameters of any relay loop
+RELAY_NAMES = ("relay_height", "hysteresis")
+
+_COEF = re.compile(r"^(num|den)\[?(\d+)\]?$")
+
+
+def family_of(sys_or_params, name):
+    """``(family, unit, label)``: the callable ``value -> RelaySystem`` that changes
+    ``name`` of ``sys_or_params``, with the unit of ``name`` and a label.
+
+    Raises
+    ------
+    ValueError
+        For a name the system does not have (the message lists the known ones).
+    """
+    if hasattr(sys_or_params, "relay_system") and hasattr(sys_or_params, "t_prime"):
+        base = sys_or_params
+        if name not in KNOWN_AXES:
+            raise ValueError(f"unknown parameter {name!r}; known parameters are "
+                             f"{', '.join(KNOWN_AXES)}")
+
+        def castor(value):
+            return replace(base, **point_changes(base, {name: value})).relay_system()
+
+        return castor, AXIS_UNITS.get(name, "-"), getattr(base, "name", "") or "castor"
+    if not isinstance(sys_or_params, RelaySystem):
+        raise TypeError(f"continuation needs CastorParameters, a RelaySystem or a callable "
+                        f"value -> RelaySystem, got {type(sys_or_params).__name__}")
+    rs = sys_or_params
+    num, den = rs.meta.get("num"), rs.meta.get("den")
+    known = list(RELAY_NAMES)
+    if num is not None and den is not None:
+        known += [f"num{i}" for i in range(len(num))] + [f"den{i}" for i in range(len(den))]
+    if name == "relay_height":
+        return (lambda v: rs.with_relay(relay_height=v)), "units of w", rs.name
+    if name == "hysteresis":
+        return (lambda v: rs.with_relay(hysteresis=v)), "units of y", rs.name
+    m = _COEF.match(str(name))
+    if m and num is not None and den is not None:
+        which, i = m.group(1), int(m.group(2))
+        coeffs = num if which == "num" else den
+        if i < len(coeffs):
+            def tf(value):
+                n, d = list(num), list(den)
+                (n if which == "num" else d)[i] = float(value)
+                return tf_relay_system(n, d, relay_height=rs.relay_height,
+                                       hysteresis=rs.hysteresis)
+
+            return tf, "-", rs.name
+    raise ValueError(f"unknown parameter {name!r}; known parameters are {', '.join(known)}")
+
+
+def continuation(sys_or_params, name, span, *, band_hz=None, steps=100, census=4,
+                 **kwargs) -> BifurcationDiagram:
+    """Bifurcation diagram of a castor or relay loop over one parameter.
+
+    Parameters
+    ----------
+    sys_or_params : CastorParameters, RelaySystem or callable
+        The loop; a callable ``value -> RelaySystem`` is used as the family directly.
+    name : str
+        The parameter (see the module docstring).
+    span : (float, float)
+        Start and stop values.
+    band_hz : (float, float), optional
+        Band of the Tsypkin crossings; default 1-40 Hz for a castor and
+        :func:`~castor_tsypkin.relay.crossings.default_band_hz` otherwise.
+    steps, census, **kwargs
+        See :func:`~castor_tsypkin.relay.continuation.continue_family`.
+
+    Returns
+    -------
+    BifurcationDiagram
+    """
+    if callable(sys_or_params) and not isinstance(sys_or_params, RelaySystem) \
+            and not hasattr(sys_or_params, "relay_system"):
+        family, unit, label = sys_or_params, kwargs.pop("unit", ""), kwargs.pop("label", "")
+    else:
+        family, unit, label = family_of(sys_or_params, name)
+        if band_hz is None and hasattr(sys_or_params, "t_prime"):
+            band_hz = (1.0, 40.0)
+    return continue_family(family, span, band_hz=band_hz, steps=steps, census=census,
+                           name=name, unit=unit, label=label, **kwargs)
