@@ -715,7 +715,16 @@ class _Tracer:
         nrm = float(np.linalg.norm(c))
         if nrm == 0:
             return a
-        return self.correct(za + sigma * c, c / nrm, us)[0]
+        m = us.size
+        z0 = za + sigma * c
+        if abs(c[m]) > 0.3 * nrm:
+            # away from a fold the chord's parameter value fixes the point: Newton at
+            # fixed p (compiled for orbits) instead of the bordered corrector
+            try:
+                return self.s.solve_at(z0[:m] * us, self.p0 + z0[m] * self.pr)
+            except _Failure:
+                pass
+        return self.correct(z0, c / nrm, us)[0]
 
 
 # ======================================================================= bifurcations
