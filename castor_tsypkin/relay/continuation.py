@@ -458,7 +458,9 @@ def _cycle_point(rs, lc, p, bound_ok=True):
     valid = bool(lc.valid and bound_ok)
     amp_deg = float(np.degrees(lc.state_amplitude("theta"))) if castor else None
     W_ev = None
-    tests = {"slope": float(lc.crossing.slope), "margin": float(lc.switch_margin),
+    # the switch margin decides sliding (32) only without hysteresis
+    tests = {"slope": float(lc.crossing.slope),
+             "margin": float(lc.switch_margin) if rs.hysteresis == 0 else None,
              "dip": _interior_dip(rs, lc)}
     if lc.multipliers is not None:
         from .cycles import half_period_jacobian
@@ -578,8 +580,9 @@ class _OrbitSolver:
 class _Tracer:
     """Pseudo-arclength continuation of one solver over the range."""
 
-    def __init__(self, solver, span, steps, max_points):
+    def __init__(self, solver, span, steps, max_points, marks=()):
         self.s = solver
+        self.marks = tuple(float(q) for q in marks)
         self.p0, self.p1 = float(span[0]), float(span[1])
         self.pr = self.p1 - self.p0
         self.h_max = 1.0 / steps
@@ -631,9 +634,12 @@ class _Tracer:
         m = us.size
         pts = [seed]
         # first tangent: the null vector of [G_u G_p], oriented with direction
-        G, Gu = self.s.residual(seed.u, seed.value)
-        dp = 1e-7 * abs(self.pr)
-        G2, _ = self.s.residual(seed.u, seed.value + dp)
+        try:
+            G, Gu = self.s.residual(seed.u, seed.value)
+            dp = 1e-7 * abs(self.pr) * direction
+            G2, _ = self.s.residual(seed.u, seed.value + dp)
+        except _Failure as exc:
+            return [], f"stopped at the seed: {exc}"
         Gp = (G2 - G) / dp * self.pr
         M = np.hstack([Gu * us[None, :], Gp[:, None]])
         _, _, Vt = np.linalg.svd(M)
@@ -649,8 +655,21 @@ class _Tracer:
             ended = False
             p_pred = self.p0 + zp[m] * self.pr
             out = (p_pred - self.p1) * np.sign(self.pr) > 0 or (p_pred - self.p0) * np.sign(self.pr) < 0
+            # a requested value inside the step: land on it exactly (and go on)
+            mark = None
+            for q in self.marks:
+                qs = (q - self.p0) / self.pr
+                if min(zl[m], zp[m]) < qs < max(zl[m], zp[m]) and abs(qs - zl[m]) > 1e-12:
+                    mark = qs
+                    break
             try:
-                if out:
+                if mark is not None and not out:
+                    frac = (mark - zl[m]) / (zp[m] - zl[m])
+                    zp = zl + frac * (zp - zl)
+                    zp[m] = mark
+                    new = self.s.solve_at(zp[:m] * us, self.p0 + zp[m] * self.pr)
+                    it = 2
+                elif out:
                     # land on the end of the range exactly
                     target = 1.0 if (p_pred - self.p1) * np.sign(self.pr) > 0 else 0.0
                     if abs(zl[m] - target) < 1e-14:
@@ -660,8 +679,10 @@ class _Tracer:
                     zp = zl + frac * (zp - zl)
                     zp[m] = target
                     ended = True
-                new, it = None, 0
-                if abs(t[m]) > 0.3:
+                    new = None
+                else:
+                    new = None
+                if new is None and abs(t[m]) > 0.3:
                     # the branch is far from a fold: the step in p is the natural one,
                     # and Newton at fixed p (compiled for orbits) is the corrector
                     try:
@@ -785,7 +806,7 @@ def _n_sliding(sig):
 
 # ========================================================================= the driver
 def continue_family(family, span, *, band_hz=None, steps=100, census=4, max_points=None,
-                    name="p", unit="", label="", settle_periods=2):
+                    name="p", unit="", label="", settle_periods=2, values=()):
     """Trace every branch of periodic solutions of a family of relay loops.
 
     Parameters
@@ -810,6 +831,9 @@ def continue_family(family, span, *, band_hz=None, steps=100, census=4, max_poin
         Parameter name and unit, and a label of the family, for reports.
     settle_periods : int
         Passed to the orbit search at the census values.
+    values : sequence of float
+        Parameter values every branch that passes them has a point at, exactly (the
+        step is shortened to land on them).
 
     Returns
     -------
@@ -839,6 +863,7 @@ def continue_family(family, span, *, band_hz=None, steps=100, census=4, max_poin
     band = check_band(band_hz if band_hz is not None else default_band_hz(rs0))
     wband = (2 * np.pi * band[0], 2 * np.pi * band[1])
     max_points = max_points or 20 * steps
+    marks = tuple(float(v) for v in values)
     branches: list[Branch] = []
     tracers: list = []
     bifs: list[Bifurcation] = []
@@ -886,7 +911,7 @@ def continue_family(family, span, *, band_hz=None, steps=100, census=4, max_poin
         return False
 
     def add_branch(solver, seed, origin, both=True):
-        tr = _Tracer(solver, (p0, p1), steps, max_points)
+        tr = _Tracer(solver, (p0, p1), steps, max_points, marks)
         kind = "symmetric_cycle_candidate" if solver.kind == "symmetric_cycle" else solver.kind
 
         def joined(pt):
@@ -925,7 +950,10 @@ def continue_family(family, span, *, band_hz=None, steps=100, census=4, max_poin
                 except (RuntimeError, ValueError, np.linalg.LinAlgError):
                     continue
                 for orb in (lc.unstable_sliding_orbit, lc.sliding_orbit):
-                    if orb is None:
+                    if orb is None or (orb.symmetric and orb.sliding_percent == 0.0
+                                       and len(_signature(orb.segments)) <= 3):
+                        # none, or a symmetric orbit without sliding and one switch per
+                        # half period: the symmetric cycle itself
                         continue
                     got = _orbit_seed(fam, orb, p)
                     if got is not None:
@@ -1029,7 +1057,11 @@ def _scan_branch(i, branches, tracers, bifs, fam, wband, steps, max_points, span
                 continue
             if not (fa * fb < 0):
                 continue
-            if cycle and key in ("pitchfork", "ns") and not (a.valid and b.valid):
+            # on a Tsypkin candidate only what happens to a real cycle counts: its
+            # multipliers and folds where it is valid, and where it stops being valid
+            if cycle and key in ("pitchfork", "ns", "slope") and not (a.valid and b.valid):
+                continue
+            if cycle and key in ("margin", "dip") and a.valid == b.valid:
                 continue
             try:
                 at = _locate_root(tr, a, b, key, fa, fb)
@@ -1053,7 +1085,7 @@ def _scan_branch(i, branches, tracers, bifs, fam, wband, steps, max_points, span
                 detail = f"angle {np.degrees(ang):.4g} deg"
                 if symmetric and abs(ang - np.pi / 2) < 1e-3:
                     kind = "period_doubling"
-            if key == "dip" and not (a.tests["margin"] > 0 and b.tests["margin"] > 0):
+            if key == "dip" and not ((a.tests["margin"] or 1.0) > 0 and (b.tests["margin"] or 1.0) > 0):
                 continue
             if _duplicate(bifs, kind, at.value, span):
                 continue
