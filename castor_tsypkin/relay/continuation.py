@@ -594,10 +594,13 @@ class _Tracer:
 
     def correct(self, z0, normal, us, max_iter=10):
         """Newton on ``G(u, p) = 0`` and ``normal . (z - z0) = 0`` from ``z0``; returns
-        the corrected point (its full evaluation) or raises :class:`_Failure`."""
+        the corrected point (its full evaluation) or raises :class:`_Failure`.
+        ``d G / d p`` is a forward difference taken once per solve."""
+        return self._correct(z0, normal, us, max_iter, None)
+
+    def _correct(self, z0, normal, us, max_iter, Gp):
         z = np.array(z0, float)
         m = us.size
-        Gp = None
         used = 0
         for _ in range(max_iter):
             used += 1
@@ -806,7 +809,7 @@ def _n_sliding(sig):
 
 # ========================================================================= the driver
 def continue_family(family, span, *, band_hz=None, steps=100, census=4, max_points=None,
-                    name="p", unit="", label="", settle_periods=2, values=()):
+                    name="p", unit="", label="", settle_periods=2, values=(), kinds=None):
     """Trace every branch of periodic solutions of a family of relay loops.
 
     Parameters
@@ -834,6 +837,8 @@ def continue_family(family, span, *, band_hz=None, steps=100, census=4, max_poin
     values : sequence of float
         Parameter values every branch that passes them has a point at, exactly (the
         step is shortened to land on them).
+    kinds : sequence of str, optional
+        Trace only branches of these kinds (:data:`BRANCH_KINDS`); default all.
 
     Returns
     -------
@@ -864,6 +869,12 @@ def continue_family(family, span, *, band_hz=None, steps=100, census=4, max_poin
     wband = (2 * np.pi * band[0], 2 * np.pi * band[1])
     max_points = max_points or 20 * steps
     marks = tuple(float(v) for v in values)
+    if kinds is not None:
+        bad = [k for k in kinds if k not in BRANCH_KINDS]
+        if bad:
+            raise ValueError(f"kinds: unknown branch kind {bad[0]!r}; known kinds are "
+                             f"{', '.join(BRANCH_KINDS)}")
+        kinds = set(kinds)
     branches: list[Branch] = []
     tracers: list = []
     bifs: list[Bifurcation] = []
@@ -962,6 +973,8 @@ def continue_family(family, span, *, band_hz=None, steps=100, census=4, max_poin
 
     def census_at(p, origin):
         for solver, pt in seeds_at(p):
+            if kinds is not None and solver.kind not in kinds:
+                continue
             if solver.kind == "symmetric_cycle":
                 # the candidate is traced whether or not it is valid at p: it becomes
                 # valid elsewhere
@@ -1140,7 +1153,7 @@ def _switch_pitchfork(at, fam, symmetric, cycle, branches, add_branch, on_branch
     v = v / max(float(np.abs(v).max()), 1e-300)
     solver = _OrbitSolver(fam, False, level, mode, at.period_s)
     scale = max(float(np.abs(x).max()), 1e-300)
-    for amp in (1e-3, 3e-3, 1e-2, 3e-2):
+    for amp in (3e-3, 3e-2):
         found = None
         for sgn in (1.0, -1.0):
             # the new branch leaves the symmetric one along v at (almost) fixed p: the

@@ -1,0 +1,66 @@
+"""Continuation of case 5 over v = 5-45 m/s against a sweep of the same 100 values.
+
+``python benchmarks/bench_continuation.py`` times, in one process:
+
+* the full bifurcation diagram (every branch of the census, every bifurcation located
+  and switched at), ``steps=100``;
+* the orbit branches only (``kinds=("symmetric_orbit", "asymmetric_orbit")``, the
+  wobble oscillation and its symmetry-breaking pair), ``steps=100``;
+* ``sweep(case 5, {"v": 100 values}, what="orbits")`` in-process (one worker), which
+  computes the same orbits point by point from the Tsypkin candidates;
+* ``sweep(..., what="predict")`` (no orbits, batched), for scale.
+
+``run() -> dict`` is the importable form.
+"""
+from __future__ import annotations
+
+import sys
+import time
+
+import numpy as np
+
+__all__ = ["run"]
+
+
+def _best(fn, repeat):
+    times = []
+    out = None
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        out = fn()
+        times.append(time.perf_counter() - t0)
+    return min(times), out
+
+
+def run(repeat=2):
+    from castor_tsypkin import paper_case, sweep
+    from castor_tsypkin.studies.continuation import continuation
+
+    p = paper_case(5)
+    vs = np.linspace(5.0, 45.0, 100)
+    continuation(p, "v", (5.0, 40.0), steps=10, census=0)       # warm caches
+    t_full, full = _best(lambda: continuation(p, "v", (5.0, 45.0), steps=100), repeat)
+    t_orb, orb = _best(lambda: continuation(p, "v", (5.0, 45.0), steps=100,
+                                            kinds=("symmetric_orbit", "asymmetric_orbit")),
+                       repeat)
+    t_sw, sw = _best(lambda: sweep(p, {"v": vs}, what="orbits", executor="serial"), repeat)
+    t_swp, _ = _best(lambda: sweep(p, {"v": vs}, what="predict", executor="serial"), repeat)
+    n_full = sum(len(b.points) for b in full.branches)
+    n_orb = sum(len(b.points) for b in orb.branches)
+    return {"full_s": t_full, "full_points": n_full, "full_branches": len(full.branches),
+            "full_bifurcations": len(full.bifurcations),
+            "orbits_s": t_orb, "orbit_points": n_orb, "orbit_branches": len(orb.branches),
+            "orbit_bifurcations": len(orb.bifurcations),
+            "sweep_orbits_s": t_sw, "sweep_predict_s": t_swp, "values": vs.size,
+            "pitchforks": [b.value for b in full.of_type("pitchfork")]}
+
+
+if __name__ == "__main__":
+    r = run(repeat=1 if "--quick" in sys.argv else 2)
+    print(f"full diagram, steps=100: {r['full_s']:.2f} s ({r['full_branches']} branches, "
+          f"{r['full_points']} points, {r['full_bifurcations']} bifurcations located)")
+    print(f"orbit branches only, steps=100: {r['orbits_s']:.2f} s ({r['orbit_branches']} "
+          f"branches, {r['orbit_points']} points, {r['orbit_bifurcations']} bifurcations)")
+    print(f"sweep what='orbits', same {r['values']} values, one process: {r['sweep_orbits_s']:.2f} s")
+    print(f"sweep what='predict' (no orbits, batched): {r['sweep_predict_s']:.2f} s")
+    print("pitchforks at v =", ", ".join(f"{v:.8f}" for v in r["pitchforks"]))
