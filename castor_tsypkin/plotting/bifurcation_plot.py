@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["bifurcation_plot"]
+__all__ = ["bifurcation_plot", "study_bifurcation_plot"]
 
 _COLOURS = {"symmetric_cycle": "tab:blue", "symmetric_orbit": "tab:green",
             "asymmetric_orbit": "tab:red"}
@@ -75,7 +75,7 @@ def _draw(ax, diagram, y, label_bifs=True):
 
 
 def bifurcation_plot(diagram, ax=None, y="amplitude_deg", frequency=True, sliding=False,
-                     title=None, overlay=None):
+                     title=None, overlay=None, ymax=None):
     """Draw a bifurcation diagram.
 
     Parameters
@@ -94,6 +94,9 @@ def bifurcation_plot(diagram, ax=None, y="amplitude_deg", frequency=True, slidin
     overlay : dict, optional
         Markers drawn on top, e.g. simulations: ``{"value": [...], "amplitude_deg":
         [...], "frequency_hz": [...], "label": "simulation"}``.
+    ymax : float, optional
+        Upper limit of the main panel (large unstable cycles would otherwise flatten
+        the rest).
 
     Returns
     -------
@@ -125,6 +128,8 @@ def bifurcation_plot(diagram, ax=None, y="amplitude_deg", frequency=True, slidin
         if overlay is not None and q in overlay:
             a.plot(overlay["value"], overlay[q], "k+", ms=8, mew=1.2,
                    label=overlay.get("label", "simulation") if i == 0 else None)
+    if ymax is not None:
+        axes[0].set_ylim(0.0, ymax)
     unit = f" [{diagram.unit}]" if diagram.unit else ""
     axes[-1].set_xlabel(f"{diagram.name}{unit}")
     axes[0].legend(fontsize=7, loc="best")
@@ -132,3 +137,52 @@ def bifurcation_plot(diagram, ax=None, y="amplitude_deg", frequency=True, slidin
         title = f"Bifurcation diagram: {diagram.label}" if diagram.label else "Bifurcation diagram"
     axes[0].set_title(title, fontsize=10)
     return {"axes": axes, "lines": lines, "markers": marks, "figure": fig}
+
+
+def study_bifurcation_plot(sr, start=None):
+    """The bifurcation diagrams of a parameter study (one column per series), with the
+    study's simulations overlaid as markers.
+
+    Parameters
+    ----------
+    sr : castor_tsypkin.studies.parameter_studies.StudyResult
+        With ``sr.diagrams`` filled in.
+    start : str, optional
+        Which simulations to overlay (default the study's first start).
+
+    Returns
+    -------
+    matplotlib Figure
+    """
+    import matplotlib.pyplot as plt
+
+    s = sr.study
+    start = start or s.starts[0]
+    labels = [lab for _c, lab in s.series if lab in sr.diagrams]
+    fig, axes = plt.subplots(2, max(len(labels), 1), sharex="col", squeeze=False,
+                             figsize=(6.5 * max(len(labels), 1), 7.5))
+    for j, lab in enumerate(labels):
+        d = sr.diagrams[lab]
+        S = sr.simulation.get((lab, start))
+        overlay = None
+        sim_max = 0.0
+        if S is not None:
+            amp = np.where(np.asarray(S.periodic, bool), S.amplitude_deg, np.nan)
+            overlay = {"value": sr.values, "amplitude_deg": amp,
+                       "frequency_hz": np.where(np.isfinite(amp), S.frequency_hz, np.nan),
+                       "label": f"simulation ({start} start, periodic runs)"}
+            if np.isfinite(amp).any():
+                sim_max = float(np.nanmax(amp))
+        stable = [p.amplitude_deg for b in d.branches for p in b.points
+                  if p.stable and p.amplitude_deg is not None]
+        top = max(max(stable, default=0.0), sim_max)
+        ymax = 1.6 * top if top > 0 else None
+        bifurcation_plot(d, ax=[axes[0, j], axes[1, j]], overlay=overlay, ymax=ymax,
+                         title=f"({s.key}) {lab}")
+        if s.log:
+            axes[1, j].set_xscale("log")
+        fmax = max([p.frequency_hz for b in d.branches for p in b.points if p.stable]
+                   + [1.0])
+        axes[1, j].set_ylim(0.0, 1.4 * fmax)
+    fig.tight_layout()
+    return fig

@@ -192,54 +192,67 @@ def _fig10_explanation(rows, N, trunc):
     for k in Ns:
         out[-1] += "\n| " + str(k) + " | " + " | ".join(
             f"{trunc[k][n][0]:.4f} ({trunc[k][n][1]:.3f})" for n in FIG10_CASES) + " |"
+    # one table of deviations and their causes (the same causes recur in every case;
+    # they are stated once below it)
+    tab = ["| case | paper theory f [Hz], amp [deg] | exact locus | paper - exact | "
+           f"truncated, N = {N} | (32) at the switch | Filippov orbit | our simulation | "
+           "paper simulation | ours - paper's (sim) | cause |",
+           "|---|---|---|---|---|---|---|---|---|---|---|"]
+    agree = []
     for r in rows:
         n = r["case"]
         pt, ex, tr = r["paper_theory"], r["exact"], r["trunc"]
-        o, s, ps = r["orbit"], r["sim"], r["paper_sim"]
-        t = (f"**Case {n}.** Paper theory {pt['frequency_hz']} Hz, {pt['amplitude_deg']} deg; "
-             f"exact locus {ex['frequency_hz']:.4f} Hz, {ex['amplitude_deg']:.3f} deg (paper "
-             f"{pt['frequency_hz'] - ex['frequency_hz']:+.3f} Hz, "
-             f"{pt['amplitude_deg'] - ex['amplitude_deg']:+.3f} deg from exact). Truncating at "
-             f"N = {N} gives {tr['frequency_hz']:.4f} Hz, {tr['amplitude_deg']:.3f} deg: a shift of "
-             f"{tr['frequency_hz'] - ex['frequency_hz']:+.3f} Hz"
-             + (f", i.e. {_share(pt['frequency_hz'], ex['frequency_hz'], tr['frequency_hz'])} of "
-                f"the paper's deviation in frequency. "
-                if abs(pt['frequency_hz'] - ex['frequency_hz']) > 0.2 else
-                f"; the paper's value is within {abs(pt['frequency_hz'] - ex['frequency_hz']):.2f} Hz "
-                f"of the exact crossing (it quotes 0.1 Hz), so truncation does not explain it: it "
-                f"matches a converged sum. "))
-        slides = 'slides at the switch by (32)' if ex['sliding_at_switch'] else 'does not slide'
-        t += (f"The exact symmetric cycle {slides} "
-              f"(margin q^T A x - q^T u = {ex['switch_margin']:.3f} 1/s), so the symmetric cycle "
-              f"behind the theory column is not a solution of the relay system; the paper "
-              f"anticipates this in sect. 9 (a long sliding time makes the prediction "
-              f"approximate). ")
-        if o is not None:
-            t += (f"The motion settles on the Filippov orbit at {o['frequency_hz']:.4f} Hz with "
-                  f"{o['amplitude_deg']:.3f} deg half peak-to-peak, {o['sliding_percent']:.1f} % "
-                  f"sliding and mean {_nz(o['mean_deg'], 3):.3f} deg "
-                  f"({'symmetric' if o['symmetric'] else 'asymmetric: one of a mirror pair'}); "
-                  f"sliding lowers the frequency by {ex['frequency_hz'] - o['frequency_hz']:.3f} Hz "
-                  f"and raises the amplitude by {o['amplitude_deg'] - ex['amplitude_deg']:.3f} deg "
-                  f"relative to the exact Tsypkin cycle. ")
-        if s is not None:
-            t += (f"Our simulation from 1e-5 reaches {s['amplitude_deg']:.3f} deg at "
-                  f"{s['frequency_hz']:.4f} Hz with {s['sliding_percent']:.1f} % sliding (mean "
-                  f"{_nz(s['mean_deg'], 3):.3f} deg"
-                  f"{'' if s['periodic'] else ', not yet periodic to 1e-6'}), "
-                  f"against the paper's simulated {ps['amplitude_deg']} deg, {ps['frequency_hz']} Hz "
-                  f"and {ps['sliding_percent']:.0f} %: frequency {s['frequency_hz'] - ps['frequency_hz']:+.2f} Hz, "
-                  f"amplitude {s['amplitude_deg'] - ps['amplitude_deg']:+.2f} deg, sliding "
-                  f"{s['sliding_percent'] - ps['sliding_percent']:+.0f} points. ")
+        o, sm, ps = r["orbit"], r["sim"], r["paper_sim"]
+        dev_f = pt["frequency_hz"] - ex["frequency_hz"]
+        if abs(dev_f) > 0.2:
+            trunc_txt = (f"{tr['frequency_hz']:.4f}, {tr['amplitude_deg']:.3f} "
+                         f"({_share(pt['frequency_hz'], ex['frequency_hz'], tr['frequency_hz'])} "
+                         "of the deviation)")
+            cause = f"theory: locus truncated (N = {N})"
+        else:
+            trunc_txt = f"{tr['frequency_hz']:.4f}, {tr['amplitude_deg']:.3f}"
+            cause = "theory: a converged sum (within 0.2 Hz)"
+        slide = (f"slides (margin {ex['switch_margin']:.3f} 1/s)" if ex["sliding_at_switch"]
+                 else f"no sliding (margin {ex['switch_margin']:.3f} 1/s)")
+        if ex["sliding_at_switch"]:
+            cause += "; the symmetric cycle slides, the motion is the Filippov orbit"
+        orb = "-" if o is None else (
+            f"{o['frequency_hz']:.4f}, {o['amplitude_deg']:.3f}, {o['sliding_percent']:.1f} % "
+            f"sliding, {'symmetric' if o['symmetric'] else 'asymmetric'}")
+        if sm is not None:
+            sim = (f"{sm['frequency_hz']:.4f}, {sm['amplitude_deg']:.3f}, "
+                   f"{sm['sliding_percent']:.1f} %" + ("" if sm["periodic"] else " (not periodic)"))
+            dsim = (f"{sm['frequency_hz'] - ps['frequency_hz']:+.2f} Hz, "
+                    f"{sm['amplitude_deg'] - ps['amplitude_deg']:+.2f} deg, "
+                    f"{sm['sliding_percent'] - ps['sliding_percent']:+.0f} points")
             if o is not None:
-                t += (f"Orbit and simulation agree to {abs(o['frequency_hz'] - s['frequency_hz']):.1e} Hz "
-                      f"and {abs(o['amplitude_deg'] - s['amplitude_deg']):.1e} deg: two independent "
-                      f"methods give the same motion of this model, so the remaining difference "
-                      f"from the paper's simulation lies outside our numerics. The likely sources "
-                      f"are the paper's own integration (a variable-step Adams predictor-corrector "
-                      f"with 1e-5 truncation tolerance and |q^T x| < 1e-5 taken as the switching "
-                      f"surface, sect. 8) and details of its model that the scan does not show.")
-        out.append(t)
+                agree.append(max(abs(o["frequency_hz"] - sm["frequency_hz"]),
+                                 abs(o["amplitude_deg"] - sm["amplitude_deg"])))
+                cause += "; simulation: the paper's integration (sect. 8)"
+        else:
+            sim, dsim = "-", "-"
+        tab.append(f"| {n} | {pt['frequency_hz']}, {pt['amplitude_deg']} | "
+                   f"{ex['frequency_hz']:.4f}, {ex['amplitude_deg']:.3f} | "
+                   f"{dev_f:+.3f} Hz, {pt['amplitude_deg'] - ex['amplitude_deg']:+.3f} deg | "
+                   f"{trunc_txt} | {slide} | {orb} | {sim} | {ps['frequency_hz']}, "
+                   f"{ps['amplitude_deg']}, {ps['sliding_percent']:.0f} % | {dsim} | {cause} |")
+    out.append("\n".join(tab))
+    worst = max(agree) if agree else float("nan")
+    out.append(
+        "**The causes, once.** *Theory column:* where the paper's frequency is more than "
+        "0.2 Hz from the exact crossing, truncating the sums of (44) at a few harmonics "
+        "reproduces its shift; elsewhere its value matches a converged sum. *Sliding:* "
+        "every wobble cycle of these cases slides at the switch by (32), so the symmetric "
+        "cycle behind the theory column is not a solution of the relay system (the paper "
+        "anticipates this in sect. 9); the motion settles on the Filippov orbit listed, "
+        "which sliding makes slower and larger. *Simulation column:* our Filippov orbit and "
+        "our simulation agree to "
+        f"{worst:.1e} (Hz or deg) in every case, two independent methods giving the same "
+        "motion of this model, so the remaining difference from the paper's simulation lies "
+        "outside our numerics: the likely sources are the paper's own integration (a "
+        "variable-step Adams predictor-corrector with 1e-5 truncation tolerance and "
+        "|q^T x| < 1e-5 taken as the switching surface, sect. 8) and details of its model "
+        "that the scan does not show.")
     return "\n\n".join(out)
 
 
@@ -257,6 +270,7 @@ def markdown_to_html(md: str, title="report") -> str:
         s = html.escape(s, quote=False)
         s = re.sub(r"!\[([^\]]*)\]\(([^)]+)\)", r'<img alt="\1" src="\2" style="max-width:100%">', s)
         s = re.sub(r"\*\*([^*]+)\*\*", r"<b>\1</b>", s)
+        s = re.sub(r"(?<![*\w])\*([^*\s][^*]*?)\*(?![*\w])", r"<i>\1</i>", s)
         s = re.sub(r"`([^`]+)`", r"<code>\1</code>", s)
         return s
 
@@ -466,10 +480,33 @@ def build_report(out_dir="paper-results", quick=False, progress=True, workers=2)
            "envelope of |theta| stays within 10 % of its steady peak.", ""]
     for sr in studies:
         s = sr.study
-        fig = study_plot(sr)
-        figs.append(_save(fig, out / f"study_{s.key}.png"))
-        md += [f"### ({s.key}) {s.title}", "", f"Paper: *{s.claim}*", "",
-               f"![study {s.key}]({figs[-1]})", ""]
+        md += [f"### ({s.key}) {s.title}", "", f"Paper: *{s.claim}*", ""]
+        # the verdict first, readable at a glance; the numbers per point below it
+        md += [f"**Verdict ({s.key}): {sr.agrees}.** {sr.verdict}", ""]
+        if sr.diagrams:
+            from ..plotting.bifurcation_plot import study_bifurcation_plot
+
+            fig = study_bifurcation_plot(sr)
+            figs.append(_save(fig, out / f"study_{s.key}.png"))
+            md += [f"![study {s.key}]({figs[-1]})", "",
+                   "Bifurcation diagram (continuation of every cycle and Filippov orbit): "
+                   "stable branches solid, unstable dashed; bifurcations marked (P pitchfork, "
+                   "F fold, PD period doubling, NS Neimark-Sacker, GS sliding starts at the "
+                   "switch, SB/SD/CS sliding segments born/ending/changing, 1S one switch per "
+                   "half period lost); simulations as + markers.", ""]
+            bifs = [(lab, b) for lab, d in sr.diagrams.items() for b in d.bifurcations
+                    if b.branch >= 0 and any(p.stable for p in d.branches[b.branch].points)]
+            if bifs:
+                md += ["| series | bifurcation | value | branch | f [Hz] | amplitude [deg] |",
+                       "|---|---|---|---|---|---|"]
+                md += [f"| {lab} | {b.type} | {b.value:.8g} | "
+                       f"{sr.diagrams[lab].branches[b.branch].kind} | {b.frequency_hz:.4f} | "
+                       f"{_f(b.amplitude_deg, 3)} |" for lab, b in bifs]
+                md.append("")
+        else:
+            fig = study_plot(sr)
+            figs.append(_save(fig, out / f"study_{s.key}.png"))
+            md += [f"![study {s.key}]({figs[-1]})", ""]
         hdr = "| series | value | pred amp [deg] | pred f [Hz] | sim amp [deg] | sim f [Hz] | transient [s] |"
         md += [hdr, "|---|---|---|---|---|---|---|"]
         for _case, lab in s.series:
@@ -479,7 +516,15 @@ def build_report(out_dir="paper-results", quick=False, progress=True, workers=2)
                 md.append(f"| {lab} | {v:.5g} | {_f(P.amplitude_deg[i], 3)} | "
                           f"{_f(P.frequency_hz[i], 4)} | {_f(S.amplitude_deg[i], 3)} | "
                           f"{_f(S.frequency_hz[i], 4)} | {_f(S.transient_s[i], 2)} |")
-        md += ["", f"**Verdict ({s.key}): {sr.agrees}.** {sr.verdict}", ""]
+        md.append("")
+        rows_n = [n for n in sr.notes if isinstance(n, tuple)]
+        if rows_n:
+            md += ["Where the simulation does not end on the prediction:", "",
+                   "| point | simulation | explanation |", "|---|---|---|"]
+            md += [f"| {a} | {b} | {c} |" for a, b, c in rows_n]
+            md.append("")
+        md += [f"- {n}" for n in sr.notes if not isinstance(n, tuple)]
+        md.append("")
 
     summ = stiffness_summary(kv)
     md += ["## Design maps for case 5", "",

@@ -28,7 +28,7 @@ import numpy as np
 from .sweep import AXIS_UNITS, sweep
 
 __all__ = ["Study", "StudyResult", "STUDIES", "run_study", "run_studies", "LARGE_START",
-           "SMALL_START"]
+           "SMALL_START", "DIAGRAM_STUDIES", "study_diagram", "bifurcation_sentence"]
 
 #: cases 1-21 start (theta [rad], theta' [rad/s], delta [m], delta' [m/s])
 LARGE_START = (0.2, 0.0, 0.01, 0.0)
@@ -168,6 +168,9 @@ class StudyResult:
     agrees: str = ""
     verdict: str = ""
     notes: list = field(default_factory=list)
+    #: per series label, the bifurcation diagram over the study's range (studies (vi),
+    #: (vii) and (viii); :func:`castor_tsypkin.studies.continuation.continuation`)
+    diagrams: dict = field(default_factory=dict)
 
     def __str__(self):
         return f"({self.study.key}) {self.study.title}: {self.agrees}. {self.verdict}"
@@ -320,6 +323,30 @@ def _verdict(sr: StudyResult):
     raise KeyError(s.key)
 
 
+def _attractor_notes(sr: StudyResult):
+    """The points of :func:`_attractor_note`, one ``(where, simulation, explanation)``
+    row each, for a table below the verdict."""
+    s = sr.study
+    rows = []
+    for _case, lab in s.series:
+        P = sr.prediction[lab]
+        for start in s.starts:
+            S = sr.simulation[(lab, start)]
+            for i, v in enumerate(sr.values):
+                a_p, a_s = P.amplitude_deg[i], S.amplitude_deg[i]
+                where = f"{s.axis} = {v:g} ({lab}, {start} start)"
+                if S.status[i] and S.status[i] != "ok":
+                    rows.append((where, S.status[i], "left the small-angle range "
+                                 "(|theta| > 1 rad)"))
+                elif np.isfinite(a_s) and (not np.isfinite(a_p) or abs(a_s - a_p) > 0.1 * a_p):
+                    sim = f"{a_s:.3g} deg at {S.frequency_hz[i]:.3g} Hz"
+                    pred = f"{a_p:.3g} deg" if np.isfinite(a_p) else "none"
+                    why = ("still in its transient (not periodic to 1e-6)" if not S.periodic[i]
+                           else "settled on another attractor")
+                    rows.append((where, sim, f"predicted {pred}; {why}"))
+    return rows
+
+
 def _attractor_note(sr: StudyResult):
     """Points where the simulation does not end on the predicted orbit, and why.
 
@@ -395,9 +422,104 @@ def run_study(study: Study, quick=False, executor=None, progress=None, duration_
         if progress:
             progress(f"study ({study.key}) {label}: {vals.size} points")
     sr = StudyResult(study=study, values=vals, prediction=pred, simulation=sim)
+    if study.key in DIAGRAM_STUDIES:
+        for case, label in study.series:
+            try:
+                sr.diagrams[label] = study_diagram(study, case, vals, quick=quick)
+            except (RuntimeError, ValueError) as exc:
+                sr.notes.append(f"{label}: no bifurcation diagram ({exc})")
+        if progress:
+            progress(f"study ({study.key}): bifurcation diagrams")
     sr.agrees, sr.verdict = _verdict(sr)
-    sr.verdict += _attractor_note(sr)
+    lead = bifurcation_sentence(sr)
+    if lead:
+        sr.verdict = lead + " " + sr.verdict
+    # the per-point explanations go below the verdict, not into it
+    sr.notes.extend(_attractor_notes(sr))
     return sr
+
+
+#: studies whose report shows bifurcation diagrams instead of joined points
+DIAGRAM_STUDIES = ("vi", "vii", "viii")
+
+
+def study_diagram(study: Study, case, vals, quick=False):
+    """The bifurcation diagram of one series of a study, over the study's range.
+
+    A logarithmic axis (the stiffness k) is continued in ``log10`` of the value and the
+    values are converted back, so that the steps are even on the plotted axis.
+    """
+    from ..castor import paper_case
+    from ..relay.continuation import continue_family
+    from .continuation import family_of
+
+    base = paper_case(case)
+    lo, hi = float(np.min(vals)), float(np.max(vals))
+    steps = 30 if quick else 60
+    if not study.log:
+        from .continuation import continuation
+
+        return continuation(base, study.axis, (lo, hi), steps=steps, census=2,
+                            values=tuple(float(v) for v in vals))
+    fam, unit, label = family_of(base, study.axis)
+    d = continue_family(lambda u: fam(10.0 ** u), (np.log10(lo), np.log10(hi)),
+                        band_hz=(1.0, 40.0), steps=steps, census=2, name=study.axis,
+                        unit=unit, label=label, values=tuple(np.log10(vals)))
+    for br in d.branches:
+        for pt in br.points:
+            pt.value = float(10.0 ** pt.value)
+    for b in d.bifurcations:
+        b.value = float(10.0 ** b.value)
+    d.span = (lo, hi)
+    return d
+
+
+def bifurcation_sentence(sr: StudyResult) -> str:
+    """One sentence with the bifurcation values of the studied oscillation: where a
+    branch that carries a stable oscillation loses or regains stability (pitchfork,
+    fold, period doubling, Neimark-Sacker) or starts or stops sliding."""
+    s = sr.study
+    unit = AXIS_UNITS.get(s.axis, "")
+    parts = []
+    for _case, label in s.series:
+        d = sr.diagrams.get(label)
+        if d is None:
+            continue
+        keep = []
+        for b in d.bifurcations:
+            if b.branch < 0:
+                continue
+            br = d.branches[b.branch]
+            if not any(p.stable for p in br.points):
+                continue
+            if b.type not in ("pitchfork", "fold", "period_doubling", "neimark_sacker",
+                              "grazing_sliding"):
+                continue
+            before = [p for p in br.points if p.value < b.value]
+            after = [p for p in br.points if p.value > b.value]
+            sb = before[-1].stable if before else None
+            sa = after[0].stable if after else None
+            what = {"pitchfork": "pitchfork", "fold": "fold",
+                    "period_doubling": "period doubling",
+                    "neimark_sacker": "Neimark-Sacker",
+                    "grazing_sliding": "sliding starts at the switch"}[b.type]
+            name = br.kind.replace("_", " ")
+            if sb is True and sa is False:
+                act = f"the {name} loses stability"
+            elif sb is False and sa is True:
+                act = f"the {name} becomes stable"
+            else:
+                act = f"the {name} has a {what}"
+                what = ""
+            keep.append(f"{act} at {s.axis} = {b.value:.6g} {unit}"
+                        + (f" ({what}, {b.frequency_hz:.3f} Hz)" if what
+                           else f" ({b.frequency_hz:.3f} Hz)"))
+        if keep:
+            parts.append(f"{label}: " + "; ".join(keep))
+        else:
+            parts.append(f"{label}: no bifurcation of a stable oscillation in "
+                         f"{d.span[0]:g}-{d.span[1]:g} {unit}")
+    return ("Bifurcations: " + ". ".join(parts) + ".") if parts else ""
 
 
 def run_studies(quick=False, executor=None, progress=None, keys=None):
