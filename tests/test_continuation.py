@@ -298,3 +298,26 @@ def test_beyond_each_fold_no_cycle_on_that_branch():
             assert len(close) == count, (b.value, side, [c.frequency_hz for c in cr])
             if count:
                 assert min(close) < b.frequency_hz < max(close)
+
+
+def test_study_verdict_quotes_the_pitchfork(case5):
+    from castor_tsypkin.studies.parameter_studies import STUDIES, StudyResult, bifurcation_sentence
+
+    study = next(s for s in STUDIES if s.key == "vi")
+    sr = StudyResult(study=study, values=np.array([5.0, 45.0]), prediction={}, simulation={},
+                     diagrams={"case 5": case5})
+    text = bifurcation_sentence(sr)
+    bif = _pitchfork(case5)
+    # the symmetric orbit is stable above the pitchfork (predict: stable symmetric orbit
+    # at v = 40, the asymmetric pair at v = 20), so the sentence says it becomes stable
+    assert f"the symmetric orbit becomes stable at v = {bif.value:.6g} m/s (pitchfork" in text
+
+
+def test_report_markdown_italics():
+    from castor_tsypkin.studies.paper import markdown_to_html
+
+    h = markdown_to_html("# Reproduction of *The Oscillations of a Flexible Castor*\n\n"
+                         "Paper: *a claim*, 2*3 and **bold**.")
+    assert "<h1>Reproduction of <i>The Oscillations of a Flexible Castor</i></h1>" in h
+    assert "<i>a claim</i>" in h and "2*3" in h and "<b>bold</b>" in h
+    assert "*The" not in h
