@@ -276,7 +276,7 @@ def markdown_to_html(md: str, title="report") -> str:
 
     out = [f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>{html.escape(title)}</title>"
            "<style>body{font-family:sans-serif;max-width:1200px;margin:auto;padding:1em}"
-           "table{border-collapse:collapse;font-size:0.85em}td,th{border:1px solid #aaa;"
+           "table{border-collapse:collapse;font-size:0.85em;margin:0.6em 0}td,th{border:1px solid #aaa;"
            "padding:2px 5px;text-align:right}</style></head><body>"]
     lines = md.splitlines()
     i = 0

@@ -511,11 +511,17 @@ def bifurcation_sentence(sr: StudyResult) -> str:
             else:
                 act = f"the {name} has a {what}"
                 what = ""
-            keep.append(f"{act} at {s.axis} = {b.value:.6g} {unit}"
-                        + (f" ({what}, {b.frequency_hz:.3f} Hz)" if what
-                           else f" ({b.frequency_hz:.3f} Hz)"))
+            rank = (0 if what else 1, 0 if "symmetric" == br.kind.split("_")[0] else 1,
+                    b.value)
+            keep.append((rank, f"{act} at {s.axis} = {b.value:.6g} {unit}"
+                         + (f" ({what})" if what else "")))
         if keep:
-            parts.append(f"{label}: " + "; ".join(keep))
+            # the verdict stays readable: the two changes of stability that matter most
+            # (symmetric branches first); the full list is the table below the figure
+            keep.sort()
+            txt = "; ".join(t for _, t in keep[:2])
+            more = len(keep) - 2
+            parts.append(f"{label}: {txt}" + (f" (+{more} more in the table)" if more > 0 else ""))
         else:
             parts.append(f"{label}: no bifurcation of a stable oscillation in "
                          f"{d.span[0]:g}-{d.span[1]:g} {unit}")
