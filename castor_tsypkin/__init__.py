@@ -26,11 +26,12 @@ from .relay import (
                     tsypkin_locus,
 )
 from .studies import SweepResult, sweep
+from .studies.continuation import continuation
 
 __version__ = "0.1.0"
 
 __all__ = [
     "CastorParameters", "paper_case", "RelaySystem", "tf_relay_system", "tsypkin_locus",
     "LocusResponse", "limit_cycles", "LimitCycle", "PeriodicOrbit", "predict", "Prediction",
-    "simulate", "SimulationResult", "sweep", "SweepResult", "__version__",
+    "simulate", "SimulationResult", "sweep", "SweepResult", "continuation", "__version__",
 ]

@@ -21,12 +21,21 @@ range by pseudo-arclength continuation:
   solve (it only sets the speed of convergence, not the solution).
 
 Pseudo-arclength: the unknowns ``z = (u, p)`` are scaled (``p`` by the range, ``u`` by
-its size at the seed); from the last point the predictor steps along the secant (the
-tangent at the first point), and Newton corrects on the hyperplane orthogonal to it, so
-that folds are passed.  The step grows by 1.3 after an easy correction and halves after
-a failed one, or after one that moves the frequency or amplitude by more than 15 %.
-Every accepted point solves its equations to ``1e-12`` relative, so it is the
-pointwise solution at its parameter value.
+five times its size at the seed, so that a branch advances mostly in ``p``); from the
+last point the predictor steps along the secant (the null vector of ``[G_u G_p]`` at the
+first point).  Where the branch is far from a fold (the secant's ``p`` component above
+0.3) the corrector is Newton at the predicted ``p`` from the predicted state (the
+compiled return-map Newton of :mod:`.orbits` for orbits): a sweep with the previous
+point as the seed.  Near a fold it is Newton on the bordered system, on the hyperplane
+orthogonal to the secant, so that the fold is passed.  The step grows by 1.3 after an
+easy correction and halves after a failed one, or after one that lands more than half
+a step from the prediction or moves the frequency or amplitude by more than 15 %.
+Requested values (``values=``) and the ends of the range are landed on exactly.  A
+branch stops at the end of the range, when an asymmetric orbit reaches the symmetric
+orbit it branches from, when a symmetric orbit stops sliding (it is then the symmetric
+cycle, traced on its own), or when it runs onto a branch already traced.  Every
+accepted point solves its equations to ``1e-12`` relative, so it is the pointwise
+solution at its parameter value.
 
 Bifurcations are detected by sign changes of test functions between consecutive points
 and located on the branch (Brent's method on the chord parameter ``sigma`` between the
