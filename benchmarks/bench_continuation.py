@@ -6,6 +6,8 @@
   and switched at), ``steps=100``;
 * the orbit branches only (``kinds=("symmetric_orbit", "asymmetric_orbit")``, the
   wobble oscillation and its symmetry-breaking pair), ``steps=100``;
+* the symmetric orbit branches found at v = 5 only, traced without census or
+  bifurcation location (``census=0, detect=False``): the plain continuation;
 * ``sweep(case 5, {"v": 100 values}, what="orbits")`` in-process (one worker), which
   computes the same orbits point by point from the Tsypkin candidates;
 * ``sweep(..., what="predict")`` (no orbits, batched), for scale.
@@ -43,6 +45,8 @@ def run(repeat=2):
     t_orb, orb = _best(lambda: continuation(p, "v", (5.0, 45.0), steps=100,
                                             kinds=("symmetric_orbit", "asymmetric_orbit")),
                        repeat)
+    t_tr, tr = _best(lambda: continuation(p, "v", (5.0, 45.0), steps=100, census=0,
+                                          kinds=("symmetric_orbit",), detect=False), repeat)
     t_sw, sw = _best(lambda: sweep(p, {"v": vs}, what="orbits", executor="serial"), repeat)
     t_swp, _ = _best(lambda: sweep(p, {"v": vs}, what="predict", executor="serial"), repeat)
     n_full = sum(len(b.points) for b in full.branches)
@@ -51,6 +55,8 @@ def run(repeat=2):
             "full_bifurcations": len(full.bifurcations),
             "orbits_s": t_orb, "orbit_points": n_orb, "orbit_branches": len(orb.branches),
             "orbit_bifurcations": len(orb.bifurcations),
+            "trace_s": t_tr, "trace_points": sum(len(b.points) for b in tr.branches),
+            "trace_branches": len(tr.branches),
             "sweep_orbits_s": t_sw, "sweep_predict_s": t_swp, "values": vs.size,
             "pitchforks": [b.value for b in full.of_type("pitchfork")]}
 
@@ -61,6 +67,9 @@ if __name__ == "__main__":
           f"{r['full_points']} points, {r['full_bifurcations']} bifurcations located)")
     print(f"orbit branches only, steps=100: {r['orbits_s']:.2f} s ({r['orbit_branches']} "
           f"branches, {r['orbit_points']} points, {r['orbit_bifurcations']} bifurcations)")
+    print(f"symmetric orbit branches from v = 5, traced only (no census, no location), "
+          f"steps=100: {r['trace_s']:.2f} s ({r['trace_branches']} branches, "
+          f"{r['trace_points']} points)")
     print(f"sweep what='orbits', same {r['values']} values, one process: {r['sweep_orbits_s']:.2f} s")
     print(f"sweep what='predict' (no orbits, batched): {r['sweep_predict_s']:.2f} s")
     print("pitchforks at v =", ", ".join(f"{v:.8f}" for v in r["pitchforks"]))

@@ -807,7 +807,8 @@ def _locate_change(tracer, a, b, same, iters=45):
             hi = mid
             if pt is not None:
                 p_hi = pt
-        if abs(p_hi.value - p_lo.value) < 1e-11 * max(1.0, abs(p_lo.value)):
+        # 1e-10 of the range: far below the 1e-8 the location promises
+        if abs(p_hi.value - p_lo.value) < 1e-10 * abs(tracer.pr):
             break
     return p_lo, p_hi
 
@@ -818,7 +819,8 @@ def _n_sliding(sig):
 
 # ========================================================================= the driver
 def continue_family(family, span, *, band_hz=None, steps=100, census=4, max_points=None,
-                    name="p", unit="", label="", settle_periods=2, values=(), kinds=None):
+                    name="p", unit="", label="", settle_periods=2, values=(), kinds=None,
+                    detect=True):
     """Trace every branch of periodic solutions of a family of relay loops.
 
     Parameters
@@ -848,6 +850,8 @@ def continue_family(family, span, *, band_hz=None, steps=100, census=4, max_poin
         step is shortened to land on them).
     kinds : sequence of str, optional
         Trace only branches of these kinds (:data:`BRANCH_KINDS`); default all.
+    detect : bool, default True
+        Detect, locate and switch at bifurcations; ``False`` only traces the branches.
 
     Returns
     -------
@@ -1001,7 +1005,7 @@ def continue_family(family, span, *, band_hz=None, steps=100, census=4, max_poin
 
     # bifurcations on every branch (the list grows with branch switching)
     i = 0
-    while i < len(branches):
+    while detect and i < len(branches):
         _scan_branch(i, branches, tracers, bifs, fam, wband, steps, max_points, (p0, p1),
                      add_branch, on_branch, notes)
         i += 1
