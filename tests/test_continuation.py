@@ -321,3 +321,33 @@ def test_report_markdown_italics():
     assert "<h1>Reproduction of <i>The Oscillations of a Flexible Castor</i></h1>" in h
     assert "<i>a claim</i>" in h and "2*3" in h and "<b>bold</b>" in h
     assert "*The" not in h
+
+
+def test_design_map_bifurcation_curves(case5):
+    from castor_tsypkin import sweep
+    from castor_tsypkin.plotting.bifurcation_plot import mark_bifurcation_curves
+    from castor_tsypkin.plotting.sweep_plot import sweep_plot
+    from castor_tsypkin.studies.design_maps import DesignMap, bifurcation_curves
+
+    # a two-row (k, v) map around case 5 (k = 1e5 N/m is case 5 itself)
+    res = sweep(paper_case(5), {"k": [1e5, 2e5], "v": [10.0, 40.0]}, what="predict",
+                executor="serial")
+    dm = DesignMap("kv", res, "test")
+    curves = bifurcation_curves(dm, steps=30, census=1)
+    assert curves["row"] == "k" and curves["along"] == "v"
+    row = sorted(v for k, v in curves["points"]["pitchfork"] if k == 1e5)
+    # the row k = 1e5 is case 5 over v = 10-40 with other steps: the same pitchforks of
+    # the wobble orbit as the 5-45 m/s diagram, located to 1e-8 either way
+    ref = sorted(b.value for b in case5.of_type("pitchfork") if 10 < b.value < 40
+                 and any(p.stable for p in case5.branches[b.branch].points))
+    assert len(row) == len(ref) == 2
+    assert np.allclose(row, ref, rtol=0, atol=1e-8)
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots()
+    sweep_plot(res, ax=ax)
+    arts = mark_bifurcation_curves(ax, curves, "k")
+    # the first artist is the pitchfork curve, k on the horizontal axis, v vertical
+    pts = sorted(curves["points"]["pitchfork"])
+    assert np.array_equal(arts[0].get_xdata(), [k for k, _ in pts])
+    assert np.array_equal(arts[0].get_ydata(), [v for _, v in pts])

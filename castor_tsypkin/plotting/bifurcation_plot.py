@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["bifurcation_plot", "study_bifurcation_plot"]
+__all__ = ["bifurcation_plot", "study_bifurcation_plot", "mark_bifurcation_curves"]
 
 _COLOURS = {"symmetric_cycle": "tab:blue", "symmetric_orbit": "tab:green",
             "asymmetric_orbit": "tab:red"}
@@ -186,3 +186,23 @@ def study_bifurcation_plot(sr, start=None):
         axes[1, j].set_ylim(0.0, 1.4 * fmax)
     fig.tight_layout()
     return fig
+
+
+def mark_bifurcation_curves(ax, curves, x_name):
+    """Mark the bifurcation curves of
+    :func:`castor_tsypkin.studies.design_maps.bifurcation_curves` on a 2-D map whose
+    horizontal axis is ``x_name``; returns the artists."""
+    arts = []
+    for kind, pts in curves["points"].items():
+        if not pts:
+            continue
+        pts = sorted(pts)
+        rows = np.array([p[0] for p in pts])
+        vals = np.array([p[1] for p in pts])
+        xs, ys = (rows, vals) if curves["row"] == x_name else (vals, rows)
+        m, short = _MARKERS.get(kind, ("o", kind))
+        arts.append(ax.plot(xs, ys, m, color="w", mec="k", ms=7,
+                            label=f"{kind.replace('_', ' ')} (continuation per row)")[0])
+    if arts:
+        ax.legend(loc="upper right", fontsize=7, framealpha=0.8)
+    return arts

@@ -21,7 +21,8 @@ import numpy as np
 
 from .sweep import sweep
 
-__all__ = ["DesignMap", "kv_map", "alpha_trail_map", "stiffness_summary", "MAP_GRIDS"]
+__all__ = ["DesignMap", "kv_map", "alpha_trail_map", "stiffness_summary", "MAP_GRIDS",
+           "bifurcation_curves", "CURVE_TYPES"]
 
 #: (full, quick) grid sizes of the two maps
 MAP_GRIDS = {"kv": ((14, 8), (5, 4)), "alpha_t": ((9, 8), (4, 4))}
@@ -122,3 +123,46 @@ def _f(x, missing="none"):
 
 def _deg(x):
     return "none" if not np.isfinite(x) else f"{x:.3g} deg"
+
+
+#: bifurcations marked on a design map: where an oscillation changes stability
+CURVE_TYPES = ("pitchfork", "fold", "period_doubling", "neimark_sacker")
+
+
+def bifurcation_curves(dm: DesignMap, along=None, steps=40, types=CURVE_TYPES, census=2):
+    """The bifurcation curves of a two-parameter map, row by row.
+
+    For every value of one axis (a *row*) a one-parameter continuation
+    (:func:`~castor_tsypkin.studies.continuation.continuation`) runs along the other
+    axis, ``along`` (default the map's second axis), over the map's range; the
+    bifurcations of ``types`` it locates on branches that carry a stable oscillation
+    somewhere are collected.
+
+    Returns
+    -------
+    dict
+        ``{"row": name, "along": name, "points": {type: [(row value, value), ...]}}``;
+        a curve is the set of points of one type (a row may contribute several).
+    """
+    from dataclasses import replace
+
+    from .continuation import continuation
+    from .sweep import point_changes
+
+    r = dm.result
+    names = r.names
+    along = along or names[1]
+    if along not in names:
+        raise ValueError(f"along must be one of the map's axes {names}, got {along!r}")
+    row = names[0] if along == names[1] else names[1]
+    vals = np.asarray(r.axes[along], float)
+    span = (float(vals.min()), float(vals.max()))
+    out = {t: [] for t in types}
+    for rv in np.asarray(r.axes[row], float):
+        base = replace(r.base, **point_changes(r.base, {row: float(rv)}))
+        d = continuation(base, along, span, steps=steps, census=census)
+        for b in d.bifurcations:
+            if b.type in out and b.branch >= 0 and any(
+                    p.stable for p in d.branches[b.branch].points):
+                out[b.type].append((float(rv), float(b.value)))
+    return {"row": row, "along": along, "points": out}
