@@ -23,7 +23,7 @@ _LAZY = {
     "limit_cycles": "relay", "locus_crossings": "relay",
     "simulate": "relay", "tf_relay_system": "relay", "tsypkin_locus": "relay",
     "relay_autotune": "relay",
-    "SweepResult": "studies", "sweep": "studies",
+    "SweepResult": "studies", "sweep": "studies", "continuation": "studies.continuation",
 }
 
 
@@ -46,6 +46,6 @@ __version__ = "0.1.0"
 __all__ = [
     "CastorParameters", "paper_case", "RelaySystem", "tf_relay_system", "tsypkin_locus",
     "LocusResponse", "locus_crossings", "LocusCrossing", "LimitCycle", "PeriodicOrbit",
-    "predict", "Prediction", "relay_autotune",
+    "predict", "Prediction", "relay_autotune", "continuation",
     "simulate", "SimulationResult", "sweep", "SweepResult", "__version__",
 ]

@@ -266,11 +266,11 @@ def test_attractor_plot_draws_one_period_of_the_orbit():
 
     a = [a for a in predict(paper_case(5)).attractors if a.periodic][0]
     out = a.plot()
-    v = out["lines"][0].get_ydata()
+    v = out.artists["lines"][0].get_ydata()
     assert (v.max() - v.min()) / 2 == pytest.approx(a.amplitude_deg, rel=1e-3)
     assert (v.max() - v.min()) / 2 <= a.amplitude_deg * (1 + 1e-12)
-    plt.close(out["figure"])
+    plt.close(out.figure)
     div = [a for a in predict(paper_case(5)).attractors if a.kind == "divergence"][0]
     out = div.plot()
-    assert out["lines"] == []
-    plt.close(out["figure"])
+    assert out.artists["lines"] == []
+    plt.close(out.figure)

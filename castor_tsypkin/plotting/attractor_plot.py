@@ -3,6 +3,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from ._result import PlotResult
+
 __all__ = ["attractor_plot"]
 
 
@@ -30,7 +32,7 @@ def attractor_plot(attractor, ax=None, n_points=801):
         ax.text(0.5, 0.5, attractor.summary(), ha="center", va="center", wrap=True,
                 transform=ax.transAxes)
         ax.set_axis_off()
-        return {"figure": ax.figure, "ax": ax, "lines": lines}
+        return PlotResult(ax.figure, (ax,), {"lines": lines})
     rs = orb.system
     flow = FilippovFlow(rs)
     t, X, M = _sample(flow, orb.segments, orb.period_s / (n_points - 1))
@@ -49,4 +51,4 @@ def attractor_plot(attractor, ax=None, n_points=801):
     ax.set_title(f"{attractor.kind}: {attractor.frequency_hz:.6g} Hz, "
                  f"{attractor.sliding_percent:.1f}% sliding", fontsize=10)
     ax.legend(fontsize=8, loc="upper right")
-    return {"figure": ax.figure, "ax": ax, "lines": lines}
+    return PlotResult(ax.figure, (ax,), {"lines": lines})
