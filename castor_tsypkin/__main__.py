@@ -1,7 +1,5 @@
 """``python -m castor_tsypkin`` runs the command-line interface."""
-import sys
-
-from .cli import main
+from .cli import console_main
 
 if __name__ == "__main__":
-    sys.exit(main())
+    console_main()

@@ -9,7 +9,9 @@ from __future__ import annotations
 import argparse
 import importlib
 import os
+import signal
 import sys
+import threading
 
 __all__ = ["main", "build_parser", "UsageError", "COMMANDS"]
 
@@ -81,8 +83,108 @@ def _compile_notice(args):
         simulate(paper_case(5), "small", 0.05)
 
 
+def _interrupted(exc) -> bool:
+    """Whether ``exc`` is a Ctrl-C: a ``KeyboardInterrupt``, or the ``SystemError`` a
+    compiled (numba) kernel raises when SIGINT's ``KeyboardInterrupt`` was set while it
+    ran ("returned a result with an exception set"), with the interrupt as context."""
+    seen = set()
+    while exc is not None and id(exc) not in seen:
+        if isinstance(exc, KeyboardInterrupt):
+            return True
+        seen.add(id(exc))
+        exc = exc.__cause__ or exc.__context__
+    return False
+
+
+#: seconds the interrupted command gets to unwind before it is ended from a watchdog
+#: thread (a compiled kernel or the one-time compilation may not return at once)
+INTERRUPT_GRACE_S = 1.2
+
+_interrupt_lock = threading.Lock()
+_interrupt_said = []
+_timers = []
+
+
+def _say_interrupted():
+    """Print ``castor-tsypkin: interrupted`` once per process."""
+    with _interrupt_lock:
+        if _interrupt_said:
+            return
+        _interrupt_said.append(True)
+        try:
+            print(f"{PROG}: interrupted", file=sys.stderr, flush=True)
+        except (OSError, ValueError):  # pragma: no cover - stderr gone
+            pass
+
+
+def _kill_workers():
+    mod = sys.modules.get("castor_tsypkin.studies.workers")
+    if mod is not None:
+        mod.kill_all()
+
+
+def _watchdog():
+    """End the process if it has not unwound ``INTERRUPT_GRACE_S`` after Ctrl-C."""
+    _kill_workers()
+    _say_interrupted()
+    os._exit(130)
+
+
+def _on_sigint(signum, frame):
+    """SIGINT handler of the CLI: raise ``KeyboardInterrupt`` as Python does, and arm a
+    watchdog that ends the process with status 130 if the interrupt is not through in
+    ``INTERRUPT_GRACE_S`` (e.g. swallowed inside numba's compiler, or a long C call).
+    Further Ctrl-C are ignored: the first one is being handled."""
+    try:
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+    except (ValueError, OSError):  # pragma: no cover - not the main thread
+        pass
+    timer = threading.Timer(INTERRUPT_GRACE_S, _watchdog)
+    timer.daemon = True
+    _timers.append(timer)
+    timer.start()
+    raise KeyboardInterrupt
+
+
+def _interrupt_exit():
+    """The end of an interrupted command: workers killed, one line on stderr, status
+    130.  A second Ctrl-C while Python unwinds is ignored."""
+    try:
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+    except (ValueError, OSError):  # pragma: no cover - not the main thread
+        pass
+    _kill_workers()
+    _say_interrupted()
+    while _timers:  # unwound in time: the watchdog is not needed
+        _timers.pop().cancel()
+    return 130
+
+
 def main(argv=None) -> int:
-    """Run the CLI; returns the exit status (also used by the console script)."""
+    """Run the CLI; returns the exit status (also used by the console script).
+
+    Ctrl-C (SIGINT) at any point ends the command with one line
+    ``castor-tsypkin: interrupted`` on stderr and status 130, without a traceback; the
+    worker processes of ``sweep`` and ``paper`` are killed with it.
+    """
+    previous = None
+    if threading.current_thread() is threading.main_thread() and \
+            signal.getsignal(signal.SIGINT) is signal.default_int_handler:
+        previous = signal.signal(signal.SIGINT, _on_sigint)
+    try:
+        return _main(argv)
+    except KeyboardInterrupt:
+        return _interrupt_exit()
+    except SystemError as exc:
+        if _interrupted(exc):
+            return _interrupt_exit()
+        raise
+    finally:
+        if previous is not None and not _interrupt_said:
+            signal.signal(signal.SIGINT, previous)
+
+
+def _main(argv=None) -> int:
     parser = build_parser()
     try:
         args = parser.parse_args(argv)
@@ -106,11 +208,20 @@ def main(argv=None) -> int:
             msg = _one_line(exc)
         print(f"{PROG}: error: {msg}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:  # pragma: no cover
-        print(f"{PROG}: interrupted", file=sys.stderr)
-        return 130
     return int(status or 0)
 
 
 def console_main():  # pragma: no cover - thin wrapper for the entry point
-    sys.exit(main())
+    status = main()
+    if status == 130:
+        os._exit(_flushed(130))  # no interpreter teardown that a late Ctrl-C could break
+    sys.exit(status)
+
+
+def _flushed(status):
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):  # pragma: no cover
+            pass
+    return status

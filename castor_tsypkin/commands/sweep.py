@@ -48,15 +48,19 @@ def run(args):
     base = paper_case(args.case) if args.case is not None else CastorParameters.from_toml(args.params)
     executor = "serial" if args.workers == 1 else None
     if args.workers > 2:
-        from concurrent.futures import ProcessPoolExecutor
+        from ..studies.workers import worker_pool
 
-        executor = ProcessPoolExecutor(max_workers=args.workers)
+        executor = worker_pool(args.workers)
     try:
         res = sweep(base, axes, what=args.what, executor=executor, progress=True,
                     band_hz=resolve_band(args), workers=args.workers)
-    finally:
-        if hasattr(executor, "shutdown"):
-            executor.shutdown()
+    except BaseException:  # Ctrl-C: kill the workers now, do not wait for their chunks
+        from ..studies.workers import stop_pool
+
+        stop_pool(executor, wait=False)
+        raise
+    if hasattr(executor, "shutdown"):
+        executor.shutdown()
     if args.output:
         save_plot(res, args.output)
     if args.json:

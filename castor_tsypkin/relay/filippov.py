@@ -1420,6 +1420,18 @@ class FilippovFlow:
 _CASTOR_STATES = ("theta", "theta_dot", "delta", "delta_dot")
 #: default run length [s]; see :func:`simulate`
 DEFAULT_DURATION_S = 20.0
+#: kernel grid steps (``FilippovFlow.dt``) per call of the event loop in :func:`simulate`:
+#: a long run is integrated in pieces of this length, so that Python regains control
+#: (to handle Ctrl-C, to drop what is not kept) at least this often; case 5: 197 s of
+#: motion, ~0.1 s of computing.  A run shorter than one piece is one call, as before.
+SIM_CHUNK_STEPS = 100_000
+#: samples ``(t, x, y, mode)`` a :class:`SimulationResult` keeps at most (~56 MB for
+#: four states): a longer run keeps the last ones, and its default output step is
+#: coarsened to ``duration / (MAX_SAMPLES / 2)``
+MAX_SAMPLES = 1_000_000
+#: segments (and events) a :class:`SimulationResult` keeps at most, the last ones: the
+#: steady-state analysis uses at most these (case 5: the last ~340 s, ~2900 periods)
+MAX_SEGMENTS = 10_000
 
 
 @dataclass(eq=False)
@@ -1437,7 +1449,8 @@ class SimulationResult:
     mode : ndarray of int, shape (k,)
         Mode at each sample (+1, -1, 0 = sliding; at an event time, the new mode).
     events : list of (float, str)
-        ``(time [s], kind)`` of every mode change, and of the stop for diverged/zeno runs.
+        ``(time [s], kind)`` of every mode change, and of the stop for diverged/zeno runs
+        (the last :data:`MAX_SEGMENTS` of a longer run; ``switches`` counts them all).
     status : str
         ``"ok"``, ``"diverged"`` or ``"zeno"``.
     status_time : float
@@ -1453,7 +1466,9 @@ class SimulationResult:
     steady : SteadyState or None
         Steady-state analysis of the last part of the run (``None`` if not analysable).
     segments : list of Segment
-        The exact piecewise solution.
+        The exact piecewise solution (a run of more than :data:`MAX_SEGMENTS` segments
+        keeps the last :data:`MAX_SEGMENTS`, with a note: memory does not grow with the
+        duration; ``t``/``x`` likewise keep at most :data:`MAX_SAMPLES` samples).
     system : RelaySystem
         The simulated loop.
     castor : bool
@@ -1614,7 +1629,11 @@ def simulate(params_or_sys, initial="paper", duration=None, *, relay_height=None
     relay_height, hysteresis : float, optional
         Override the loop's relay height ``d`` and hysteresis ``eps``.
     output_step : float, optional
-        Spacing [s] of the uniform output grid; default ``min(dt/4, duration/500)``.
+        Spacing [s] of the uniform output grid; default ``min(dt/4, duration/500)``, but
+        at least ``duration / (MAX_SAMPLES / 2)``.  At most :data:`MAX_SAMPLES` samples
+        and :data:`MAX_SEGMENTS` segments are kept (the last ones, with a note), so the
+        memory of a run does not grow with its duration; the steady state is analysed
+        on the kept segments.
     divergence_limit : float, optional
         Divergence bound (castor default 1 rad on theta; generic default
         ``1e6 max(1, |x0|_inf)`` on ``y`` or the system's ``divergence_state``).
@@ -1660,7 +1679,7 @@ def simulate(params_or_sys, initial="paper", duration=None, *, relay_height=None
     flow = FilippovFlow(sysm, divergence_limit=divergence_limit, max_switches=max_switches,
                         zeno_window_s=zeno_window_s)
     if output_step is None:
-        output_step = min(flow.dt / 4, duration / 500)
+        output_step = max(min(flow.dt / 4, duration / 500), duration / (MAX_SAMPLES // 2))
     try:
         output_step = float(output_step)
     except (TypeError, ValueError):
@@ -1668,12 +1687,13 @@ def simulate(params_or_sys, initial="paper", duration=None, *, relay_height=None
             from None
     if not (np.isfinite(output_step) and output_step > 0):
         raise ValueError(f"output_step must be > 0, got {output_step!r} [s]")
-    segs = flow.advance(x0, flow.initial_mode(x0), duration)
-    t, X, M = _sample(flow, segs, output_step)
+    segs, (t, X, M), events, switches, dropped = _run_streamed(flow, x0, duration, output_step)
+    if dropped:
+        notes.append(f"long run: kept the last {len(segs)} of {dropped[0]} segments "
+                     f"(from t = {segs[0].t0:.6g} s) and the last {t.size} samples "
+                     f"(limits MAX_SEGMENTS = {MAX_SEGMENTS}, MAX_SAMPLES = {MAX_SAMPLES})")
     last = segs[-1]
     status = last.end if last.end in ("diverged", "zeno") else "ok"
-    events = [(s.t1, s.end) for s in segs if s.end in EVENT_KINDS or s.end in ("diverged", "zeno")]
-    switches = sum(1 for s in segs if s.end in EVENT_KINDS)
     if last.end == "zeno":
         switches += 1       # the event that tripped the guard was a mode change
     steady = None
@@ -1687,6 +1707,77 @@ def simulate(params_or_sys, initial="paper", duration=None, *, relay_height=None
                             duration_s=duration, initial_state=x0, initial_label=label,
                             steady=steady, segments=segs, system=sysm, castor=castor,
                             case=case, flow=flow, notes=notes)
+
+
+def _run_streamed(flow, x0, duration, h):
+    """``flow.advance`` from ``x0`` over ``duration`` in pieces of
+    :data:`SIM_CHUNK_STEPS` grid steps, sampled on the grid ``k h`` as it goes, keeping
+    the last :data:`MAX_SEGMENTS` segments and :data:`MAX_SAMPLES` samples.
+
+    Returns ``(segments, (t, x, mode), events, switches, dropped)``; ``switches``
+    counts every mode change of the run; ``dropped`` is ``None`` when everything was
+    kept, else ``(segments of the run, samples kept)``.  Each piece restarts the Zeno
+    guard's window (more than ``max_switches`` changes within ``zeno_window_s`` are
+    still caught inside a piece).
+    """
+    from collections import deque
+
+    chunk = SIM_CHUNK_STEPS * flow.dt
+    kept = deque(maxlen=MAX_SEGMENTS)
+    events = deque(maxlen=MAX_SEGMENTS)
+    blocks = deque()
+    n_samples = 0
+    switches = 0
+    n_segments = 0
+    trimmed = False
+    t_start, x, mode = 0.0, x0, flow.initial_mode(x0)
+    while True:
+        final = duration - t_start <= chunk * (1 + 1e-12)
+        span = duration - t_start if final else chunk
+        try:
+            segs = flow.advance(x, mode, span)
+        except ValueError:
+            if t_start == 0.0:
+                raise
+            # the end state of a piece, rounded, may miss its mode's guards at rounding
+            # level: go on in the mode the state itself selects
+            segs = flow.advance(x, flow.initial_mode(x), span)
+        if t_start:
+            for sg in segs:
+                sg.t0 += t_start
+                sg.t1 += t_start
+        last = segs[-1]
+        stop = final or last.end != "end"
+        t, X, M = _sample(flow, segs, h)
+        if not stop:  # the next piece starts with this end state
+            t, X, M = t[:-1], X[:-1], M[:-1]
+        blocks.append((t, X, M))
+        n_samples += t.size
+        while n_samples > MAX_SAMPLES:
+            bt, bX, bM = blocks[0]
+            extra = n_samples - MAX_SAMPLES
+            if bt.size <= extra:
+                blocks.popleft()
+                n_samples -= bt.size
+            else:
+                blocks[0] = (bt[extra:], bX[extra:], bM[extra:])
+                n_samples -= extra
+            trimmed = True
+        for sg in segs:
+            if sg.end in EVENT_KINDS or sg.end in ("diverged", "zeno"):
+                events.append((sg.t1, sg.end))
+            if sg.end in EVENT_KINDS:
+                switches += 1
+        n_segments += len(segs)
+        kept.extend(segs)
+        if stop:
+            break
+        t_start, x, mode = last.t1, last.x1, last.mode
+    t = np.concatenate([b[0] for b in blocks])
+    X = np.vstack([b[1] for b in blocks])
+    M = np.concatenate([b[2] for b in blocks]).astype(int)
+    return (list(kept), (t, X, M), list(events), switches,
+            (n_segments, n_samples) if (trimmed or n_segments > len(kept)) else None)
 
 
 def _sample(flow, segs, h):

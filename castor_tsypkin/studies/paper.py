@@ -443,15 +443,21 @@ def build_report(out_dir="paper-results", quick=False, progress=True, workers=2)
     # ------------------------------------------------------- studies and maps
     executor = None
     if workers and workers > 1:
-        from concurrent.futures import ProcessPoolExecutor
+        from .workers import worker_pool
 
-        executor = ProcessPoolExecutor(max_workers=int(workers))
+        executor = worker_pool(workers)
     try:
         say("parameter studies (i)-(xi)")
         studies = run_studies(quick=quick, executor=executor, progress=say)
         say("design maps")
         kv = kv_map(quick=quick, executor=executor)
         at = alpha_trail_map(quick=quick, executor=executor)
+    except BaseException:  # Ctrl-C: kill the workers now, do not wait for their chunks
+        from .workers import stop_pool
+
+        stop_pool(executor, wait=False)
+        executor = None
+        raise
     finally:
         if executor is not None:
             executor.shutdown()

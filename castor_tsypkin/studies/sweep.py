@@ -77,7 +77,8 @@ whose eigenvector matrix is ill-conditioned (defective ``A``, e.g. ``alpha = 0``
 truncated locus (``harmonics = N``) and the rare crossing whose waveform has a
 near-tangent dip between samples fall back to the serial code of ``predict`` itself,
 so nothing is approximated.  Chunks run through any :class:`concurrent.futures.Executor`
-(default: a 2-worker ``ProcessPoolExecutor``; ``dask.distributed``'s
+(default: a 2-worker ``ProcessPoolExecutor`` from :func:`.workers.worker_pool`,
+whose workers ignore Ctrl-C and die with the parent; ``dask.distributed``'s
 ``Client.get_executor()`` works unchanged); results do not depend on the executor.
 """
 from __future__ import annotations
@@ -969,9 +970,10 @@ def sweep(base_params, axes, *, what="predict", executor=None, chunk_size=DEFAUL
     done = 0
     own = None
     if executor is None and len(tasks) > 1:
-        from concurrent.futures import ProcessPoolExecutor
+        from .workers import worker_pool
 
-        own = executor = ProcessPoolExecutor(max_workers=int(workers))
+        own = executor = worker_pool(workers)
+    futs = {}
     try:
         if executor is None or executor == "serial":
             for i, t in enumerate(tasks):
@@ -989,6 +991,18 @@ def sweep(base_params, axes, *, what="predict", executor=None, chunk_size=DEFAUL
                 done += len(tasks[i][0])
                 if report:
                     report(done, total)
+    except BaseException:
+        # Ctrl-C (or any error): drop the queued chunks and stop our own workers now
+        # rather than wait for every queued chunk (workers of workers.worker_pool ignore
+        # SIGINT and are killed here)
+        for f in futs:
+            f.cancel()
+        if own is not None:
+            from .workers import stop_pool
+
+            stop_pool(own, wait=False)
+            own = None
+        raise
     finally:
         if own is not None:
             own.shutdown()
