@@ -7,6 +7,7 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from castor_tsypkin import cli
@@ -152,3 +153,68 @@ def test_systemerror_from_interrupted_kernel(capsys, monkeypatch):
         sub.choices["cases"].set_defaults(func=bad)
         cli.main(["cases"])
     signal.signal(signal.SIGINT, prev)
+
+
+# ------------------------------------------------------------------ system checks
+def _discrete_inputs():
+    import control as ct
+    from scipy import signal as sps
+
+    class Sampled:  # anything with a sampling time
+        dt = 0.05
+
+    return [ct.tf([1], [1, 0.5], dt=0.1), ct.ss([[0.5]], [[1]], [[1]], [[0]], dt=0.1),
+            ct.tf([1], [1, 0.5], dt=True), sps.dlti([1], [1, 0.5], dt=0.1), Sampled()]
+
+
+@pytest.mark.parametrize("k", range(5))
+def test_discrete_time_input_rejected(k):
+    """Formerly ``predict(ct.tf([1], [1, 0.5], dt=0.1))`` gave the locus of 1/(p+0.5)."""
+    from castor_tsypkin import predict
+    from castor_tsypkin.relay.system import as_relay_system, discrete_time_message
+
+    sys_ = _discrete_inputs()[k]
+    msg = discrete_time_message(sys_.dt)
+    with pytest.raises(ValueError) as e1:
+        as_relay_system(sys_)
+    assert str(e1.value) == msg and "discrete-time" in msg
+    with pytest.raises(ValueError, match="discrete-time"):
+        predict(sys_)
+
+
+def test_continuous_time_inputs_still_accepted():
+    import control as ct
+
+    from castor_tsypkin.relay.system import as_relay_system
+
+    for s in (ct.tf([1], [1, 3, 3, 1]), ct.tf([1], [1, 3, 3, 1], dt=0),
+              ct.ss(ct.tf([1], [1, 3, 3, 1]))):
+        rs = as_relay_system(s)
+        # G(0) = 1 for 1/(p+1)^3: -C A^-1 B
+        assert float(-rs.C @ np.linalg.solve(rs.A, rs.B)) == pytest.approx(1.0, rel=1e-12)
+
+
+@pytest.mark.parametrize("omega", [1 + 2j, np.array([1.0, 2.0 + 0.5j]), [3.0, 1j], 2 + 0j])
+def test_complex_omega_rejected(omega):
+    from castor_tsypkin.relay.locus import exact_locus, switching_bound
+
+    rs = _cube()
+    with pytest.raises(ValueError, match="omega must be real"):
+        exact_locus(rs, omega)
+    with pytest.raises(ValueError, match="omega must be real"):
+        switching_bound(rs, omega)
+
+
+def test_complex_omega_rejected_by_cycle_functions():
+    from castor_tsypkin.relay.cycles import exact_waveform, half_period_jacobian, symmetric_start
+
+    rs = _cube()
+    for fn in (symmetric_start, exact_waveform, half_period_jacobian):
+        with pytest.raises(ValueError, match="omega must be real"):
+            fn(rs, 1.7 + 0.1j)
+
+
+def _cube(gain=1.0, d=1.0):
+    from castor_tsypkin.relay.system import tf_relay_system
+
+    return tf_relay_system(f"{gain!r}", "1 3 3 1", relay_height=d)

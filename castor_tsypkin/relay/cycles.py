@@ -54,6 +54,13 @@ __all__ = [
 ]
 
 
+def _real_omega(omega):
+    """Reject a complex ``omega`` (numpy would silently drop its imaginary part)."""
+    if isinstance(omega, complex) or np.iscomplexobj(omega):
+        raise ValueError(f"omega must be real [rad/s], got the complex value {omega!r}")
+    return omega
+
+
 # ------------------------------------------------------------------------ flows
 def _aug(A, b):
     n = A.shape[0]
@@ -249,6 +256,7 @@ def symmetric_start(rs: RelaySystem, omega):
     E : ndarray
         ``e^{Ah}`` (needed by the stability formula).
     """
+    _real_omega(omega)
     n = rs.n_states
     h = np.pi / omega
     Eaug = sla.expm(_aug(rs.A, rs.B) * h)
@@ -385,6 +393,7 @@ class Waveforms:
 
 def exact_waveform(rs: RelaySystem, omega, n_points=401, x0=None):
     """Exact periodic waveforms of the symmetric cycle at ``omega`` (rad/s)."""
+    _real_omega(omega)
     h = np.pi / omega
     if x0 is None:
         x0, _ = symmetric_start(rs, omega)
@@ -418,6 +427,7 @@ def harmonic_waveform(rs: RelaySystem, omega, harmonics, n_points=401):
     the sum is accumulated over blocks of harmonics, so memory stays bounded for
     large ``N``.
     """
+    _real_omega(omega)
     N = int(harmonics)
     k = np.arange(1, 2 * N, 2, dtype=float)
     V = _harmonic_vectors(rs, omega, k)
@@ -455,6 +465,7 @@ def _harmonic_start(rs: RelaySystem, omega, harmonics):
 # ---------------------------------------------------------------- stability
 def half_period_jacobian(rs: RelaySystem, omega, x0=None, E=None):
     """``W = (I - v C/(C v)) e^{Ah}``, the Jacobian of the half-period switching map."""
+    _real_omega(omega)
     if x0 is None or E is None:
         x0, E = symmetric_start(rs, omega)
     v = -rs.A @ x0 - rs.relay_height * rs.B

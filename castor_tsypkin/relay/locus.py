@@ -107,6 +107,15 @@ def parse_harmonics(harmonics):
 
 
 def _check_omega(omega):
+    """``omega`` as a 1-D float array, or ``ValueError`` naming it: non-numeric,
+    complex (not silently cast to its real part), non-finite or <= 0."""
+    try:
+        raw = np.asarray(omega)
+    except (TypeError, ValueError):
+        raise ValueError(f"omega must be numeric [rad/s], got {omega!r}") from None
+    if raw.dtype.kind == "c" or (raw.dtype.kind == "O" and any(
+            isinstance(v, complex) or np.iscomplexobj(v) for v in raw.ravel().tolist())):
+        raise ValueError(f"omega must be real [rad/s], got the complex value {omega!r}")
     try:
         w = np.asarray(omega, dtype=float)
     except (TypeError, ValueError):
@@ -211,7 +220,8 @@ def switching_bound(sys, omega):
     rises through the threshold just before the switch.
     """
     rs = as_relay_system(sys)
-    return np.pi * rs.CB / (4.0 * np.asarray(omega, float))
+    w = _check_omega(omega)
+    return np.pi * rs.CB / (4.0 * (w if np.ndim(omega) else w[0]))
 
 
 # --------------------------------------------------------------------------- exact

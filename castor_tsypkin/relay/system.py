@@ -19,7 +19,8 @@ from functools import cached_property
 
 import numpy as np
 
-__all__ = ["RelaySystem", "as_relay_system", "parse_coefficients", "tf_relay_system"]
+__all__ = ["RelaySystem", "as_relay_system", "parse_coefficients", "tf_relay_system",
+           "check_continuous_time", "discrete_time_message"]
 
 
 def _finite_positive(name, value, unit, allow_zero=False):
@@ -256,6 +257,33 @@ def tf_relay_system(num, den, relay_height=1.0, hysteresis=0.0, name=None) -> Re
                        meta={"num": num.tolist(), "den": den.tolist()})
 
 
+def discrete_time_message(dt) -> str:
+    """The one message for a discrete-time input (sampling time ``dt``)."""
+    what = "unspecified" if dt is True else f"{dt!r} s"
+    return (f"sys is a discrete-time system (sampling time dt = {what}); the relay loop "
+            "needs a continuous-time linear part (dt = 0 or None)")
+
+
+def check_continuous_time(sys):
+    """Reject ``sys`` if it is discrete-time: any ``dt`` attribute other than ``0``,
+    ``None`` or ``False`` (python-control's ``True`` means discrete with an unspecified
+    sampling time)."""
+    try:
+        dt = getattr(sys, "dt", None)
+    except Exception:  # noqa: BLE001 - a property that fails is no sampling time
+        return
+    if dt is None or dt is False:
+        return
+    if dt is True:
+        raise ValueError(discrete_time_message(dt))
+    try:
+        zero = bool(dt == 0)
+    except (TypeError, ValueError):
+        zero = False
+    if not zero:
+        raise ValueError(discrete_time_message(dt))
+
+
 def as_relay_system(sys, relay_height=None, hysteresis=None) -> RelaySystem:
     """Coerce ``sys`` to a :class:`RelaySystem`.
 
@@ -263,7 +291,15 @@ def as_relay_system(sys, relay_height=None, hysteresis=None) -> RelaySystem:
     ``TransferFunction`` (strictly proper), or any object with a ``relay_system()``
     method (for example ``CastorParameters``).  ``relay_height`` / ``hysteresis``
     override the system's own values when given.
+
+    Raises
+    ------
+    ValueError
+        For a discrete-time input: any object whose ``dt`` is not ``0``/``None``
+        (python-control ``TransferFunction`` or ``StateSpace``, scipy ``dlti``, ...),
+        with one message, :func:`discrete_time_message`.
     """
+    check_continuous_time(sys)
     if isinstance(sys, RelaySystem):
         rs = sys
     elif hasattr(sys, "relay_system") and callable(sys.relay_system):
@@ -282,8 +318,6 @@ def as_relay_system(sys, relay_height=None, hysteresis=None) -> RelaySystem:
         elif control is not None and isinstance(sys, control.StateSpace):
             if sys.ninputs != 1 or sys.noutputs != 1:
                 raise ValueError("sys must be SISO")
-            if not sys.isctime():
-                raise ValueError("sys must be a continuous-time system")
             D = np.asarray(sys.D, float)
             if np.any(D != 0):
                 raise ValueError("sys has a direct feed-through D != 0; a relay loop needs a "
