@@ -218,3 +218,108 @@ def _cube(gain=1.0, d=1.0):
     from castor_tsypkin.relay.system import tf_relay_system
 
     return tf_relay_system(f"{gain!r}", "1 3 3 1", relay_height=d)
+
+
+# ------------------------------------------------------------------ divergence bound
+@pytest.mark.parametrize("gain, d", [(1e8, 1.0), (1.0, 1e7)])
+def test_large_loop_gain_gives_the_cycle_not_divergence(gain, d):
+    """Formerly ``simulate --tf 1e8 "1 3 3 1"`` (and d = 1e7) said "diverged" at t = 1.33 s:
+    the fixed 1e6 bound.  The simulated steady cycle must be predict's stable one."""
+    from castor_tsypkin import predict
+    from castor_tsypkin.relay.filippov import simulate
+
+    rs = _cube(gain, d)
+    lc, = predict(rs, band_hz=None, sliding_orbits=False).limit_cycles
+    # G(p) = K/(p+1)^3: Im G(j w) = 0 at w = sqrt(3) for the first harmonic; the exact
+    # cycle is near it (0.2718 Hz vs 0.2757 Hz)
+    assert lc.frequency_hz == pytest.approx(np.sqrt(3) / (2 * np.pi), rel=0.02)
+    # the largest multiplier is 0.147: 200 s = 54 periods converge far below 1e-6
+    res = simulate(rs, initial="small", duration=200.0)
+    assert res.status == "ok" and res.steady.periodic
+    # both are exact (event-exact simulation vs closed-form cycle), converged to the
+    # 1e-6 periodicity tolerance: agreement to 1e-6 relative
+    assert res.steady.peak_output == pytest.approx(lc.amplitude_output, rel=1e-6)
+    assert res.steady.frequency_hz == pytest.approx(lc.frequency_hz, rel=1e-6)
+    # the motion respects the rigorous bound |y| <= d ||g||_1 + kappa |x0| (||g||_1 = K
+    # for K/(p+1)^3, g >= 0)
+    assert np.max(np.abs(res.y)) <= d * gain * (1 + 1e-3) + 1e-5 * 1.3
+
+
+def test_output_bound_closed_forms():
+    from castor_tsypkin.relay.bounds import output_bound
+
+    # 1/(p+1): g = e^-t, ||g||_1 = 1, sup|e^-t| = 1; trapezoid with h = T/400 = 0.11 s
+    # overestimates by h^2/12 ~ 1e-3
+    l1, kap = output_bound([[-1.0]], [1.0], [1.0])
+    assert l1 == pytest.approx(1.0, rel=2e-3) and kap == pytest.approx(1.0)
+    # K/(p+1)^3 (g = K t^2 e^-t / 2 >= 0): ||g||_1 = K
+    rs = _cube(5.0)
+    l1, _ = output_bound(rs.A, rs.B, rs.C)
+    assert l1 == pytest.approx(5.0, rel=2e-3)
+    # not Hurwitz: no finite bound
+    assert output_bound([[1.0]], [1.0], [1.0]) == (np.inf, np.inf)
+    assert output_bound([[0.0, 1.0], [0.0, 0.0]], [0.0, 1.0], [1.0, 0.0]) == (np.inf, np.inf)
+
+
+def test_unstable_plant_still_diverges_and_castor_keeps_one_radian():
+    from castor_tsypkin.castor import paper_case
+    from castor_tsypkin.relay.filippov import FilippovFlow
+    from castor_tsypkin.relay.system import tf_relay_system
+
+    # y' = y + w, |w| = d = 1, y0 = 3: y = 1 + 2 e^t passes the generic bound 1e6 * 3
+    segs = FilippovFlow(tf_relay_system([1], [1, -1])).advance([3.0], 1, 100.0)
+    assert segs[-1].end == "diverged"
+    assert segs[-1].t1 == pytest.approx(np.log((3e6 - 1) / 2), rel=1e-12)
+    assert FilippovFlow(paper_case(18).relay_system())._limit(np.zeros(4)) == 1.0
+
+
+# ------------------------------------------------------------------ bounded memory, costs
+def test_long_simulation_keeps_a_bounded_tail(monkeypatch):
+    """The run is integrated in pieces and keeps at most MAX_SEGMENTS segments and
+    MAX_SAMPLES samples (formerly everything: ~25 MB/s for case 5); the steady state
+    of the kept tail is the same as the one of the whole run."""
+    from castor_tsypkin.castor import paper_case
+    from castor_tsypkin.relay import filippov as F
+
+    full = F.simulate(paper_case(5), duration=40.0)
+    assert full.notes == [] and len(full.segments) > 1000
+    monkeypatch.setattr(F, "SIM_CHUNK_STEPS", 700)     # ~1.4 s pieces: 29 of them
+    monkeypatch.setattr(F, "MAX_SEGMENTS", 300)
+    monkeypatch.setattr(F, "MAX_SAMPLES", 2000)
+    res = F.simulate(paper_case(5), duration=40.0)
+    # output step coarsened to 40 s / 1000; 1000 grid samples + one per segment (1174)
+    # are more than 2000: the first ones are dropped
+    assert len(res.segments) == 300 and res.t.size == 2000 and len(res.events) == 300
+    assert res.t[0] > 0 and res.t[-1] == pytest.approx(40.0) and np.all(np.diff(res.t) >= 0)
+    assert any("MAX_SEGMENTS = 300" in n for n in res.notes)
+    assert res.switches == full.switches
+    # the pieces restart from exact end states: the same motion to rounding; a converged
+    # cycle (periodic to 1e-6) measured on fewer periods agrees to ~1e-9
+    st, sf = res.steady, full.steady
+    assert st.periodic and sf.periodic
+    assert st.frequency_hz == pytest.approx(sf.frequency_hz, rel=1e-8)
+    assert st.amplitude_deg == pytest.approx(sf.amplitude_deg, rel=1e-8)
+    assert st.sliding_percent == pytest.approx(sf.sliding_percent, rel=1e-6)
+    # final state of the kept samples equals the unchunked run's final state
+    np.testing.assert_allclose(res.x[-1], full.x[-1], rtol=1e-7, atol=1e-12)
+
+
+def test_sweep_cost_notice(tmp_path):
+    """Formerly 1e6 points (26 min) and --workers 1000 were accepted without a word."""
+    from castor_tsypkin.commands.sweep import PER_POINT_S, cost_notice
+
+    big = cost_notice(10 ** 6, "predict", 2, cpus=2)
+    assert len(big) == 1 and "10" in big[0] and "min" in big[0]
+    # 1e6 points x 3 ms / 2 workers = 1500 s = 25 min
+    assert f"about {10 ** 6 * PER_POINT_S['predict'] / 2 / 60:.0f} min" in big[0]
+    many = cost_notice(3, "orbits", 1000, cpus=2)
+    assert len(many) == 1 and "--workers 1000" in many[0] and "2 CPU" in many[0]
+    assert cost_notice(10 ** 5, "predict", 2, cpus=2) == []
+    # the CLI prints it on stderr before the sweep starts (Ctrl-C right after it)
+    p, err = _start(["sweep", "--case", "5", "--param", "k", "1e4:1e6:1000000:log"], tmp_path)
+    _wait_for(p, err, "will take about")
+    os.killpg(p.pid, signal.SIGINT)
+    p.wait(timeout=10)
+    err.seek(0)
+    text = err.read()
+    assert "1000000 points (--what predict) will take about 25 min" in text

@@ -1,7 +1,10 @@
 """``castor-tsypkin sweep``: a castor over a grid of parameter values (batched, parallel)."""
 from __future__ import annotations
 
-__all__ = ["register", "run"]
+import os
+import sys
+
+__all__ = ["register", "run", "cost_notice", "PER_POINT_S", "LARGE_SWEEP_POINTS"]
 
 
 def register(sub):
@@ -30,6 +33,41 @@ def register(sub):
     return p
 
 
+#: serial cost of one point [s] by ``--what``, measured on case 5 grids (k, v) on the
+#: 2-core CI machine (predict: 1e6 points took 26 min on 2 workers, ~3 ms a point and
+#: worker; orbits ~0.05 s; simulate: a 20 s run ~2 s); used for the notice of
+#: :func:`cost_notice`
+PER_POINT_S = {"predict": 0.003, "orbits": 0.05, "simulate": 2.0}
+#: sweeps with more points than this print their expected cost before they start
+LARGE_SWEEP_POINTS = 100_000
+
+
+def _duration(seconds):
+    if seconds < 120:
+        return f"{seconds:.0f} s"
+    if seconds < 7200:
+        return f"{seconds / 60:.0f} min"
+    return f"{seconds / 3600:.1f} h"
+
+
+def cost_notice(points, what, workers, cpus=None):
+    """The lines printed on stderr before a costly sweep starts (empty if it is not):
+    more than :data:`LARGE_SWEEP_POINTS` points, or ``workers`` above the CPU count."""
+    cpus = cpus or os.cpu_count() or 1
+    lines = []
+    useful = max(1, min(workers, cpus))
+    if points > LARGE_SWEEP_POINTS:
+        est = points * PER_POINT_S[what] / useful
+        lines.append(f"sweep: {points} points (--what {what}) will take about {_duration(est)} "
+                     f"on {useful} worker(s) (~{PER_POINT_S[what] * 1e3:.3g} ms a point; "
+                     "Ctrl-C stops it)")
+    if workers > cpus:
+        lines.append(f"sweep: --workers {workers} is more than the {cpus} CPU(s) of this machine: "
+                     f"the sweep runs no faster than with {cpus}, and each extra worker costs a "
+                     "process start and its memory")
+    return lines
+
+
 def run(args):
     from ..castor import CastorParameters, paper_case
     from ..studies.sweep import parse_axis_spec, sweep
@@ -46,21 +84,16 @@ def run(args):
     if args.workers < 1:
         raise ValueError(f"--workers must be >= 1, got {args.workers}")
     base = paper_case(args.case) if args.case is not None else CastorParameters.from_toml(args.params)
+    points = 1
+    for vals in axes.values():
+        points *= len(vals)
+    for line in cost_notice(points, args.what, args.workers):
+        print(line, file=sys.stderr, flush=True)
+    # sweep() makes its own pool of workers (workers.worker_pool: Ctrl-C-safe), with no
+    # more processes than chunks
     executor = "serial" if args.workers == 1 else None
-    if args.workers > 2:
-        from ..studies.workers import worker_pool
-
-        executor = worker_pool(args.workers)
-    try:
-        res = sweep(base, axes, what=args.what, executor=executor, progress=True,
-                    band_hz=resolve_band(args), workers=args.workers)
-    except BaseException:  # Ctrl-C: kill the workers now, do not wait for their chunks
-        from ..studies.workers import stop_pool
-
-        stop_pool(executor, wait=False)
-        raise
-    if hasattr(executor, "shutdown"):
-        executor.shutdown()
+    res = sweep(base, axes, what=args.what, executor=executor, progress=True,
+                band_hz=resolve_band(args), workers=args.workers)
     if args.output:
         save_plot(res, args.output)
     if args.json:

@@ -80,12 +80,16 @@ Guards
 * divergence: ``|x[divergence_state]|`` (or ``|y|``) beyond the divergence limit, or a
   non-finite value, ends the run with ``"diverged"`` (the crossing time of the bound is
   located).  The limit is the system's ``divergence_limit`` (castor: 1 rad on theta) or,
-  for a generic loop without one, ``1e6 max(1, |x0|_inf)``.
+  for a generic loop without one, ten times the bound ``d ||g||_1 + sup||C e^{At}|| |x0|``
+  that every motion of a loop with a Hurwitz ``A`` obeys (:mod:`.bounds`: it scales with
+  the gain and ``d`` and never fires on a bounded motion), else
+  ``1e6 max(1, |x0|_inf, d max|G(j omega)|)``.
 * Zeno: more than ``max_switches`` mode changes inside a window of ``zeno_window_s``
   seconds (default ``dt``, i.e. ``0.2/rho``) ends the run with ``"zeno"``.
 """
 from __future__ import annotations
 
+import math
 from collections import deque, namedtuple
 from dataclasses import dataclass, field
 from functools import lru_cache
@@ -527,7 +531,8 @@ class FilippovFlow:
         Grid steps evaluated per batched product.
     divergence_limit : float, optional
         Bound on ``|x[divergence_state]|`` (or ``|y|``); default the system's own
-        ``divergence_limit``, else ``1e6 max(1, |x0|_inf)`` per ``advance`` call.
+        ``divergence_limit``, else the loop's bound (module docstring) per ``advance``
+        call.
     max_switches : int, default 200
         Zeno guard: more than this many mode changes within ``zeno_window_s`` -> ``"zeno"``.
     zeno_window_s : float, optional
@@ -981,8 +986,41 @@ class FilippovFlow:
         if lim is None:
             lim = self.system.divergence_limit
         if lim is None:
-            lim = 1e6 * max(1.0, float(np.abs(np.asarray(x0, dtype=float)).max()))
+            lim = self._default_limit(x0)
         return float(lim)
+
+    def _default_limit(self, x0):
+        """The generic divergence limit (no limit of the system's own): on ``y``,
+        :data:`~castor_tsypkin.relay.bounds.BOUND_MARGIN` times the bound
+        ``d ||g||_1 + sup_t ||C e^{At}|| ||x0||`` of every motion when ``A`` is Hurwitz
+        (:func:`~castor_tsypkin.relay.bounds.output_bound`); otherwise
+        ``1e6 max(1, |x0|_inf, d max|G(j omega)|)``."""
+        x0 = np.asarray(x0, dtype=float)
+        consts = getattr(self, "_bound_consts", None)
+        if consts is None:
+            from .bounds import output_bound
+
+            sysm = self.system
+            if sysm.divergence_state is None:
+                consts = output_bound(sysm.A, sysm.B, sysm.C)
+            else:
+                consts = (math.inf, math.inf)
+            self._bound_consts = consts
+        l1, kap = consts
+        if math.isfinite(l1) and math.isfinite(kap):
+            from .bounds import BOUND_MARGIN
+
+            lim = BOUND_MARGIN * (abs(self.d) * l1 + kap * float(np.linalg.norm(x0)))
+            if math.isfinite(lim) and lim > 0:
+                return lim
+        peak = getattr(self, "_peak_gain", None)
+        if peak is None:
+            from .bounds import frequency_peak
+
+            sysm = self.system
+            peak = self._peak_gain = (frequency_peak(sysm.A, sysm.B, sysm.C)
+                                      if sysm.divergence_state is None else 0.0)
+        return 1e6 * max(1.0, float(np.abs(x0).max()), abs(self.d) * peak)
 
     # ------------------------------------------------------------------ advance
     def advance(self, x0, mode, t_end, section=None, max_events=None):
@@ -1635,8 +1673,10 @@ def simulate(params_or_sys, initial="paper", duration=None, *, relay_height=None
         memory of a run does not grow with its duration; the steady state is analysed
         on the kept segments.
     divergence_limit : float, optional
-        Divergence bound (castor default 1 rad on theta; generic default
-        ``1e6 max(1, |x0|_inf)`` on ``y`` or the system's ``divergence_state``).
+        Divergence bound (castor default 1 rad on theta; generic default on ``y``: ten
+        times the bound ``d ||g||_1 + sup||C e^{At}|| |x0|`` of every motion when ``A``
+        is Hurwitz, else ``1e6 max(1, |x0|_inf, d max|G(j omega)|)``; see the module
+        docstring).
     max_switches : int, default 200
         Zeno guard: more than this many mode changes within ``zeno_window_s``.
     zeno_window_s : float, optional

@@ -972,7 +972,7 @@ def sweep(base_params, axes, *, what="predict", executor=None, chunk_size=DEFAUL
     if executor is None and len(tasks) > 1:
         from .workers import worker_pool
 
-        own = executor = worker_pool(workers)
+        own = executor = worker_pool(max(1, min(int(workers), len(tasks))))
     futs = {}
     try:
         if executor is None or executor == "serial":
