@@ -323,3 +323,68 @@ def test_sweep_cost_notice(tmp_path):
     err.seek(0)
     text = err.read()
     assert "1000000 points (--what predict) will take about 25 min" in text
+
+
+# ------------------------------------------------------------------ conditioning
+def _poles_tf(m):
+    return " ".join(repr(float(c)) for c in np.poly(-np.arange(1, m + 1)))
+
+
+def _phase_crossings_hz(m, count):
+    """First-harmonic crossings of G = 1/prod(p + k): sum atan(w/k) = j pi, j odd (the
+    exact locus adds harmonics 3, 5, ... whose |G| is 3^-m, 5^-m ... smaller)."""
+    from scipy.optimize import brentq
+
+    k = np.arange(1, m + 1)
+    return [brentq(lambda w: np.arctan(w / k).sum() - j * np.pi, 1e-9, 1e9) / (2 * np.pi)
+            for j in range(1, 2 * count, 2)]
+
+
+def test_degree_30_plant_gives_its_real_crossings():
+    """Formerly predict ran past 120 s, and --no-sliding-orbits listed 72 "cycles" of
+    amplitude ~1e-33 (unbalanced companion matrix, entries to 2.7e32)."""
+    from castor_tsypkin import predict
+    from castor_tsypkin.relay.system import tf_relay_system
+
+    rs = tf_relay_system("1", _poles_tf(30))
+    t0 = time.perf_counter()
+    pred = predict(rs, band_hz=None)
+    assert time.perf_counter() - t0 < 10.0
+    got = [lc.frequency_hz for lc in pred.limit_cycles]
+    # the odd-phase crossings up to 3 Hz (|G| from 2.4e-33 down to 1.3e-42); the two above
+    # (5.25 and 11.4 Hz, |G| 8e-48 and 8e-57) are not resolved; no spurious one.  The
+    # exact locus differs from the first harmonic by the harmonics: <= 1.5 % (0.134 vs
+    # 0.132 Hz at the first, where |G(3jw)/G(jw)| is largest)
+    ref = _phase_crossings_hz(30, 5)
+    assert len(got) == 5
+    np.testing.assert_allclose(got, ref, rtol=0.015)
+    # amplitude ~ (4/pi) |G(j w)| d for a nearly sinusoidal output (harmonics 3^-30 smaller)
+    k = np.arange(1, 31)
+    for lc in pred.limit_cycles:
+        g = 1 / np.prod(np.abs(1j * lc.omega + k))
+        assert lc.amplitude_output == pytest.approx(4 / np.pi * g, rel=0.05)
+
+
+def test_ill_conditioned_plant_refused_in_one_line(capsys):
+    t0 = time.perf_counter()
+    assert cli.main(["predict", "--tf", "1", _poles_tf(40)]) == 2
+    assert time.perf_counter() - t0 < 10.0
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "too ill-conditioned for double precision" in err
+    assert err.startswith("castor-tsypkin: error: the loop of order 40")
+
+
+def test_balancing_keeps_the_transfer_function():
+    from castor_tsypkin.relay.conditioning import balanced
+    from castor_tsypkin.relay.system import tf_relay_system
+
+    rs = tf_relay_system("1 2", _poles_tf(12))
+    den = np.poly(-np.arange(1, 13))
+    for w in (0.1, 1.0, 7.0, 50.0):
+        g_ss = rs.C @ np.linalg.solve(1j * w * np.eye(12) - rs.A, rs.B)
+        g_tf = np.polyval([1, 2], 1j * w) / np.polyval(den, 1j * w)
+        assert abs(g_ss - g_tf) <= 1e-9 * abs(g_tf)   # both well conditioned here
+    # the scaling is by powers of two (exact): balancing the balanced matrix is identity
+    A2, _, _ = balanced(rs.A, rs.B, rs.C)
+    assert np.array_equal(A2, rs.A)
+    assert np.abs(rs.A).max() < 1e6 < 4.8e8   # companion entries reach 12! = 4.8e8

@@ -177,6 +177,13 @@ def predict(params_or_sys, harmonics="exact", band_hz=(1.0, 40.0), relay_height=
     Returns
     -------
     Prediction
+
+    Raises
+    ------
+    ValueError
+        When the loop (of 8 states or more) is too ill-conditioned for the exact locus
+        to be computed in double precision
+        (:func:`~castor_tsypkin.relay.conditioning.check_precision`).
     """
     params, rs = resolve_params_or_sys(params_or_sys, relay_height, hysteresis)
     if band_hz is None:
@@ -184,6 +191,9 @@ def predict(params_or_sys, harmonics="exact", band_hz=(1.0, 40.0), relay_height=
     band = check_band(band_hz)
     N = parse_harmonics(harmonics)
     crossings = limit_cycles(rs, band, harmonics=N)
+    from ..relay.conditioning import check_precision
+
+    check_precision(rs, crossings)  # one-line refusal instead of spurious crossings
     cycles = build_limit_cycles(rs, crossings)
     if sliding_orbits and any(not lc.valid for lc in cycles):
         from ..relay.filippov import FilippovFlow

@@ -223,7 +223,10 @@ def tf_relay_system(num, den, relay_height=1.0, hysteresis=0.0, name=None) -> Re
     """Relay loop around ``G(p) = num(p)/den(p)`` (coefficients highest power first).
 
     ``G`` must be strictly proper (deg num < deg den), which is what a relay loop with a
-    well-defined switching needs.  A realisation in controllable canonical form is used.
+    well-defined switching needs.  A realisation in controllable canonical form is used,
+    balanced (:func:`~castor_tsypkin.relay.conditioning.balanced`: an exact power-of-two
+    state scaling) from order :data:`~castor_tsypkin.relay.conditioning.BALANCE_ORDER`
+    on, so the states of a high-order loop are scaled copies of the canonical ones.
     """
     num = parse_coefficients(num, "numerator")
     den = parse_coefficients(den, "denominator")
@@ -252,6 +255,10 @@ def tf_relay_system(num, den, relay_height=1.0, hysteresis=0.0, name=None) -> Re
     B[-1] = 1.0
     C = np.zeros(n)
     C[: len(num)] = num[::-1]
+    from .conditioning import BALANCE_ORDER, balanced
+
+    if n >= BALANCE_ORDER:  # exact power-of-two scaling: the same G, better conditioned
+        A, B, C = balanced(A, B, C)
     label = name or f"G(p) = [{' '.join(f'{c:g}' for c in num)}] / [{' '.join(f'{c:g}' for c in den)}]"
     return RelaySystem(A, B, C, relay_height=relay_height, hysteresis=hysteresis, name=label,
                        meta={"num": num.tolist(), "den": den.tolist()})
