@@ -388,3 +388,59 @@ def test_balancing_keeps_the_transfer_function():
     A2, _, _ = balanced(rs.A, rs.B, rs.C)
     assert np.array_equal(A2, rs.A)
     assert np.abs(rs.A).max() < 1e6 < 4.8e8   # companion entries reach 12! = 4.8e8
+
+
+# ------------------------------------------------------------------ no silent NaN
+@pytest.mark.parametrize("argv", [
+    ["predict", "--case", "5", "--relay-height", "1e308"],
+    ["predict", "--tf", "1", "1 3 3 1", "--relay-height", "1e308", "--json"],
+    ["simulate", "--tf", "1e300", "1 3 3 1"],
+])
+def test_overflowing_scale_is_an_error_not_nan(argv, capsys):
+    """Formerly ``nan`` in the table with only numpy's overflow warning."""
+    assert cli.main(argv) == 2
+    out = capsys.readouterr()
+    assert out.out == "" and out.err.count("\n") == 1
+    assert "precision" in out.err and "nan" not in out.err.lower()
+
+
+def test_largest_accepted_scale_gives_finite_numbers():
+    """Just inside the limit the results are the d = 1 ones scaled by d (the loop is
+    linear in d: amplitudes scale, frequencies do not); measured agreement 1e-11 at
+    1e14, the tolerance 1e-9 leaves room for other BLAS roundings."""
+    from castor_tsypkin import predict
+    from castor_tsypkin.relay.system import MAX_LOOP_SCALE
+
+    rs = _cube()
+    big = _cube(d=MAX_LOOP_SCALE / 10)
+    a, = predict(rs, band_hz=None, sliding_orbits=False).limit_cycles
+    b, = predict(big, band_hz=None, sliding_orbits=False).limit_cycles
+    assert b.frequency_hz == pytest.approx(a.frequency_hz, rel=1e-9)
+    assert b.amplitude_output == pytest.approx(a.amplitude_output * MAX_LOOP_SCALE / 10, rel=1e-9)
+    with pytest.raises(ValueError, match="relay_height must be <= 1e"):
+        _cube(d=MAX_LOOP_SCALE * 10)
+
+
+def test_sweep_table_prints_no_nan():
+    """Formerly ``nan`` where there is no oscillation (v = 40 m/s of case 5)."""
+    from castor_tsypkin.castor import paper_case
+    from castor_tsypkin.studies.sweep import sweep
+
+    res = sweep(paper_case(5), {"v": [20.0, 40.0]}, executor="serial")
+    assert not res.has_oscillation[1] and np.isnan(res.frequency_hz[1])
+    text = str(res)
+    assert "nan" not in text.lower()
+    row = next(ln for ln in text.splitlines() if ln.strip().startswith("40 "))
+    assert row.split()[1:3] == ["no", "0"] and row.count("—") >= 3
+    assert "no oscillation" in text
+
+
+def test_report_orbitally_stable_column_has_no_none():
+    from castor_tsypkin import predict
+    from castor_tsypkin.castor import paper_case
+    from castor_tsypkin.studies.paper import _stable_cell
+
+    cells = [_stable_cell(lc) for lc in predict(paper_case(5), sliding_orbits=False).limit_cycles]
+    assert "None" not in cells
+    # case 5: six simple, unstable cycles (multipliers > 1) and two that are not simple
+    assert cells == ["False"] * 6 + ["n/a (not simple)"] * 2

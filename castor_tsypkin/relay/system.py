@@ -37,6 +37,30 @@ def _finite_positive(name, value, unit, allow_zero=False):
     return value
 
 
+#: largest output scale ``d |B| |C|`` (and hysteresis) accepted: the exponentials of the
+#: augmented matrix ``[[A, d B], [0, 0]]`` mix the scales of ``A`` and ``d B`` and lose
+#: precision as ``d`` grows (measured on 1/(p+1)^3, cycle amplitude / d against d = 1:
+#: 1e-12 relative at 1e15, 3e-10 at 1e20, 1.5e-5 at 1e30, wrong at 1e50, overflow at 1e60;
+#: relay_height = 1e308 gave ``nan`` in the tables)
+MAX_LOOP_SCALE = 1e15
+
+
+def _check_scale(d, eps, B, C):
+    """ValueError for a relay height / hysteresis / loop gain beyond :data:`MAX_LOOP_SCALE`."""
+    gain = float(np.max(np.abs(B)) * np.max(np.abs(C)))
+    if not d * max(gain, 1e-300) <= MAX_LOOP_SCALE or not gain <= MAX_LOOP_SCALE:
+        what = (f"relay_height must be <= {MAX_LOOP_SCALE / max(gain, 1e-300):.3g} for this "
+                f"loop (|B| |C| = {gain:.3g}), got {d:g} [units of w]" if gain <= MAX_LOOP_SCALE
+                else f"the loop gain |B| |C| = {gain:.3g} is too large")
+        raise ValueError(f"{what}: outputs of order d |B| |C| above {MAX_LOOP_SCALE:g} lose "
+                         "the precision of the computation in double precision; rescale the "
+                         "units")
+    if not eps <= MAX_LOOP_SCALE:
+        raise ValueError(f"hysteresis must be <= {MAX_LOOP_SCALE:g}, got {eps:g} [units of y]: "
+                         "beyond it the computation loses its precision in double precision; "
+                         "rescale the units")
+
+
 @dataclass(frozen=True, eq=False)
 class RelaySystem:
     """A linear plant closed by a (possibly hysteretic) relay.
@@ -104,6 +128,7 @@ class RelaySystem:
         object.__setattr__(self, "hysteresis",
                            _finite_positive("hysteresis", self.hysteresis, "units of y",
                                             allow_zero=True))
+        _check_scale(self.relay_height, self.hysteresis, B, C)
         if not self.state_names:
             object.__setattr__(self, "state_names", tuple(f"x{i}" for i in range(n)))
         if len(self.state_names) != n:

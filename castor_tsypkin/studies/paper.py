@@ -35,6 +35,14 @@ FIG10_CASES = (1, 2, 3, 5, 10)
 TRUNCATIONS = ((1, 2, 3, 4, 5, 6, 8, 10, 15, 20, 50, 100), (1, 2, 3, 4, 6, 10, 50))
 
 
+def _stable_cell(lc):
+    """The "orbitally stable" cell of a crossing: its multipliers exist only for a
+    simple cycle that does not slide at the switch; otherwise say why there are none."""
+    if lc.orbitally_stable is not None:
+        return str(bool(lc.orbitally_stable))
+    return "n/a (not simple)" if not lc.simple else "n/a (slides at switch)"
+
+
 def wobble_cycle(pred, max_amplitude_deg=30.0):
     """The wobble crossing of a prediction: the highest-frequency cycle whose theta
     amplitude is at most ``max_amplitude_deg`` (the crossings below ~5 Hz are large,
@@ -400,7 +408,7 @@ def build_report(out_dir="paper-results", quick=False, progress=True, workers=2)
             so = lc.sliding_orbit
             md.append(f"| {lc.frequency_hz:.4f} | {np.degrees(lc.state_amplitude('theta')):.3f} | "
                       f"{'stable' if lc.tsypkin_stable else 'unstable'} | {lc.simple} | "
-                      f"{lc.sliding_at_switch} | {lc.orbitally_stable} | "
+                      f"{lc.sliding_at_switch} | {_stable_cell(lc)} | "
                       f"{'-' if so is None else so.summary(castor=True)} |")
         md.append("")
     pN = predict(paper_case(1), harmonics=N, sliding_orbits=False)

@@ -859,10 +859,21 @@ class SweepResult:
             for i, v in enumerate(vals):
                 lines.append(
                     f"  {v:14.6g} {('yes' if self.has_oscillation[i] else 'no'):>4} "
-                    f"{self.kind[i]:4d} {self.frequency_hz[i]:9.4f} {self.amplitude_deg[i]:10.4g} "
-                    f"{self.mean_deg[i]:8.3g} {self.sliding_percent[i]:8.3g} "
+                    f"{self.kind[i]:4d} {_cell(self.frequency_hz[i], '9.4f')} "
+                    f"{_cell(self.amplitude_deg[i], '10.4g')} "
+                    f"{_cell(self.mean_deg[i], '8.3g')} {_cell(self.sliding_percent[i], '8.3g')} "
                     f"{self.n_crossings[i]:6d}")
+            if not np.all(np.isfinite(np.r_[self.frequency_hz, self.amplitude_deg, self.mean_deg,
+                                            self.sliding_percent])):
+                lines.append("  (—: no oscillation at that point, or a quantity not computed "
+                             "for its kind)")
         return "\n".join(lines)
+
+
+def _cell(value, fmt):
+    """A table cell: the number, or a right-aligned ``—`` where there is none (NaN)."""
+    width = int(fmt.split(".")[0])
+    return f"{value:{fmt}}" if np.isfinite(value) else f"{'—':>{width}}"
 
 
 # ============================================================================ sweep
