@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import os
+import re
 import signal
 import sys
 import threading
@@ -184,9 +185,23 @@ def main(argv=None) -> int:
             signal.signal(signal.SIGINT, previous)
 
 
+#: a value that starts with a negative number and goes on with ':' (a range such as
+#: ``-0.05:0.05:3``, also after ``NAME=``): never an option, although it starts with '-'
+_NEGATIVE_RANGE = re.compile(r"^-(\d|\.\d|inf|nan)[^=]*:")
+
+
+def _protect_negative_ranges(argv):
+    """``argv`` with a leading space before every negative range start, so that argparse
+    does not take ``--param s -0.05:0.05:3`` for an unknown option ``-0.05:0.05:3``
+    (the space is stripped when the range is parsed)."""
+    return [" " + a if isinstance(a, str) and _NEGATIVE_RANGE.match(a) else a for a in argv]
+
+
 def _main(argv=None) -> int:
     parser = build_parser()
+    args = None
     try:
+        argv = _protect_negative_ranges(sys.argv[1:] if argv is None else list(argv))
         args = parser.parse_args(argv)
         _compile_notice(args)
         status = args.func(args)
@@ -202,6 +217,8 @@ def _main(argv=None) -> int:
     except (ValueError, TypeError, OSError, KeyError) as exc:
         if isinstance(exc, FileNotFoundError) and exc.filename:
             msg = f"no such file: {exc.filename}"
+        elif isinstance(exc, OSError):
+            msg = _os_error_message(exc, args)
         elif isinstance(exc, KeyError):
             msg = str(exc.args[0]) if exc.args else "unknown key"
         else:
@@ -209,6 +226,46 @@ def _main(argv=None) -> int:
         print(f"{PROG}: error: {msg}", file=sys.stderr)
         return 2
     return int(status or 0)
+
+
+#: options that name a file or directory: (attribute, flag, what is needed)
+_PATH_OPTIONS = (("params", "--params", "a file"), ("out", "--out", "a directory"),
+                 ("output", "-o/--output", "a file"), ("plot", "--plot", "a file"))
+
+
+def _under(path, root):
+    try:
+        a, b = os.path.abspath(os.fspath(path)), os.path.abspath(os.fspath(root))
+    except TypeError:
+        return False
+    return a == b or a.startswith(b.rstrip(os.sep) + os.sep)
+
+
+def _os_error_message(exc, args):
+    """One line for an ``OSError``, naming the option and the path instead of raw errno
+    text: ``--params DIR: is a directory (a file is needed)``, ``--plot /dev/full: no
+    space left on device``; a write error with no file name is blamed on the single
+    output option given, else on standard output."""
+    reason = (exc.strerror or _one_line(exc)).strip().rstrip(".")
+    reason = reason[:1].lower() + reason[1:] if reason else "input/output error"
+    given = [(flag, need, getattr(args, dest, None)) for dest, flag, need in _PATH_OPTIONS
+             if args is not None and isinstance(getattr(args, dest, None), (str, os.PathLike))]
+    fn = exc.filename
+    if fn is not None:
+        for flag, need, val in given:
+            if _under(fn, val):
+                where = f"{flag} {val}" + ("" if _under(val, fn) else f" ({fn})")
+                extra = ""
+                if isinstance(exc, (IsADirectoryError, NotADirectoryError, FileExistsError)):
+                    extra = f" ({need} is needed)"
+                return f"{where}: {reason}{extra}"
+        return f"{fn}: {reason}"
+    outs = [(flag, val) for flag, need, val in given if flag != "--params"]
+    if len(outs) == 1:
+        return f"{outs[0][0]} {outs[0][1]}: {reason}"
+    if not outs:
+        return f"writing standard output: {reason}"
+    return f"writing {' or '.join(f'{f} {v}' for f, v in outs)} or standard output: {reason}"
 
 
 def console_main():  # pragma: no cover - thin wrapper for the entry point

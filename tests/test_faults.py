@@ -444,3 +444,59 @@ def test_report_orbitally_stable_column_has_no_none():
     assert "None" not in cells
     # case 5: six simple, unstable cycles (multipliers > 1) and two that are not simple
     assert cells == ["False"] * 6 + ["n/a (not simple)"] * 2
+
+
+# ------------------------------------------------------------------ smaller defects
+@pytest.mark.parametrize("form", [
+    ["--param", "s", "-0.05:0.05:3"], ["--param", "s=-0.05:0.05:3"],
+    ["--param=s=-0.05:0.05:3"], ["--param", "s", "-.05:.05:3"], ["--param", "s", "-5e-2:5e-2:3"],
+])
+def test_negative_range_start_accepted(form, capsys):
+    """Formerly ``--param s -0.05:0.05:3`` was refused: argparse took the range for an
+    option.  Every form gives the axis -0.05, 0, 0.05 (np.linspace)."""
+    assert cli.main(["sweep", "--case", "5", *form, "--workers", "1", "--json"]) == 0
+    import json
+
+    d = json.loads(capsys.readouterr().out)
+    assert d["axes"] == {"s": [-0.05, 0.0, 0.05]}
+
+
+def test_malformed_param_is_one_line(capsys):
+    assert cli.main(["sweep", "--case", "5", "--param", "s"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "--param expects NAME" in err
+
+
+def test_path_errors_name_the_option(tmp_path, capsys):
+    """Formerly raw ``[Errno 21] Is a directory: '...'`` without the option."""
+    assert cli.main(["predict", "--params", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert err == f"castor-tsypkin: error: --params {tmp_path}: is a directory (a file is needed)\n"
+    f = tmp_path / "afile"
+    f.write_text("x")
+    assert cli.main(["paper", "--quick", "--out", str(f)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"castor-tsypkin: error: --out {f}") and "a directory is needed" in err
+    assert "Errno" not in err
+
+
+@pytest.mark.skipif(not os.path.exists("/dev/full"), reason="needs Linux /dev/full")
+@pytest.mark.parametrize("argv, option", [
+    (["predict", "--case", "5", "--no-sliding-orbits", "--plot", "/dev/full"], "--plot /dev/full"),
+    (["simulate", "--case", "5", "--duration", "2", "--plot", "/dev/full"], "--plot /dev/full"),
+])
+def test_full_disk_names_the_option(argv, option, capsys):
+    """A full disk (/dev/full: every write fails with ENOSPC); formerly the plot write
+    failed silently (matplotlib reports nothing) or printed raw errno text."""
+    assert cli.main(argv) == 2
+    err = capsys.readouterr().err
+    assert err == f"castor-tsypkin: error: {option}: no space left on device\n"
+
+
+def test_full_stdout_is_one_line(tmp_path):
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    with open("/dev/full", "w") as full:
+        p = subprocess.run([sys.executable, "-m", "castor_tsypkin", "cases", "--json"],
+                           stdout=full, stderr=subprocess.PIPE, text=True, env=env, timeout=120)
+    assert p.returncode == 2
+    assert p.stderr == "castor-tsypkin: error: writing standard output: no space left on device\n"

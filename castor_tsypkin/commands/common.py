@@ -15,7 +15,7 @@ import numpy as np
 __all__ = [
     "add_system_arguments", "add_band_arguments", "add_harmonics_argument",
     "resolve_system", "resolve_band", "parse_harmonics", "SystemChoice", "print_json",
-    "jsonable", "save_plot",
+    "jsonable", "save_plot", "write_figure",
 ]
 
 
@@ -177,6 +177,25 @@ def save_plot(result, path, figsize=(9, 6), dpi=120):
     fig, ax = plt.subplots(figsize=figsize)
     try:
         result.plot(ax=ax)
-        fig.savefig(path, dpi=dpi, bbox_inches="tight")
+        write_figure(fig, path, dpi=dpi)
     finally:
         plt.close(fig)
+
+
+def write_figure(fig, path, dpi=120):
+    """Save ``fig`` to ``path`` (format from the extension, PNG by default): rendered in
+    memory, then written and closed here, so that a write error (a full disk: matplotlib
+    itself reports none for ``/dev/full``) is an ``OSError`` naming ``path``."""
+    import io
+    import os
+
+    ext = os.path.splitext(os.fspath(path))[1].lstrip(".").lower() or "png"
+    buf = io.BytesIO()
+    fig.savefig(buf, format=ext, dpi=dpi, bbox_inches="tight")
+    try:
+        with open(path, "wb") as f:
+            f.write(buf.getbuffer())
+    except OSError as exc:
+        if exc.filename is None:
+            raise OSError(exc.errno, exc.strerror, os.fspath(path)) from None
+        raise

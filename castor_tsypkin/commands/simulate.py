@@ -45,9 +45,13 @@ def run(args):
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
 
+        from .common import write_figure
+
         out = res.plot()
-        out["ax"].figure.savefig(args.plot, dpi=120, bbox_inches="tight")
-        plt.close(out["ax"].figure)
+        try:
+            write_figure(out["ax"].figure, args.plot, dpi=120)
+        finally:
+            plt.close(out["ax"].figure)
     if args.json:
         d = res.as_dict()
         d["case"] = choice.case

@@ -18,8 +18,10 @@ def register(sub):
     g = p.add_mutually_exclusive_group(required=True)
     g.add_argument("--case", type=int, metavar="N", help="paper case number, 1-25 (Fig. 7)")
     g.add_argument("--params", metavar="FILE", help="castor parameters in a TOML file")
-    p.add_argument("--param", nargs=2, action="append", required=True,
-                   metavar=("NAME", "LO:HI:COUNT[:log]"), help="a swept parameter (repeatable)")
+    p.add_argument("--param", nargs="+", action="append", required=True,
+                   metavar="NAME LO:HI:COUNT[:log]",
+                   help="a swept parameter (repeatable): NAME LO:HI:COUNT[:log] or "
+                        "NAME=LO:HI:COUNT[:log]; LO may be negative (-0.05:0.05:3)")
     p.add_argument("--what", choices=("predict", "orbits", "simulate"), default="predict",
                    help="exact prediction (default), prediction with Filippov orbits, or simulation")
     from .common import add_band_arguments
@@ -68,13 +70,27 @@ def cost_notice(points, what, workers, cpus=None):
     return lines
 
 
+def _param_tokens(tokens):
+    """``(NAME, SPEC)`` from the tokens of one ``--param``: ``NAME SPEC`` or
+    ``NAME=SPEC`` (also ``--param=NAME=SPEC``)."""
+    tokens = [t.strip() for t in tokens]
+    if len(tokens) == 1 and "=" in tokens[0]:
+        name, spec = tokens[0].split("=", 1)
+        return name.strip(), spec.strip()
+    if len(tokens) == 2 and "=" not in tokens[0]:
+        return tokens[0], tokens[1].lstrip("=").strip()
+    raise ValueError(f"--param expects NAME LO:HI:COUNT[:log] or NAME=LO:HI:COUNT[:log], "
+                     f"got {' '.join(tokens)!r}")
+
+
 def run(args):
     from ..castor import CastorParameters, paper_case
     from ..studies.sweep import parse_axis_spec, sweep
     from .common import print_json, resolve_band, save_plot
 
     axes = {}
-    for name, spec in args.param:
+    for tokens in args.param:
+        name, spec = _param_tokens(tokens)
         nm, vals = parse_axis_spec(name, spec)
         if nm in axes:
             raise ValueError(f"--param {nm} given twice")
