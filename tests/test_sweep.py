@@ -76,10 +76,21 @@ def test_default_process_pool_equals_serial(serial):
     _arrays_equal(serial, par)
 
 
-def test_dask_executor(serial):
-    distributed = pytest.importorskip("dask.distributed")
-    with distributed.Client(processes=False, n_workers=1, threads_per_worker=2) as client:
+def test_dask_local_cluster_equals_serial(serial):
+    """A real cluster: a dask.distributed LocalCluster of two worker *processes* (each
+    unpickles the chunks and runs the kernels itself), through Client.get_executor().
+    dask[distributed] is the 'cluster' extra that .ci/run installs: if it is missing
+    this test fails rather than skips."""
+    from dask.distributed import Client, LocalCluster
+
+    with LocalCluster(n_workers=2, processes=True, threads_per_worker=1,
+                      dashboard_address=None) as cluster, Client(cluster) as client:
+        assert len(client.scheduler_info()["workers"]) == 2
         par = sweep(paper_case(5), GRID, executor=client.get_executor(), chunk_size=5)
+        # the chunks ran in the worker processes, not in this one
+        ran = client.run(lambda: __import__("sys").modules.get("castor_tsypkin.studies.sweep")
+                         is not None)
+    assert len(ran) == 2 and all(ran.values())
     _arrays_equal(serial, par)
 
 
