@@ -484,13 +484,15 @@ def test_path_errors_name_the_option(tmp_path, capsys):
 @pytest.mark.parametrize("argv, option", [
     (["predict", "--case", "5", "--no-sliding-orbits", "--plot", "/dev/full"], "--plot /dev/full"),
     (["simulate", "--case", "5", "--duration", "2", "--plot", "/dev/full"], "--plot /dev/full"),
+    (["sweep", "--case", "5", "--param", "v", "10:30:2", "--workers", "1", "-o", "/dev/full"],
+     "-o/--output /dev/full"),
 ])
 def test_full_disk_names_the_option(argv, option, capsys):
     """A full disk (/dev/full: every write fails with ENOSPC); formerly the plot write
     failed silently (matplotlib reports nothing) or printed raw errno text."""
     assert cli.main(argv) == 2
-    err = capsys.readouterr().err
-    assert err == f"castor-tsypkin: error: {option}: no space left on device\n"
+    err = [ln for ln in capsys.readouterr().err.splitlines() if not ln.startswith("sweep: ")]
+    assert err == [f"castor-tsypkin: error: {option}: no space left on device"]
 
 
 def test_full_stdout_is_one_line(tmp_path):

@@ -182,16 +182,17 @@ def save_plot(result, path, figsize=(9, 6), dpi=120):
         plt.close(fig)
 
 
-def write_figure(fig, path, dpi=120):
+def write_figure(fig, path, dpi=120, tight=True):
     """Save ``fig`` to ``path`` (format from the extension, PNG by default): rendered in
     memory, then written and closed here, so that a write error (a full disk: matplotlib
-    itself reports none for ``/dev/full``) is an ``OSError`` naming ``path``."""
+    itself reports none for ``/dev/full``) is an ``OSError`` naming ``path``.
+    ``tight`` crops the figure to its artists (``bbox_inches="tight"``)."""
     import io
     import os
 
     ext = os.path.splitext(os.fspath(path))[1].lstrip(".").lower() or "png"
     buf = io.BytesIO()
-    fig.savefig(buf, format=ext, dpi=dpi, bbox_inches="tight")
+    fig.savefig(buf, format=ext, dpi=dpi, bbox_inches="tight" if tight else None)
     try:
         with open(path, "wb") as f:
             f.write(buf.getbuffer())

@@ -176,7 +176,9 @@ def run(args):
         art = locus_plot(response, markers if markers is not None else crossings,
                          view=args.view)
         try:
-            art["figure"].savefig(args.output, dpi=120)
+            from .common import write_figure
+
+            write_figure(art["figure"], args.output, dpi=120, tight=False)
         finally:
             plt.close(art["figure"])
 
