@@ -39,12 +39,29 @@ def _group(pgid, exclude=()):
             if pg == pgid and state != "Z" and pid not in exclude]
 
 
+_STARTED = []
+
+
+@pytest.fixture(autouse=True)
+def _no_leftovers():
+    """Whatever a test started is killed (its whole group), even when the test fails."""
+    yield
+    while _STARTED:
+        pgid = _STARTED.pop()
+        for pid in _group(pgid):
+            try:
+                os.kill(pid, signal.SIGKILL)
+            except OSError:
+                pass
+
+
 def _start(args, tmp_path):
     env = dict(os.environ, PYTHONPATH=str(ROOT), OPENBLAS_NUM_THREADS="1")
     err = open(tmp_path / "stderr.txt", "w+")
     p = subprocess.Popen([sys.executable, "-m", "castor_tsypkin", *args], cwd=tmp_path,
                          stdout=subprocess.DEVNULL, stderr=err, env=env, text=True,
                          start_new_session=True)
+    _STARTED.append(p.pid)
     return p, err
 
 
