@@ -185,15 +185,16 @@ def main(argv=None) -> int:
             signal.signal(signal.SIGINT, previous)
 
 
-#: a value that starts with a negative number and goes on with ':' (a range such as
-#: ``-0.05:0.05:3``, also after ``NAME=``): never an option, although it starts with '-'
-_NEGATIVE_RANGE = re.compile(r"^-(\d|\.\d|inf|nan)[^=]*:")
+#: a value that starts with a negative number and goes on with ':' or ',' (a range such
+#: as ``-0.05:0.05:3``, a state list such as ``--initial -1e-5,0,0``): never an option,
+#: although it starts with '-'
+_NEGATIVE_RANGE = re.compile(r"^-(\d|\.\d|inf|nan)[^=]*[:,]")
 
 
 def _protect_negative_ranges(argv):
-    """``argv`` with a leading space before every negative range start, so that argparse
-    does not take ``--param s -0.05:0.05:3`` for an unknown option ``-0.05:0.05:3``
-    (the space is stripped when the range is parsed)."""
+    """``argv`` with a leading space before every negative range start or state list, so
+    that argparse does not take ``--param s -0.05:0.05:3`` for an unknown option
+    ``-0.05:0.05:3`` (the space is stripped when the value is parsed)."""
     return [" " + a if isinstance(a, str) and _NEGATIVE_RANGE.match(a) else a for a in argv]
 
 

@@ -478,6 +478,15 @@ def test_negative_range_start_accepted(form, capsys):
     assert d["axes"] == {"s": [-0.05, 0.0, 0.05]}
 
 
+def test_negative_initial_state_list_accepted(capsys):
+    """``--initial -1e-5,0,0`` was taken for an option like the ranges."""
+    import json
+
+    assert cli.main(["simulate", "--tf", "1", "1 3 3 1", "--initial", "-1e-5,0,0",
+                     "--duration", "1", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["initial_state"] == [-1e-5, 0.0, 0.0]
+
+
 def test_malformed_param_is_one_line(capsys):
     assert cli.main(["sweep", "--case", "5", "--param", "s"]) == 2
     err = capsys.readouterr().err
