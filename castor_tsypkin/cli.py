@@ -161,7 +161,7 @@ def _interrupt_exit():
     return 130
 
 
-def main(argv=None) -> int:
+def main(argv=None, *, _watchdog_armed=False) -> int:
     """Run the CLI; returns the exit status (also used by the console script).
 
     Ctrl-C (SIGINT) at any point ends the command with one line
@@ -169,7 +169,9 @@ def main(argv=None) -> int:
     worker processes of ``sweep`` and ``paper`` are killed with it.
     """
     previous = None
-    if threading.current_thread() is threading.main_thread() and \
+    # the watchdog (os._exit after INTERRUPT_GRACE_S) only in the command-line process
+    # itself (console_main), never in a notebook or a test calling main()
+    if _watchdog_armed and threading.current_thread() is threading.main_thread() and \
             signal.getsignal(signal.SIGINT) is signal.default_int_handler:
         previous = signal.signal(signal.SIGINT, _on_sigint)
     try:
@@ -270,7 +272,7 @@ def _os_error_message(exc, args):
 
 
 def console_main():  # pragma: no cover - thin wrapper for the entry point
-    status = main()
+    status = main(_watchdog_armed=True)
     if status == 130:
         os._exit(_flushed(130))  # no interpreter teardown that a late Ctrl-C could break
     sys.exit(status)
