@@ -140,11 +140,30 @@ def _on_sigint(signum, frame):
         signal.signal(signal.SIGINT, signal.SIG_IGN)
     except (ValueError, OSError):  # pragma: no cover - not the main thread
         pass
-    timer = threading.Timer(INTERRUPT_GRACE_S, _watchdog)
+    compiling = _in_compiler(frame)
+    timer = threading.Timer(0.05 if compiling else INTERRUPT_GRACE_S, _watchdog)
     timer.daemon = True
     _timers.append(timer)
     timer.start()
+    if compiling:
+        # inside numba's compiler (often in a ctypes callback of LLVM): an exception
+        # raised there is swallowed or printed as "Exception ignored ..."; the watchdog
+        # ends the process at once instead (numba writes its cache files atomically)
+        return
     raise KeyboardInterrupt
+
+
+def _in_compiler(frame):
+    """Whether the interrupted Python frame (or one of its callers) is numba's or
+    llvmlite's compiler."""
+    depth = 0
+    while frame is not None and depth < 200:
+        name = frame.f_code.co_filename.replace("\\", "/")
+        if "/llvmlite/" in name or "/numba/core/" in name:
+            return True
+        frame = frame.f_back
+        depth += 1
+    return False
 
 
 def _interrupt_exit():

@@ -55,8 +55,8 @@ def _no_leftovers():
                 pass
 
 
-def _start(args, tmp_path):
-    env = dict(os.environ, PYTHONPATH=str(ROOT), OPENBLAS_NUM_THREADS="1")
+def _start(args, tmp_path, **extra_env):
+    env = dict(os.environ, PYTHONPATH=str(ROOT), OPENBLAS_NUM_THREADS="1", **extra_env)
     err = open(tmp_path / "stderr.txt", "w+")
     p = subprocess.Popen([sys.executable, "-m", "castor_tsypkin", *args], cwd=tmp_path,
                          stdout=subprocess.DEVNULL, stderr=err, env=env, text=True,
@@ -123,6 +123,16 @@ def test_sigint_simulate(tmp_path):
     pieces of SIM_CHUNK_STEPS grid steps, then the steady-state analysis)."""
     p, err = _start(["simulate", "--case", "5", "--duration", "1e4"], tmp_path)
     time.sleep(6.0)
+    assert p.poll() is None
+    _assert_interrupted(*_interrupt(p, err), p.pid)
+
+
+def test_sigint_during_first_compilation(tmp_path):
+    """The one-time numba compilation (~80 s; here forced by an empty cache directory)
+    swallows a KeyboardInterrupt raised inside LLVM's callbacks: the CLI ends the
+    process itself (formerly it ran on for minutes after Ctrl-C)."""
+    p, err = _start(["predict", "--case", "5"], tmp_path, NUMBA_CACHE_DIR=str(tmp_path / "nc"))
+    time.sleep(10.0)          # well inside the compilation of the kernels
     assert p.poll() is None
     _assert_interrupted(*_interrupt(p, err), p.pid)
 
