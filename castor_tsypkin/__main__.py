@@ -1,5 +1,5 @@
 """``python -m castor_tsypkin`` runs the command-line interface."""
-from .cli import _exit, main
+from .cli import console_main
 
 if __name__ == "__main__":
-    _exit(main())
+    console_main()

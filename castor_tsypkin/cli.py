@@ -9,7 +9,10 @@ from __future__ import annotations
 import argparse
 import importlib
 import os
+import re
+import signal
 import sys
+import threading
 
 __all__ = ["main", "build_parser", "UsageError", "COMMANDS"]
 
@@ -86,10 +89,146 @@ def _compile_notice(args):
         simulate(paper_case(5), "small", 0.05)
 
 
-def main(argv=None) -> int:
-    """Run the CLI; returns the exit status (also used by the console script)."""
-    parser = build_parser()
+def _interrupted(exc) -> bool:
+    """Whether ``exc`` is a Ctrl-C: a ``KeyboardInterrupt``, or the ``SystemError`` a
+    compiled (numba) kernel raises when SIGINT's ``KeyboardInterrupt`` was set while it
+    ran ("returned a result with an exception set"), with the interrupt as context."""
+    seen = set()
+    while exc is not None and id(exc) not in seen:
+        if isinstance(exc, KeyboardInterrupt):
+            return True
+        seen.add(id(exc))
+        exc = exc.__cause__ or exc.__context__
+    return False
+
+
+#: seconds the interrupted command gets to unwind before it is ended from a watchdog
+#: thread (a compiled kernel or the one-time compilation may not return at once)
+INTERRUPT_GRACE_S = 1.2
+
+_interrupt_lock = threading.Lock()
+_interrupt_said = []
+_timers = []
+
+
+def _say_interrupted():
+    """Print ``castor-tsypkin: interrupted`` once per process."""
+    with _interrupt_lock:
+        if _interrupt_said:
+            return
+        _interrupt_said.append(True)
+        try:
+            print(f"{PROG}: interrupted", file=sys.stderr, flush=True)
+        except (OSError, ValueError):  # pragma: no cover - stderr gone
+            pass
+
+
+def _kill_workers():
+    mod = sys.modules.get("castor_tsypkin.studies.workers")
+    if mod is not None:
+        mod.kill_all()
+
+
+def _watchdog():
+    """End the process if it has not unwound ``INTERRUPT_GRACE_S`` after Ctrl-C."""
+    _kill_workers()
+    _say_interrupted()
+    os._exit(130)
+
+
+def _on_sigint(signum, frame):
+    """SIGINT handler of the CLI: raise ``KeyboardInterrupt`` as Python does, and arm a
+    watchdog that ends the process with status 130 if the interrupt is not through in
+    ``INTERRUPT_GRACE_S`` (e.g. swallowed inside numba's compiler, or a long C call).
+    Further Ctrl-C are ignored: the first one is being handled."""
     try:
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+    except (ValueError, OSError):  # pragma: no cover - not the main thread
+        pass
+    compiling = _in_compiler(frame)
+    timer = threading.Timer(0.05 if compiling else INTERRUPT_GRACE_S, _watchdog)
+    timer.daemon = True
+    _timers.append(timer)
+    timer.start()
+    if compiling:
+        # inside numba's compiler (often in a ctypes callback of LLVM): an exception
+        # raised there is swallowed or printed as "Exception ignored ..."; the watchdog
+        # ends the process at once instead (numba writes its cache files atomically)
+        return
+    raise KeyboardInterrupt
+
+
+def _in_compiler(frame):
+    """Whether the interrupted Python frame (or one of its callers) is numba's or
+    llvmlite's compiler."""
+    depth = 0
+    while frame is not None and depth < 200:
+        name = frame.f_code.co_filename.replace("\\", "/")
+        if "/llvmlite/" in name or "/numba/core/" in name:
+            return True
+        frame = frame.f_back
+        depth += 1
+    return False
+
+
+def _interrupt_exit():
+    """The end of an interrupted command: workers killed, one line on stderr, status
+    130.  A second Ctrl-C while Python unwinds is ignored."""
+    try:
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+    except (ValueError, OSError):  # pragma: no cover - not the main thread
+        pass
+    _kill_workers()
+    _say_interrupted()
+    while _timers:  # unwound in time: the watchdog is not needed
+        _timers.pop().cancel()
+    return 130
+
+
+def main(argv=None, *, _watchdog_armed=False) -> int:
+    """Run the CLI; returns the exit status (also used by the console script).
+
+    Ctrl-C (SIGINT) at any point ends the command with one line
+    ``castor-tsypkin: interrupted`` on stderr and status 130, without a traceback; the
+    worker processes of ``sweep`` and ``paper`` are killed with it.
+    """
+    previous = None
+    # the watchdog (os._exit after INTERRUPT_GRACE_S) only in the command-line process
+    # itself (console_main), never in a notebook or a test calling main()
+    if _watchdog_armed and threading.current_thread() is threading.main_thread() and \
+            signal.getsignal(signal.SIGINT) is signal.default_int_handler:
+        previous = signal.signal(signal.SIGINT, _on_sigint)
+    try:
+        return _main(argv)
+    except KeyboardInterrupt:
+        return _interrupt_exit()
+    except SystemError as exc:
+        if _interrupted(exc):
+            return _interrupt_exit()
+        raise
+    finally:
+        if previous is not None and not _interrupt_said:
+            signal.signal(signal.SIGINT, previous)
+
+
+#: a value that starts with a negative number and goes on with ':' or ',' (a range such
+#: as ``-0.05:0.05:3``, a state list such as ``--initial -1e-5,0,0``): never an option,
+#: although it starts with '-'
+_NEGATIVE_RANGE = re.compile(r"^-(\d|\.\d|inf|nan)[^=]*[:,]")
+
+
+def _protect_negative_ranges(argv):
+    """``argv`` with a leading space before every negative range start or state list, so
+    that argparse does not take ``--param s -0.05:0.05:3`` for an unknown option
+    ``-0.05:0.05:3`` (the space is stripped when the value is parsed)."""
+    return [" " + a if isinstance(a, str) and _NEGATIVE_RANGE.match(a) else a for a in argv]
+
+
+def _main(argv=None) -> int:
+    parser = build_parser()
+    args = None
+    try:
+        argv = _protect_negative_ranges(sys.argv[1:] if argv is None else list(argv))
         args = parser.parse_args(argv)
         _compile_notice(args)
         status = args.func(args)
@@ -105,16 +244,62 @@ def main(argv=None) -> int:
     except (ValueError, TypeError, OSError, KeyError) as exc:
         if isinstance(exc, FileNotFoundError) and exc.filename:
             msg = f"no such file: {exc.filename}"
+        elif isinstance(exc, OSError):
+            msg = _os_error_message(exc, args)
         elif isinstance(exc, KeyError):
             msg = str(exc.args[0]) if exc.args else "unknown key"
         else:
             msg = _one_line(exc)
         print(f"{PROG}: error: {msg}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:  # pragma: no cover
-        print(f"{PROG}: interrupted", file=sys.stderr)
-        return 130
     return int(status or 0)
+
+
+#: options that name a file or directory: (attribute, flag, what is needed)
+_PATH_OPTIONS = (("params", "--params", "a file"), ("out", "--out", "a directory"),
+                 ("output", "-o/--output", "a file"), ("plot", "--plot", "a file"))
+
+
+def _under(path, root):
+    try:
+        a, b = os.path.abspath(os.fspath(path)), os.path.abspath(os.fspath(root))
+    except TypeError:
+        return False
+    return a == b or a.startswith(b.rstrip(os.sep) + os.sep)
+
+
+def _os_error_message(exc, args):
+    """One line for an ``OSError``, naming the option and the path instead of raw errno
+    text: ``--params DIR: is a directory (a file is needed)``, ``--plot /dev/full: no
+    space left on device``; a write error with no file name is blamed on the single
+    output option given, else on standard output."""
+    reason = (exc.strerror or _one_line(exc)).strip().rstrip(".")
+    reason = reason[:1].lower() + reason[1:] if reason else "input/output error"
+    given = [(flag, need, getattr(args, dest, None)) for dest, flag, need in _PATH_OPTIONS
+             if args is not None and isinstance(getattr(args, dest, None), (str, os.PathLike))]
+    fn = exc.filename
+    if fn is not None:
+        for flag, need, val in given:
+            if _under(fn, val):
+                where = f"{flag} {val}" + ("" if _under(val, fn) else f" ({fn})")
+                extra = ""
+                if isinstance(exc, (IsADirectoryError, NotADirectoryError, FileExistsError)):
+                    extra = f" ({need} is needed)"
+                return f"{where}: {reason}{extra}"
+        return f"{fn}: {reason}"
+    outs = [(flag, val) for flag, need, val in given if flag != "--params"]
+    if len(outs) == 1:
+        return f"{outs[0][0]} {outs[0][1]}: {reason}"
+    if not outs:
+        return f"writing standard output: {reason}"
+    return f"writing {' or '.join(f'{f} {v}' for f, v in outs)} or standard output: {reason}"
+
+
+def console_main():  # pragma: no cover - thin wrapper for the entry point
+    status = main(_watchdog_armed=True)
+    if status == 130:
+        os._exit(_flushed(130))  # no interpreter teardown that a late Ctrl-C could break
+    _exit(status)
 
 
 def _exit(status):
@@ -129,5 +314,10 @@ def _exit(status):
     sys.exit(status)
 
 
-def console_main():  # pragma: no cover - thin wrapper for the entry point
-    _exit(main())
+def _flushed(status):
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):  # pragma: no cover
+            pass
+    return status

@@ -27,8 +27,11 @@ def castor_system(k=1e5, alpha_deg=25.0, s=0.05, v=20.0, mu=1.0, R=1250.0, h=0.0
     A = [[0, 1, 0, 0], [b, 0, a, 0], [0, 0, 0, 1], [m, 0, l, 0]]
     u = -np.array([0, c, 0, n])
     q = [1, tp / v, 0, -1 / v]
+    # the castor's report data travel on the system (display units), as
+    # CastorParameters.relay_system() declares them
     return RelaySystem(A, u, q, name="castor", divergence_limit=1.0, divergence_state=0,
-                       state_names=("theta", "theta_dot", "delta", "delta_dot"))
+                       state_names=("theta", "theta_dot", "delta", "delta_dot"),
+                       display={"theta": ("deg", 180.0 / np.pi), "delta": ("m", 1.0)})
 
 
 CASE5 = castor_system()

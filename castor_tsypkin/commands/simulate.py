@@ -47,9 +47,13 @@ def run(args):
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
 
+        from .common import write_figure
+
         out = res.plot()
-        out.figure.savefig(args.plot, dpi=120, bbox_inches="tight")
-        plt.close(out.figure)
+        try:
+            write_figure(out.figure, args.plot, dpi=120)
+        finally:
+            plt.close(out.figure)
     if args.json:
         d = res.to_dict()
         d["case"] = choice.case

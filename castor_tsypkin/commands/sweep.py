@@ -1,7 +1,10 @@
 """``castor-tsypkin sweep``: a castor over a grid of parameter values (batched, parallel)."""
 from __future__ import annotations
 
-__all__ = ["register", "run"]
+import os
+import sys
+
+__all__ = ["register", "run", "cost_notice", "PER_POINT_S", "LARGE_SWEEP_POINTS"]
 
 
 def register(sub):
@@ -15,8 +18,10 @@ def register(sub):
     g = p.add_mutually_exclusive_group(required=True)
     g.add_argument("--case", type=int, metavar="N", help="paper case number, 1-25 (Fig. 7)")
     g.add_argument("--params", metavar="FILE", help="castor parameters in a TOML file")
-    p.add_argument("--param", nargs=2, action="append", required=True,
-                   metavar=("NAME", "LO:HI:COUNT[:log]"), help="a swept parameter (repeatable)")
+    p.add_argument("--param", nargs="+", action="append", required=True,
+                   metavar="NAME LO:HI:COUNT[:log]",
+                   help="a swept parameter (repeatable): NAME LO:HI:COUNT[:log] or "
+                        "NAME=LO:HI:COUNT[:log]; LO may be negative (-0.05:0.05:3)")
     p.add_argument("--what", choices=("predict", "orbits", "simulate"), default="predict",
                    help="exact prediction (default), prediction with Filippov orbits, or simulation")
     from .common import add_band_arguments
@@ -30,13 +35,62 @@ def register(sub):
     return p
 
 
+#: serial cost of one point [s] by ``--what``, measured on case 5 grids (k, v) on the
+#: 2-core CI machine (predict: 1e6 points took 26 min on 2 workers, ~3 ms a point and
+#: worker; orbits ~0.05 s; simulate: a 20 s run ~2 s); used for the notice of
+#: :func:`cost_notice`
+PER_POINT_S = {"predict": 0.003, "orbits": 0.05, "simulate": 2.0}
+#: sweeps with more points than this print their expected cost before they start
+LARGE_SWEEP_POINTS = 100_000
+
+
+def _duration(seconds):
+    if seconds < 120:
+        return f"{seconds:.0f} s"
+    if seconds < 7200:
+        return f"{seconds / 60:.0f} min"
+    return f"{seconds / 3600:.1f} h"
+
+
+def cost_notice(points, what, workers, cpus=None):
+    """The lines printed on stderr before a costly sweep starts (empty if it is not):
+    more than :data:`LARGE_SWEEP_POINTS` points, or ``workers`` above the CPU count."""
+    cpus = cpus or os.cpu_count() or 1
+    lines = []
+    useful = max(1, min(workers, cpus))
+    if points > LARGE_SWEEP_POINTS:
+        est = points * PER_POINT_S[what] / useful
+        lines.append(f"sweep: {points} points (--what {what}) will take about {_duration(est)} "
+                     f"on {useful} worker(s) (~{PER_POINT_S[what] * 1e3:.3g} ms a point; "
+                     "Ctrl-C stops it)")
+    if workers > cpus:
+        lines.append(f"sweep: --workers {workers} is more than the {cpus} CPU(s) of this machine: "
+                     f"the sweep runs no faster than with {cpus}, and each extra worker costs a "
+                     "process start and its memory")
+    return lines
+
+
+def _param_tokens(tokens):
+    """``(NAME, SPEC)`` from the tokens of one ``--param``: ``NAME SPEC`` or
+    ``NAME=SPEC`` (also ``--param=NAME=SPEC``)."""
+    tokens = [t.strip() for t in tokens]
+    if len(tokens) == 1 and "=" in tokens[0]:
+        name, spec = tokens[0].split("=", 1)
+        return name.strip(), spec.strip()
+    if len(tokens) == 2 and "=" not in tokens[0]:
+        return tokens[0], tokens[1].lstrip("=").strip()
+    raise ValueError(f"--param expects NAME LO:HI:COUNT[:log] or NAME=LO:HI:COUNT[:log], "
+                     f"got {' '.join(tokens)!r}")
+
+
 def run(args):
     from ..castor import CastorParameters, paper_case
     from ..studies.sweep import parse_axis_spec, sweep
     from .common import print_json, resolve_band, save_plot
 
     axes = {}
-    for name, spec in args.param:
+    for tokens in args.param:
+        name, spec = _param_tokens(tokens)
         nm, vals = parse_axis_spec(name, spec)
         if nm in axes:
             raise ValueError(f"--param {nm} given twice")
@@ -46,17 +100,16 @@ def run(args):
     if args.workers < 1:
         raise ValueError(f"--workers must be >= 1, got {args.workers}")
     base = paper_case(args.case) if args.case is not None else CastorParameters.from_toml(args.params)
+    points = 1
+    for vals in axes.values():
+        points *= len(vals)
+    for line in cost_notice(points, args.what, args.workers):
+        print(line, file=sys.stderr, flush=True)
+    # sweep() makes its own pool of workers (workers.worker_pool: Ctrl-C-safe), with no
+    # more processes than chunks
     executor = "serial" if args.workers == 1 else None
-    if args.workers > 2:
-        from concurrent.futures import ProcessPoolExecutor
-
-        executor = ProcessPoolExecutor(max_workers=args.workers)
-    try:
-        res = sweep(base, axes, what=args.what, executor=executor, progress=True,
-                    band_hz=resolve_band(args), workers=args.workers)
-    finally:
-        if hasattr(executor, "shutdown"):
-            executor.shutdown()
+    res = sweep(base, axes, what=args.what, executor=executor, progress=True,
+                band_hz=resolve_band(args), workers=args.workers)
     if args.output:
         save_plot(res, args.output)
     if args.json:

@@ -80,12 +80,16 @@ Guards
 * divergence: ``|x[divergence_state]|`` (or ``|y|``) beyond the divergence limit, or a
   non-finite value, ends the run with ``"diverged"`` (the crossing time of the bound is
   located).  The limit is the system's ``divergence_limit`` (castor: 1 rad on theta) or,
-  for a generic loop without one, ``1e6 max(1, |x0|_inf)``.
+  for a generic loop without one, ten times the bound ``d ||g||_1 + sup||C e^{At}|| |x0|``
+  that every motion of a loop with a Hurwitz ``A`` obeys (:mod:`.bounds`: it scales with
+  the gain and ``d`` and never fires on a bounded motion), else
+  ``1e6 max(1, |x0|_inf, d max|G(j omega)|)``.
 * Zeno: more than ``max_switches`` mode changes inside a window of ``zeno_window_s``
   seconds (default ``dt``, i.e. ``0.2/rho``) ends the run with ``"zeno"``.
 """
 from __future__ import annotations
 
+import math
 import warnings
 from collections import deque, namedtuple
 from dataclasses import dataclass, field
@@ -529,7 +533,8 @@ class FilippovFlow:
         Grid steps evaluated per batched product.
     divergence_limit : float, optional
         Bound on ``|x[divergence_state]|`` (or ``|y|``); default the system's own
-        ``divergence_limit``, else ``1e6 max(1, |x0|_inf)`` per ``advance`` call.
+        ``divergence_limit``, else the loop's bound (module docstring) per ``advance``
+        call.
     max_switches : int, default 200
         Zeno guard: more than this many mode changes within ``zeno_window_s`` -> ``"zeno"``.
     zeno_window_s : float, optional
@@ -983,8 +988,41 @@ class FilippovFlow:
         if lim is None:
             lim = self.system.divergence_limit
         if lim is None:
-            lim = 1e6 * max(1.0, float(np.abs(np.asarray(x0, dtype=float)).max()))
+            lim = self._default_limit(x0)
         return float(lim)
+
+    def _default_limit(self, x0):
+        """The generic divergence limit (no limit of the system's own): on ``y``,
+        :data:`~castor_tsypkin.relay.bounds.BOUND_MARGIN` times the bound
+        ``d ||g||_1 + sup_t ||C e^{At}|| ||x0||`` of every motion when ``A`` is Hurwitz
+        (:func:`~castor_tsypkin.relay.bounds.output_bound`); otherwise
+        ``1e6 max(1, |x0|_inf, d max|G(j omega)|)``."""
+        x0 = np.asarray(x0, dtype=float)
+        consts = getattr(self, "_bound_consts", None)
+        if consts is None:
+            from .bounds import output_bound
+
+            sysm = self.system
+            if sysm.divergence_state is None:
+                consts = output_bound(sysm.A, sysm.B, sysm.C)
+            else:
+                consts = (math.inf, math.inf)
+            self._bound_consts = consts
+        l1, kap = consts
+        if math.isfinite(l1) and math.isfinite(kap):
+            from .bounds import BOUND_MARGIN
+
+            lim = BOUND_MARGIN * (abs(self.d) * l1 + kap * float(np.linalg.norm(x0)))
+            if math.isfinite(lim) and lim > 0:
+                return lim
+        peak = getattr(self, "_peak_gain", None)
+        if peak is None:
+            from .bounds import frequency_peak
+
+            sysm = self.system
+            peak = self._peak_gain = (frequency_peak(sysm.A, sysm.B, sysm.C)
+                                      if sysm.divergence_state is None else 0.0)
+        return 1e6 * max(1.0, float(np.abs(x0).max()), abs(self.d) * peak)
 
     # ------------------------------------------------------------------ advance
     def advance(self, x0, mode, t_end, section=None, max_events=None):
@@ -1421,6 +1459,18 @@ class FilippovFlow:
 # ====================================================================== simulate
 #: default run length [s]; see :func:`simulate`
 DEFAULT_DURATION_S = 20.0
+#: kernel grid steps (``FilippovFlow.dt``) per call of the event loop in :func:`simulate`:
+#: a long run is integrated in pieces of this length, so that Python regains control
+#: (to handle Ctrl-C, to drop what is not kept) at least this often; case 5: 197 s of
+#: motion, ~0.1 s of computing.  A run shorter than one piece is one call, as before.
+SIM_CHUNK_STEPS = 100_000
+#: samples ``(t, x, y, mode)`` a :class:`SimulationResult` keeps at most (~56 MB for
+#: four states): a longer run keeps the last ones, and its default output step is
+#: coarsened to ``duration / (MAX_SAMPLES / 2)``
+MAX_SAMPLES = 1_000_000
+#: segments (and events) a :class:`SimulationResult` keeps at most, the last ones: the
+#: steady-state analysis uses at most these (case 5: the last ~340 s, ~2900 periods)
+MAX_SEGMENTS = 10_000
 
 
 @dataclass(eq=False)
@@ -1438,7 +1488,8 @@ class SimulationResult:
     mode : ndarray of int, shape (k,)
         Mode at each sample (+1, -1, 0 = sliding; at an event time, the new mode).
     events : list of (float, str)
-        ``(time [s], kind)`` of every mode change, and of the stop for diverged/zeno runs.
+        ``(time [s], kind)`` of every mode change, and of the stop for diverged/zeno runs
+        (the last :data:`MAX_SEGMENTS` of a longer run; ``switches`` counts them all).
     status : str
         ``"ok"``, ``"diverged"`` or ``"zeno"``.
     status_time : float
@@ -1454,7 +1505,9 @@ class SimulationResult:
     steady : SteadyState or None
         Steady-state analysis of the last part of the run (``None`` if not analysable).
     segments : list of Segment
-        The exact piecewise solution.
+        The exact piecewise solution (a run of more than :data:`MAX_SEGMENTS` segments
+        keeps the last :data:`MAX_SEGMENTS`, with a note: memory does not grow with the
+        duration; ``t``/``x`` likewise keep at most :data:`MAX_SAMPLES` samples).
     system : RelaySystem
         The simulated loop (its ``display``, ``initial_states`` and ``label`` say how
         it is reported).
@@ -1650,10 +1703,16 @@ def simulate(params_or_sys, initial="paper", duration=None, *, relay_height=None
     relay_height, hysteresis : float, optional
         Override the loop's relay height ``d`` and hysteresis ``eps``.
     output_step : float, optional
-        Spacing [s] of the uniform output grid; default ``min(dt/4, duration/500)``.
+        Spacing [s] of the uniform output grid; default ``min(dt/4, duration/500)``, but
+        at least ``duration / (MAX_SAMPLES / 2)``.  At most :data:`MAX_SAMPLES` samples
+        and :data:`MAX_SEGMENTS` segments are kept (the last ones, with a note), so the
+        memory of a run does not grow with its duration; the steady state is analysed
+        on the kept segments.
     divergence_limit : float, optional
-        Divergence bound (castor default 1 rad on theta; generic default
-        ``1e6 max(1, |x0|_inf)`` on ``y`` or the system's ``divergence_state``).
+        Divergence bound (castor default 1 rad on theta; generic default on ``y``: ten
+        times the bound ``d ||g||_1 + sup||C e^{At}|| |x0|`` of every motion when ``A``
+        is Hurwitz, else ``1e6 max(1, |x0|_inf, d max|G(j omega)|)``; see the module
+        docstring).
     max_switches : int, default 200
         Zeno guard: more than this many mode changes within ``zeno_window_s``.
     zeno_window_s : float, optional
@@ -1699,7 +1758,7 @@ def simulate(params_or_sys, initial="paper", duration=None, *, relay_height=None
     flow = FilippovFlow(sysm, divergence_limit=divergence_limit, max_switches=max_switches,
                         zeno_window_s=zeno_window_s)
     if output_step is None:
-        output_step = min(flow.dt / 4, duration / 500)
+        output_step = max(min(flow.dt / 4, duration / 500), duration / (MAX_SAMPLES // 2))
     try:
         output_step = float(output_step)
     except (TypeError, ValueError):
@@ -1720,13 +1779,19 @@ def simulate(params_or_sys, initial="paper", duration=None, *, relay_height=None
                              f"the cap of {duration:g} s (the motion has not settled, or "
                              f"is not periodic)"}.get(stopped_by, f"duration 'steady': the "
                                                                  f"run ended: {stopped_by}"))
+        t, X, M = _sample(flow, segs, output_step)
+        events = [(s.t1, s.end) for s in segs
+                  if s.end in EVENT_KINDS or s.end in ("diverged", "zeno")]
+        switches = sum(1 for s in segs if s.end in EVENT_KINDS)
     else:
-        segs = flow.advance(x0, flow.initial_mode(x0), duration)
-    t, X, M = _sample(flow, segs, output_step)
+        segs, (t, X, M), events, switches, dropped = _run_streamed(flow, x0, duration,
+                                                                   output_step)
+        if dropped:
+            notes.append(f"long run: kept the last {len(segs)} of {dropped[0]} segments "
+                         f"(from t = {segs[0].t0:.6g} s) and the last {t.size} samples "
+                         f"(limits MAX_SEGMENTS = {MAX_SEGMENTS}, MAX_SAMPLES = {MAX_SAMPLES})")
     last = segs[-1]
     status = last.end if last.end in ("diverged", "zeno") else "ok"
-    events = [(s.t1, s.end) for s in segs if s.end in EVENT_KINDS or s.end in ("diverged", "zeno")]
-    switches = sum(1 for s in segs if s.end in EVENT_KINDS)
     if last.end == "zeno":
         switches += 1       # the event that tripped the guard was a mode change
     steady = None
@@ -1745,6 +1810,77 @@ def simulate(params_or_sys, initial="paper", duration=None, *, relay_height=None
                             duration_s=duration, initial_state=x0, initial_label=label,
                             steady=steady, segments=segs, system=sysm, case=case, flow=flow,
                             notes=notes, stopped_by=stopped_by)
+
+
+def _run_streamed(flow, x0, duration, h):
+    """``flow.advance`` from ``x0`` over ``duration`` in pieces of
+    :data:`SIM_CHUNK_STEPS` grid steps, sampled on the grid ``k h`` as it goes, keeping
+    the last :data:`MAX_SEGMENTS` segments and :data:`MAX_SAMPLES` samples.
+
+    Returns ``(segments, (t, x, mode), events, switches, dropped)``; ``switches``
+    counts every mode change of the run; ``dropped`` is ``None`` when everything was
+    kept, else ``(segments of the run, samples kept)``.  Each piece restarts the Zeno
+    guard's window (more than ``max_switches`` changes within ``zeno_window_s`` are
+    still caught inside a piece).
+    """
+    from collections import deque
+
+    chunk = SIM_CHUNK_STEPS * flow.dt
+    kept = deque(maxlen=MAX_SEGMENTS)
+    events = deque(maxlen=MAX_SEGMENTS)
+    blocks = deque()
+    n_samples = 0
+    switches = 0
+    n_segments = 0
+    trimmed = False
+    t_start, x, mode = 0.0, x0, flow.initial_mode(x0)
+    while True:
+        final = duration - t_start <= chunk * (1 + 1e-12)
+        span = duration - t_start if final else chunk
+        try:
+            segs = flow.advance(x, mode, span)
+        except ValueError:
+            if t_start == 0.0:
+                raise
+            # the end state of a piece, rounded, may miss its mode's guards at rounding
+            # level: go on in the mode the state itself selects
+            segs = flow.advance(x, flow.initial_mode(x), span)
+        if t_start:
+            for sg in segs:
+                sg.t0 += t_start
+                sg.t1 += t_start
+        last = segs[-1]
+        stop = final or last.end != "end"
+        t, X, M = _sample(flow, segs, h)
+        if not stop:  # the next piece starts with this end state
+            t, X, M = t[:-1], X[:-1], M[:-1]
+        blocks.append((t, X, M))
+        n_samples += t.size
+        while n_samples > MAX_SAMPLES:
+            bt, bX, bM = blocks[0]
+            extra = n_samples - MAX_SAMPLES
+            if bt.size <= extra:
+                blocks.popleft()
+                n_samples -= bt.size
+            else:
+                blocks[0] = (bt[extra:], bX[extra:], bM[extra:])
+                n_samples -= extra
+            trimmed = True
+        for sg in segs:
+            if sg.end in EVENT_KINDS or sg.end in ("diverged", "zeno"):
+                events.append((sg.t1, sg.end))
+            if sg.end in EVENT_KINDS:
+                switches += 1
+        n_segments += len(segs)
+        kept.extend(segs)
+        if stop:
+            break
+        t_start, x, mode = last.t1, last.x1, last.mode
+    t = np.concatenate([b[0] for b in blocks])
+    X = np.vstack([b[1] for b in blocks])
+    M = np.concatenate([b[2] for b in blocks]).astype(int)
+    return (list(kept), (t, X, M), list(events), switches,
+            (n_segments, n_samples) if (trimmed or n_segments > len(kept)) else None)
 
 
 def _sample(flow, segs, h):

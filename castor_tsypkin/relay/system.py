@@ -20,7 +20,7 @@ from functools import cached_property
 import numpy as np
 
 __all__ = ["RelaySystem", "as_relay_system", "parse_coefficients", "tf_relay_system",
-           "display_measures"]
+           "display_measures", "check_continuous_time", "discrete_time_message"]
 
 
 def _finite_positive(name, value, unit, allow_zero=False):
@@ -35,6 +35,30 @@ def _finite_positive(name, value, unit, allow_zero=False):
     if not allow_zero and value <= 0:
         raise ValueError(f"{name} must be > 0, got {value} [{unit}]")
     return value
+
+
+#: largest output scale ``d |B| |C|`` (and hysteresis) accepted: the exponentials of the
+#: augmented matrix ``[[A, d B], [0, 0]]`` mix the scales of ``A`` and ``d B`` and lose
+#: precision as ``d`` grows (measured on 1/(p+1)^3, cycle amplitude / d against d = 1:
+#: 1e-12 relative at 1e15, 3e-10 at 1e20, 1.5e-5 at 1e30, wrong at 1e50, overflow at 1e60;
+#: relay_height = 1e308 gave ``nan`` in the tables)
+MAX_LOOP_SCALE = 1e15
+
+
+def _check_scale(d, eps, B, C):
+    """ValueError for a relay height / hysteresis / loop gain beyond :data:`MAX_LOOP_SCALE`."""
+    gain = float(np.max(np.abs(B)) * np.max(np.abs(C)))
+    if not d * max(gain, 1e-300) <= MAX_LOOP_SCALE or not gain <= MAX_LOOP_SCALE:
+        what = (f"relay_height must be <= {MAX_LOOP_SCALE / max(gain, 1e-300):.3g} for this "
+                f"loop (|B| |C| = {gain:.3g}), got {d:g} [units of w]" if gain <= MAX_LOOP_SCALE
+                else f"the loop gain |B| |C| = {gain:.3g} is too large")
+        raise ValueError(f"{what}: outputs of order d |B| |C| above {MAX_LOOP_SCALE:g} lose "
+                         "the precision of the computation in double precision; rescale the "
+                         "units")
+    if not eps <= MAX_LOOP_SCALE:
+        raise ValueError(f"hysteresis must be <= {MAX_LOOP_SCALE:g}, got {eps:g} [units of y]: "
+                         "beyond it the computation loses its precision in double precision; "
+                         "rescale the units")
 
 
 @dataclass(frozen=True, eq=False)
@@ -140,6 +164,7 @@ class RelaySystem:
                                             allow_zero=True))
         object.__setattr__(self, "delay", _finite_positive("delay", self.delay, "s",
                                                            allow_zero=True))
+        _check_scale(self.relay_height, self.hysteresis, B, C)
         if not self.state_names:
             object.__setattr__(self, "state_names", tuple(f"x{i}" for i in range(n)))
         if len(self.state_names) != n:
@@ -305,7 +330,10 @@ def tf_relay_system(num, den, relay_height=1.0, hysteresis=0.0, name=None,
     optionally with a dead time ``delay`` [s]: ``y = G(p) e^{-p delay} w``.
 
     ``G`` must be strictly proper (deg num < deg den), which is what a relay loop with a
-    well-defined switching needs.  A realisation in controllable canonical form is used.
+    well-defined switching needs.  A realisation in controllable canonical form is used,
+    balanced (:func:`~castor_tsypkin.relay.conditioning.balanced`: an exact power-of-two
+    state scaling) from order :data:`~castor_tsypkin.relay.conditioning.BALANCE_ORDER`
+    on, so the states of a high-order loop are scaled copies of the canonical ones.
     """
     num = parse_coefficients(num, "numerator")
     den = parse_coefficients(den, "denominator")
@@ -335,11 +363,42 @@ def tf_relay_system(num, den, relay_height=1.0, hysteresis=0.0, name=None,
     C = np.zeros(n)
     C[: len(num)] = num[::-1]
     delay = _finite_positive("delay", delay, "s", allow_zero=True)
+    from .conditioning import BALANCE_ORDER, balanced
+
+    if n >= BALANCE_ORDER:  # exact power-of-two scaling: the same G, better conditioned
+        A, B, C = balanced(A, B, C)
     label = name or f"G(p) = [{' '.join(f'{c:g}' for c in num)}] / [{' '.join(f'{c:g}' for c in den)}]"
     if delay > 0 and not name:
         label += f" e^(-{delay:g} p)"
     return RelaySystem(A, B, C, relay_height=relay_height, hysteresis=hysteresis, name=label,
                        meta={"num": num.tolist(), "den": den.tolist()}, delay=delay)
+
+
+def discrete_time_message(dt) -> str:
+    """The one message for a discrete-time input (sampling time ``dt``)."""
+    what = "unspecified" if dt is True else f"{dt!r} s"
+    return (f"sys is a discrete-time system (sampling time dt = {what}); the relay loop "
+            "needs a continuous-time linear part (dt = 0 or None)")
+
+
+def check_continuous_time(sys):
+    """Reject ``sys`` if it is discrete-time: any ``dt`` attribute other than ``0``,
+    ``None`` or ``False`` (python-control's ``True`` means discrete with an unspecified
+    sampling time)."""
+    try:
+        dt = getattr(sys, "dt", None)
+    except Exception:  # noqa: BLE001 - a property that fails is no sampling time
+        return
+    if dt is None or dt is False:
+        return
+    if dt is True:
+        raise ValueError(discrete_time_message(dt))
+    try:
+        zero = bool(dt == 0)
+    except (TypeError, ValueError):
+        zero = False
+    if not zero:
+        raise ValueError(discrete_time_message(dt))
 
 
 def as_relay_system(sys, relay_height=None, hysteresis=None, delay=None) -> RelaySystem:
@@ -350,7 +409,15 @@ def as_relay_system(sys, relay_height=None, hysteresis=None, delay=None) -> Rela
     method (for example ``CastorParameters``).  ``relay_height`` / ``hysteresis`` /
     ``delay`` [s] override the system's own values when given (python-control has no
     delay type, so a dead time in front of an LTI is passed as ``delay=``).
+
+    Raises
+    ------
+    ValueError
+        For a discrete-time input: any object whose ``dt`` is not ``0``/``None``
+        (python-control ``TransferFunction`` or ``StateSpace``, scipy ``dlti``, ...),
+        with one message, :func:`discrete_time_message`.
     """
+    check_continuous_time(sys)
     if isinstance(sys, RelaySystem):
         rs = sys
     elif hasattr(sys, "relay_system") and callable(sys.relay_system):
@@ -369,8 +436,6 @@ def as_relay_system(sys, relay_height=None, hysteresis=None, delay=None) -> Rela
         elif control is not None and isinstance(sys, control.StateSpace):
             if sys.ninputs != 1 or sys.noutputs != 1:
                 raise ValueError("sys must be SISO")
-            if not sys.isctime():
-                raise ValueError("sys must be a continuous-time system")
             D = np.asarray(sys.D, float)
             if np.any(D != 0):
                 raise ValueError("sys has a direct feed-through D != 0; a relay loop needs a "

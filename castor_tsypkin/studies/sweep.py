@@ -82,7 +82,8 @@ whose eigenvector matrix is ill-conditioned (defective ``A``, e.g. ``alpha = 0``
 truncated locus (``harmonics = N``) and the rare crossing whose waveform has a
 near-tangent dip between samples fall back to the serial code of ``predict`` itself,
 so nothing is approximated.  Chunks run through any :class:`concurrent.futures.Executor`
-(default: a 2-worker ``ProcessPoolExecutor``; ``dask.distributed``'s
+(default: a 2-worker ``ProcessPoolExecutor`` from :func:`.workers.worker_pool`,
+whose workers ignore Ctrl-C and die with the parent; ``dask.distributed``'s
 ``Client.get_executor()`` works unchanged); results do not depend on the executor.
 """
 from __future__ import annotations
@@ -679,10 +680,21 @@ class SweepResult:
             for i, v in enumerate(vals):
                 lines.append(
                     f"  {v:14.6g} {('yes' if self.has_oscillation[i] else 'no'):>4} "
-                    f"{self.kind[i]:4d} {self.frequency_hz[i]:9.4f} {self.amplitude_deg[i]:10.4g} "
-                    f"{self.mean_deg[i]:8.3g} {self.sliding_percent[i]:8.3g} "
+                    f"{self.kind[i]:4d} {_cell(self.frequency_hz[i], '9.4f')} "
+                    f"{_cell(self.amplitude_deg[i], '10.4g')} "
+                    f"{_cell(self.mean_deg[i], '8.3g')} {_cell(self.sliding_percent[i], '8.3g')} "
                     f"{self.n_crossings[i]:6d}")
+            if not np.all(np.isfinite(np.r_[self.frequency_hz, self.amplitude_deg, self.mean_deg,
+                                            self.sliding_percent])):
+                lines.append("  (—: no oscillation at that point, or a quantity not computed "
+                             "for its kind)")
         return "\n".join(lines)
+
+
+def _cell(value, fmt):
+    """A table cell: the number, or a right-aligned ``—`` where there is none (NaN)."""
+    width = int(fmt.split(".")[0])
+    return f"{value:{fmt}}" if np.isfinite(value) else f"{'—':>{width}}"
 
 
 # ============================================================================ sweep
@@ -790,9 +802,10 @@ def sweep(base_params, axes, *, what="predict", executor=None, chunk_size=DEFAUL
     done = 0
     own = None
     if executor is None and len(tasks) > 1:
-        from concurrent.futures import ProcessPoolExecutor
+        from .workers import worker_pool
 
-        own = executor = ProcessPoolExecutor(max_workers=int(workers))
+        own = executor = worker_pool(max(1, min(int(workers), len(tasks))))
+    futs = {}
     try:
         if executor is None or executor == "serial":
             for i, t in enumerate(tasks):
@@ -810,6 +823,18 @@ def sweep(base_params, axes, *, what="predict", executor=None, chunk_size=DEFAUL
                 done += len(tasks[i][0])
                 if report:
                     report(done, total)
+    except BaseException:
+        # Ctrl-C (or any error): drop the queued chunks and stop our own workers now
+        # rather than wait for every queued chunk (workers of workers.worker_pool ignore
+        # SIGINT and are killed here)
+        for f in futs:
+            f.cancel()
+        if own is not None:
+            from .workers import stop_pool
+
+            stop_pool(own, wait=False)
+            own = None
+        raise
     finally:
         if own is not None:
             own.shutdown()
