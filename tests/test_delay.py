@@ -231,13 +231,13 @@ def test_delayed_locus_plot_and_prediction_objects():
 
     json.dumps(pred.to_dict())
     art = pred.plot()
-    plt.close(art["figure"])
+    plt.close(art.figure)
     cyc = pred.limit_cycles[0]
     wf = cyc.waveforms(201)
     # half-wave symmetry of the exact waveform and the input switch tau after y = 0
     assert np.allclose(wf.y[100:], -wf.y[:101], atol=1e-12 * cyc.amplitude_output)
     art = cyc.plot()
-    plt.close(art["ax"].figure)
+    plt.close(art.figure)
 
 
 @pytest.mark.parametrize("num,den", [([1], [1, 1.5, -1]),          # unstable pole
