@@ -274,3 +274,17 @@ def test_attractor_plot_draws_one_period_of_the_orbit():
     out = div.plot()
     assert out.artists["lines"] == []
     plt.close(out.figure)
+
+
+def test_census_off_keeps_the_prediction_and_lists_only_what_was_found():
+    """``census=False`` is the prediction without following unstable motion: the same
+    limit cycles and orbits (bit for bit: the census only reads them), and among the
+    attractors only the stable orbit the search found (case 5: the asymmetric 7.3078 Hz
+    orbit, which the full census also reports)."""
+    full = predict(paper_case(5))
+    bare = predict(paper_case(5), census=False)
+    assert bare.to_dict()["limit_cycles"] == full.to_dict()["limit_cycles"]
+    kinds = [(a.kind, round(a.frequency_hz, 6)) for a in bare.attractors]
+    assert kinds == [("asymmetric", 7.307775)]
+    assert kinds[0] in [(a.kind, round(a.frequency_hz, 6)) for a in full.attractors
+                        if a.frequency_hz is not None]

@@ -172,7 +172,7 @@ class Prediction:
 
 
 def predict(params_or_sys, harmonics="exact", band_hz=(1.0, 40.0), relay_height=None,
-            hysteresis=None, sliding_orbits=True) -> Prediction:
+            hysteresis=None, sliding_orbits=True, census=True) -> Prediction:
     """Predict every limit cycle of a relay loop in a frequency band.
 
     Parameters
@@ -192,8 +192,15 @@ def predict(params_or_sys, harmonics="exact", band_hz=(1.0, 40.0), relay_height=
         cycle is invalid or sliding starts.  The crossings are searched from the highest
         frequency down, and the orbits found are shared between them (a search that
         reaches an orbit already found stops there; the result is the same orbit).
-        With it, the motion from every crossing is followed to its attractor
-        (``attractors``); without it, only the stable simple cycles are listed there.
+        With it (and ``census``), the motion from every crossing is followed to its
+        attractor (``attractors``); without it, only the stable simple cycles are listed
+        there.
+    census : bool, default True
+        Follow the motion from every unstable cycle and orbit to where it goes
+        (:func:`~castor_tsypkin.relay.census.attractor_census`).  ``False`` lists in
+        ``attractors`` only the stable cycles and orbits that the search found: the
+        computation of a prediction without the census (case 5: ~1.3 ms without sliding
+        orbits, ~4 ms with them, ~30 ms with the census, measured on 2 shared cores).
 
     Returns
     -------
@@ -233,6 +240,6 @@ def predict(params_or_sys, harmonics="exact", band_hz=(1.0, 40.0), relay_height=
         from ..relay.filippov import FilippovFlow
 
         flow = FilippovFlow(rs)
-    attractors = attractor_census(rs, cycles, flow=flow, follow=sliding_orbits)
+    attractors = attractor_census(rs, cycles, flow=flow, follow=sliding_orbits and census)
     return Prediction(system=rs, params=params, harmonics=N, band_hz=band, limit_cycles=cycles,
                       attractors=attractors, spurious=spurious)

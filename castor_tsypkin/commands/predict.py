@@ -27,6 +27,9 @@ def register(sub):
     add_band_arguments(p)
     p.add_argument("--no-sliding-orbits", action="store_true",
                    help="skip the Filippov periodic-orbit solve")
+    p.add_argument("--no-census", action="store_true",
+                   help="do not follow the motion from unstable cycles and orbits: "
+                        "'attractors' lists only the stable ones found")
     p.add_argument("--json", action="store_true", help="print JSON instead of a table")
     p.add_argument("--plot", metavar="FILE", help="write the locus with the cycles marked (PNG)")
     p.set_defaults(func=run)
@@ -45,7 +48,7 @@ def run(args):
     pred = predict(src, harmonics=harmonics, band_hz=band,
                    relay_height=choice.system.relay_height,
                    hysteresis=choice.system.hysteresis,
-                   sliding_orbits=not args.no_sliding_orbits)
+                   sliding_orbits=not args.no_sliding_orbits, census=not args.no_census)
     if args.plot:
         save_plot(pred, args.plot, figsize=(9, 6.5), dpi=130)
     if args.json:
