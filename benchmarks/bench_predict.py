@@ -5,8 +5,7 @@
   (one switch, direction, sliding (32)), the (47) flag and the Floquet multipliers;
   once with ``sliding_orbits=False`` and once with the Filippov periodic orbits (the
   default).  Cases 1 and 13 are timed too, for information.  Median and minimum of
-  repeated runs after one warm-up.  For information, case 5 is timed again with the
-  numpy reference kernels (``CASTOR_TSYPKIN_KERNEL=numpy``).
+  repeated runs after one warm-up.
 * **solve_ivp**: scipy ``solve_ivp`` simulating the same case for 5 s from the small
   start (theta = delta = 1e-5) at ``rtol = 1e-10`` (``atol = 1e-12``, so that ``rtol``
   governs: the states are ~1e-2), with a terminal event on the switching surface
@@ -256,21 +255,6 @@ def run(quick=False) -> dict:
     res["meets_sliding"] = bool(ms1 <= TARGETS["with_sliding_orbits"][0]
                                 and res["ratio_sliding_vs_solve_ivp"]
                                 >= TARGETS["with_sliding_orbits"][1])
-    # the same call with the numpy reference kernels (CASTOR_TSYPKIN_KERNEL=numpy), for
-    # the speed-up of the compiled ones, measured in this run
-    old = os.environ.get("CASTOR_TSYPKIN_KERNEL")
-    os.environ["CASTOR_TSYPKIN_KERNEL"] = "numpy"
-    try:
-        n0, _ = timeit(lambda: full_predict(p5, sliding_orbits=False), max(5, repeats // 3))
-        n1, _ = timeit(lambda: full_predict(p5), 5)
-    finally:
-        if old is None:
-            del os.environ["CASTOR_TSYPKIN_KERNEL"]
-        else:
-            os.environ["CASTOR_TSYPKIN_KERNEL"] = old
-    res["numpy_kernels"] = {"no_sliding_median_s": n0, "sliding_median_s": n1,
-                            "speedup_no_sliding": n0 / c5["no_sliding_median_s"],
-                            "speedup_sliding": n1 / c5["sliding_median_s"]}
     res["profiles"] = {}
     if not res["meets_no_sliding"]:
         res["profiles"]["no_sliding"] = _profile(lambda: full_predict(p5, sliding_orbits=False))

@@ -1,6 +1,6 @@
 """Run every benchmark in one go and print every ratio measured in this run.
 
-``python benchmarks/run.py [--quick] [--markdown FILE] [--only NAME ...]``
+``python benchmarks/run.py [--quick] [--markdown FILE] [--only NAME ...] [--against REF]``
 
 Imports each ``benchmarks/bench_*.py`` that exists, calls its ``run(quick)`` and prints:
 
@@ -18,6 +18,15 @@ Each benchmark runs in a fresh Python process, as a user's script would call the
 toolkit: run in one process after the locus benchmark (whose 10000-frequency, N = 1000
 sums fill ~160 MB and the caches), ``predict`` was measured 7 % slower, for as long as
 the process lived.
+
+``--against REF`` (a git ref, e.g. ``c65463f``) times the code of ``REF`` beside the
+working tree in the same run: ``REF`` is checked out with ``git worktree add`` into a
+temporary directory, every benchmark (this tree's script, the same measurement for both)
+runs in a fresh process once per tree and round, the two trees interleaved (``--rounds``
+rounds, default 3, or 1 with ``--quick``), with ``PYTHONPATH`` set to the tree whose code
+is timed.  It prints the headline figures of both columns (the median over the rounds)
+and their ratio, and removes the temporary worktree afterwards.  The first round of a
+fresh ``REF`` checkout also compiles its numba kernels (outside the timed calls).
 """
 from __future__ import annotations
 
@@ -67,11 +76,9 @@ def machine() -> dict:
         nb = numba.__version__
     except ImportError:  # pragma: no cover
         nb = "- (numpy kernels)"
-    from castor_tsypkin.relay._kernel import default_kernel
-
     return {"cpu": cpu, "cores": os.cpu_count(), "python": platform.python_version(),
             "numpy": numpy.__version__, "scipy": scipy.__version__, "control": ctl,
-            "numba": nb, "kernel": default_kernel(),
+            "numba": nb, "kernel": "compiled",
             "platform": platform.platform(),
             "blas_threads": os.environ.get("OPENBLAS_NUM_THREADS", "default")}
 
@@ -84,20 +91,28 @@ def discover(only=None):
     return names
 
 
-def run_isolated(name, quick):
+def run_isolated(name, quick, tree=None, quiet=False):
     """``load(name).run(quick)`` in a fresh Python process (its report goes to this
-    process's stdout); the result comes back pickled."""
+    process's stdout, or nowhere with ``quiet``); the result comes back pickled.
+    ``tree``: the source tree whose ``castor_tsypkin`` is imported (first on
+    ``PYTHONPATH``); default the environment as it is."""
     import pickle
     import subprocess
     import tempfile
 
+    env = None
+    if tree is not None:
+        env = dict(os.environ)
+        env["PYTHONPATH"] = os.pathsep.join(
+            [str(tree)] + [p for p in env.get("PYTHONPATH", "").split(os.pathsep) if p])
     with tempfile.TemporaryDirectory() as tmp:
         out = pathlib.Path(tmp) / "result.pickle"
         code = ("import pickle, sys; sys.path.insert(0, sys.argv[1]); from run import load; "
                 "r = load(sys.argv[2]).run(quick=sys.argv[3] == '1'); "
                 "pickle.dump(r, open(sys.argv[4], 'wb'))")
         proc = subprocess.run([sys.executable, "-c", code, str(HERE), name,
-                               "1" if quick else "0", str(out)], check=False)
+                               "1" if quick else "0", str(out)], check=False, env=env,
+                              stdout=subprocess.DEVNULL if quiet else None)
         if proc.returncode != 0:
             raise RuntimeError(f"{name} exited with status {proc.returncode}")
         with open(out, "rb") as fh:
@@ -170,13 +185,6 @@ def rows_predict(r):
                      "state: frequency", f"{a['orbit_frequency_hz']:.6f} vs "
                      f"{a['sim_frequency_hz']:.6f} Hz", f"rel diff {a['rel_frequency_diff']:.1e}",
                      "", None))
-    nk = r.get("numpy_kernels")
-    if nk:
-        rows.append(("compiled vs numpy kernels (information)",
-                     "full predict case 5, CASTOR_TSYPKIN_KERNEL=numpy, without / with orbits",
-                     f"{1e3 * nk['no_sliding_median_s']:.2f} / "
-                     f"{1e3 * nk['sliding_median_s']:.2f} ms",
-                     f"{nk['speedup_no_sliding']:.1f}x / {nk['speedup_sliding']:.1f}x", "", None))
     for case, c in r["cases"].items():
         if int(case) == 5:
             continue
@@ -221,6 +229,93 @@ EXTRACT = {"bench_locus": rows_locus, "bench_predict": rows_predict,
            "bench_simulate": rows_simulate, "bench_sweep": rows_sweep}
 
 
+# --------------------------------------------------------------- --against REF
+def headlines(name, r):
+    """``{figure: seconds}``: the timed figures of one benchmark result (smaller is
+    better), the ones ``--against`` compares."""
+    if r is None:
+        return {}
+    out = {}
+    if name == "bench_predict":
+        for case, c in r["cases"].items():
+            out[f"predict case {case} without sliding orbits [ms]"] = 1e3 * c["no_sliding_median_s"]
+            out[f"predict case {case} with sliding orbits [ms]"] = 1e3 * c["sliding_median_s"]
+        out["simulate case 5 to steady state [ms]"] = 1e3 * r["simulate_steady_s"]
+    elif name == "bench_locus":
+        v = r["locus_values"]
+        out[f"exact locus, {v['n_frequencies']} freqs [ms]"] = 1e3 * v["t_exact_s"]
+        for cname, c in r["crossings"].items():
+            out[f"crossing search 1-40 Hz, {cname} [ms]"] = c["median_ms"]
+    elif name == "bench_simulate":
+        out[f"simulate case {r['case']} {r['duration_s']:g} s [ms]"] = 1e3 * r["wall_ours_s"]
+    elif name == "bench_sweep":
+        out[f"sweep of {r['points']} points [s]"] = r["seconds"]
+    return out
+
+
+def _git(*args, cwd=HERE):
+    import subprocess
+
+    return subprocess.run(["git", *args], cwd=cwd, check=True, capture_output=True,
+                          text=True).stdout.strip()
+
+
+def against(ref, names, quick, rounds):
+    """Time ``names`` in this tree and in a temporary worktree of ``ref``, interleaved;
+    returns ``(label, rows)`` with rows ``(benchmark, figure, ours, theirs)``."""
+    import shutil
+    import statistics
+    import tempfile
+
+    top = pathlib.Path(_git("rev-parse", "--show-toplevel"))
+    label = _git("rev-parse", "--short", ref)
+    tmp = pathlib.Path(tempfile.mkdtemp(prefix="castor_against_"))
+    wt = tmp / label
+    _git("worktree", "add", "--detach", str(wt), label, cwd=top)
+    try:
+        got = {name: {"ours": [], "theirs": []} for name in names}
+        for k in range(rounds):
+            for name in names:
+                # interleaved: a slow phase of the shared machine hits both columns
+                for side, tree in (("ours", top), ("theirs", wt)):
+                    t0 = time.perf_counter()
+                    try:
+                        r = run_isolated(name, quick, tree=tree, quiet=True)
+                    except RuntimeError as exc:
+                        print(f"  {name} ({side}, round {k + 1}): {exc}")
+                        continue
+                    got[name][side].append(headlines(name, r))
+                    print(f"  {name}: {'working tree' if side == 'ours' else label}, "
+                          f"round {k + 1}/{rounds}, {time.perf_counter() - t0:.1f} s",
+                          flush=True)
+        rows = []
+        for name in names:
+            ours, theirs = got[name]["ours"], got[name]["theirs"]
+            keys = [key for key in (ours[0] if ours else {}) if theirs and key in theirs[0]]
+            for key in keys:
+                a = statistics.median(h[key] for h in ours if key in h)
+                b = statistics.median(h[key] for h in theirs if key in h)
+                rows.append((name, key, a, b))
+        return label, rows
+    finally:
+        try:
+            _git("worktree", "remove", "--force", str(wt), cwd=top)
+        finally:
+            shutil.rmtree(tmp, ignore_errors=True)
+            _git("worktree", "prune", cwd=top)
+
+
+def against_markdown(label, rows, rounds, quick):
+    out = [f"### Working tree against {label}", "",
+           f"`python benchmarks/run.py --against {label}{' --quick' if quick else ''}`: "
+           f"median of {rounds} interleaved round(s) per tree; ratio = working tree / "
+           f"{label} (below 1: faster).", "",
+           f"| benchmark | figure | working tree | {label} | ratio |", "|---|---|---|---|---|"]
+    for name, key, a, b in rows:
+        out.append(f"| {name} | {key} | {a:.3f} | {b:.3f} | {a / b:.2f} |")
+    return "\n".join(out) + "\n"
+
+
 def markdown(mach, results, quick):
     out = ["## Benchmarks", "",
            f"Measured with `python benchmarks/run.py{' --quick' if quick else ''}` on "
@@ -252,8 +347,24 @@ def main(argv=None):
     ap.add_argument("--only", nargs="+", metavar="NAME", help="run only these benchmarks")
     ap.add_argument("--reports", action="store_true",
                     help="also print each benchmark's own detailed report")
+    ap.add_argument("--against", metavar="REF",
+                    help="also time the code of git ref REF beside this tree, interleaved")
+    ap.add_argument("--rounds", type=int, default=None,
+                    help="with --against: interleaved rounds per tree (default 3, --quick 1)")
     a = ap.parse_args(argv)
     sys.path.insert(0, str(HERE))
+    if a.against:
+        rounds = a.rounds or (1 if a.quick else 3)
+        if rounds < 1:
+            ap.error(f"--rounds must be >= 1, got {rounds}")
+        label, rows = against(a.against, discover(a.only), a.quick, rounds)
+        md = against_markdown(label, rows, rounds, a.quick)
+        print()
+        print(md)
+        if a.markdown:
+            pathlib.Path(a.markdown).write_text(md)
+            print(f"wrote {a.markdown}")
+        return 0 if rows else 1
     mach = machine()
     print(f"machine: {mach['cpu']}, {mach['cores']} cores, Python {mach['python']}, numpy "
           f"{mach['numpy']}, scipy {mach['scipy']}, python-control {mach['control']}, "

@@ -1,11 +1,12 @@
-"""The compiled event kernel against the numpy reference kernel (a second method).
+"""The compiled kernels against their numpy oracles (a second method).
 
-``FilippovFlow(kernel="compiled")`` runs a numba port of the numpy kernel
-(``castor_tsypkin.relay._kernel``).  The two implement the same algorithm but are
-separate code: grid, guards, dips, start-point shifts, Newton roots, ties, Zeno and
-divergence.  The numpy one is checked against closed forms and other integrators in
-``test_filippov.py``.  Here every run is done by both, and every segment must agree:
-same modes, ends and next modes, and the same event times and states to rounding.
+``FilippovFlow`` runs the numba-compiled event kernel (``castor_tsypkin.relay._kernel``);
+``oracles.numpy_flow.NumpyFlow`` is the same algorithm written separately in numpy
+(grid, guards, dips, start-point shifts, Newton roots, ties, Zeno and divergence), kept
+with the tests as the oracle.  The compiled flow is checked against closed forms and
+other integrators in ``test_filippov.py``.  Here every run is done by both, and every
+segment must agree: same modes, ends and next modes, and the same event times and
+states to rounding.
 
 Tolerance: the kernels differ only in the summation order of small matrix-vector
 products, a few ulp per product; from there the difference grows along the run with the
@@ -22,6 +23,14 @@ from __future__ import annotations
 import control
 import numpy as np
 import pytest
+from oracles import numpy_cycles
+from oracles.numpy_flow import (
+    NumpyFlow,
+    NumpyMode,
+    newton_numpy,
+    orbit_statistics_numpy,
+    taylor_stack_numpy,
+)
 from scipy.linalg import expm
 
 from castor_tsypkin.castor import initial_condition, paper_case
@@ -35,8 +44,7 @@ X_RTOL = 1e-6
 
 
 def both(system, **kw):
-    return (FilippovFlow(system, kernel="compiled", **kw),
-            FilippovFlow(system, kernel="numpy", **kw))
+    return FilippovFlow(system, **kw), NumpyFlow(system, **kw)
 
 
 def assert_same_run(a, b):
@@ -51,9 +59,9 @@ def assert_same_run(a, b):
 
 
 def test_numba_is_installed_and_used():
-    # numba is a dependency: a silent fall-back to the numpy kernel would be ~20x slower
+    # numba is a dependency: the kernels must be compiled, not run as Python (~20x slower)
     assert _kernel.HAVE_NUMBA
-    assert FilippovFlow(paper_case(5)).kernel == "compiled"
+    assert hasattr(_kernel._advance, "signatures")
 
 
 @pytest.mark.parametrize("n", case_numbers())
@@ -179,17 +187,6 @@ def test_compiled_exponential_against_scipy():
             assert np.allclose(got, ref, rtol=1e-11, atol=1e-12 * np.max(np.abs(ref)))
 
 
-def test_kernel_option_is_checked(monkeypatch):
-    rs = paper_case(5).relay_system()
-    with pytest.raises(ValueError, match="kernel"):
-        FilippovFlow(rs, kernel="fortran")
-    monkeypatch.setenv("CASTOR_TSYPKIN_KERNEL", "numpy")
-    assert FilippovFlow(rs).kernel == "numpy"
-    monkeypatch.setenv("CASTOR_TSYPKIN_KERNEL", "gpu")
-    with pytest.raises(ValueError, match="CASTOR_TSYPKIN_KERNEL"):
-        FilippovFlow(rs)
-
-
 @pytest.mark.parametrize("n", [1, 3, 5, 13])
 def test_orbit_statistics_compiled_against_numpy(n):
     """Extremes (sampled, then refined by Newton on the exact flow) and exact means of
@@ -206,7 +203,7 @@ def test_orbit_statistics_compiled_against_numpy(n):
         rs = orb.system
         fc, fn = both(rs)
         a = orbit_statistics(fc, rs, orb.segments)
-        b = orbit_statistics(fn, rs, orb.segments)
+        b = orbit_statistics_numpy(fn, rs, orb.segments)
         size = float(np.max(np.abs(b["state_max"])))
         ysize = max(abs(b["output_max"]), abs(b["output_min"]))
         assert a["period_s"] == b["period_s"]
@@ -245,7 +242,7 @@ def _modal_cases():
 
 
 @pytest.mark.parametrize("n", _modal_cases())
-def test_cycle_build_compiled_against_numpy(n, monkeypatch):
+def test_cycle_build_compiled_against_numpy(n):
     """Start, first sign change and peaks of every cycle in 1-40 Hz: the compiled core
     against the batched numpy one (which test_cycles.py checks against the serial
     build with matrix exponentials).  Same formulas, scalar against array order:
@@ -256,51 +253,78 @@ def test_cycle_build_compiled_against_numpy(n, monkeypatch):
 
     rs = paper_case(n).relay_system()
     cr = limit_cycles(rs, (1, 40))
-    runs = {}
-    for kernel in ("compiled", "numpy"):
-        monkeypatch.setenv("CASTOR_TSYPKIN_KERNEL", kernel)
-        runs[kernel] = cycles.build_limit_cycles(rs, cr)
-    for a, b in zip(runs["compiled"], runs["numpy"]):
-        assert np.max(np.abs(a.x0 - b.x0)) <= 1e-12 * np.max(np.abs(b.x0))
-        assert a.simple == b.simple and a.sliding_at_switch == b.sliding_at_switch
-        assert (a.first_sign_change_s is None) == (b.first_sign_change_s is None)
-        if b.first_sign_change_s is not None:
-            assert abs(a.first_sign_change_s - b.first_sign_change_s) <= 1e-10 * b.period_s
-        assert a.amplitude_output == pytest.approx(b.amplitude_output, rel=1e-10)
-        assert np.allclose(a.state_amplitudes, b.state_amplitudes, rtol=1e-10, atol=0)
-        assert (a.multipliers is None) == (b.multipliers is None)
-        if b.multipliers is not None:
-            assert np.allclose(a.multipliers, b.multipliers, rtol=1e-9, atol=1e-12)
-        wa, wb = a.waveforms(401), b.waveforms(401)
+    assert cr
+    got = cycles.build_limit_cycles(rs, cr)
+    prop = cycles.system_propagator(rs)
+    omega = np.array([c.omega for c in cr])
+    x0, first, best = numpy_cycles.build_core_numpy(rs, prop.lam, prop.V, prop.Vinv, omega,
+                                                    np.pi / omega)
+    for i, a in enumerate(got):
+        assert np.max(np.abs(a.x0 - x0[i])) <= 1e-12 * np.max(np.abs(x0[i]))
+        sliding = abs(float(rs.CA @ x0[i])) < rs.relay_height * rs.CB
+        assert a.simple == (bool(np.isnan(first[i])) and not sliding)
+        if not np.isnan(first[i]):
+            assert abs(a.first_sign_change_s - first[i]) <= 1e-10 * a.period_s
+        assert a.amplitude_output == pytest.approx(best[i, 0], rel=1e-10)
+        assert np.allclose(a.state_amplitudes, best[i, 1:], rtol=1e-10, atol=0)
+        wa = a.waveforms(401)
+        wb = numpy_cycles.exact_waveform_numpy(rs, a.omega, 401, x0=a.x0)
         # exact modal flow, both: 1.5e-14 of each state's size measured
+        assert np.array_equal(wa.t, wb.t) and np.array_equal(wa.w, wb.w)
         assert np.all(np.abs(wa.x - wb.x) <= 1e-11 * np.max(np.abs(wb.x), axis=0))
 
 
+def _bracket_inputs(rs, lo, hi):
+    """The crossing search's inputs on its grid, as ``crossings.limit_cycles`` forms
+    them for a modal loop: ``(grid, g, ok, gap, noise, md, level)``."""
+    from castor_tsypkin.relay.crossings import crossing_grid
+    from castor_tsypkin.relay.locus import _modal_for, exact_locus
+
+    grid, poles = crossing_grid(rs, lo, hi, "exact")
+    md = _modal_for(rs)
+    if md.ok:
+        re, im = md.sums(grid)
+        F = re + 1j * im
+        ok = np.isfinite(F)
+    else:                                   # a defective A: the expm locus
+        F, sing = exact_locus(rs, grid)
+        ok = np.isfinite(F) & ~sing
+    level = -np.pi * rs.hysteresis / (4.0 * rs.relay_height)
+    g = F.imag - level
+    noise = 1e-12 * float(np.max(np.abs(F.real[ok]) + np.abs(F.imag[ok])))
+    return grid, g, ok, np.searchsorted(poles, grid), noise, md, level
+
+
 @pytest.mark.parametrize("n", [2, 5, 13, 19])
-def test_locus_and_crossings_compiled_against_numpy(n, monkeypatch):
-    """The exact locus on a 397-point grid (compiled up to 400 points) and its refined
-    crossings of the negative real axis.  The crossings are refined to 1e-13 relative
-    by both; the bound 1e-11 allows the last Newton step to differ by rounding."""
-    from castor_tsypkin.relay.crossings import limit_cycles
-    from castor_tsypkin.relay.locus import exact_locus
+def test_locus_and_crossings_compiled_against_numpy(n):
+    """The exact locus on a 397-point grid (compiled up to 400 points) against numpy's
+    vectorised sums, and the crossings of the negative real axis refined from the same
+    brackets by the compiled Newton and by the numpy one.  The sums are the same
+    formulas in another order (bound 1e-12 relative); the crossings are refined to
+    1e-13 relative by both, and the bound 1e-11 allows the last Newton step to differ
+    by rounding."""
+    from castor_tsypkin.relay import _cycles_kernel
+    from castor_tsypkin.relay.crossings import _refine_modal
+    from castor_tsypkin.relay.locus import _modal_for
 
     rs = paper_case(n).relay_system()
+    md = _modal_for(rs)
+    assert md.ok
     w = np.geomspace(2 * np.pi, 2 * np.pi * 40, 397)     # <= 400: the compiled sums
-    out = {}
-    for kernel in ("compiled", "numpy"):
-        monkeypatch.setenv("CASTOR_TSYPKIN_KERNEL", kernel)
-        out[kernel] = (exact_locus(rs, w)[0], limit_cycles(rs, (1, 40)))
-    Fa, ca = out["compiled"]
-    Fb, cb = out["numpy"]
-    fin = np.isfinite(Fb)
-    assert np.array_equal(fin, np.isfinite(Fa))
-    assert np.max(np.abs(Fa[fin] - Fb[fin]) / np.abs(Fb[fin])) < 1e-12
-    assert len(ca) == len(cb) and len(cb) > 0
-    for a, b in zip(ca, cb):
-        assert a.omega == pytest.approx(b.omega, rel=1e-11)
-        assert a.re_F == pytest.approx(b.re_F, rel=1e-9)
-        assert a.slope == pytest.approx(b.slope, rel=1e-9)
-        assert a.tsypkin_stable == b.tsypkin_stable
+    for derivative in (False, True):
+        a = md.sums(w, derivative=derivative)
+        b = numpy_cycles.modal_sums_numpy(md, w, derivative=derivative)
+        for x, y in zip(a, b):
+            assert np.max(np.abs(x - y) / np.abs(y)) < 1e-12
+    grid, g, ok, gap, noise, md, level = _bracket_inputs(rs, 2 * np.pi, 2 * np.pi * 40)
+    lo_i, hi_i = _cycles_kernel.sign_brackets(g, ok, gap, noise)
+    assert lo_i.size > 0
+    args = (md, grid[lo_i], grid[hi_i], g[lo_i], g[hi_i], level)
+    wa, ra, sa = _refine_modal(*args)
+    wb, rb, sb = numpy_cycles.refine_modal_numpy(*args)
+    assert np.allclose(wa, wb, rtol=1e-11, atol=0)
+    assert np.allclose(ra, rb, rtol=1e-9, atol=0)
+    assert np.allclose(sa, sb, rtol=1e-9, atol=0)
 
 
 def test_first_run_notice_only_on_a_terminal(monkeypatch, capsys):
@@ -349,7 +373,7 @@ def test_root_by_the_exact_flow_when_the_taylor_terms_are_refused():
     (nt = 0).  The roots are refined to 1e-16 dt; the bound 1e-13 dt allows the two
     evaluations of g to differ by rounding."""
     rs = paper_case(5).relay_system()
-    f = FilippovFlow(rs, kernel="compiled")
+    f = FilippovFlow(rs)
     x0 = np.array([1e-3, 0.0, 1e-3, 0.0])
     seg = f.advance(x0, f.initial_mode(x0), 1.0, max_events=1)[0]
     assert seg.end in ("switch", "enter_sliding")
@@ -387,7 +411,7 @@ def test_section_offset_patch_equals_a_fresh_guard_build(n):
     else:
         rs = paper_case(n).relay_system()
     for order in ((1, -1, 0), (-1, 1, 0)):
-        f = FilippovFlow(rs, kernel="compiled")
+        f = FilippovFlow(rs)
         lim = 1.0
         for direction in order:
             for off in (0.013, -0.2, 0.0, 3.7e-5):
@@ -421,34 +445,35 @@ def test_eig_small_is_numpys_eigvals():
 
 
 @pytest.mark.parametrize("band_hz", [(1.0, 40.0), (0.1, 100.0)])
-def test_crossing_grid_and_brackets_compiled_against_numpy(band_hz, monkeypatch):
+def test_crossing_grid_and_brackets_compiled_against_numpy(band_hz):
     """The search grid (log-spaced base, Chebyshev points between the locus poles,
-    points around lightly damped poles, none within 1e-9 of a pole) and the crossings
-    found from its sign changes, for every paper case: the compiled assembly and
-    bracket scan against numpy.  The grids are the same formulas, so they agree to
-    rounding (bound 1e-14 relative); the crossings are those of the same brackets."""
-    from castor_tsypkin.relay.crossings import crossing_grid, limit_cycles
+    points around lightly damped poles, none within 1e-9 of a pole) and the brackets of
+    its sign changes, for every paper case: the compiled assembly and bracket scan
+    against numpy.  The grids are the same formulas, so they agree to rounding (bound
+    1e-14 relative); the brackets are integer indices of the same samples: equal."""
+    from castor_tsypkin.relay import _cycles_kernel
+    from castor_tsypkin.relay.crossings import crossing_grid
 
     lo, hi = 2 * np.pi * band_hz[0], 2 * np.pi * band_hz[1]
+    brackets = 0
     for n in case_numbers():
         rs = paper_case(n).relay_system()
-        out = {}
-        for kernel in ("compiled", "numpy"):
-            monkeypatch.setenv("CASTOR_TSYPKIN_KERNEL", kernel)
-            out[kernel] = (crossing_grid(rs, lo, hi, "exact"), limit_cycles(rs, band_hz))
-        (ga, pa), ca = out["compiled"]
-        (gb, pb), cb = out["numpy"]
+        ga, pa = crossing_grid(rs, lo, hi, "exact")
+        gb, pb = numpy_cycles.crossing_grid_numpy(rs, lo, hi, "exact")
         assert np.array_equal(pa, pb)
         assert ga.size == gb.size and np.all(np.diff(ga) > 0)
         assert np.max(np.abs(ga - gb) / gb) <= 1e-14
-        assert len(ca) == len(cb), n
-        for a, b in zip(ca, cb):
-            assert a.omega == pytest.approx(b.omega, rel=1e-11), n
+        _, g, ok, gap, noise, _, _ = _bracket_inputs(rs, lo, hi)
+        a = _cycles_kernel.sign_brackets(g, ok, gap, noise)
+        b = numpy_cycles.sign_brackets_numpy(g, ok, gap, noise)
+        assert np.array_equal(a[0], b[0]) and np.array_equal(a[1], b[1]), n
+        brackets += b[0].size
+    assert brackets > 0
 
 
 # ------------------------------------------------------------ flow set-up, Newton
-@pytest.mark.parametrize("kernel", ["compiled", "numpy"])
-def test_mirrored_relay_mode_equals_a_fresh_build(kernel):
+@pytest.mark.parametrize("flow_class", [FilippovFlow, NumpyFlow])
+def test_mirrored_relay_mode_equals_a_fresh_build(flow_class):
     """Mode -1 is built from mode +1 by sign flips (``D aug D``); it must equal a direct
     build of ``x' = A x + d B`` bit for bit (every sum has the same terms up to one
     common sign), for every paper case and a loop with hysteresis."""
@@ -457,9 +482,11 @@ def test_mirrored_relay_mode_equals_a_fresh_build(kernel):
     systems = [paper_case(n).relay_system() for n in case_numbers()]
     systems.append(tf_relay_system([2.0], [1.0, 1.0, 4.0, 1.0], hysteresis=0.05))
     for rs in systems:
-        f = FilippovFlow(rs, kernel=kernel)
+        f = flow_class(rs)
         md = f._modes[-1]
-        ref = _Mode(rs.A, f.d * rs.B, f.dt, f.K, kernel == "compiled")
+        mode_class = _Mode if flow_class is FilippovFlow else NumpyMode
+        ref = mode_class(rs.A, f.d * rs.B, f.dt, f.K)
+        assert type(md) is mode_class
         assert np.array_equal(md.b, ref.b) and np.array_equal(md.aug, ref.aug)
         assert np.array_equal(md.stack, ref.stack)
         assert (md.taylor is None) == (ref.taylor is None)
@@ -474,10 +501,10 @@ def test_compiled_taylor_terms_against_numpy():
     from castor_tsypkin.relay.filippov import _taylor_stack
 
     for n in case_numbers():
-        f = FilippovFlow(paper_case(n), kernel="numpy")
+        f = FilippovFlow(paper_case(n))
         for md in f._modes.values():
-            a = _taylor_stack(md.aug * f.dt, compiled=True)
-            b = _taylor_stack(md.aug * f.dt)
+            a = _taylor_stack(md.aug * f.dt)
+            b = taylor_stack_numpy(md.aug * f.dt)
             assert (a is None) == (b is None)
             if b is not None:
                 assert a.shape == b.shape
@@ -513,7 +540,7 @@ def test_newton_on_the_return_map_compiled_against_numpy(n):
         for sym in ((True, False) if orb.symmetric else (False,)):
             args = (rs, x, orb.section_level, sym, 4 * T, 30, mode)
             try:
-                b = orbits._newton_numpy(fn, *args)
+                b = newton_numpy(fn, *args)
             except orbits._OrbitFailure as exc:
                 with pytest.raises(orbits._OrbitFailure) as info:
                     orbits._newton_compiled(fc, *args)
@@ -527,7 +554,7 @@ def test_newton_on_the_return_map_compiled_against_numpy(n):
             assert np.max(np.abs(a[0] - orb.x_section)) <= 1e-9 * scale
             done += 1
             # a failure is reported alike: one step is not enough from 0.2 % off
-            for newton, flow in ((orbits._newton_compiled, fc), (orbits._newton_numpy, fn)):
+            for newton, flow in ((orbits._newton_compiled, fc), (newton_numpy, fn)):
                 with pytest.raises(orbits._OrbitFailure, match="Newton did not converge"):
                     newton(flow, rs, x, orb.section_level, sym, 4 * T, 1, mode)
     assert done >= 1
@@ -577,8 +604,8 @@ def test_orbit_means_against_one_exponential_per_segment(n):
             integral += (Ez[:k + 1, k + 1:] @ np.append(s.x0, 1.0))[:k]
         mean = integral / orb.period_s
         size = float(np.max(np.abs(orb.state_max)))
-        for flow in (fc, fn):
-            got = orbit_statistics(flow, rs, orb.segments)["state_mean"]
+        for got in (orbit_statistics(fc, rs, orb.segments)["state_mean"],
+                    orbit_statistics_numpy(fn, rs, orb.segments)["state_mean"]):
             assert np.max(np.abs(got - mean)) <= 1e-12 * size
 
 
@@ -595,7 +622,7 @@ def test_phi_taylor_against_extended_precision(n):
     from castor_tsypkin.relay.filippov import _expm_extended
 
     rs = paper_case(n).relay_system()
-    f = FilippovFlow(rs, kernel="numpy")
+    f = NumpyFlow(rs)
     for mode in (1, 0):
         md = f._modes[mode]
         assert md.taylor is not None
@@ -621,7 +648,7 @@ def test_extended_step_exponential_against_mpmath(n):
 
     from castor_tsypkin.relay.filippov import _expm_extended
 
-    f = FilippovFlow(paper_case(n).relay_system(), kernel="numpy")
+    f = FilippovFlow(paper_case(n).relay_system())
     with mpmath.workdps(40):
         for mode in (1, 0):
             M = f._modes[mode].aug * f.dt
@@ -671,15 +698,16 @@ def test_borrowed_arrays_are_the_same_memory_without_a_reference_count():
 @pytest.mark.parametrize("n", ["hysteresis", 1, 5, 19])
 def test_packed_guards_equal_the_per_mode_guards(n):
     """``_pack_guards_build`` writes the guard rows of every mode into stacked arrays
-    (the shared rows once); they must equal :meth:`FilippovFlow._build_guards`, the
-    per-mode construction the numpy kernel uses, bit for bit, with zeros for a mode the
+    (the shared rows once); they must equal ``NumpyFlow._build_guards``, the per-mode
+    construction of the numpy oracle, bit for bit, with zeros for a mode the
     loop does not have (no sliding with hysteresis) and the section rows' signs."""
     if n == "hysteresis":
         rs = as_relay_system(control.tf([1.0], [1.0, 2.0, 1.0, 0.5]), relay_height=1.0,
                              hysteresis=0.1)
     else:
         rs = paper_case(n).relay_system()
-    f = FilippovFlow(rs, kernel="compiled")
+    f = FilippovFlow(rs)
+    fn = NumpyFlow(rs)
     code = {"section": 0, "diverged": 1, "relay": 2, "exit_up": 3, "exit_dn": 4}
     for sec in (None, Section(rs.C, 0.013, +1), Section(rs.C, -0.2, -1),
                 Section(rs.C, 0.0, 0), Section(np.arange(1.0, rs.n_states + 1), 3.7e-5, 0)):
@@ -691,7 +719,7 @@ def test_packed_guards_equal_the_per_mode_guards(n):
                     assert not np.any(a[i])
                 assert ngs[i] == 0
                 continue
-            G, k, Gd, kd, kind, prio, pos = f._build_guards(m, sec, 2.5)
+            G, k, Gd, kd, kind, prio, pos = fn._build_guards(m, sec, 2.5)
             g = len(kind)
             assert ngs[i] == g
             for packed, ref in ((Gs, G), (ks, k), (Gds, Gd), (kds, kd)):
@@ -705,3 +733,56 @@ def test_packed_guards_equal_the_per_mode_guards(n):
             want = [float(np.sign(G[r] @ sec.normal)) if kind[r] == "section" else 0.0
                     for r in range(g)]
             assert sign[i, :g].tolist() == want
+
+
+_JIT_PROBE = """
+import json
+import numpy as np
+from castor_tsypkin.castor import paper_case
+from castor_tsypkin.relay import _kernel
+from castor_tsypkin.relay.filippov import FilippovFlow, Section
+
+rs = paper_case(5).relay_system()
+f = FilippovFlow(rs)
+x0 = np.array([1e-3, 0.0, 1e-3, 0.0])
+segs = f.advance(x0, f.initial_mode(x0), 0.3)
+secs = f.advance(x0, f.initial_mode(x0), 1.0, section=Section(rs.C, 1e-4, +1))
+print(json.dumps({
+    "compiled": hasattr(_kernel._advance, "signatures"),
+    "segs": [[s.mode, s.end, s.next_mode, s.t0, s.t1, s.x1.tolist()] for s in segs + secs],
+    "J": f.segment_jacobian(secs).tolist(),
+}))
+"""
+
+
+def test_kernels_run_as_python_when_jit_is_disabled():
+    """``NUMBA_DISABLE_JIT=1`` runs the kernels as plain Python (nothing compiled), with
+    the results of the compiled kernels: a sliding run of case 5 (bang-bang, entry into
+    sliding, exits) and a return to a section with its Jacobian, in two subprocesses.
+    The same operations in the same order on both sides, so the difference is the
+    rounding of libm against LLVM's intrinsics (an ulp here and there), carried by the
+    flow: case 5 moves event times by ~5e-13 s per 1e-15 of relative perturbation (see
+    the module docstring), so the bounds are 1e-10 s and 1e-9 of the largest state and
+    Jacobian entry; modes, ends and the segment count must be equal."""
+    import json
+    import os
+    import subprocess
+    import sys
+
+    out = {}
+    for jit in ("0", "1"):
+        env = dict(os.environ, NUMBA_DISABLE_JIT=jit)
+        proc = subprocess.run([sys.executable, "-c", _JIT_PROBE], env=env, capture_output=True,
+                              text=True, timeout=600, check=True)
+        out[jit] = json.loads(proc.stdout)
+    assert out["0"]["compiled"] and not out["1"]["compiled"]
+    a, b = out["0"]["segs"], out["1"]["segs"]
+    assert len(a) == len(b) and len(a) >= 4
+    assert any(s[1] == "enter_sliding" for s in a) and a[-1][1] == "section"
+    scale = max(max(abs(v) for v in s[5]) for s in a)
+    for p, q in zip(a, b):
+        assert p[:3] == q[:3]
+        assert abs(p[3] - q[3]) <= 1e-10 and abs(p[4] - q[4]) <= 1e-10
+        assert np.max(np.abs(np.subtract(p[5], q[5]))) <= 1e-9 * scale
+    Ja, Jb = np.array(out["0"]["J"]), np.array(out["1"]["J"])
+    assert np.max(np.abs(Ja - Jb)) <= 1e-9 * np.max(np.abs(Ja))

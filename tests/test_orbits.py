@@ -274,7 +274,7 @@ _SPLIT_EXTREME_CASTOR = dict(k=60989.855184579064, alpha_deg=7.457093196269486,
                              mu=0.33508725692974084)
 
 
-@pytest.mark.parametrize("kernel", ["compiled", "numpy"])
+@pytest.mark.parametrize("kernel", ["compiled", "numpy oracle"])
 def test_orbit_extremes_equal_a_dense_sampling(kernel):
     """The exact extremes of every state and of y, for every Filippov orbit of cases 1,
     3, 5, 13 and the castor above, on the orbit's own segments and on the same motion
@@ -285,8 +285,12 @@ def test_orbit_extremes_equal_a_dense_sampling(kernel):
     every stationary point was refined), nor exceed them by more than 1e-5 of it (the
     samples' own shortfall, measured up to 1.2e-8).  And the
     castor's amplitude equals a 60 s simulation from its candidate to 1e-9."""
+    from oracles.numpy_flow import NumpyFlow, orbit_statistics_numpy
+
     from castor_tsypkin.relay.orbits import orbit_statistics
 
+    flow_class, statistics = ((FilippovFlow, orbit_statistics) if kernel == "compiled"
+                              else (NumpyFlow, orbit_statistics_numpy))
     systems = [paper_case(n) for n in (1, 3, 5, 13)]
     systems.append(paper_case(11).replace(**_SPLIT_EXTREME_CASTOR))
     checked = 0
@@ -297,10 +301,10 @@ def test_orbit_extremes_equal_a_dense_sampling(kernel):
                 if orb is None:
                     continue
                 rs = orb.system
-                flow = FilippovFlow(rs, kernel=kernel)
+                flow = flow_class(rs)
                 rows = np.vstack([np.eye(rs.n_states), rs.C[None, :]])
                 for segs in (orb.segments, _split_at_extremes(flow, orb.segments, rows)):
-                    st = orbit_statistics(flow, rs, segs)
+                    st = statistics(flow, rs, segs)
                     hi, lo = _dense_extremes(flow, segs, rows)
                     got_hi = np.append(st["state_max"], st["output_max"])
                     got_lo = np.append(st["state_min"], st["output_min"])

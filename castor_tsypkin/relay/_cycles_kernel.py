@@ -10,9 +10,9 @@ The build is a port of the batched numpy build, cycle by cycle in scalar complex
 exact start ``x0``, the exact samples of ``y`` and of every state on the serial build's
 grid, the one-switch check (first interior sign change of ``y + eps``, in-step dips
 located by safeguarded Newton on the exact modal expression) and the peaks of ``|y|``
-and ``|x_i|`` refined at interior stationary points.  The numpy version stays in
-:mod:`.cycles` as the reference (``tests/test_kernel.py`` compares the two on every
-paper case); the switch conditions and multipliers stay in numpy.
+and ``|x_i|`` refined at interior stationary points.  The batched numpy version is the
+tests' oracle (``tests/oracles/numpy_cycles.py``; ``tests/test_kernel.py`` compares the
+two on every paper case); the switch conditions and multipliers stay in numpy.
 """
 from __future__ import annotations
 

@@ -1,22 +1,22 @@
 """Compiled event kernel of :class:`~castor_tsypkin.relay.filippov.FilippovFlow`.
 
-A line-by-line port of ``FilippovFlow._segment`` (and the helpers it calls:
-the start-point shift, the Taylor terms of a step, the bracketed Newton root, the Padé
-exponential) and of the ``advance`` loop, compiled with numba.  The numpy version stays
-in :mod:`.filippov` as the reference: the tests run both kernels on the same motions and
-compare every event (``tests/test_kernel.py``).  The numerics are the same; only the
-summation order of the small matrix products differs, so event times agree to
-rounding (~1e-15 s over a well-conditioned run), not bit for bit.
+One segment of the event-exact flow (the start-point shift, the Taylor terms of a step,
+the bracketed Newton root, the Padé exponential) and the ``advance`` loop, compiled with
+numba.  This is the package's only implementation; an independent numpy version of the
+same algorithm lives with the tests as an oracle (``tests/oracles/numpy_flow.py``):
+``tests/test_kernel.py`` runs both on the same motions and compares every event.  The
+numerics are the same; only the summation order of the small matrix products differs,
+so event times agree to rounding (~1e-15 s over a well-conditioned run), not bit for bit.
 
-Also here, each with its numpy reference: the statistics of a periodic orbit
-(``orbits.orbit_statistics``), the Jacobian of a chain of segments
+Also here, each with its numpy oracle in ``tests/oracles``: the statistics of a periodic
+orbit (``orbits.orbit_statistics``), the Jacobian of a chain of segments
 (``FilippovFlow.segment_jacobian``) and the peak of ``y`` that sets a section level
-(``orbits._level_from_run``).  :func:`default_kernel` reads the choice
-(``CASTOR_TSYPKIN_KERNEL``) for the compiled kernels of :mod:`._cycles_kernel` too.
+(``orbits._level_from_run``).  With ``NUMBA_DISABLE_JIT=1`` the same functions run as
+plain Python.
 
-Why compiled: a segment of the numpy kernel costs ~150 us, nearly all of it numpy call
-overhead on 5-element vectors; the periodic-orbit search of a paper case runs ~300 of
-them.  Here a segment costs a few microseconds.
+Why compiled: a segment in numpy costs ~150 us, nearly all of it numpy call overhead on
+5-element vectors; the periodic-orbit search of a paper case runs ~300 of them.  Here a
+segment costs a few microseconds.
 
 Encoding (shared with :mod:`.filippov`)
 ----------------------------------------
@@ -24,7 +24,7 @@ mode index ``mi``: 0 for mode +1, 1 for mode -1, 2 for sliding (mode 0).
 guard kinds: 0 section, 1 diverged, 2 relay, 3 exit_up, 4 exit_dn.
 end codes: the index in ``END_KINDS`` (0 switch, 1 enter_sliding, 2 exit_sliding,
 3 section, 4 end, 5 diverged, 6 zeno); -1 means "mode inconsistent with the state" (the
-caller raises the ``ValueError`` of the numpy kernel).
+caller raises a ``ValueError`` naming the guard).
 """
 from __future__ import annotations
 
@@ -39,7 +39,7 @@ except ImportError:                     # pragma: no cover
     numba = None
     HAVE_NUMBA = False
 
-__all__ = ["HAVE_NUMBA", "default_kernel", "advance_compiled", "phi_compiled",
+__all__ = ["HAVE_NUMBA", "advance_compiled", "phi_compiled",
            "stats_compiled", "taylor_terms_compiled", "newton_orbit_compiled",
            "end_of_run_compiled",
            "is_compiled", "END_SWITCH", "END_ENTER", "END_EXIT", "END_SECTION", "END_END",
@@ -1146,24 +1146,6 @@ def advance_compiled(x0, mode0, t_end, modes_pack, guards_pack, can_slide, CA, d
                     ngs, bool(can_slide), CA, float(dCB), C, B, float(CB),
                     int(max_switches), float(zeno_window),
                     int(max_events) if max_events is not None else -1)
-
-
-def default_kernel(kernel=None) -> str:
-    """``"compiled"`` or ``"numpy"``: ``kernel`` (``"auto"``, ``"compiled"``,
-    ``"numpy"``), by default the environment variable ``CASTOR_TSYPKIN_KERNEL``, else
-    ``"auto"``; ``"auto"`` is the compiled kernels when numba imports."""
-    import os
-
-    if kernel is None:
-        kernel = os.environ.get("CASTOR_TSYPKIN_KERNEL", "auto")
-    if kernel not in ("auto", "compiled", "numpy"):
-        raise ValueError(f"kernel (or CASTOR_TSYPKIN_KERNEL) must be 'auto', 'compiled' or "
-                         f"'numpy', got {kernel!r}")
-    if kernel == "compiled" and not HAVE_NUMBA:
-        raise ValueError("kernel='compiled' needs numba, which is not installed")
-    if kernel == "auto":
-        return "compiled" if HAVE_NUMBA else "numpy"
-    return kernel
 
 
 def is_compiled() -> bool:

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import _cycles_kernel, _kernel
+from . import _cycles_kernel
 from .locus import (
     UNDAMPED_RTOL,
     _modal_for,
@@ -135,28 +135,11 @@ def crossing_grid(rs: RelaySystem, lo, hi, harmonics, per_decade=160, per_gap=12
     for wp, zeta in _quasi_poles(rs, lo, hi, kmax):
         f = np.array([-8, -4, -2, -1, -0.5, 0, 0.5, 1, 2, 4, 8]) * zeta
         extra.append(wp * (1 + f))
-    if _kernel.default_kernel() == "compiled":
-        extra = np.concatenate(extra) if extra else np.empty(0)
-        return (_cycles_kernel.assemble_grid(float(lo), float(hi), n_base,
-                                             np.asarray(poles, float), int(per_gap), extra),
-                poles)
-    # log-spaced (numpy.geomspace to rounding, without its 20 us of overhead), with
-    # the band edges exact
-    base = np.exp(np.linspace(np.log(lo), np.log(hi), n_base))
-    base[0], base[-1] = lo, hi
-    edges = np.concatenate(([lo], poles, [hi]))
-    # Chebyshev-like points in every gap, denser towards the poles
-    t = 0.5 * (1 - np.cos(np.pi * (np.arange(1, per_gap + 1) / (per_gap + 1))))
-    gaps = [a + (b - a) * t for a, b in zip(edges[:-1], edges[1:])]
-    pts = np.concatenate([base, *gaps, *extra]) if extra else np.concatenate([base, *gaps])
-    pts = pts[(pts >= lo) & (pts <= hi)]
-    if poles.size:
-        # keep samples away from the poles themselves (relative 1e-9)
-        j = np.searchsorted(poles, pts)
-        dl = np.abs(pts - poles[np.clip(j - 1, 0, poles.size - 1)])
-        dr = np.abs(pts - poles[np.clip(j, 0, poles.size - 1)])
-        pts = pts[np.minimum(dl, dr) > 1e-9 * pts]
-    return np.unique(pts), poles
+    # compiled (tested against the numpy oracle tests/oracles/numpy_cycles.py)
+    extra = np.concatenate(extra) if extra else np.empty(0)
+    return (_cycles_kernel.assemble_grid(float(lo), float(hi), n_base,
+                                         np.asarray(poles, float), int(per_gap), extra),
+            poles)
 
 
 def limit_cycles(sys, band_hz=(1.0, 40.0), harmonics="exact", relay_height=None,
@@ -220,14 +203,7 @@ def limit_cycles(sys, band_hz=(1.0, 40.0), harmonics="exact", relay_height=None,
     # samples are pure rounding noise, which must not be reported as crossings
     fin = np.abs(F[ok])
     noise = 1e-12 * (float(np.max(fin.real + np.abs(fin.imag))) if fin.size else 0.0)
-    if _kernel.default_kernel() == "compiled":
-        lo_i, hi_i = _cycles_kernel.sign_brackets(g, ok, gap, float(noise))
-    else:
-        sg = np.where(np.abs(g) > noise, np.sign(g), 0.0)
-        # consecutive trusted samples (a sample at a root itself is skipped over)
-        idx = np.flatnonzero(ok & (sg != 0))
-        j = np.flatnonzero((gap[idx[:-1]] == gap[idx[1:]]) & (sg[idx[:-1]] * sg[idx[1:]] < 0))
-        lo_i, hi_i = idx[j], idx[j + 1]
+    lo_i, hi_i = _cycles_kernel.sign_brackets(g, ok, gap, float(noise))
     if md is not None and md.ok and lo_i.size:
         # all brackets at once: safeguarded Newton with the analytic d Im F / d omega
         w, re, slope = _refine_modal(md, grid[lo_i], grid[hi_i], g[lo_i], g[hi_i], level)
@@ -288,40 +264,8 @@ def _refine_modal(md, a, b, g_a, g_b, level, max_iter=100):
     omega, re_F, slope : ndarray
         Roots [rad/s], ``Re F`` there and ``d Im F / d omega`` there [s/rad].
     """
-    if _kernel.default_kernel() == "compiled":
-        return _cycles_kernel.refine_crossings(np.asarray(a, float), np.asarray(b, float),
-                                np.asarray(g_a, float), np.asarray(g_b, float), float(level),
-                                OMEGA_RTOL * 0.1, md.k_lam, md.k_r, md.k_w, int(max_iter))
-
-    def evaluate(w):
-        return md.sums(w, derivative=True)
-
-    lo, hi = np.array(a, float), np.array(b, float)
-    s_lo = np.sign(g_a)
-    # regula falsi start from the bracketing samples
-    w = lo - g_a * (hi - lo) / (g_b - g_a)
-    w = np.where((w > lo) & (w < hi), w, 0.5 * (lo + hi))
-    tol = OMEGA_RTOL * 0.1 * lo
-    active = np.ones(w.shape, bool)
-    re, im, d_im = evaluate(w)
-    for _ in range(max_iter):
-        g = im - level
-        # shrink the brackets around the sign change
-        left = np.sign(g) == s_lo
-        lo = np.where(active & left, w, lo)
-        hi = np.where(active & ~left & (g != 0), w, hi)
-        with np.errstate(all="ignore"):
-            newton = -g / d_im
-        # converged: the Newton correction is below the tolerance (at rounding level it
-        # may point just outside the bracket), or the bracket itself is that small
-        done = (g == 0) | (np.abs(newton) <= tol) | (hi - lo <= tol)
-        w_new = w + newton
-        bad = ~(w_new > lo) | ~(w_new < hi) | ~np.isfinite(w_new)
-        w_new = np.where(bad, 0.5 * (lo + hi), w_new)
-        w = np.where(active & ~done, w_new, w)
-        active &= ~done
-        if not active.any():
-            break
-        re, im, d_im = evaluate(w)
-    re, im, d_im = evaluate(w)
-    return w, re, d_im
+    # compiled (tested against the numpy oracle tests/oracles/numpy_cycles.py)
+    return _cycles_kernel.refine_crossings(np.asarray(a, float), np.asarray(b, float),
+                                           np.asarray(g_a, float), np.asarray(g_b, float),
+                                           float(level), OMEGA_RTOL * 0.1, md.k_lam, md.k_r,
+                                           md.k_w, int(max_iter))

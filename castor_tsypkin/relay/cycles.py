@@ -42,9 +42,9 @@ import numpy as np
 import scipy.linalg as sla
 from scipy.optimize import brentq
 
-from . import _cycles_kernel, _kernel
+from . import _cycles_kernel
 from .crossings import LocusCrossing
-from .roots import newton_bracketed, newton_bracketed_batch
+from .roots import newton_bracketed
 from .system import RelaySystem
 
 __all__ = [
@@ -389,7 +389,8 @@ def exact_waveform(rs: RelaySystem, omega, n_points=401, x0=None):
     if x0 is None:
         x0, _ = symmetric_start(rs, omega)
     prop = system_propagator(rs)
-    if prop.modal and _kernel.default_kernel() == "compiled":
+    if prop.modal:
+        # compiled (tested against the numpy oracle tests/oracles/numpy_cycles.py)
         t, X, y, w = _cycles_kernel.symmetric_waveform(
             int(n_points), float(h), np.asarray(x0, float), *prop.compiled_modes,
             -rs.relay_height * np.asarray(rs.B, float), np.asarray(rs.C, float),
@@ -398,15 +399,10 @@ def exact_waveform(rs: RelaySystem, omega, n_points=401, x0=None):
     t = np.linspace(0.0, 2 * h, int(n_points))
     first = t < h
     b = -rs.relay_height * np.asarray(rs.B, float)
-    if prop.modal:
-        # one flow call: the second half period is the mirror image of the first
-        X = prop.affine(x0, b, np.where(first, t, t - h))
-        X[~first] *= -1.0
-    else:
-        # two uniform grids (powers of one exponential each)
-        X = np.empty((t.size, rs.n_states))
-        X[first] = prop.affine(x0, b, t[first])
-        X[~first] = -prop.affine(x0, b, t[~first] - h)
+    # two uniform grids (powers of one exponential each)
+    X = np.empty((t.size, rs.n_states))
+    X[first] = prop.affine(x0, b, t[first])
+    X[~first] = -prop.affine(x0, b, t[~first] - h)
     w = np.where(first, -rs.relay_height, rs.relay_height)
     return Waveforms(t, X, X @ rs.C, w, "exact", rs.state_names)
 
@@ -792,6 +788,7 @@ def build_limit_cycle(rs: RelaySystem, crossing: LocusCrossing) -> LimitCycle:
 
 
 # ------------------------------------------------------------- batched build
+
 def _phi1(z, ez):
     """``(e^z - 1)/z`` with its series where ``|z| < 1e-5`` (as :class:`_Propagator`)."""
     with np.errstate(all="ignore"):
@@ -801,133 +798,6 @@ def _phi1(z, ez):
         zs = z[small]
         out[small] = 1.0 + zs / 2.0 + zs * zs / 6.0
     return out
-
-
-def _build_core_numpy(rs, lam, V, Vinv, omega, h):
-    """``(x0, first_change, best)`` of :func:`build_limit_cycles` in batched numpy (the
-    reference of the compiled ``_cycles_kernel.build_core``)."""
-    n = rs.n_states
-    d = rs.relay_height
-    eps = rs.hysteresis
-    m = omega.size
-    cB = Vinv @ rs.B.astype(complex)
-    zq = np.multiply.outer(h / 2, lam)
-    with np.errstate(all="ignore"):
-        tq = np.tanh(zq)
-        fz = np.where(np.abs(zq) < 1e-4, (h / 2)[:, None] * (1.0 - zq * zq / 3.0),
-                      tq / lam[None, :])
-    x0 = d * ((fz * cB) @ V.T).real                       # (m, n)
-    c0 = x0.astype(complex) @ Vinv.T                       # modal coordinates of x0
-    beta = -d * cB                                         # modal coordinates of b = -d B
-    rows = np.vstack([rs.C[None, :], np.eye(n)])           # y, then every state
-    WR = rows @ V                                          # (n + 1, n)
-    # grid: the serial build's number of steps per cycle, all cycles flattened
-    rho = float(np.max(np.abs(rs.eigenvalues)))
-    steps = np.maximum(64, np.ceil(h * rho / 0.2)).astype(int)
-    cyc = np.repeat(np.arange(m), steps + 1)
-    start = np.concatenate(([0], np.cumsum(steps + 1)[:-1]))
-    k = np.arange(cyc.size) - start[cyc]
-    dt = h / steps
-    t = k * dt[cyc]
-    z = t[:, None] * lam[None, :]
-    ez = np.exp(z)
-    xi = ez * c0[cyc] + t[:, None] * _phi1(z, ez) * beta     # modal states
-    xid = ez * (lam * c0[cyc] + beta)                         # modal velocities
-    vals = (xi @ WR.T).real                                   # (T, n + 1): y, x_0..
-    ders = (xid @ WR.T).real
-    last = k == steps[cyc]
-    # per cycle and row, the size of the derivatives: the rounding floor of f' is
-    # ~1e-16 of it (used to stop Newton on f')
-    dscale = np.maximum(np.maximum.reduceat(np.abs(ders), start, axis=0), 1e-300)
-    # pairs of consecutive samples within one cycle
-    pair = np.flatnonzero(~last)
-    pc = cyc[pair]
-    # --- the one-switch check on y (row 0): f = y + eps must stay > 0 inside (0, h)
-    y = vals[:, 0]
-    scale = np.maximum(np.maximum.reduceat(np.abs(y), start), abs(eps))
-    scale = np.maximum(scale, 1e-300)
-    tol = 1e-10 * scale
-    f = y + eps
-    fd = ders[:, 0]
-    interior = (k > 0) & ~last
-    first_change = np.full(m, np.nan)
-
-    def val_fun(rws, cj, shift=0.0):
-        def fun(s, j):
-            v, dv = y_of(s, None, rws[j], cj[j])
-            return v + shift, dv
-        return fun
-
-    def y_of(s, j, rws, cj):
-        zz = s[:, None] * lam[None, :]
-        e = np.exp(zz)
-        val = ((e * c0[cj] + s[:, None] * _phi1(zz, e) * beta) * WR[rws]).sum(axis=1).real
-        der = ((e * (lam * c0[cj] + beta)) * WR[rws]).sum(axis=1).real
-        return val, der
-
-    def d_of(s, j, rws, cj):
-        e = np.exp(s[:, None] * lam[None, :])
-        P = (lam * c0[cj] + beta) * WR[rws]
-        return (e * P).sum(axis=1).real, (e * (lam * P)).sum(axis=1).real
-
-    neg = np.flatnonzero(interior & (f < -tol[cyc]))
-    if neg.size:
-        # the first negative interior sample of each cycle; its zero is in the step before
-        cn, first_idx = np.unique(cyc[neg], return_index=True)
-        i1 = neg[first_idx]
-        i0 = i1 - 1
-        # the zero is inside the step when the sample before is clearly positive, else
-        # (rounding-level f there, e.g. at the switch itself) at that sample
-        root = f[i0] > tol[cn]
-        times = t[i0].copy()
-        if np.any(root):
-            r0, r1, rc = i0[root], i1[root], cn[root]
-            rws = np.zeros(rc.size, int)
-            times[root] = newton_bracketed_batch(val_fun(rws, rc, eps), t[r0], t[r1], f[r0], f[r1],
-                                        1e-14 * dt[rc], ftol=1e-15 * scale[rc])
-        first_change[cn] = times
-    # dips between samples (f' from < 0 to > 0 inside a step, low enough to reach 0)
-    fa, fb, da, db = f[pair], f[pair + 1], fd[pair], fd[pair + 1]
-    dip = np.flatnonzero((da < 0) & (db > 0)
-                         & (np.minimum(fa, fb) <= 0.5 * dt[pc] * np.maximum(np.abs(da),
-                                                                             np.abs(db))
-                            + tol[pc]))
-    if dip.size:
-        dc = pc[dip]
-        rws = np.zeros(dc.size, int)
-        ta, tb = t[pair[dip]], t[pair[dip] + 1]
-        ts_ = newton_bracketed_batch(lambda s, j: d_of(s, j, rws[j], dc[j]), ta, tb, da[dip], db[dip],
-                            1e-14 * dt[dc], ftol=1e-15 * dscale[dc, 0])
-        fmin = y_of(ts_, None, rws, dc)[0] + eps
-        inside = (ts_ > 1e-9 * dt[dc]) & (ts_ < h[dc] - 1e-9 * dt[dc]) & (fmin < -tol[dc])
-        if np.any(inside):
-            sel = np.flatnonzero(inside)
-            sc, sa, sb, fs = dc[sel], ta[sel], ts_[sel], fmin[sel]
-            rz = np.zeros(sc.size, int)
-            f_at_a = f[pair[dip][sel]]
-            zero = newton_bracketed_batch(val_fun(rz, sc, eps), sa, sb, f_at_a, fs, 1e-14 * dt[sc],
-                                 ftol=1e-15 * scale[sc])
-            zero = np.where(f_at_a > tol[sc], zero, sa)
-            for c_, z_ in zip(sc, zero):
-                if not (first_change[c_] <= z_):
-                    first_change[c_] = z_
-    # --- peaks of |y| and |x_i|: sampled maximum, refined at stationary points
-    av = np.abs(vals)                                        # (T, n + 1)
-    best = np.maximum.reduceat(av, start, axis=0)            # (m, n + 1)
-    va, vb_ = av[pair], av[pair + 1]
-    da2, db2 = ders[pair], ders[pair + 1]
-    slack = 0.5 * dt[pc][:, None] * np.maximum(np.abs(da2), np.abs(db2))
-    cand = ((np.sign(da2) * np.sign(db2) < 0)
-            & (np.maximum(va, vb_) + slack >= best[pc]))
-    ci, ri = np.nonzero(cand)
-    if ci.size:
-        cc = pc[ci]
-        ts_ = newton_bracketed_batch(lambda s, j: d_of(s, j, ri[j], cc[j]), t[pair[ci]], t[pair[ci] + 1],
-                            da2[ci, ri], db2[ci, ri], 1e-14 * dt[cc],
-                            ftol=1e-15 * dscale[cc, ri])
-        v = np.abs(y_of(ts_, None, ri, cc)[0])
-        np.maximum.at(best, (cc, ri), v)
-    return x0, first_change, best
 
 
 def build_limit_cycles(rs: RelaySystem, crossings) -> list:
@@ -968,13 +838,11 @@ def build_limit_cycles(rs: RelaySystem, crossings) -> list:
     omega = np.array([c.omega for c in crossings])
     m = omega.size
     h = np.pi / omega
-    if _kernel.default_kernel() == "compiled":
-        rho = float(np.abs(rs.eigenvalues).max())
-        x0, first_change, best = _cycles_kernel.build_core(
-            omega, *prop.compiled_modes, np.asarray(rs.B, float), np.asarray(rs.C, float),
-            float(d), float(eps), rho)
-    else:
-        x0, first_change, best = _build_core_numpy(rs, lam, V, Vinv, omega, h)
+    # compiled (tested against the numpy oracle tests/oracles/numpy_cycles.py)
+    rho = float(np.abs(rs.eigenvalues).max())
+    x0, first_change, best = _cycles_kernel.build_core(
+        omega, *prop.compiled_modes, np.asarray(rs.B, float), np.asarray(rs.C, float),
+        float(d), float(eps), rho)
     # --- switch conditions and multipliers
     ca_x0 = x0 @ rs.CA
     slope_before = ca_x0 + d * rs.CB

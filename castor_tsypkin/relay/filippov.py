@@ -69,11 +69,10 @@ return map starts *on* its section).
 
 Implementation
 --------------
-:meth:`FilippovFlow.advance` runs a numba-compiled port of the kernel below
-(:mod:`castor_tsypkin.relay._kernel`; ~6 us per segment against ~150 us).  The numpy
-kernel in this module is the reference: ``kernel="numpy"`` (or
-``CASTOR_TSYPKIN_KERNEL=numpy``) selects it, and ``tests/test_kernel.py`` runs both on
-the same motions and compares every event.
+:meth:`FilippovFlow.advance` runs the numba-compiled event kernel
+(:mod:`castor_tsypkin.relay._kernel`, ~6 us per segment).  Its independent numpy
+reference lives with the tests (``tests/oracles/numpy_flow.py``): ``tests/test_kernel.py``
+runs both on the same motions and compares every event.
 
 Guards
 ------
@@ -86,7 +85,7 @@ Guards
 """
 from __future__ import annotations
 
-from collections import deque, namedtuple
+from collections import namedtuple
 from dataclasses import dataclass, field
 from functools import lru_cache
 
@@ -94,7 +93,6 @@ import numpy as np
 from scipy.linalg.lapack import dgebal, dgeev
 
 from . import _kernel
-from .roots import newton_bracketed
 from .system import RelaySystem, as_relay_system
 
 __all__ = ["FilippovFlow", "Segment", "Section", "SimulationResult", "simulate", "MODES",
@@ -107,9 +105,6 @@ END_KINDS = ("switch", "enter_sliding", "exit_sliding", "section", "end", "diver
 #: ends that change the mode
 EVENT_KINDS = ("switch", "enter_sliding", "exit_sliding")
 
-_SURFACE_RTOL = 1e-12         # |g| below this times its scale counts as "on the surface"
-_TAU0_LEVELS = (1e-6, 1e-4, 1e-2)
-_TIE_RTOL = 1e-10             # events closer than this * dt are simultaneous
 
 
 @dataclass(frozen=True, eq=False)
@@ -153,6 +148,8 @@ class Section:
 #: mode -> index in the compiled kernel's packed arrays; end kind -> code
 _MODE_INDEX = {1: 0, -1: 1, 0: 2}
 _END_CODES = {kind: i for i, kind in enumerate(END_KINDS)}
+#: guard kind code (in the packed guards) -> name
+_GUARD_KINDS = ("section", "diverged", "relay", "exit_up", "exit_dn")
 
 
 def _section_key(section, limit):
@@ -257,40 +254,6 @@ def _run_of_segments(segs):
                 last.x1, last.end, after)
 
 
-_PADE13 = (64764752532480000.0, 32382376266240000.0, 7771770303897600.0,
-           1187353796428800.0, 129060195264000.0, 10559470521600.0, 670442572800.0,
-           33522128640.0, 1323241920.0, 40840800.0, 960960.0, 16380.0, 182.0, 1.0)
-_THETA13 = 5.371920351148152
-
-
-def _expm(M):
-    """Matrix exponential, Padé(13) with scaling and squaring (Higham 2005).
-
-    Same algorithm as ``scipy.linalg.expm`` for the large-norm branch, written for the
-    small matrices used here (scipy's version spends most of its time in call overhead
-    for 2x2..10x10 matrices).  Agreement with scipy is checked in the tests.
-    """
-    M = np.asarray(M, dtype=float)
-    nrm = float(np.max(np.sum(np.abs(M), axis=0))) if M.size else 0.0
-    if nrm == 0.0:
-        return np.eye(M.shape[0])
-    sq = max(0, int(np.ceil(np.log2(nrm / _THETA13)))) if nrm > _THETA13 else 0
-    A = M / (2.0 ** sq)
-    b = _PADE13
-    I = np.eye(A.shape[0])
-    A2 = A @ A
-    A4 = A2 @ A2
-    A6 = A4 @ A2
-    U = A @ (A6 @ (b[13] * A6 + b[11] * A4 + b[9] * A2)
-             + b[7] * A6 + b[5] * A4 + b[3] * A2 + b[1] * I)
-    V = (A6 @ (b[12] * A6 + b[10] * A4 + b[8] * A2)
-         + b[6] * A6 + b[4] * A4 + b[2] * A2 + b[0] * I)
-    R = np.linalg.solve(V - U, V + U)
-    for _ in range(sq):
-        R = R @ R
-    return R
-
-
 _TINY_LD = np.longdouble(2.0) ** -72
 
 
@@ -304,7 +267,7 @@ def _expm_extended(M, terms=30, balance=None):
     1-norm of ~34 to ~0.3, so one squaring instead of eight, which is both cheaper and
     more accurate (the squarings of a non-normal matrix amplify its rounding).  Where
     long double is plain double this is a double-precision exponential, as accurate as
-    :func:`_expm`.  ``balance``: the output of LAPACK's scaling-only ``dgebal`` of ``M``
+    Padé(13).  ``balance``: the output of LAPACK's scaling-only ``dgebal`` of ``M``
     (as float), if the caller has it (:class:`_Mode` balances the same matrix for its
     Taylor terms)."""
     Md = np.asarray(M, dtype=float)
@@ -362,28 +325,8 @@ def _powers_extended(step, K):
     return P
 
 
-def _horner(coef, u):
-    """``(p(u), p'(u))`` of the polynomial with coefficients ``coef`` (highest power
-    first, Python floats: a plain loop is faster than numpy for ~20 terms)."""
-    r = 0.0
-    dr = 0.0
-    for ai in coef:
-        dr = dr * u + r
-        r = r * u + ai
-    return r, dr
 
-
-def _poly_state(V, u):
-    """``sum_j V_j u^j``: the state at ``u`` of a step from its Taylor terms."""
-    w = np.empty(V.shape[0])
-    w[0] = 1.0
-    if V.shape[0] > 1:
-        w[1:] = u
-        np.cumprod(w[1:], out=w[1:])
-    return w @ V
-
-
-def _taylor_stack(Mh, max_terms=40, compiled=False, balance=None):
+def _taylor_stack(Mh, max_terms=40, balance=None):
     """Taylor terms ``(Mh)^j / j!`` as a stack, computed in a balanced basis.
 
     The powers are formed from the diagonally balanced matrix ``D^-1 Mh D`` (whose norm
@@ -391,8 +334,8 @@ def _taylor_stack(Mh, max_terms=40, compiled=False, balance=None):
     castor) and scaled back, so rounding errors stay relative to each state's natural
     size; the series is cut when two consecutive balanced terms fall below 1e-18.
     Returns ``None`` if the balanced norm exceeds 2 (then Krylov/expm is used).
-    ``compiled``: form the terms with the compiled loop
-    (:func:`castor_tsypkin.relay._kernel.taylor_terms_compiled`, same cut-off).
+    The terms are formed by the compiled loop
+    (:func:`castor_tsypkin.relay._kernel.taylor_terms_compiled`).
     ``balance``: the output of ``dgebal`` of ``Mh``, if the caller has it.
     """
     # scipy.linalg.matrix_balance(Mh, permute=False, separate=True), without its
@@ -405,30 +348,15 @@ def _taylor_stack(Mh, max_terms=40, compiled=False, balance=None):
     sc[lo:hi + 1] = ps[lo:hi + 1]
     if np.linalg.norm(Bm, 1) > 2.0:
         return None
-    if compiled:
-        T = _kernel.taylor_terms_compiled(np.ascontiguousarray(Bm, dtype=float), max_terms)
-        return T * (sc[None, :, None] / sc[None, None, :])
-    n1 = Mh.shape[0]
-    terms = [np.eye(n1)]
-    small = 0
-    for j in range(1, max_terms):
-        terms.append(terms[-1] @ Bm / j)
-        if np.abs(terms[-1]).sum(axis=0).max() < 1e-18:      # the 1-norm
-            small += 1
-            if small >= 2:
-                break
-        else:
-            small = 0
-    T = np.array(terms)
+    T = _kernel.taylor_terms_compiled(np.ascontiguousarray(Bm, dtype=float), max_terms)
     return T * (sc[None, :, None] / sc[None, None, :])
 
 
 class _Mode:
     """Precomputed data of one mode: ``x' = M x + b``, augmented exponentials."""
 
-    def __init__(self, M, b, dt, K, compiled=False):
+    def __init__(self, M, b, dt, K):
         n = M.shape[0]
-        self.compiled = compiled
         self.M = M
         self.b = b
         self.dt = dt
@@ -448,7 +376,7 @@ class _Mode:
         step = _expm_extended(Mh, balance=bal)
         self.stack = _powers_extended(step, K).astype(float)
         self._cache = {}
-        self.taylor = _taylor_stack(Mh, compiled=compiled, balance=bal)
+        self.taylor = _taylor_stack(Mh, balance=bal)
 
     def mirrored(self):
         """The mode of the opposite relay output, ``x' = M x - b``, from this one.
@@ -459,8 +387,7 @@ class _Mode:
         all flip together; balancing depends only on magnitudes).  This halves the set-up
         of a flow (the extended-precision step maps are its slowest part).
         """
-        new = object.__new__(_Mode)
-        new.compiled = self.compiled
+        new = object.__new__(type(self))
         new.M = self.M
         new.b = -self.b
         new.dt = self.dt
@@ -482,18 +409,7 @@ class _Mode:
         Pade approximant of a long step loses accuracy in the squarings, by the
         non-normality of the castor's matrix: 1e-11 relative on delta' over 0.05 s).
         """
-        t = float(t)
-        if self.compiled:
-            return _kernel.phi_compiled(self.stack, self.aug, self.dt, t)
-        if t <= self.dt * (1 + 1e-12):
-            return _expm(self.aug * t)
-        k = int(t // self.dt)
-        r = t - k * self.dt
-        K = self.stack.shape[0] - 1
-        P = self.stack[k % K] if k % K else np.eye(self.aug.shape[0])
-        for _ in range(k // K):
-            P = self.stack[K] @ P
-        return P @ _expm(self.aug * r) if r > 0 else P
+        return _kernel.phi_compiled(self.stack, self.aug, self.dt, float(t))
 
     def powers(self, h, count=64):
         """``expm(aug h)^j`` for ``j = 0..count-1`` (cached by ``h``)."""
@@ -532,12 +448,6 @@ class FilippovFlow:
         Zeno guard: more than this many mode changes within ``zeno_window_s`` -> ``"zeno"``.
     zeno_window_s : float, optional
         Window of the Zeno guard [s]; default ``dt``.
-    kernel : {"auto", "compiled", "numpy"}, optional
-        Event kernel of :meth:`advance`: the numba-compiled port
-        (:mod:`castor_tsypkin.relay._kernel`, ~20-30x faster per segment) or the numpy
-        reference it is tested against.  ``"auto"`` is the compiled one when numba
-        imports.  Default: the environment variable ``CASTOR_TSYPKIN_KERNEL``, else
-        ``"auto"``.
 
     Attributes
     ----------
@@ -551,9 +461,8 @@ class FilippovFlow:
     """
 
     def __init__(self, system, *, dt=None, block_steps=32, divergence_limit=None,
-                 max_switches=200, zeno_window_s=None, kernel=None):
+                 max_switches=200, zeno_window_s=None):
         sysm = as_relay_system(system)
-        self.kernel = _kernel.default_kernel(kernel)
         self.system = sysm
         A, B, C = sysm.A, sysm.B, sysm.C
         n = sysm.n_states
@@ -590,14 +499,13 @@ class FilippovFlow:
         self.K = int(block_steps)
         if self.K < 1:
             raise ValueError(f"block_steps must be >= 1, got {block_steps!r}")
-        compiled = self.kernel == "compiled"
-        self._modes = {1: _Mode(mats[1], vecs[1], dt, self.K, compiled)}
+        self._modes = {1: _Mode(mats[1], vecs[1], dt, self.K)}
         # mode -1 has the same matrix and the opposite input: its maps are mode +1's
         # with signs flipped (exactly, see _Mode.mirrored)
         self._modes[-1] = self._modes[1].mirrored()
         if 0 in mats:
-            self._modes[0] = _Mode(mats[0], vecs[0], dt, self.K, compiled)
-        self._pack = self._pack_modes() if self.kernel == "compiled" else None
+            self._modes[0] = _Mode(mats[0], vecs[0], dt, self.K)
+        self._pack = self._pack_modes()
         self.divergence_limit = divergence_limit
         self.max_switches = int(max_switches)
         if self.max_switches < 1:
@@ -775,7 +683,8 @@ class FilippovFlow:
 
     def _inconsistent(self, mode, section, limit, bad_i, bad_v):
         """The ``ValueError`` for a start whose guard ``bad_i`` of ``mode`` is ``bad_v``."""
-        kinds = self._guards(mode, section, limit)[4]
+        kinds = self._pack_guards(section, limit)[4][_MODE_INDEX[mode]]
+        kinds = [_GUARD_KINDS[int(k)] for k in kinds]
         return ValueError(f"mode {mode:+d} is inconsistent with the state: guard "
                           f"{kinds[bad_i]} = {bad_v:.3g} < 0 (use initial_mode(x))")
 
@@ -788,8 +697,6 @@ class FilippovFlow:
         """:meth:`advance` without a section, as a :data:`_Run` of arrays: with the
         compiled kernel the :class:`Segment` objects are never built (a settling run is
         read only for its end and the peak of ``y``).  Same checks and errors."""
-        if self._pack is None:
-            return _run_of_segments(self.advance(x0, mode, t_end, max_events=max_events))
         x, mode, t_end, limit = self._start(x0, mode, t_end, None)
         _, modes, t0s, t1s, X0, X1, ends, nexts, _, _ = self._run_compiled(
             x, mode, t_end, None, limit, max_events)
@@ -903,78 +810,6 @@ class FilippovFlow:
         return 1 if cax >= 0 else -1
 
     # ------------------------------------------------------------------ guards
-    def _guards(self, mode, section, limit):
-        """Affine guards of ``mode``: rows ``(c, k)``, kinds, priorities, must-be-positive.
-
-        Cached per ``(mode, section, limit)``; also returns the indices of the divergence
-        guards and the mask of the section guards.
-        """
-        key = (mode, id(section), limit)
-        cache = self.__dict__.setdefault("_guard_cache", {})
-        hit = cache.get(key)
-        if hit is not None and hit[0] is section:
-            return hit[1]
-        out = self._build_guards(mode, section, limit)
-        kinds = out[4]
-        div = np.array([i for i, kd_ in enumerate(kinds) if kd_ == "diverged"])
-        secmask = np.array([kd_ == "section" for kd_ in kinds])
-        out = out + (div, secmask, np.abs(out[0]).sum(axis=1))
-        if len(cache) > 64:
-            cache.clear()
-        cache[key] = (section, out)
-        return out
-
-    def _build_guards(self, mode, section, limit):
-        C = self.system.C
-        n = self.n
-        rows, ks, kinds, prio, pos = [], [], [], [], []
-        if section is not None:
-            nrm = section.normal
-            if nrm.shape != (n,):
-                raise ValueError(f"section normal must have length {n}, got {nrm.shape[0]}")
-            for sgn in ((-1, 1) if section.direction == 0 else (-section.direction,)):
-                # guard sgn*(s) ... crossing from > 0 to < 0; direction +1 -> guard = -s
-                rows.append(sgn * nrm)
-                ks.append(-sgn * section.offset)
-                kinds.append("section")
-                prio.append(0)
-                pos.append(False)
-        ds = self.system.divergence_state
-        e = np.zeros(n)
-        if ds is None:
-            e = np.array(C, dtype=float)
-        else:
-            e[int(ds)] = 1.0
-        for sgn in (-1.0, 1.0):
-            rows.append(sgn * e)
-            ks.append(limit)
-            kinds.append("diverged")
-            prio.append(1)
-            pos.append(True)
-        if mode in (1, -1):
-            rows.append(mode * np.asarray(C, dtype=float))
-            ks.append(self.eps)
-            kinds.append("relay")
-            prio.append(2)
-            pos.append(True)
-        else:
-            dcb = self.d * self.CB
-            rows.append(-self.CA)
-            ks.append(dcb)
-            kinds.append("exit_up")      # C A x -> +d C B: leave into +1
-            prio.append(2)
-            pos.append(True)
-            rows.append(np.array(self.CA))
-            ks.append(dcb)
-            kinds.append("exit_dn")      # C A x -> -d C B: leave into -1
-            prio.append(2)
-            pos.append(True)
-        md = self._mode(mode)
-        G = np.array(rows)
-        k = np.array(ks, dtype=float)
-        Gd = G @ md.M
-        kd = G @ md.b
-        return G, k, Gd, kd, kinds, np.array(prio), np.array(pos)
 
     def _limit(self, x0):
         lim = self.divergence_limit
@@ -1013,34 +848,7 @@ class FilippovFlow:
             ``+1`` with ``y`` clearly below ``-eps``).
         """
         x, mode, t_end, limit = self._start(x0, mode, t_end, section)
-        if self._pack is not None:
-            return self._advance_compiled(x, mode, t_end, section, limit, max_events)
-        segments = []
-        t = 0.0
-        recent = deque()
-        n_events = 0
-        first = True
-        while True:
-            t1, x1, end, nxt, sec_hit = self._segment(mode, x, t, t_end, section, limit, first)
-            first = False
-            seg = Segment(mode, t, t1, x, x1, end, nxt, section if sec_hit else None)
-            segments.append(seg)
-            if end not in EVENT_KINDS:
-                return segments
-            n_events += 1
-            recent.append(t1)
-            if len(recent) > self.max_switches:
-                recent.popleft()
-                if t1 - recent[0] < self.zeno_window_s:
-                    seg.end = "zeno"
-                    seg.next_mode = None
-                    return segments
-            if max_events is not None and n_events >= max_events:
-                return segments
-            if end == "enter_sliding":
-                # put the state exactly on y = 0 along B (sliding moves on the surface)
-                x1 = x1 - self.system.B * (float(self.system.C @ x1) / self.CB)
-            x, mode, t = x1, nxt, t1
+        return self._advance_compiled(x, mode, t_end, section, limit, max_events)
 
     def _start(self, x0, mode, t_end, section):
         """The checked start of :meth:`advance`: ``(x, mode, t_end, limit)``."""
@@ -1088,11 +896,6 @@ class FilippovFlow:
             return None
         return V
 
-    def _step_taylor(self, md, xa, h):
-        """Taylor terms of the flow over a step of length ``h`` from ``xa`` (or None)."""
-        if md.taylor is not None and abs(h - self.dt) <= 1e-12 * self.dt:
-            return md.taylor @ xa
-        return self._krylov(md, xa, h)
 
     def _local_state(self, md, xa, s):
         """Augmented state at local time ``s`` (Taylor terms, ``expm`` fallback)."""
@@ -1104,218 +907,6 @@ class FilippovFlow:
                 return V.sum(axis=0)
         return md.phi(s) @ xa
 
-    def _start_points(self, md, x, G0, scale, guards_rows, guards_k, Gd, kd, h0, absG=None):
-        """For guards on their surface at the segment start, the shifted left points.
-
-        Returns ``({guard: (tau0, x(tau0), g, g')}, V0)`` with ``V0`` the Taylor terms of
-        the first step (length ``h0``), reused by the root search of that step.
-        """
-        out = {}
-        on = np.nonzero(np.abs(G0) <= _SURFACE_RTOL * scale)[0]
-        if on.size == 0:
-            return out, None
-        xa = np.append(x, 1.0)
-        V0 = self._step_taylor(md, xa, h0)
-        for lev in _TAU0_LEVELS:
-            tau0 = lev * self.dt
-            if V0 is not None and tau0 <= h0:
-                xs = _poly_state(V0, tau0 / h0)[:self.n]
-            else:
-                xs = self._local_state(md, xa, tau0)[:self.n]
-            g = guards_rows[on] @ xs + guards_k[on]
-            rowsum = absG[on] if absG is not None else np.abs(guards_rows[on]).sum(axis=1)
-            sc = rowsum * np.max(np.abs(xs)) + np.abs(guards_k[on])
-            good = np.abs(g) > _SURFACE_RTOL * sc
-            for i, gi, ok in zip(on, g, good):
-                if ok or lev == _TAU0_LEVELS[-1]:
-                    out[int(i)] = (tau0, xs, gi, float(Gd[i] @ xs + kd[i]))
-            on = on[~good]
-            if on.size == 0:
-                break
-        return out, V0
-
-    def _segment(self, mode, x, t_start, t_end, section, limit, first):
-        """Run ``mode`` from ``x`` at ``t_start``; returns (t1, x1, end, next_mode, sec)."""
-        md = self._mode(mode)
-        n = self.n
-        dt = self.dt
-        G, k, Gd, kd, kinds, prio, pos, div, secmask, absG = self._guards(mode, section, limit)
-        # size of the terms of each guard: |c|_1 |x|_inf + |k| (round-off reference)
-        scale = absG * np.max(np.abs(x)) + np.abs(k)
-        G0 = G @ x + k
-        # start checks
-        if np.any(G0[div] < 0) or not np.all(np.isfinite(x)):
-            return t_start, x, "diverged", None, False
-        start, V0 = self._start_points(md, x, G0, scale, G, k, Gd, kd, min(dt, t_end - t_start),
-                                       absG)
-        bad = pos & (G0 < 0)
-        if np.any(bad):
-            for i in np.nonzero(bad)[0]:
-                if kinds[i] != "diverged" and int(i) not in start:
-                    raise ValueError(
-                        f"mode {mode:+d} is inconsistent with the state: guard {kinds[i]} = "
-                        f"{G0[i]:.3g} < 0 (use initial_mode(x))")
-        rem = t_end - t_start
-        xa = np.append(x, 1.0)
-        tau = 0.0
-        first_block = True
-        K = self.K
-        while True:
-            left = rem - tau
-            if left <= 0:
-                return t_start + rem, xa[:n].copy(), "end", None, False
-            nfull = min(K, int(left / dt))
-            if nfull >= 1:
-                Xg = md.stack[: nfull + 1] @ xa
-                taus = tau + dt * np.arange(nfull + 1)
-                if nfull < K and tau + nfull * dt < rem:
-                    last = md.phi(rem - taus[-1]) @ Xg[-1]
-                    Xg = np.vstack([Xg, last])
-                    taus = np.append(taus, rem)
-            else:
-                Xg = np.vstack([xa, md.phi(left) @ xa])
-                taus = np.array([tau, rem])
-            Xs = Xg[:, :n]
-            if not np.all(np.isfinite(Xs)):
-                bad = int(np.argmin(np.all(np.isfinite(Xs), axis=1)))
-                j = max(bad - 1, 0)
-                return t_start + taus[j], Xs[j].copy(), "diverged", None, False
-            Gv = Xs @ G.T + k
-            Dv = Xs @ Gd.T + kd
-            lefts = {}
-            if first_block and start:
-                for i, (tau0, xs, g0, d0) in start.items():
-                    Gv[0, i] = g0
-                    Dv[0, i] = d0
-                    lefts[i] = (tau0, xs)
-                    if pos[i] and g0 < 0:
-                        # the field points out of the mode right away: event at tau0
-                        return self._event(mode, kinds[i], t_start + tau0, xs, section)
-            first_block = False
-            Gl, Gr, Dl, Dr = Gv[:-1], Gv[1:], Dv[:-1], Dv[1:]
-            cross = (Gl >= 0) & (Gr < 0)
-            dip = (Gl > 0) & (Gr >= 0) & (Dl < 0) & (Dr > 0)
-            if np.any(dip):
-                # a minimum inside a step lies below the lower sample by at most
-                # (h/2) max|g'| while |g'| stays below its end values; steps whose samples
-                # stand higher than twice that (plus 1e-3 of the guard's scale, the size
-                # of the beyond-quadratic part, see above) cannot reach the surface
-                hstep = np.diff(taus)[:, None]
-                reach = hstep * np.maximum(-Dl, Dr) + 1e-3 * scale[None, :]
-                dip &= np.minimum(Gl, Gr) <= reach
-            if section is not None:
-                # sections need a crossing beyond round-off (sliding keeps y ~ 0)
-                tol = _SURFACE_RTOL * scale[None, :]
-                robust = np.maximum(np.abs(Gl), np.abs(Gr)) > tol
-                cross &= robust | ~secmask[None, :]
-            cand = np.nonzero(np.any(cross | dip, axis=1))[0]
-            for j in cand:
-                a_tau = taus[j]
-                h = taus[j + 1] - a_tau
-                if j == 0 and tau == 0.0 and V0 is not None and abs(h - min(dt, rem)) <= 1e-15 * dt:
-                    V = V0
-                else:
-                    V = self._step_taylor(md, Xg[j], h)
-                found = []
-                for i in np.nonzero(cross[j] | dip[j])[0]:
-                    u_lo = lefts[i][0] / h if (j == 0 and i in lefts) else 0.0
-                    r = self._root(V, md, Xg[j], h, G[i], k[i], u_lo, bool(cross[j, i]),
-                                   _SURFACE_RTOL * scale[i] if kinds[i] == "section" else 0.0)
-                    if r is not None:
-                        found.append((a_tau + r[0], prio[i], i, r[1]))
-                if found:
-                    tmin = min(f[0] for f in found)
-                    ties = [f for f in found if f[0] <= tmin + _TIE_RTOL * dt]
-                    t_ev, _, i, xa_ev = min(ties, key=lambda f: (f[1], f[0]))
-                    return self._event(mode, kinds[i], t_start + t_ev, xa_ev[:n].copy(),
-                                       section)
-            xa = Xg[-1]
-            tau = taus[-1]
-
-    def _root(self, V, md, xa, h, c, k, u_lo, crossing, tol):
-        """First zero of ``g(s) = c x(s) + k`` on ``[u_lo h, h]`` of a step from ``xa``.
-
-        Returns ``(s, x_aug(s))``, or ``None`` when ``g`` stays ``>= -tol`` (a dip that
-        does not reach the surface).  ``g`` is the exact flow written as its Taylor
-        polynomial in ``u = s/h`` (``V``, see :meth:`_step_taylor`), so each iteration
-        costs a few flops; the roots of ``g`` (and, for a dip, of ``g'``) are found by
-        Newton's method safeguarded by bisection on the shrinking bracket, to
-        ``|du| <= 1e-16 dt/h + 4 eps u`` (``expm`` is used when ``V`` is ``None``).
-        """
-        n = self.n
-        xtol = 1e-16 * self.dt / h
-        if V is not None:
-            a = V[:, :n] @ c
-            a[0] += k
-            coef = a[::-1].tolist()                # highest power first
-            deg = len(coef) - 1
-            dcoef = [ai * (deg - i) for i, ai in enumerate(coef[:-1])]
-
-            def g(u):
-                return _horner(coef, u)[0]
-
-            def g_and_d(u):
-                return _horner(coef, u)
-
-            def gd_and_d2(u):
-                return _horner(dcoef, u)
-
-            def state(u):
-                return _poly_state(V, u)
-        else:
-            def state(u):
-                return md.phi(u * h) @ xa
-
-            def g(u):
-                return float(c @ state(u)[:n] + k)
-
-            def g_and_d(u):
-                xs = state(u)[:n]
-                return float(c @ xs + k), float(c @ (md.M @ xs + md.b)) * h
-
-            def gd_and_d2(u):
-                xs = state(u)[:n]
-                v = md.M @ xs + md.b
-                return float(c @ v) * h, float(c @ (md.M @ v)) * h * h
-
-        if crossing:
-            lo, hi = u_lo, 1.0
-        else:
-            d_lo, _ = gd_and_d2(u_lo)
-            d_hi, _ = gd_and_d2(1.0)
-            if not (d_lo < 0 < d_hi):
-                return None
-            ue = newton_bracketed(gd_and_d2, u_lo, 1.0, d_lo, d_hi, xtol)
-            if not (g(ue) < -tol):
-                return None
-            lo, hi = u_lo, ue
-        g_lo = g(lo)
-        if g_lo < 0:
-            u = lo
-        else:
-            g_hi = g(hi)
-            if g_hi >= 0:        # grid and local evaluation disagree at round-off level
-                if not crossing:
-                    return None
-                u = hi
-            else:
-                u = newton_bracketed(g_and_d, lo, hi, g_lo, g_hi, xtol)
-        return u * h, state(u)
-
-    def _event(self, mode, kind, t, x, section):
-        """Translate a guard hit into (t1, x1, end, next_mode, section_hit)."""
-        if kind == "section":
-            return t, x, "section", mode, True
-        if kind == "diverged":
-            return t, x, "diverged", None, False
-        if kind == "exit_up":
-            return t, x, "exit_sliding", 1, False
-        if kind == "exit_dn":
-            return t, x, "exit_sliding", -1, False
-        # relay guard in mode +-1
-        if self.can_slide and abs(float(self.CA @ x)) < self.d * self.CB:
-            return t, x, "enter_sliding", 0, False
-        return t, x, "switch", -mode, False
 
     # ------------------------------------------------------------------ Jacobians
     def saltation(self, mode_before, mode_after, x, event):
@@ -1402,18 +993,7 @@ class FilippovFlow:
         """
         if not segments:
             return np.eye(self.n)
-        if self._pack is not None:
-            return self._segment_jacobian_compiled(segments)
-        J = np.eye(self.n)
-        if segments[0].mode == 0:
-            J = self.P.copy()
-        for _, seg in enumerate(segments):
-            J = self.transition_matrix(seg.mode, seg.t1 - seg.t0) @ J
-            if seg.end in EVENT_KINDS and seg.next_mode is not None:
-                J = self.saltation(seg.mode, seg.next_mode, seg.x1, seg.end) @ J
-            elif seg.end == "section" and seg.section is not None:
-                J = self.section_projection(seg.mode, seg.x1, seg.section) @ J
-        return J
+        return self._segment_jacobian_compiled(segments)
 
 
 # ====================================================================== simulate

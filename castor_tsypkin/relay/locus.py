@@ -50,7 +50,7 @@ from functools import lru_cache
 import numpy as np
 import scipy.linalg as sla
 
-from . import _cycles_kernel, _kernel
+from . import _cycles_kernel
 from .system import RelaySystem, as_relay_system
 
 __all__ = [
@@ -285,7 +285,7 @@ class _Modal:
         w = np.asarray(omega, float)
         # compiled below ~400 frequencies (a crossing-search grid: 5.5 against 25 us at
         # 10 points), numpy's vectorised complex tanh above (0.53 against 1.0 ms at 1e4)
-        if w.size <= _COMPILED_SUMS_MAX and _kernel.default_kernel() == "compiled":
+        if w.size <= _COMPILED_SUMS_MAX:
             wf = np.ascontiguousarray(w.reshape(-1))
             re, im, d = _cycles_kernel.locus_sums(wf, self.k_lam, self.k_r, self.k_w,
                                                   bool(derivative))

@@ -47,7 +47,7 @@ import numpy as np
 
 from . import _follow_kernel as _fk
 from . import _kernel
-from .filippov import END_KINDS, FilippovFlow, Section, Segment, _eig_small, _expm, _run_of_segments
+from .filippov import END_KINDS, FilippovFlow, Section, Segment, _eig_small, _run_of_segments
 from .system import RelaySystem
 
 __all__ = ["PeriodicOrbit", "find_periodic_orbit", "attach_sliding_orbits", "orbit_statistics"]
@@ -214,11 +214,7 @@ def _run_to_section(flow, x, section, t_max, mode=None):
 
 def _return_point(flow, x, section, t_max, mode):
     """``(x, mode, t)`` where the motion from ``x`` in relay ``mode`` next reaches
-    ``section``: the end of :func:`_run_to_section` (without the segments when the
-    kernel is compiled)."""
-    if getattr(flow, "_pack", None) is None:
-        segs = _run_to_section(flow, x, section, t_max, mode)
-        return segs[-1].x1, segs[-1].mode, segs[-1].t1
+    ``section``: the end of :func:`_run_to_section`, without building the segments."""
     x1, m1, t1, end = flow._end_of_run(x, int(mode), float(t_max), section)
     if end != "section":
         raise _OrbitFailure(f"the trajectory did not return to the section (ended: {end})")
@@ -267,12 +263,10 @@ def _newton(flow, rs, x, level, symmetric, t_max, max_iter=30, mode=None):
     """Newton on the return map of the section ``C x = level`` from ``x`` (in relay
     ``mode``): ``(x, J, segments, iterations, residual)`` at the fixed point, else
     :class:`_OrbitFailure`.  With the compiled kernels the whole iteration runs in
-    :func:`castor_tsypkin.relay._kernel.newton_orbit_compiled`, the port of
-    :func:`_newton_numpy` (tested against it)."""
+    :func:`castor_tsypkin.relay._kernel.newton_orbit_compiled` (tested against the
+    numpy oracle ``tests/oracles/numpy_flow.newton_numpy``)."""
     if mode is None:
         mode = flow.initial_mode(x)
-    if getattr(flow, "_pack", None) is None:
-        return _newton_numpy(flow, rs, x, level, symmetric, t_max, max_iter, mode)
     return _newton_compiled(flow, rs, x, level, symmetric, t_max, max_iter, mode)
 
 
@@ -308,32 +302,6 @@ def _newton_compiled(flow, rs, x, level, symmetric, t_max, max_iter, mode):
     raise _OrbitFailure(f"Newton did not converge (residual {res:.2e} after {it} steps)")
 
 
-def _newton_numpy(flow, rs, x, level, symmetric, t_max, max_iter=30, mode=None):
-    n = rs.n_states
-    if mode is None:
-        mode = flow.initial_mode(x)
-    normal = rs.C
-    scale = max(np.max(np.abs(x)), 1e-300)
-    it = 0
-    res = np.inf
-    for it in range(1, max_iter + 1):
-        Px, J, segs = _map(flow, rs, x, level, symmetric, t_max, mode)
-        r = Px - x
-        res = np.max(np.abs(r)) / scale
-        if res < NEWTON_RTOL:
-            return x, J, segs, it, res
-        M = np.vstack([J - np.eye(n), normal[None, :]])
-        rhs = np.concatenate([-r, [0.0]])
-        dx, *_ = np.linalg.lstsq(M, rhs, rcond=None)
-        # damp steps that are large compared with the orbit
-        step = np.max(np.abs(dx)) / scale
-        if step > 0.3:
-            dx *= 0.3 / step
-        x = x + dx
-        # stay exactly on the section
-        x = x + normal * (level - normal @ x) / (normal @ normal)
-    raise _OrbitFailure(f"Newton did not converge (residual {res:.2e} after {it} steps)")
-
 
 #: mode changes after which the settling run before Newton stops (see find_periodic_orbit)
 SETTLE_MAX_EVENTS = 200
@@ -354,12 +322,6 @@ def _mirror(segs, shift_s=0.0):
     return out
 
 
-def _mode_matrices(flow, mode, n):
-    """``(M, b)`` of the affine vector field ``x' = M x + b`` of ``mode``."""
-    b = np.asarray(flow.vector_field(mode, np.zeros(n)), float)
-    M = np.asarray(flow.vector_field(mode, np.eye(n)), float).T - b[:, None]
-    return M, b
-
 
 #: mode -> index in the compiled kernel's packed arrays
 _MODE_INDEX = {1: 0, -1: 1, 0: 2}
@@ -374,11 +336,10 @@ def orbit_statistics(flow, rs: RelaySystem, segments):
     (:func:`castor_tsypkin.relay.cycles._refine_stationary`); the extremes are the
     largest and smallest of the samples and the refined values.  Time averages
     are exact: over each sample step, ``int_0^h x dt`` follows from the mode's Taylor
-    terms (:func:`_step_integral`); where a mode has none (a large balanced norm), it is
-    read off one exponential of the doubly augmented matrix ``[[M_aug, I], [0, 0]] tau``.
+    terms; where a mode has none (a large balanced norm), it is read off one exponential
+    of the doubly augmented matrix ``[[M_aug, I], [0, 0]] tau``.  All of it runs in the
+    compiled :func:`castor_tsypkin.relay._kernel.stats_compiled`.
     """
-    from .cycles import _refine_stationary
-
     n = rs.n_states
     const = flow.__dict__.get("_stat_consts")
     if const is None or const[0] is not rs:
@@ -389,85 +350,17 @@ def orbit_statistics(flow, rs: RelaySystem, segments):
     _, rho, rows = const
     T = sum(s.t1 - s.t0 for s in segments)
     slide = sum(s.t1 - s.t0 for s in segments if s.mode == 0)
-    if getattr(flow, "_pack", None) is not None:
-        # the compiled port of the loops below (tested against them)
-        idx = np.array([_MODE_INDEX[s.mode] for s in segments], dtype=np.int64)
-        taus = np.array([s.t1 - s.t0 for s in segments])
-        x0s = np.array([s.x0 for s in segments], dtype=float).reshape(len(segments), n)
-        best_max, best_min, integral = _kernel.stats_compiled(idx, taus, x0s, flow._pack,
-                                                              rows, rho)
-        mean = integral / T
-        return dict(period_s=T, sliding_percent=100.0 * slide / T, state_max=best_max[:n],
-                    state_min=best_min[:n], state_mean=mean,
-                    output_max=float(best_max[n]), output_min=float(best_min[n]),
-                    output_mean=float(rs.C @ mean))
-    best_max = np.full(n + 1, -np.inf)
-    best_min = np.full(n + 1, np.inf)
-    integral = np.zeros(n)
-    mats = {}
-    for s in segments:
-        tau = s.t1 - s.t0
-        if tau <= 0:
-            continue
-        if s.mode not in mats:
-            mats[s.mode] = _mode_matrices(flow, s.mode, n)
-        M, b = mats[s.mode]
-        m = int(max(8, np.ceil(tau * rho / 0.1)))
-        ts = np.linspace(0.0, tau, m + 1)
-        X = np.asarray(flow.flow(s.mode, s.x0, ts))
-        V = X @ rows.T
-        best_max = np.maximum(best_max, V.max(axis=0))
-        best_min = np.minimum(best_min, V.min(axis=0))
-        # every interior stationary point of every row, refined on the exact flow: the
-        # sampled global extreme can sit at the wrong one of two close local extremes,
-        # or at a segment end next to a stationary point in the neighbouring segment
-        # (the section splits a mode's stretch: 6e-5 of the amplitude lost in a random
-        # castor when only the sampled extreme's own steps were refined)
-        D = X @ (rows @ M).T + rows @ b
-        for j in range(n + 1):
-            der = D[:, j]
-            for a in np.flatnonzero((der[:-1] != 0) & (der[1:] != 0)
-                                    & (np.sign(der[:-1]) != np.sign(der[1:]))):
-                _, xs = _refine_stationary(M, b, X[a], ts[a + 1] - ts[a], rows[j] @ M,
-                                           float(rows[j] @ b), X[a + 1])
-                v = float(rows[j] @ xs)
-                if der[a] > 0:
-                    best_max[j] = max(best_max[j], v)
-                else:
-                    best_min[j] = min(best_min[j], v)
-        # exact time integral of the state over the segment
-        md = flow._mode(s.mode)
-        if md.taylor is not None and (tau / m) <= flow.dt:
-            xsum = np.append(X[:-1].sum(axis=0), float(m))
-            integral += _step_integral(md.taylor, flow.dt, (tau / m) / flow.dt, xsum)[:n]
-            continue
-        Ma = np.zeros((n + 1, n + 1))
-        Ma[:n, :n] = M
-        Ma[:n, n] = b
-        Z = np.zeros((2 * n + 2, 2 * n + 2))
-        Z[:n + 1, :n + 1] = Ma
-        Z[:n + 1, n + 1:] = np.eye(n + 1)
-        Ez = _expm(Z * tau)
-        integral += (Ez[:n + 1, n + 1:] @ np.append(s.x0, 1.0))[:n]
+    # compiled (tested against the numpy oracle tests/oracles/numpy_flow.py)
+    idx = np.array([_MODE_INDEX[s.mode] for s in segments], dtype=np.int64)
+    taus = np.array([s.t1 - s.t0 for s in segments])
+    x0s = np.array([s.x0 for s in segments], dtype=float).reshape(len(segments), n)
+    best_max, best_min, integral = _kernel.stats_compiled(idx, taus, x0s, flow._pack,
+                                                          rows, rho)
     mean = integral / T
     return dict(period_s=T, sliding_percent=100.0 * slide / T, state_max=best_max[:n],
-                state_min=best_min[:n], state_mean=mean, output_max=float(best_max[n]),
-                output_min=float(best_min[n]), output_mean=float(rs.C @ mean))
-
-
-def _step_integral(taylor, dt, u, xsum):
-    """``int_0^h e^(aug s) ds . xsum`` for a step ``h = u dt <= dt`` of a mode whose
-    Taylor terms of ``aug dt`` are ``taylor`` (``T_j = (aug dt)^j / j!``, cut where they
-    fall below rounding for ``u <= 1``): ``dt sum_j T_j xsum u^(j+1) / (j + 1)``.
-
-    Over a segment sampled at ``m`` equal steps, the time integral of the (augmented)
-    state is this applied to the sum of the ``m`` step-start states: exact up to the
-    rounding of the samples, at a fraction of the cost of one exponential of the doubly
-    augmented matrix per segment.
-    """
-    j = np.arange(taylor.shape[0])
-    coef = u ** (j + 1) / (j + 1)
-    return dt * (np.tensordot(coef, taylor, axes=1) @ xsum)
+                state_min=best_min[:n], state_mean=mean,
+                output_max=float(best_max[n]), output_min=float(best_min[n]),
+                output_mean=float(rs.C @ mean))
 
 
 def _build(flow, rs, x, level, symmetric, J, segs, it, res):
@@ -548,9 +441,8 @@ def _find(rs, x_seed, period_guess_s, settle_periods, symmetric, max_iter, flow)
 def _settle_compiled(flow, rs, x, T, settle_periods):
     """:func:`_settle_python` in one compiled call
     (:func:`castor_tsypkin.relay._follow_kernel.settle_return`, the same numbers), or
-    ``None`` where that path needs Python (its fallbacks and errors) or the kernels are
-    numpy."""
-    if (getattr(flow, "_pack", None) is None or x.shape != (flow.n,)
+    ``None`` where that path needs Python (its fallbacks and errors)."""
+    if (x.shape != (flow.n,)
             or np.count_nonzero(np.isfinite(x)) != x.size):
         return None
     limit = flow._limit(x)
@@ -619,16 +511,9 @@ def _peak_from_run(flow, rs, run, t_from):
     modes = run.modes[late]
     taus = (run.t1s - run.t0s)[late]
     x0s = run.X0[late]
-    if getattr(flow, "_pack", None) is not None:
-        # the same three points per segment, compiled
-        stacks, _, _, augs, _, _, dt, _ = flow._pack
-        idx = np.where(modes == 1, 0, np.where(modes == -1, 1, 2)).astype(np.int64)
-        return _kernel._peak_y(idx, taus, x0s, stacks, augs, float(dt), flow._C_w)
-    ymax = -np.inf
-    for m, tau, x0 in zip(modes.tolist(), taus.tolist(), x0s):
-        for f in (0.25, 0.5, 0.75):
-            ymax = max(ymax, float(rs.C @ flow.flow(m, x0, f * tau)))
-    return ymax
+    stacks, _, _, augs, _, _, dt, _ = flow._pack
+    idx = np.where(modes == 1, 0, np.where(modes == -1, 1, 2)).astype(np.int64)
+    return _kernel._peak_y(idx, taus, x0s, stacks, augs, float(dt), flow._C_w)
 
 
 def _level_from_run(flow, rs, run, t_from):
@@ -747,7 +632,7 @@ def _approaches(flow, x, x_fixed, sec, t_max, periods=2, mode=None):
     """True if ``periods`` returns of the motion from ``x`` (in relay ``mode``) to
     ``sec`` each come closer to the fixed point ``x_fixed`` of that return map (in one
     compiled call with the compiled kernels: the same returns)."""
-    if _COMPILED_FOLLOW and getattr(flow, "_pack", None) is not None and mode is not None:
+    if _COMPILED_FOLLOW and mode is not None:
         x = np.asarray(x, dtype=float)
         limit_from_x = flow.divergence_limit is None and flow.system.divergence_limit is None
         got = _fk.approach_steps(
@@ -890,7 +775,7 @@ def _follow(flow, rs, x, mode, T, scale, max_periods, newton_below, known, rejec
             t_done += t_first
             prev = np.inf
             marks = None                     # known orbits on this section: when needed
-        if _COMPILED_FOLLOW and getattr(flow, "_pack", None) is not None:
+        if _COMPILED_FOLLOW:
             # the periods that need no decision run compiled (same states, bit for bit);
             # the one that does comes back here as (x, Px) and goes through the body
             status, x, mode, got = _follow_compiled(

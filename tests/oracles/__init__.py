@@ -1,0 +1,1 @@
+"""Independent numpy reference implementations of the compiled kernels (test oracles)."""
