@@ -100,23 +100,29 @@ def run_isolated(name, quick, tree=None, quiet=False):
     import subprocess
     import tempfile
 
-    env = None
+    env = cwd = None
     if tree is not None:
         env = dict(os.environ)
         env["PYTHONPATH"] = os.pathsep.join(
             [str(tree)] + [p for p in env.get("PYTHONPATH", "").split(os.pathsep) if p])
+        cwd = str(tree)             # "python -c" puts the current directory first
     with tempfile.TemporaryDirectory() as tmp:
         out = pathlib.Path(tmp) / "result.pickle"
         code = ("import pickle, sys; sys.path.insert(0, sys.argv[1]); from run import load; "
                 "r = load(sys.argv[2]).run(quick=sys.argv[3] == '1'); "
-                "pickle.dump(r, open(sys.argv[4], 'wb'))")
+                "import castor_tsypkin; "
+                "pickle.dump((castor_tsypkin.__file__, r), open(sys.argv[4], 'wb'))")
         proc = subprocess.run([sys.executable, "-c", code, str(HERE), name,
                                "1" if quick else "0", str(out)], check=False, env=env,
-                              stdout=subprocess.DEVNULL if quiet else None)
+                              cwd=cwd, stdout=subprocess.DEVNULL if quiet else None)
         if proc.returncode != 0:
             raise RuntimeError(f"{name} exited with status {proc.returncode}")
         with open(out, "rb") as fh:
-            return pickle.load(fh)
+            path, result = pickle.load(fh)
+        if tree is not None and not pathlib.Path(path).resolve().is_relative_to(
+                pathlib.Path(tree).resolve()):
+            raise RuntimeError(f"{name} imported castor_tsypkin from {path}, not from {tree}")
+        return result
 
 
 def load(name):
@@ -231,8 +237,9 @@ EXTRACT = {"bench_locus": rows_locus, "bench_predict": rows_predict,
 
 # --------------------------------------------------------------- --against REF
 def headlines(name, r):
-    """``{figure: seconds}``: the timed figures of one benchmark result (smaller is
-    better), the ones ``--against`` compares."""
+    """``{figure: value}``: the headline figures of one benchmark result, the ones
+    ``--against`` compares: times (smaller is better) and, marked ``[x]``, the
+    benchmark's own speed-up ratios (larger is better)."""
     if r is None:
         return {}
     out = {}
@@ -241,6 +248,10 @@ def headlines(name, r):
             out[f"predict case {case} without sliding orbits [ms]"] = 1e3 * c["no_sliding_median_s"]
             out[f"predict case {case} with sliding orbits [ms]"] = 1e3 * c["sliding_median_s"]
         out["simulate case 5 to steady state [ms]"] = 1e3 * r["simulate_steady_s"]
+        # the headline ratios against solve_ivp (larger is better)
+        out["ratio vs solve_ivp RK45, case 5 without orbits [x]"] = \
+            r["ratio_no_sliding_vs_solve_ivp"]
+        out["ratio vs solve_ivp RK45, case 5 with orbits [x]"] = r["ratio_sliding_vs_solve_ivp"]
     elif name == "bench_locus":
         v = r["locus_values"]
         out[f"exact locus, {v['n_frequencies']} freqs [ms]"] = 1e3 * v["t_exact_s"]
@@ -264,9 +275,12 @@ def against(ref, names, quick, rounds):
     """Time ``names`` in this tree and in a temporary worktree of ``ref``, interleaved;
     returns ``(label, rows)`` with rows ``(benchmark, figure, ours, theirs)``."""
     import shutil
+    import signal
     import statistics
     import tempfile
 
+    # a terminated run still removes its temporary worktree (the finally below)
+    signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))
     top = pathlib.Path(_git("rev-parse", "--show-toplevel"))
     label = _git("rev-parse", "--short", ref)
     tmp = pathlib.Path(tempfile.mkdtemp(prefix="castor_against_"))
@@ -309,7 +323,8 @@ def against_markdown(label, rows, rounds, quick):
     out = [f"### Working tree against {label}", "",
            f"`python benchmarks/run.py --against {label}{' --quick' if quick else ''}`: "
            f"median of {rounds} interleaved round(s) per tree; ratio = working tree / "
-           f"{label} (below 1: faster).", "",
+           f"{label} (for times, below 1 is faster; for the [x] speed-ups, above 1 is "
+           f"better).", "",
            f"| benchmark | figure | working tree | {label} | ratio |", "|---|---|---|---|---|"]
     for name, key, a, b in rows:
         out.append(f"| {name} | {key} | {a:.3f} | {b:.3f} | {a / b:.2f} |")

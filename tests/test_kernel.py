@@ -658,43 +658,6 @@ def test_extended_step_exponential_against_mpmath(n):
             assert np.max(np.abs(got - ref) / col) <= 1e-16
 
 
-def test_borrowed_arrays_are_the_same_memory_without_a_reference_count():
-    """``_kernel._borrow`` (the kernels' way round numba's atomic reference counts): a
-    borrowed array, and each member of a nested tuple of them, is the same memory with
-    the same shape and strides, so a write through it reaches the owner; its memory-info
-    pointer is null (read back through numba's array model), which is what lets the
-    runtime skip the count.  The kernels' results themselves are compared with the numpy
-    reference by the other tests of this file."""
-    import numba
-    from numba.core import cgutils
-    from numba.extending import intrinsic
-
-    @intrinsic
-    def meminfo_is_null(typingctx, arr):
-        def codegen(context, builder, signature, args):
-            ary = context.make_array(arr)(context, builder, value=args[0])
-            return cgutils.is_null(builder, ary.meminfo)
-        return numba.types.boolean(arr), codegen
-
-    @numba.njit
-    def probe(a, b, c):
-        a_b, (b_b, (c_b,)) = _kernel._borrow((a, (b, (c,))))
-        a_b[1, 2] = 7.0                    # through the borrowed view of a
-        c_b[0] = 3
-        return (meminfo_is_null(a), meminfo_is_null(a_b), meminfo_is_null(b_b),
-                meminfo_is_null(c_b), a_b.shape[0], a_b.shape[1], b_b.strides[0],
-                a_b[0, 1], b_b[2])
-
-    a = np.arange(12.0).reshape(3, 4)
-    b = np.arange(6.0)[::2]                # a strided view: its stride is kept
-    c = np.zeros(2, dtype=np.int64)
-    got = probe(a, b, c)
-    assert got[:4] == (False, True, True, True)
-    assert got[4:7] == (3, 4, 16)
-    assert got[7:] == (1.0, 4.0)
-    assert a[1, 2] == 7.0 and c[0] == 3
-
-
 @pytest.mark.parametrize("n", ["hysteresis", 1, 5, 19])
 def test_packed_guards_equal_the_per_mode_guards(n):
     """``_pack_guards_build`` writes the guard rows of every mode into stacked arrays
@@ -786,3 +749,30 @@ def test_kernels_run_as_python_when_jit_is_disabled():
         assert np.max(np.abs(np.subtract(p[5], q[5]))) <= 1e-9 * scale
     Ja, Jb = np.array(out["0"]["J"]), np.array(out["1"]["J"])
     assert np.max(np.abs(Ja - Jb)) <= 1e-9 * np.max(np.abs(Ja))
+
+
+def test_kernel_caches_share_one_key_over_every_kernel_module():
+    """numba keys a module's on-disk cache on that module's file alone, but the kernels
+    of ``_follow_kernel`` and ``_cycles_kernel`` inline functions of ``_kernel``: with
+    file-only keys an edited ``_kernel.py`` left their old machine code in use (the
+    stale-cache crash the README used to warn about).  Every kernel's key must be the
+    hash of all three modules' sources (computed here independently with hashlib), and
+    so differ from numba's own file-only key of the same function."""
+    import hashlib
+    import pathlib
+
+    from numba.core.caching import InTreeCacheLocator
+
+    from castor_tsypkin.relay import _cycles_kernel, _follow_kernel
+
+    here = pathlib.Path(_kernel.__file__).resolve().parent
+    h = hashlib.sha256()
+    for name in ("_kernel.py", "_follow_kernel.py", "_cycles_kernel.py"):
+        h.update((here / name).read_bytes())
+    kernels = (_kernel._advance, _kernel._taylor_terms, _follow_kernel._follow_steps,
+               _follow_kernel._settle_return, _cycles_kernel.build_core)
+    stamps = {d._cache._cache_file._source_stamp for d in kernels}
+    assert stamps == {h.hexdigest()}
+    own = InTreeCacheLocator(_follow_kernel._follow_steps.py_func,
+                             _follow_kernel.__file__).get_source_stamp()
+    assert own != h.hexdigest()

@@ -15,10 +15,8 @@ Why: a period costs ~20 us of flow in the compiled event kernel, and as much aga
 call overhead and bookkeeping when it is driven from Python one return at a time;
 an escape runs 15-40 periods.
 
-Development note: numba's on-disk cache of this module is keyed on this file only, not
-on the :mod:`._kernel` functions it calls, so after editing ``_kernel.py`` in place
-(an editable install) delete ``castor_tsypkin/relay/__pycache__/*.nb[ic]``; an
-installed release has fresh files and no stale cache.
+numba's on-disk cache of this module is keyed on the source of every kernel module
+(``_kernel._install_cache_key``), so editing ``_kernel.py`` invalidates it too.
 """
 from __future__ import annotations
 
@@ -31,18 +29,25 @@ from ._kernel import (
     END_INCONSISTENT,
     END_SECTION,
     END_SWITCH,
+    GuardPack,
     _advance,
-    _borrow,
-    _keep,
     _maxabs,
     _njit,
+    _packs,
     _peak_y,
     _run_end,
     _work,
 )
 
-__all__ = ["FOLLOW_DECIDE", "FOLLOW_FAIL", "FOLLOW_INCONSISTENT", "FOLLOW_CAP",
-           "follow_steps", "approach_steps", "settle_return"]
+__all__ = [
+    "FOLLOW_CAP",
+    "FOLLOW_DECIDE",
+    "FOLLOW_FAIL",
+    "FOLLOW_INCONSISTENT",
+    "approach_steps",
+    "follow_steps",
+    "settle_return",
+]
 
 #: why :func:`follow_steps` returned: a period needs a decision; the motion did not
 #: return to the section; the start mode is inconsistent with the state; the time
@@ -55,8 +60,7 @@ def _maxabs_diff(a, b, n):
     m = 0.0
     for i in range(n):
         v = abs(a[i] - b[i])
-        if v > m:
-            m = v
+        m = max(m, v)
     return m
 
 
@@ -81,43 +85,31 @@ def _limit_rows(kk, kinds, ngs, x, n):
 
 
 @_njit
-def _return_once(x, mode, t_ret, stacks, taylors, ntay, augs, Ms, bs, dt, K, Gs, kk, Gds, kds,
-                 kinds, prios, poss, secs, absGs, ngs, can_slide, CA, dCB, C, B, CB,
-                 max_switches, zeno_window, limit_from_x, work, recent, xs, Px):
-    """One return of the motion from ``x`` (relay ``mode``) to the section of the guards,
-    its end state into ``Px``: ``(mode, t, end)`` of :func:`_run_end`; with
-    ``limit_from_x`` the divergence rows of ``kk`` follow ``x`` first.  (The return-map
-    loops call it with borrowed arrays, see ``_kernel._borrow``, so passing them on to
-    :func:`_run_end` costs no reference counts.)"""
+def _return_once(x, mode, t_ret, mp, gp, lp, limit_from_x, work, recent, xs, Px):
+    """One return of the motion from ``x`` (relay ``mode``) to the section of the guards
+    ``gp``, its end state into ``Px``: ``(mode, t, end)`` of :func:`_run_end`; with
+    ``limit_from_x`` the divergence rows of ``gp.ks`` follow ``x`` first."""
     if limit_from_x:
-        _limit_rows(kk, kinds, ngs, x, x.size)
-    m1, t1, end, _, _ = _run_end(x, mode, t_ret, stacks, taylors, ntay, augs, Ms, bs, dt, K,
-                                 Gs, kk, Gds, kds, kinds, prios, poss, secs, absGs, ngs,
-                                 can_slide, CA, dCB, C, B, CB, max_switches, zeno_window,
-                                 work, recent, xs, Px)
+        _limit_rows(gp.ks, gp.kinds, gp.ngs, x, x.size)
+    m1, t1, end, _, _ = _run_end(x, mode, t_ret, mp, gp, lp, work, recent, xs, Px)
     return m1, t1, end
 
 
 @_njit
-def _follow_steps(x0, mode0, t_ret, stacks, taylors, ntay, augs, Ms, bs, dt, K, Gs, ks,
-                  Gds, kds, kinds, prios, poss, secs, absGs, ngs, can_slide, CA, dCB, C, B,
-                  CB, max_switches, zeno_window, limit_from_x, scale, newton_below,
+def _with_ks(gp, kk):
+    """The guards ``gp`` with the constants ``kk``."""
+    return GuardPack(gp.Gs, kk, gp.Gds, gp.kds, gp.kinds, gp.prios, gp.poss, gp.secs,
+                     gp.absGs, gp.ngs)
+
+
+@_njit
+def _follow_steps(x0, mode0, t_ret, mp, gp, lp, limit_from_x, scale, newton_below,
                   need_marks, marks_x, marks_mode, state):
-    # borrowed (see _borrow): the arguments outlive the call
-    CA, C, B, marks_x, marks_mode, state = (_borrow(CA), _borrow(C), _borrow(B),
-                                            _borrow(marks_x), _borrow(marks_mode),
-                                            _borrow(state))
-    stacks, taylors, ntay, augs, Ms, bs = _borrow((stacks, taylors, ntay, augs, Ms, bs))
-    Gs, ks, Gds, kds, kinds, prios, poss, secs, absGs, ngs = _borrow(
-        (Gs, ks, Gds, kds, kinds, prios, poss, secs, absGs, ngs))
     n = x0.size
     mode = mode0
-    x_own, Px_own, xs_own, work_own, recent_own, kk_own = _scratch(
-        x0, K, Gs.shape[1], max_switches, ks, limit_from_x)
-    # the scratch, borrowed: the owned arrays are kept alive past the loop (_keep), which
-    # is the only way out, and are what is returned
-    x, Px, xs, work, recent, kk = _borrow((x_own, Px_own, xs_own, work_own, recent_own,
-                                           kk_own))
+    x, Px, xs, work, recent, kk = _scratch(x0, mp.K, gp.Gs.shape[1], lp.max_switches, gp.ks,
+                                           limit_from_x)
+    gk = _with_ks(gp, kk)
     prev, r_old, r_last, n_r, last_try, t_done, t_cap = (state[0], state[1], state[2],
                                                           state[3], state[4], state[5],
                                                           state[6])
@@ -125,10 +117,8 @@ def _follow_steps(x0, mode0, t_ret, stacks, taylors, ntay, augs, Ms, bs, dt, K, 
     t1 = 0.0
     status = FOLLOW_CAP
     while t_done < t_cap:
-        m1, t1, end = _return_once(x, mode, t_ret, stacks, taylors, ntay, augs, Ms, bs, dt, K,
-                                   Gs, kk, Gds, kds, kinds, prios, poss, secs, absGs, ngs,
-                                   can_slide, CA, dCB, C, B, CB, max_switches, zeno_window,
-                                   limit_from_x, work, recent, xs, Px)
+        m1, t1, end = _return_once(x, mode, t_ret, mp, gk, lp, limit_from_x, work, recent,
+                                   xs, Px)
         if end == END_INCONSISTENT:
             status = FOLLOW_INCONSISTENT
             break
@@ -167,8 +157,7 @@ def _follow_steps(x0, mode0, t_ret, stacks, taylors, ntay, augs, Ms, bs, dt, K, 
                     size = 0.0
                     for i in range(n):
                         xs[i] = c * (Px[i] - x[i])
-                        if abs(xs[i]) > size:
-                            size = abs(xs[i])
+                        size = max(size, abs(xs[i]))
                     size = size / scale
                     if size > 0.1:
                         f = 0.1 / size
@@ -188,11 +177,7 @@ def _follow_steps(x0, mode0, t_ret, stacks, taylors, ntay, augs, Ms, bs, dt, K, 
     state[3] = n_r
     state[4] = last_try
     state[5] = t_done
-    _keep(xs_own)
-    _keep(work_own)
-    _keep(recent_own)
-    _keep(kk_own)
-    return status, x_own, Px_own, mode, m1, t1
+    return status, x, Px, mode, m1, t1
 
 
 def follow_steps(x0, mode0, t_ret, modes_pack, guards_pack, can_slide, CA, dCB, C, B, CB,
@@ -207,37 +192,25 @@ def follow_steps(x0, mode0, t_ret, modes_pack, guards_pack, can_slide, CA, dCB, 
     status, the iterate and its mode, and (``FOLLOW_DECIDE``) its image ``Px`` on the
     section, the mode there and the time to it [s].
     """
-    stacks, taylors, ntay, augs, Ms, bs, dt, K = modes_pack
-    Gs, ks, Gds, kds, kinds, prios, poss, secs, absGs, ngs = guards_pack
-    return _follow_steps(np.array(x0, dtype=float), int(mode0), float(t_ret), stacks,
-                         taylors, ntay, augs, Ms, bs, float(dt), int(K), Gs, ks, Gds, kds,
-                         kinds, prios, poss, secs, absGs, ngs, bool(can_slide), CA,
-                         float(dCB), C, B, float(CB), int(max_switches), float(zeno_window),
+    mp, gp, lp = _packs(modes_pack, guards_pack, can_slide, CA, dCB, C, B, CB, max_switches,
+                        zeno_window)
+    return _follow_steps(np.array(x0, dtype=float), int(mode0), float(t_ret), mp, gp, lp,
                          bool(limit_from_x), float(scale), float(newton_below),
                          bool(need_marks), marks_x, marks_mode, state)
 
 
 @_njit
-def _approach_steps(x0, mode0, x_fixed, periods, t_ret, stacks, taylors, ntay, augs, Ms, bs,
-                    dt, K, Gs, ks, Gds, kds, kinds, prios, poss, secs, absGs, ngs, can_slide,
-                    CA, dCB, C, B, CB, max_switches, zeno_window, limit_from_x):
-    # borrowed (see _borrow): the arguments outlive the call
-    x_fixed, CA, C, B = _borrow(x_fixed), _borrow(CA), _borrow(C), _borrow(B)
-    stacks, taylors, ntay, augs, Ms, bs = _borrow((stacks, taylors, ntay, augs, Ms, bs))
-    Gs, ks, Gds, kds, kinds, prios, poss, secs, absGs, ngs = _borrow(
-        (Gs, ks, Gds, kds, kinds, prios, poss, secs, absGs, ngs))
+def _approach_steps(x0, mode0, x_fixed, periods, t_ret, mp, gp, lp, limit_from_x):
     n = x0.size
     mode = mode0
-    own = _scratch(x0, K, Gs.shape[1], max_switches, ks, limit_from_x)
-    # the scratch, borrowed: kept alive past the loop (_keep), the only way out
-    x, Px, xs, work, recent, kk = _borrow(own)
+    x, Px, xs, work, recent, kk = _scratch(x0, mp.K, gp.Gs.shape[1], lp.max_switches, gp.ks,
+                                           limit_from_x)
+    gk = _with_ks(gp, kk)
     d = _maxabs_diff(x, x_fixed, n)
     got = APPROACH_YES
     for _ in range(periods):
-        m1, t1, end = _return_once(x, mode, t_ret, stacks, taylors, ntay, augs, Ms, bs, dt, K,
-                                   Gs, kk, Gds, kds, kinds, prios, poss, secs, absGs, ngs,
-                                   can_slide, CA, dCB, C, B, CB, max_switches, zeno_window,
-                                   limit_from_x, work, recent, xs, Px)
+        m1, t1, end = _return_once(x, mode, t_ret, mp, gk, lp, limit_from_x, work, recent,
+                                   xs, Px)
         if end == END_INCONSISTENT:
             got = APPROACH_INCONSISTENT
             break
@@ -252,7 +225,6 @@ def _approach_steps(x0, mode0, x_fixed, periods, t_ret, stacks, taylors, ntay, a
         for i in range(n):
             x[i] = Px[i]
         mode = m1
-    _keep(own)
     return got
 
 
@@ -267,14 +239,11 @@ def approach_steps(x0, mode0, x_fixed, periods, t_ret, modes_pack, guards_pack, 
     closer (max-norm) to ``x_fixed``.  ``APPROACH_NO``, ``APPROACH_YES``, or
     ``APPROACH_INCONSISTENT`` (the start mode does not fit the state: the caller raises
     the numpy kernel's error)."""
-    stacks, taylors, ntay, augs, Ms, bs, dt, K = modes_pack
-    Gs, ks, Gds, kds, kinds, prios, poss, secs, absGs, ngs = guards_pack
+    mp, gp, lp = _packs(modes_pack, guards_pack, can_slide, CA, dCB, C, B, CB, max_switches,
+                        zeno_window)
     return _approach_steps(np.array(x0, dtype=float), int(mode0),
                            np.array(x_fixed, dtype=float), int(periods), float(t_ret),
-                           stacks, taylors, ntay, augs, Ms, bs, float(dt), int(K), Gs, ks,
-                           Gds, kds, kinds, prios, poss, secs, absGs, ngs, bool(can_slide),
-                           CA, float(dCB), C, B, float(CB), int(max_switches),
-                           float(zeno_window), bool(limit_from_x))
+                           mp, gp, lp, bool(limit_from_x))
 
 
 #: results of :func:`settle_return`: the start is found; anything else (a run that
@@ -284,17 +253,13 @@ SETTLE_OK, SETTLE_PYTHON = range(2)
 
 
 @_njit
-def _settle_return(x0, mode0, T, settle_periods, max_events, t_ret, stacks, taylors, ntay,
-                   augs, Ms, bs, dt, K, Gs0, ks0, Gds0, kds0, kinds0, prios0, poss0, secs0,
-                   absGs0, ngs0, Gs, ks, Gds, kds, kinds, prios, poss, secs, absGs, ngs,
-                   sec_sign, can_slide, CA, dCB, C, B, CB, max_switches, zeno_window,
-                   limit_from_x):
+def _settle_return(x0, mode0, T, settle_periods, max_events, t_ret, mp, g_none, g_sec0,
+                   sec_sign, lp, limit_from_x):
     n = x0.size
     x_start = np.zeros(n)
+    C = lp.C
     (n_seg, modes, t0s, t1s, X0, X1, ends, nexts, _, _) = _advance(
-        x0, mode0, settle_periods * T, stacks, taylors, ntay, augs, Ms, bs, dt, K, Gs0, ks0,
-        Gds0, kds0, kinds0, prios0, poss0, secs0, absGs0, ngs0, can_slide, CA, dCB, C, B,
-        CB, max_switches, zeno_window, max_events)
+        x0, mode0, settle_periods * T, mp, g_none, lp, max_events)
     e = ends[n_seg - 1]
     if e == END_END or e == END_SECTION:
         after = modes[n_seg - 1]
@@ -324,7 +289,7 @@ def _settle_return(x0, mode0, T, settle_periods, max_events, t_ret, stacks, tayl
             for q in range(n):
                 x0s[j, q] = X0[i, q]
             j += 1
-    ymax = _peak_y(mis, taus, x0s, stacks, augs, dt, C)
+    ymax = _peak_y(mis, taus, x0s, mp.stacks, mp.augs, mp.dt, C)
     if not ymax > 0:
         return SETTLE_PYTHON, x_start, 0, 0.0
     scale = 0.0
@@ -333,23 +298,21 @@ def _settle_return(x0, mode0, T, settle_periods, max_events, t_ret, stacks, tayl
         for q in range(n):
             v = X0[i, q] if i < n_seg else X1[n_seg - 1, q]
             acc += abs(v) * abs(C[q])
-        if acc > scale:
-            scale = acc
+        scale = max(scale, acc)
     if not ymax > 1e-9 * scale:
         return SETTLE_PYTHON, x_start, 0, 0.0
     level = 0.5 * ymax
     # the return to the section C x = level crossed upwards (the guards of offset 0,
     # patched as FilippovFlow._pack_guards does)
+    ks = g_sec0.ks
     kk = ks.copy()
     for a in range(kk.shape[0]):
         for g in range(kk.shape[1]):
             kk[a, g] = ks[a, g] - sec_sign[a, g] * level
     x_end = X1[n_seg - 1].copy()
-    m1, t1, end = _return_once(x_end, after, t_ret, stacks, taylors, ntay, augs, Ms, bs, dt,
-                               K, Gs, kk, Gds, kds, kinds, prios, poss, secs, absGs, ngs,
-                               can_slide, CA, dCB, C, B, CB, max_switches, zeno_window,
-                               limit_from_x, _work(n, K, Gs.shape[1]),
-                               np.empty(max_switches), np.empty(n), x_start)
+    m1, t1, end = _return_once(x_end, after, t_ret, mp, _with_ks(g_sec0, kk), lp,
+                               limit_from_x, _work(n, mp.K, g_sec0.Gs.shape[1]),
+                               np.empty(lp.max_switches), np.empty(n), x_start)
     if end != END_SECTION:
         return SETTLE_PYTHON, x_start, 0, 0.0
     return SETTLE_OK, x_start, m1, level
@@ -366,13 +329,8 @@ def settle_return(x0, mode0, T, settle_periods, max_events, t_ret, modes_pack, g
     ``sec_sign``: those of ``C x = 0`` crossed upwards, whose offset is patched in.
     Returns ``(status, x_start, mode, level)``; with ``SETTLE_PYTHON`` the caller runs
     the Python path (same numbers; its fallbacks and errors)."""
-    stacks, taylors, ntay, augs, Ms, bs, dt, K = modes_pack
-    Gs0, ks0, Gds0, kds0, kinds0, prios0, poss0, secs0, absGs0, ngs0 = guards_none
-    Gs, ks, Gds, kds, kinds, prios, poss, secs, absGs, ngs = guards_sec0
+    mp, g_none, lp = _packs(modes_pack, guards_none, can_slide, CA, dCB, C, B, CB,
+                            max_switches, zeno_window)
     return _settle_return(np.array(x0, dtype=float), int(mode0), float(T), int(settle_periods),
-                          int(max_events), float(t_ret), stacks, taylors, ntay, augs, Ms, bs,
-                          float(dt), int(K), Gs0, ks0, Gds0, kds0, kinds0, prios0, poss0,
-                          secs0, absGs0, ngs0, Gs, ks, Gds, kds, kinds, prios, poss, secs,
-                          absGs, ngs, sec_sign, bool(can_slide), CA, float(dCB), C, B,
-                          float(CB), int(max_switches), float(zeno_window),
-                          bool(limit_from_x))
+                          int(max_events), float(t_ret), mp, g_none, GuardPack(*guards_sec0),
+                          sec_sign, lp, bool(limit_from_x))

@@ -29,6 +29,8 @@ caller raises a ``ValueError`` naming the guard).
 from __future__ import annotations
 
 import math
+import os
+from typing import NamedTuple
 
 import numpy as np
 
@@ -39,11 +41,65 @@ except ImportError:                     # pragma: no cover
     numba = None
     HAVE_NUMBA = False
 
-__all__ = ["HAVE_NUMBA", "advance_compiled", "phi_compiled",
+__all__ = ["HAVE_NUMBA", "ModePack", "GuardPack", "LoopPack", "advance_compiled", "phi_compiled",
            "stats_compiled", "taylor_terms_compiled", "newton_orbit_compiled",
            "end_of_run_compiled",
            "is_compiled", "END_SWITCH", "END_ENTER", "END_EXIT", "END_SECTION", "END_END",
            "END_DIVERGED", "END_ZENO", "END_INCONSISTENT"]
+
+
+class ModePack(NamedTuple):
+    """The data of the three modes, stacked (index 0: mode +1, 1: mode -1, 2: sliding;
+    ``FilippovFlow._pack_modes``)."""
+    stacks: np.ndarray          # (3, K + 1, n + 1, n + 1) step maps Phi(j dt)
+    taylors: np.ndarray         # (3, tmax, n + 1, n + 1) Taylor terms of aug dt
+    ntay: np.ndarray            # (3,) int64: how many of them (0: none)
+    augs: np.ndarray            # (3, n + 1, n + 1) augmented matrices [[M, b], [0, 0]]
+    Ms: np.ndarray              # (3, n, n)
+    bs: np.ndarray              # (3, n)
+    dt: float                   # grid step [s]
+    K: int                      # grid steps per block
+
+
+class GuardPack(NamedTuple):
+    """The affine guards ``G x + k`` of every mode, stacked by mode (at most 6 rows;
+    ``FilippovFlow._pack_guards``): rows, constants, their derivatives along the field,
+    kind codes, priorities, must-stay-positive flags, section flags, row 1-norms and
+    the number of rows of each mode."""
+    Gs: np.ndarray
+    ks: np.ndarray
+    Gds: np.ndarray
+    kds: np.ndarray
+    kinds: np.ndarray
+    prios: np.ndarray
+    poss: np.ndarray
+    secs: np.ndarray
+    absGs: np.ndarray
+    ngs: np.ndarray
+
+
+class LoopPack(NamedTuple):
+    """The constants of the relay loop the event loop needs."""
+    can_slide: bool             # C B > 0 and no hysteresis
+    CA: np.ndarray              # C A (the exit guards of sliding)
+    dCB: float                  # d C B
+    C: np.ndarray
+    B: np.ndarray
+    CB: float                   # C B (1 where it is 0: never divided by then)
+    max_switches: int           # the Zeno guard: events ...
+    zeno_window: float          # ... within this window [s]
+
+
+def _packs(modes_pack, guards_pack, can_slide, CA, dCB, C, B, CB, max_switches,
+           zeno_window):
+    """The three packs with the scalar fields of the types the kernels are compiled for
+    (one specialisation)."""
+    stacks, taylors, ntay, augs, Ms, bs, dt, K = modes_pack
+    return (ModePack(stacks, taylors, ntay, augs, Ms, bs, float(dt), int(K)),
+            GuardPack(*guards_pack),
+            LoopPack(bool(can_slide), CA, float(dCB), C, B, float(CB), int(max_switches),
+                     float(zeno_window)))
+
 
 END_SWITCH, END_ENTER, END_EXIT, END_SECTION, END_END, END_DIVERGED, END_ZENO = range(7)
 END_INCONSISTENT = -1
@@ -65,55 +121,65 @@ def _njit(fn):
     return numba.njit(cache=True, nogil=True, error_model="numpy")(fn)
 
 
-if HAVE_NUMBA:
-    from numba.core import cgutils as _cgutils
-    from numba.extending import intrinsic as _intrinsic
-
-    @_intrinsic
-    def _borrow(typingctx, arr):
-        """``arr`` (an array, or a tuple of arrays) as a *borrowed* view: the same data,
-        shape and strides, without the memory-info pointer that numba reference-counts.
-
-        Why: every array a compiled function binds (an argument, a view, a member of an
-        unpacked tuple) costs an atomic increment and decrement of its reference count
-        when numba cannot prove the pair redundant, which it cannot across loops.  In the
-        event kernel that was ~30 % of the time (perf: ``NRT_incref``/``NRT_decref``): a
-        call of :func:`_segment` binds ~30 arrays, and each helper it calls a few more.
-        On a borrowed array the count is a null pointer, which the runtime skips.
-
-        Rule: a function may borrow only its *arguments* (its caller keeps them alive for
-        the call), or an array it keeps alive itself until the borrowed one is last used
-        (:func:`_keep`); a borrowed array (or a view of it) must never be returned or
-        stored.  The numbers are unchanged: only reference counting is skipped.
-        """
-        def _ok(typ):
-            return isinstance(typ, numba.types.Array) or (
-                isinstance(typ, numba.types.BaseTuple) and all(_ok(t) for t in typ.types))
-
-        def _null(context, builder, typ, value):
-            if isinstance(typ, numba.types.BaseTuple):       # member by member
-                return context.make_tuple(builder, typ, [
-                    _null(context, builder, t, builder.extract_value(value, i))
-                    for i, t in enumerate(typ.types)])
-            ary = context.make_array(typ)(context, builder, value=value)
-            ary.meminfo = _cgutils.get_null_value(ary.meminfo.type)
-            return ary._getvalue()
-
-        if _ok(arr):
-            def codegen(context, builder, signature, args):
-                return _null(context, builder, arr, args[0])
-            return arr(arr), codegen
-        return None
-else:                                   # pragma: no cover
-    def _borrow(arr):
-        return arr
+# ---------------------------------------------------------------- one cache key
+def _kernel_sources():
+    """The kernel modules' files: every compiled function's machine code depends on
+    all of them (a kernel inlines the functions it calls from the other modules)."""
+    here = os.path.dirname(os.path.abspath(__file__))
+    return tuple(os.path.join(here, f) for f in _KERNEL_MODULES)
 
 
-@_njit
-def _keep(arr):
-    """A use of ``arr`` (no-op): keeps an owned array alive up to this point, for the
-    borrowed views of it used before (see :func:`_borrow`)."""
-    return None
+#: the modules whose functions are compiled together (see :func:`_install_cache_key`)
+_KERNEL_MODULES = ("_kernel.py", "_follow_kernel.py", "_cycles_kernel.py")
+
+
+def _install_cache_key():
+    """Key numba's on-disk cache of every kernel module on the source of *all* of them.
+
+    numba keys each module's cache on that module's own source only, so a kernel that
+    calls a function of another kernel module keeps running its old machine code after
+    that other module was edited (and can crash).  The locators below are numba's own
+    (in-tree ``__pycache__``, then the user-wide cache directory) with the source stamp
+    replaced by a hash of all kernel modules: an edit of any of them invalidates every
+    kernel's cache.  Functions of other files are left to numba's locators.
+    """
+    try:
+        from numba.core import caching
+    except ImportError:                 # pragma: no cover
+        return
+    base = getattr(caching, "CacheImpl", None) or getattr(caching, "_CacheImpl", None)
+    # numba >= 0.61 names them without the leading underscore
+    locs = [getattr(caching, name, None) or getattr(caching, "_" + name, None) for name in
+            ("UserProvidedCacheLocator", "InTreeCacheLocator", "UserWideCacheLocator")]
+    if base is None or None in locs:    # pragma: no cover - numba internals changed
+        return
+    sources = _kernel_sources()
+
+    class _KernelStamp:
+        """Mixin: the source stamp of a kernel function is the hash of every kernel
+        module (their files' content)."""
+
+        @classmethod
+        def from_function(cls, py_func, py_file):
+            if os.path.abspath(py_file) not in sources:
+                return None
+            return super().from_function(py_func, py_file)
+
+        def get_source_stamp(self):
+            import hashlib
+
+            h = hashlib.sha256()
+            for path in sources:
+                with open(path, "rb") as fh:
+                    h.update(fh.read())
+            return h.hexdigest()
+
+    new = [type(f"Kernel{loc.__name__}", (_KernelStamp, loc), {}) for loc in locs]
+    if not any(c.__name__.startswith("Kernel") for c in base._locator_classes):
+        base._locator_classes = new + list(base._locator_classes)
+
+
+_install_cache_key()
 
 
 # ---------------------------------------------------------------- small linear algebra
@@ -697,19 +763,12 @@ _CHUNK = 8
 
 
 @_njit
-def _segment(mode, mi, x, t_start, t_end, stacks, taylors, ntay, augs, Ms, bs, dt, K,
-             Gs, ks, Gds, kds, kinds, prios, poss, secs, absGs, ngs, can_slide, CA, dCB, n,
-             x_out, work):
+def _segment(mode, mi, x, t_start, t_end, mp, gp, lp, n, x_out, work):
     """One segment; returns (t1, end, next_mode, bad_guard, bad_value); ``x_out`` <- x1.
-    ``work``: the scratch arrays of :func:`_work`, stacked by shape: every array a call
-    of this function holds costs an atomic reference-count pair (perf: NRT_incref and
-    NRT_decref at a quarter of the kernel's time)."""
-    # borrowed views of the arguments, which the caller keeps alive (see _borrow): the
-    # views and helper calls below then skip reference counting
-    x, x_out, CA, work = _borrow(x), _borrow(x_out), _borrow(CA), _borrow(work)
-    stacks, taylors, ntay, augs, Ms, bs = _borrow((stacks, taylors, ntay, augs, Ms, bs))
-    Gs, ks, Gds, kds, kinds, prios, poss, secs, absGs, ngs = _borrow(
-        (Gs, ks, Gds, kds, kinds, prios, poss, secs, absGs, ngs))
+    ``work``: the scratch arrays of :func:`_work`, stacked by shape."""
+    stacks, taylors, ntay, augs, Ms, bs, dt, K = mp
+    Gs, ks, Gds, kds, kinds, prios, poss, secs, absGs, ngs = gp
+    can_slide, CA, dCB = lp.can_slide, lp.CA, lp.dCB
     gf, gb, gx, v1, VV, Xg, tg, GD, d_known, cw = work
     n1 = n + 1
     stack = stacks[mi]
@@ -984,14 +1043,11 @@ def _next_start(end, x1, C, B, CB, n, x):
 
 
 @_njit
-def _advance(x0, mode0, t_end, stacks, taylors, ntay, augs, Ms, bs, dt, K, Gs, ks, Gds,
-             kds, kinds, prios, poss, secs, absGs, ngs, can_slide, CA, dCB, C, B, CB,
-             max_switches, zeno_window, max_events):
-    # borrowed (see _borrow): the arguments outlive the call
-    CA, C, B = _borrow(CA), _borrow(C), _borrow(B)
-    stacks, taylors, ntay, augs, Ms, bs = _borrow((stacks, taylors, ntay, augs, Ms, bs))
-    Gs, ks, Gds, kds, kinds, prios, poss, secs, absGs, ngs = _borrow(
-        (Gs, ks, Gds, kds, kinds, prios, poss, secs, absGs, ngs))
+def _advance(x0, mode0, t_end, mp, gp, lp, max_events):
+    """The ``advance`` loop: the arrays of its segments
+    ``(n_seg, modes, t0s, t1s, X0, X1, ends, nexts, bad_i, bad_v)``."""
+    K = mp.K
+    C, B, CB, max_switches, zeno_window = lp.C, lp.B, lp.CB, lp.max_switches, lp.zeno_window
     n = x0.size
     cap = 64
     modes = np.empty(cap, dtype=np.int64)
@@ -1010,15 +1066,10 @@ def _advance(x0, mode0, t_end, stacks, taylors, ntay, augs, Ms, bs, dt, K, Gs, k
     x1 = np.empty(n)
     bad_i = -1
     bad_v = 0.0
-    work = _work(n, K, Gs.shape[1])
-    # the scratch, borrowed: kept alive by the _keep after the loop, the only way out
-    work_b, recent_b, x_b, x1_b = _borrow(work), _borrow(recent), _borrow(x), _borrow(x1)
+    work = _work(n, K, gp.Gs.shape[1])
     while True:
         mi = 0 if mode == 1 else (1 if mode == -1 else 2)
-        t1, end, nxt, bad_i, bad_v = _segment(
-            mode, mi, x_b, t, t_end, stacks, taylors, ntay, augs, Ms, bs, dt, K, Gs, ks,
-            Gds, kds, kinds, prios, poss, secs, absGs, ngs, can_slide, CA, dCB, n, x1_b,
-            work_b)
+        t1, end, nxt, bad_i, bad_v = _segment(mode, mi, x, t, t_end, mp, gp, lp, n, x1, work)
         if n_seg == cap:
             cap *= 2
             modes = _grow_1(modes, cap)
@@ -1040,37 +1091,25 @@ def _advance(x0, mode0, t_end, stacks, taylors, ntay, augs, Ms, bs, dt, K, Gs, k
         if end == END_INCONSISTENT or end > END_EXIT:
             break
         n_events += 1
-        if _zeno(recent_b, n_events, t1, max_switches, zeno_window):
+        if _zeno(recent, n_events, t1, max_switches, zeno_window):
             ends[n_seg - 1] = END_ZENO
             break
         if max_events >= 0 and n_events >= max_events:
             break
-        _next_start(end, x1_b, C, B, CB, n, x_b)
+        _next_start(end, x1, C, B, CB, n, x)
         mode = nxt
         t = t1
-    _keep(work)
-    _keep(recent)
-    _keep(x)
-    _keep(x1)
     return (n_seg, modes[:n_seg], t0s[:n_seg], t1s[:n_seg], X0[:n_seg], X1[:n_seg],
             ends[:n_seg], nexts[:n_seg], bad_i, bad_v)
 
 
 @_njit
-def _run_end(x0, mode0, t_end, stacks, taylors, ntay, augs, Ms, bs, dt, K, Gs, ks, Gds,
-             kds, kinds, prios, poss, secs, absGs, ngs, can_slide, CA, dCB, C, B, CB,
-             max_switches, zeno_window, work, recent, x, x1):
+def _run_end(x0, mode0, t_end, mp, gp, lp, work, recent, x, x1):
     """The end of :func:`_advance` (no event limit) without storing its segments, for
     return-map iterations: ``(mode, t1, end, bad_i, bad_v)`` of the last segment, whose
     end state is written to ``x1``.  ``work`` (:func:`_work`), ``recent``
     (``max_switches``) and ``x`` (``n``) are scratch."""
-    # borrowed (see _borrow): the arguments outlive the call
-    x0, CA, C, B, work, recent, x, x1 = (_borrow(x0), _borrow(CA), _borrow(C), _borrow(B),
-                                         _borrow(work), _borrow(recent), _borrow(x),
-                                         _borrow(x1))
-    stacks, taylors, ntay, augs, Ms, bs = _borrow((stacks, taylors, ntay, augs, Ms, bs))
-    Gs, ks, Gds, kds, kinds, prios, poss, secs, absGs, ngs = _borrow(
-        (Gs, ks, Gds, kds, kinds, prios, poss, secs, absGs, ngs))
+    C, B, CB, max_switches, zeno_window = lp.C, lp.B, lp.CB, lp.max_switches, lp.zeno_window
     n = x0.size
     for i in range(n):
         x[i] = x0[i]
@@ -1079,9 +1118,7 @@ def _run_end(x0, mode0, t_end, stacks, taylors, ntay, augs, Ms, bs, dt, K, Gs, k
     n_events = 0
     while True:
         mi = 0 if mode == 1 else (1 if mode == -1 else 2)
-        t1, end, nxt, bad_i, bad_v = _segment(
-            mode, mi, x, t, t_end, stacks, taylors, ntay, augs, Ms, bs, dt, K, Gs, ks, Gds,
-            kds, kinds, prios, poss, secs, absGs, ngs, can_slide, CA, dCB, n, x1, work)
+        t1, end, nxt, bad_i, bad_v = _segment(mode, mi, x, t, t_end, mp, gp, lp, n, x1, work)
         if end == END_INCONSISTENT or end > END_EXIT:
             return mode, t1, end, bad_i, bad_v
         n_events += 1
@@ -1093,16 +1130,13 @@ def _run_end(x0, mode0, t_end, stacks, taylors, ntay, augs, Ms, bs, dt, K, Gs, k
 
 
 @_njit
-def _end_of_run(x0, mode0, t_end, stacks, taylors, ntay, augs, Ms, bs, dt, K, Gs, ks, Gds,
-                kds, kinds, prios, poss, secs, absGs, ngs, can_slide, CA, dCB, C, B, CB,
-                max_switches, zeno_window):
+def _end_of_run(x0, mode0, t_end, mp, gp, lp):
     """:func:`_run_end` with its scratch: ``(x1, mode, t1, end, bad_i, bad_v)``."""
     n = x0.size
     x1 = np.empty(n)
     mode, t1, end, bad_i, bad_v = _run_end(
-        x0, mode0, t_end, stacks, taylors, ntay, augs, Ms, bs, dt, K, Gs, ks, Gds, kds,
-        kinds, prios, poss, secs, absGs, ngs, can_slide, CA, dCB, C, B, CB, max_switches,
-        zeno_window, _work(n, K, Gs.shape[1]), np.empty(max_switches), np.empty(n), x1)
+        x0, mode0, t_end, mp, gp, lp, _work(n, mp.K, gp.Gs.shape[1]),
+        np.empty(lp.max_switches), np.empty(n), x1)
     return x1, mode, t1, end, bad_i, bad_v
 
 
@@ -1110,12 +1144,9 @@ def end_of_run_compiled(x0, mode0, t_end, modes_pack, guards_pack, can_slide, CA
                         CB, max_switches, zeno_window):
     """The end of the compiled ``advance`` loop (no event limit) without its segments:
     ``(x1, mode, t1, end, bad_i, bad_v)`` of the last segment."""
-    stacks, taylors, ntay, augs, Ms, bs, dt, K = modes_pack
-    Gs, ks, Gds, kds, kinds, prios, poss, secs, absGs, ngs = guards_pack
-    return _end_of_run(x0, int(mode0), float(t_end), stacks, taylors, ntay, augs, Ms, bs,
-                       float(dt), int(K), Gs, ks, Gds, kds, kinds, prios, poss, secs, absGs,
-                       ngs, bool(can_slide), CA, float(dCB), C, B, float(CB),
-                       int(max_switches), float(zeno_window))
+    mp, gp, lp = _packs(modes_pack, guards_pack, can_slide, CA, dCB, C, B, CB, max_switches,
+                        zeno_window)
+    return _end_of_run(x0, int(mode0), float(t_end), mp, gp, lp)
 
 
 @_njit
@@ -1139,26 +1170,22 @@ def _grow_2(a, cap):
 def advance_compiled(x0, mode0, t_end, modes_pack, guards_pack, can_slide, CA, dCB, C, B,
                      CB, max_switches, zeno_window, max_events):
     """Run the compiled ``advance`` loop; the arrays of the segments it produced."""
-    stacks, taylors, ntay, augs, Ms, bs, dt, K = modes_pack
-    Gs, ks, Gds, kds, kinds, prios, poss, secs, absGs, ngs = guards_pack
-    return _advance(x0, int(mode0), float(t_end), stacks, taylors, ntay, augs, Ms, bs,
-                    float(dt), int(K), Gs, ks, Gds, kds, kinds, prios, poss, secs, absGs,
-                    ngs, bool(can_slide), CA, float(dCB), C, B, float(CB),
-                    int(max_switches), float(zeno_window),
+    mp, gp, lp = _packs(modes_pack, guards_pack, can_slide, CA, dCB, C, B, CB, max_switches,
+                        zeno_window)
+    return _advance(x0, int(mode0), float(t_end), mp, gp, lp,
                     int(max_events) if max_events is not None else -1)
 
 
 def is_compiled() -> bool:
-    """Whether the machine code of every compiled kernel is in numba's on-disk cache.
+    """Whether numba's on-disk cache holds fresh machine code for every compiled kernel.
 
-    The first run after installing compiles them (about 80 s on a 2-core machine);
+    The first run after installing (or after editing a kernel module) compiles them;
     later runs load them (~0.3 s).  Used by the CLI to say so before a long silent
-    pause.
+    pause.  A cache index written for other sources (stale, see
+    :func:`_install_cache_key`) counts as missing, as numba ignores it.
     """
     if not HAVE_NUMBA:
         return True
-    import os
-
     from . import _cycles_kernel as ck
     from . import _follow_kernel as fk
 
@@ -1169,7 +1196,7 @@ def is_compiled() -> bool:
         if disp.signatures:
             continue
         try:
-            if not os.path.exists(disp._cache._cache_file._index_path):
+            if not disp._cache._cache_file._load_index():
                 return False
         except AttributeError:          # pragma: no cover - numba internals changed
             return True
@@ -1200,15 +1227,14 @@ def _samples(stack, taylor, nt, aug, dt, x0, tau, rho, n):
 
 
 @_njit
-def _stats(mis, taus, x0s, stacks, taylors, ntay, augs, Ms, bs, dt, rows, rho):
+def _stats(mis, taus, x0s, mp, rows, rho):
     """Extremes of every row of ``rows`` (the states, then ``y``) and the time integral
     of the state over a chain of segments; the port of ``orbits.orbit_statistics``.
 
     Returns ``(best_max, best_min, integral)``.
     """
-    # borrowed (see _borrow): the arguments outlive the call
-    mis, taus, x0s, rows = _borrow(mis), _borrow(taus), _borrow(x0s), _borrow(rows)
-    stacks, taylors, ntay, augs, Ms, bs = _borrow((stacks, taylors, ntay, augs, Ms, bs))
+    stacks, taylors, ntay, augs, Ms, bs, dt = (mp.stacks, mp.taylors, mp.ntay, mp.augs, mp.Ms,
+                                               mp.bs, mp.dt)
     nseg = mis.size
     n = x0s.shape[1]
     nr = rows.shape[0]
@@ -1310,11 +1336,12 @@ def _stats(mis, taus, x0s, stacks, taylors, ntay, augs, Ms, bs, dt, rows, rho):
 
 def stats_compiled(mode_idx, taus, x0s, modes_pack, rows, rho):
     """``_stats`` on packed mode data (see ``FilippovFlow._pack_modes``)."""
-    stacks, taylors, ntay, augs, Ms, bs, dt, _ = modes_pack
+    stacks, taylors, ntay, augs, Ms, bs, dt, K = modes_pack
     return _stats(np.ascontiguousarray(mode_idx, dtype=np.int64),
                   np.ascontiguousarray(taus, dtype=float),
-                  np.ascontiguousarray(x0s, dtype=float), stacks, taylors, ntay, augs, Ms,
-                  bs, float(dt), np.ascontiguousarray(rows, dtype=float), float(rho))
+                  np.ascontiguousarray(x0s, dtype=float),
+                  ModePack(stacks, taylors, ntay, augs, Ms, bs, float(dt), int(K)),
+                  np.ascontiguousarray(rows, dtype=float), float(rho))
 
 
 # ---------------------------------------------------------------- Jacobian, peak of y
@@ -1345,19 +1372,15 @@ def _rank1_update(J, u, row, den):
 
 
 @_njit
-def _seg_jacobian(mis, taus, x1s, ends, nmis, normal, start_sliding, Pproj, Ms, bs, stacks,
-                  taylors, ntay, augs, dt, C, CA):
+def _seg_jacobian(mis, taus, x1s, ends, nmis, normal, start_sliding, Pproj, mp, C, CA):
     """``d x_end / d x0`` of a chain of segments (``FilippovFlow.segment_jacobian``).
 
     ``ends`` are end codes, ``nmis`` the mode indices after each event.  Returns
     ``(J, status)``: status 0, or 1 when the motion is tangent to an event surface
     (index of the segment in ``J[0, 0]`` is not used; the caller raises).
     """
-    # borrowed (see _borrow): the arguments outlive the call
-    mis, taus, x1s, ends, nmis = (_borrow(mis), _borrow(taus), _borrow(x1s), _borrow(ends),
-                                  _borrow(nmis))
-    normal, Pproj, C, CA = _borrow(normal), _borrow(Pproj), _borrow(C), _borrow(CA)
-    Ms, bs, stacks, taylors, ntay, augs = _borrow((Ms, bs, stacks, taylors, ntay, augs))
+    stacks, taylors, ntay, augs, Ms, bs, dt = (mp.stacks, mp.taylors, mp.ntay, mp.augs, mp.Ms,
+                                               mp.bs, mp.dt)
     n = x1s.shape[1]
     nseg = mis.size
     J = np.zeros((n, n))
@@ -1398,8 +1421,6 @@ def _seg_jacobian(mis, taus, x1s, ends, nmis, normal, start_sliding, Pproj, Ms, 
 def _peak_y(mis, taus, x0s, stacks, augs, dt, C):
     """The largest ``y = C x`` at a quarter, half and three quarters of every segment
     (one exponential of a quarter segment per segment, applied three times)."""
-    # borrowed (see _borrow): the arguments outlive the call
-    mis, taus, x0s, stacks, augs, C = _borrow((mis, taus, x0s, stacks, augs, C))
     n = x0s.shape[1]
     best = -np.inf
     xa = np.empty(n + 1)
@@ -1440,7 +1461,11 @@ def _taylor_terms(Bm, max_terms):
                 s += abs(T[r, c])
             if s > nrm:
                 nrm = s
-        out[j] = T
+        # element by element: an array assignment would compile numba's shape-mismatch
+        # message (its string formatting: ~5 s of the first compile)
+        for r in range(n1):
+            for c in range(n1):
+                out[j, r, c] = T[r, c]
         if nrm < 1e-18:
             small += 1
             if small >= 2:
@@ -1461,14 +1486,12 @@ NEWTON_OK, NEWTON_NO_RETURN, NEWTON_MODE, NEWTON_NOT_CONVERGED, NEWTON_INCONSIST
 
 
 @_njit
-def _newton_orbit(x0, mode0, level, symmetric, t_max, max_iter, rtol, normal, stacks,
-                  taylors, ntay, augs, Ms, bs, dt, K, Gs, ks, Gds, kds, kinds, prios, poss,
-                  secs, absGs, ngs, can_slide, CA, dCB, C, B, CB, max_switches, zeno_window,
+def _newton_orbit(x0, mode0, level, symmetric, t_max, max_iter, rtol, normal, mp, gp, lp,
                   Pproj):
     """Newton on the exact return map of the section ``normal . x = level`` (crossed
     upwards): the port of ``orbits._newton`` with its map ``orbits._map``.
 
-    The guards (``Gs`` ... ``ngs``) are those of the section the map ends on: ``normal
+    The guards ``gp`` are those of the section the map ends on: ``normal
     . x = -level`` crossed downwards for the half-period map with the symmetry
     (``symmetric``: ``P(x) = -phi(x)``), the section itself for the full-period map.
     Each step solves ``[J - I; normal] dx = [-r; 0]`` in the least-squares sense (as
@@ -1480,11 +1503,6 @@ def _newton_orbit(x0, mode0, level, symmetric, t_max, max_iter, rtol, normal, st
     map there, ``segments`` the arrays of the last map's ``advance`` (as
     :func:`_advance`).
     """
-    # borrowed (see _borrow): the arguments outlive the call
-    normal, CA, C, B, Pproj = _borrow(normal), _borrow(CA), _borrow(C), _borrow(B), _borrow(Pproj)
-    stacks, taylors, ntay, augs, Ms, bs = _borrow((stacks, taylors, ntay, augs, Ms, bs))
-    Gs, ks, Gds, kds, kinds, prios, poss, secs, absGs, ngs = _borrow(
-        (Gs, ks, Gds, kds, kinds, prios, poss, secs, absGs, ngs))
     n = x0.size
     x = x0.copy()
     scale = max(_maxabs(x, n), 1e-300)
@@ -1499,9 +1517,7 @@ def _newton_orbit(x0, mode0, level, symmetric, t_max, max_iter, rtol, normal, st
     it = 0
     while True:
         it += 1
-        segs = _advance(x, mode0, t_max, stacks, taylors, ntay, augs, Ms, bs, dt, K, Gs, ks,
-                        Gds, kds, kinds, prios, poss, secs, absGs, ngs, can_slide, CA, dCB, C,
-                        B, CB, max_switches, zeno_window, -1)
+        segs = _advance(x, mode0, t_max, mp, gp, lp, -1)
         n_seg = segs[0]
         modes = segs[1]
         ends = segs[6]
@@ -1526,7 +1542,7 @@ def _newton_orbit(x0, mode0, level, symmetric, t_max, max_iter, rtol, normal, st
                 nmis[i] = 0
             taus[i] = segs[3][i] - segs[2][i]
         Jm, jst = _seg_jacobian(mis, taus, segs[5], ends, nmis, normal, modes[0] == 0,
-                                Pproj, Ms, bs, stacks, taylors, ntay, augs, dt, C, CA)
+                                Pproj, mp, lp.C, lp.CA)
         if jst != 0:
             return (NEWTON_TANGENT, x, J, it, res, last_end, -1, 0.0, segs)
         x1 = segs[5][n_seg - 1]
@@ -1563,11 +1579,8 @@ def newton_orbit_compiled(x0, mode0, level, symmetric, t_max, max_iter, rtol, no
                           modes_pack, guards_pack, can_slide, CA, dCB, C, B, CB,
                           max_switches, zeno_window, Pproj):
     """Run :func:`_newton_orbit` with the packed mode and guard arrays."""
-    stacks, taylors, ntay, augs, Ms, bs, dt, K = modes_pack
-    Gs, ks, Gds, kds, kinds, prios, poss, secs, absGs, ngs = guards_pack
+    mp, gp, lp = _packs(modes_pack, guards_pack, can_slide, CA, dCB, C, B, CB, max_switches,
+                        zeno_window)
     return _newton_orbit(np.array(x0, dtype=float), int(mode0), float(level), bool(symmetric),
                          float(t_max), int(max_iter), float(rtol),
-                         np.array(normal, dtype=float), stacks, taylors, ntay, augs, Ms, bs,
-                         float(dt), int(K), Gs, ks, Gds, kds, kinds, prios, poss, secs, absGs,
-                         ngs, bool(can_slide), CA, float(dCB), C, B, float(CB),
-                         int(max_switches), float(zeno_window), Pproj)
+                         np.array(normal, dtype=float), mp, gp, lp, Pproj)

@@ -543,7 +543,7 @@ class FilippovFlow:
         self._CA_w = np.array(self.CA, dtype=float).reshape(-1)
         self._C_w = np.array(self.system.C, dtype=float).reshape(-1)
         self._B_w = np.array(self.system.B, dtype=float).reshape(-1)
-        return stacks, taylors, ntay, augs, Ms, bs, self.dt, K
+        return _kernel.ModePack(stacks, taylors, ntay, augs, Ms, bs, float(self.dt), int(K))
 
     def _pack_guards(self, section, limit):
         """The guards of every mode for ``(section, limit)`` as stacked arrays (cached).
@@ -967,11 +967,10 @@ class FilippovFlow:
                          else _kernel.END_END for s in segments], dtype=np.int64)
         taus = np.array([s.t1 - s.t0 for s in segments])
         x1s = np.array([s.x1 for s in segments], dtype=float)
-        stacks, taylors, ntay, augs, Ms, bs, dt, _ = self._pack
         J, status = _kernel._seg_jacobian(
             mis, taus, x1s, ends, nmis, np.array(normal, dtype=float),
             bool(segments[0].mode == 0), self.P if self.P is not None else np.eye(self.n),
-            Ms, bs, stacks, taylors, ntay, augs, float(dt), self._C_w, self._CA_w)
+            self._pack, self._C_w, self._CA_w)
         if status:
             raise ValueError("segment_jacobian: the motion is tangent to an event surface")
         return J
