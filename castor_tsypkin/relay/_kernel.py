@@ -104,6 +104,16 @@ def _packs(modes_pack, guards_pack, can_slide, CA, dCB, C, B, CB, max_switches,
 END_SWITCH, END_ENTER, END_EXIT, END_SECTION, END_END, END_DIVERGED, END_ZENO = range(7)
 END_INCONSISTENT = -1
 
+# Flags and small integers passed between kernels as typed scalars, not literals: numba
+# compiles a separate specialisation of the callee for every literal argument (a second
+# _advance for the constant "no event limit", a second _root and _newton for the
+# constant flags: ~8 s of the first compile), with the same machine arithmetic.
+_TRUE = np.bool_(True)
+_FALSE = np.bool_(False)
+_ROW0 = np.int64(0)
+_ROW1 = np.int64(1)
+_NO_CAP = np.int64(-1)
+
 _SURFACE_RTOL = 1e-12
 _TAU0_LEVELS = (1e-6, 1e-4, 1e-2)
 _TIE_RTOL = 1e-10
@@ -673,34 +683,34 @@ def _root(V, nt, stack, aug, M, bvec, dt, xa, h, c, kc, u_lo, crossing, tol, n, 
         hi = 1.0
     else:
         if use_poly:
-            d_lo = _horner(cw, 1, ndc, u_lo)[0]
-            d_hi = _horner(cw, 1, ndc, 1.0)[0]
+            d_lo = _horner(cw, _ROW1, ndc, u_lo)[0]
+            d_hi = _horner(cw, _ROW1, ndc, 1.0)[0]
         else:
             d_lo = _gd_gdd(u_lo, stack, aug, M, bvec, dt, xa, h, c, kc, n)[0]
             d_hi = _gd_gdd(1.0, stack, aug, M, bvec, dt, xa, h, c, kc, n)[0]
         if not (d_lo < 0 < d_hi):
             return -1.0
-        ue = _newton(True, u_lo, 1.0, d_lo, d_hi, xtol, use_poly, cw, ndc, stack, aug, M,
+        ue = _newton(_TRUE, u_lo, 1.0, d_lo, d_hi, xtol, use_poly, cw, ndc, stack, aug, M,
                      bvec, dt, xa, h, c, kc, n)
-        ge = (_horner(cw, 0, nc, ue)[0] if use_poly
+        ge = (_horner(cw, _ROW0, nc, ue)[0] if use_poly
               else _g_val(ue, stack, aug, dt, xa, h, c, kc, n))
         if not (ge < -tol):
             return -1.0
         lo = u_lo
         hi = ue
-    g_lo = (_horner(cw, 0, nc, lo)[0] if use_poly
+    g_lo = (_horner(cw, _ROW0, nc, lo)[0] if use_poly
             else _g_val(lo, stack, aug, dt, xa, h, c, kc, n))
     if g_lo < 0:
         u = lo
     else:
-        g_hi = (_horner(cw, 0, nc, hi)[0] if use_poly
+        g_hi = (_horner(cw, _ROW0, nc, hi)[0] if use_poly
                 else _g_val(hi, stack, aug, dt, xa, h, c, kc, n))
         if g_hi >= 0:
             if not crossing:
                 return -1.0
             u = hi
         else:
-            u = _newton(False, lo, hi, g_lo, g_hi, xtol, use_poly, cw, nc, stack, aug, M,
+            u = _newton(_FALSE, lo, hi, g_lo, g_hi, xtol, use_poly, cw, nc, stack, aug, M,
                         bvec, dt, xa, h, c, kc, n)
     if use_poly:
         _poly_state(V, nt, u, out)
@@ -1283,7 +1293,7 @@ def _stats(mis, taus, x0s, mp, rows, rho):
                 c = flip * drow
                 nt = _krylov(augs[mi], X[a], h, V)
                 r = _root(V, nt, stacks[mi], augs[mi], M, bvec, dt, X[a], h, c,
-                          flip * dconst, 0.0, True, 0.0, n, xs, cw)
+                          flip * dconst, 0.0, _TRUE, 0.0, n, xs, cw)
                 if r < 0:
                     continue
                 v = _dot(rows[j], xs, n)
@@ -1517,7 +1527,7 @@ def _newton_orbit(x0, mode0, level, symmetric, t_max, max_iter, rtol, normal, mp
     it = 0
     while True:
         it += 1
-        segs = _advance(x, mode0, t_max, mp, gp, lp, -1)
+        segs = _advance(x, mode0, t_max, mp, gp, lp, _NO_CAP)
         n_seg = segs[0]
         modes = segs[1]
         ends = segs[6]
