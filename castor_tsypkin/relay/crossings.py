@@ -116,6 +116,21 @@ def _quasi_poles(rs: RelaySystem, lo, hi, kmax):
     return out
 
 
+def _grid_parts(rs, lo, hi, harmonics, per_decade):
+    """``(poles, n_base, extra)`` of :func:`crossing_grid`: the locus poles in the band,
+    the size of the log-spaced base and the points around lightly damped poles."""
+    N = parse_harmonics(harmonics)
+    poles = locus_poles(rs, (lo, hi), N)
+    kmax = 2 * N - 1 if N != "exact" else np.inf
+    ndec = max(np.log10(hi / lo), 1e-3)
+    n_base = max(64, int(per_decade * ndec))
+    extra = []
+    for wp, zeta in _quasi_poles(rs, lo, hi, kmax):
+        f = np.array([-8, -4, -2, -1, -0.5, 0, 0.5, 1, 2, 4, 8]) * zeta
+        extra.append(wp * (1 + f))
+    return poles, n_base, extra
+
+
 def crossing_grid(rs: RelaySystem, lo, hi, harmonics, per_decade=160, per_gap=12):
     """Sample frequencies (rad/s) and the singular breakpoints between them.
 
@@ -126,15 +141,7 @@ def crossing_grid(rs: RelaySystem, lo, hi, harmonics, per_decade=160, per_gap=12
     poles : ndarray
         Locus poles in the band (never sampled).
     """
-    N = parse_harmonics(harmonics)
-    poles = locus_poles(rs, (lo, hi), N)
-    kmax = 2 * N - 1 if N != "exact" else np.inf
-    ndec = max(np.log10(hi / lo), 1e-3)
-    n_base = max(64, int(per_decade * ndec))
-    extra = []
-    for wp, zeta in _quasi_poles(rs, lo, hi, kmax):
-        f = np.array([-8, -4, -2, -1, -0.5, 0, 0.5, 1, 2, 4, 8]) * zeta
-        extra.append(wp * (1 + f))
+    poles, n_base, extra = _grid_parts(rs, lo, hi, harmonics, per_decade)
     # compiled (tested against the numpy oracle tests/oracles/numpy_cycles.py)
     extra = np.concatenate(extra) if extra else np.empty(0)
     return (_cycles_kernel.assemble_grid(float(lo), float(hi), n_base,

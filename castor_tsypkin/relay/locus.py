@@ -291,6 +291,10 @@ class _Modal:
                                                   bool(derivative))
             re, im, d = re.reshape(w.shape), im.reshape(w.shape), d.reshape(w.shape)
             return (re, im, d) if derivative else (re, im)
+        return self._sums_numpy(w, derivative)
+
+    def _sums_numpy(self, w, derivative):
+        """:meth:`sums` by numpy's vectorised complex tanh (any grid size)."""
         half_h = np.pi / (2.0 * w)
         with np.errstate(all="ignore"):
             if self.paired:

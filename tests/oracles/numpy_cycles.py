@@ -9,9 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from castor_tsypkin.relay.crossings import OMEGA_RTOL, _quasi_poles
+from castor_tsypkin.relay.crossings import OMEGA_RTOL, _grid_parts
 from castor_tsypkin.relay.cycles import Waveforms, _phi1, symmetric_start, system_propagator
-from castor_tsypkin.relay.locus import _tanhc, locus_poles, parse_harmonics
 from castor_tsypkin.relay.roots import newton_bracketed_batch
 
 __all__ = ["modal_sums_numpy", "build_core_numpy", "exact_waveform_numpy", "crossing_grid_numpy",
@@ -19,33 +18,10 @@ __all__ = ["modal_sums_numpy", "build_core_numpy", "exact_waveform_numpy", "cros
 
 
 def modal_sums_numpy(md, omega, derivative=False):
-    """``locus._Modal.sums`` by numpy's vectorised complex tanh at any grid size (the
-    package compiles grids of up to ``locus._COMPILED_SUMS_MAX`` points)."""
-    w = np.asarray(omega, float)
-    half_h = np.pi / (2.0 * w)
-    with np.errstate(all="ignore"):
-        if md.paired:
-            parts = ((md.lam_real, md.r_real, 1.0), (md.lam_pair, md.r_pair, 2.0))
-        else:
-            parts = ((md.lam, md.r, 1.0),)
-        s_t = np.zeros(w.shape)
-        s_tc = np.zeros(w.shape)
-        s_d = np.zeros(w.shape) if derivative else None
-        for lam, r, weight in parts:
-            if lam.size == 0:
-                continue
-            z = np.multiply.outer(half_h, lam)
-            t = np.tanh(z)
-            tc = _tanhc(z) if np.any(np.abs(z) < 1e-4) else t / z
-            s_t += weight * (t @ r).real
-            s_tc += weight * (tc @ r).real
-            if derivative:
-                s_d += weight * ((1.0 - t * t) @ r).real
-    re = -(np.pi / 4.0) * s_t / w
-    im = -(np.pi / 4.0) * half_h * s_tc
-    if derivative:
-        return re, im, (np.pi ** 2 / (8.0 * w * w)) * s_d
-    return re, im
+    """``locus._Modal.sums`` by numpy's vectorised complex tanh at any grid size: the
+    package's path for grids above ``locus._COMPILED_SUMS_MAX`` points, which compiles
+    the smaller ones."""
+    return md._sums_numpy(np.asarray(omega, float), derivative)
 
 
 def build_core_numpy(rs, lam, V, Vinv, omega, h):
@@ -194,15 +170,7 @@ def exact_waveform_numpy(rs, omega, n_points=401, x0=None):
 
 def crossing_grid_numpy(rs, lo, hi, harmonics, per_decade=160, per_gap=12):
     """``crossings.crossing_grid`` with the grid assembled by numpy."""
-    N = parse_harmonics(harmonics)
-    poles = locus_poles(rs, (lo, hi), N)
-    kmax = 2 * N - 1 if N != "exact" else np.inf
-    ndec = max(np.log10(hi / lo), 1e-3)
-    n_base = max(64, int(per_decade * ndec))
-    extra = []
-    for wp, zeta in _quasi_poles(rs, lo, hi, kmax):
-        f = np.array([-8, -4, -2, -1, -0.5, 0, 0.5, 1, 2, 4, 8]) * zeta
-        extra.append(wp * (1 + f))
+    poles, n_base, extra = _grid_parts(rs, lo, hi, harmonics, per_decade)
     # log-spaced (numpy.geomspace to rounding, without its 20 us of overhead), with
     # the band edges exact
     base = np.exp(np.linspace(np.log(lo), np.log(hi), n_base))

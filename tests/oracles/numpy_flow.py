@@ -21,9 +21,7 @@ from castor_tsypkin.relay.filippov import (
     EVENT_KINDS,
     FilippovFlow,
     Segment,
-    _expm_extended,
     _Mode,
-    _powers_extended,
     _run_of_segments,
 )
 from castor_tsypkin.relay.orbits import NEWTON_RTOL, _map, _OrbitFailure
@@ -120,20 +118,10 @@ class NumpyMode(_Mode):
     """A mode whose Taylor terms and exponentials are numpy's (Padé in numpy)."""
 
     def __init__(self, M, b, dt, K):
-        n = M.shape[0]
-        self.M = M
-        self.b = b
-        self.dt = dt
-        aug = np.zeros((n + 1, n + 1))
-        aug[:n, :n] = M
-        aug[:n, n] = b
-        self.aug = aug
-        Mh = aug * dt
-        bal = dgebal(Mh, scale=1, permute=0)
-        step = _expm_extended(Mh, balance=bal)
-        self.stack = _powers_extended(step, K).astype(float)
-        self._cache = {}
-        self.taylor = taylor_stack_numpy(Mh, balance=bal)
+        super().__init__(M, b, dt, K)
+        # the Taylor terms again, by numpy (the same balance: dgebal is deterministic)
+        Mh = self.aug * dt
+        self.taylor = taylor_stack_numpy(Mh, balance=dgebal(Mh, scale=1, permute=0))
 
     def phi(self, t):
         t = float(t)
