@@ -51,7 +51,7 @@ import numpy as np
 import scipy.linalg as sla
 
 from .._protocol import html_table, json_ready
-from . import _cycles_kernel, _kernel
+from . import _cycles_kernel
 from .system import RelaySystem, as_relay_system
 
 __all__ = [
@@ -300,12 +300,16 @@ class _Modal:
         w = np.asarray(omega, float)
         # compiled below ~400 frequencies (a crossing-search grid: 5.5 against 25 us at
         # 10 points), numpy's vectorised complex tanh above (0.53 against 1.0 ms at 1e4)
-        if w.size <= _COMPILED_SUMS_MAX and _kernel.default_kernel() == "compiled":
+        if w.size <= _COMPILED_SUMS_MAX:
             wf = np.ascontiguousarray(w.reshape(-1))
             re, im, d = _cycles_kernel.locus_sums(wf, self.k_lam, self.k_r, self.k_w,
                                                   bool(derivative))
             re, im, d = re.reshape(w.shape), im.reshape(w.shape), d.reshape(w.shape)
             return (re, im, d) if derivative else (re, im)
+        return self._sums_numpy(w, derivative)
+
+    def _sums_numpy(self, w, derivative):
+        """:meth:`sums` by numpy's vectorised complex tanh (any grid size)."""
         half_h = np.pi / (2.0 * w)
         with np.errstate(all="ignore"):
             if self.paired:
