@@ -102,13 +102,21 @@ def _cycle_summary(pred):
     return out
 
 
-def full_predict(params, sliding_orbits=True):
-    """The timed call: predict, every state's peak and the exact waveforms, cold."""
+def full_predict(params, sliding_orbits=True, census=False):
+    """The timed call: predict, every state's peak and the exact waveforms, cold.
+
+    The headline figures time the prediction without the attractor census
+    (``census=False``): the same computation as before the census existed, so that
+    ``run.py --against`` an older ref compares like with like.  The census (following the
+    motion from every unstable cycle and orbit) is timed on its own row."""
+    import inspect
+
     from castor_tsypkin.analysis.prediction import predict
     from castor_tsypkin.relay import cycles
 
     cycles._PROPAGATORS.clear()
-    pred = predict(params, sliding_orbits=sliding_orbits)
+    kw = {"census": census} if "census" in inspect.signature(predict).parameters else {}
+    pred = predict(params, sliding_orbits=sliding_orbits, **kw)
     for lc in pred.limit_cycles:
         _ = lc.state_amplitudes
         lc.waveforms(401)
@@ -212,6 +220,11 @@ def run(quick=False) -> dict:
     t_sim, t_sim_min = timeit(lambda: simulate(p5, initial="small",
                                                 duration=STEADY_DURATION_S), 1 if quick else 3)
     sim = simulate(p5, initial="small", duration=STEADY_DURATION_S)
+    import inspect
+
+    census_s = None
+    if "census" in inspect.signature(predict).parameters:
+        census_s, _ = timeit(lambda: full_predict(p5, census=True), 3 if quick else 10)
     pred = predict(p5)
     st = sim.steady
     agreement = None
@@ -246,6 +259,7 @@ def run(quick=False) -> dict:
         "ratio_no_sliding_vs_solve_ivp_min": t_ivp / c5["no_sliding_min_s"],
         "ratio_sliding_vs_solve_ivp_min": t_ivp / c5["sliding_min_s"],
         "targets": TARGETS,
+        "census_median_s": census_s,
         "loadavg_before": load_before, "loadavg_after": os.getloadavg(),
     }
     ms0, ms1 = 1e3 * c5["no_sliding_median_s"], 1e3 * c5["sliding_median_s"]
@@ -335,6 +349,11 @@ def report(r, profiles=True):
     print(f"  ratio predict (with sliding orbits) vs simulate() {r['simulate_steady_duration_s']:g} s "
           f"to steady state ({r['simulate_steady_s']:.3f} s): "
           f"{r['ratio_sliding_vs_simulate_steady']:.1f}x")
+    if r.get("census_median_s"):
+        print(f"  predict with sliding orbits and the attractor census (for information): "
+              f"{1e3 * r['census_median_s']:.2f} ms, {r['solve_ivp_s'] / r['census_median_s']:.1f}x "
+              f"faster than solve_ivp, {r['simulate_steady_s'] / r['census_median_s']:.1f}x "
+              f"faster than simulate() {r['simulate_steady_duration_s']:g} s")
     a = r["steady_vs_sliding_orbit"]
     if a:
         print(f"  agreement: simulated {a['sim_frequency_hz']:.6f} Hz, {a['sim_amplitude_deg']:.4f} deg, "

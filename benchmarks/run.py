@@ -176,6 +176,12 @@ def rows_predict(r):
              f"{r['simulate_steady_duration_s']:g} s",
              f"{1e3 * c5['sliding_median_s']:.2f} ms vs {r['simulate_steady_s']:.3f} s",
              _x(r["ratio_sliding_vs_simulate_steady"]), "", None)]
+    if r.get("census_median_s"):
+        rows.append(("predict with the attractor census (information)",
+                     "predict case 5 with sliding orbits and the census (issue #9) vs "
+                     "solve_ivp RK45 5 s",
+                     f"{1e3 * r['census_median_s']:.2f} ms vs {r['solve_ivp_s']:.3f} s",
+                     _x(r["solve_ivp_s"] / r["census_median_s"]), "", None))
     for name, b in r.get("baselines", {}).items():
         if name == "RK45":
             continue
@@ -248,6 +254,8 @@ def headlines(name, r):
             out[f"predict case {case} without sliding orbits [ms]"] = 1e3 * c["no_sliding_median_s"]
             out[f"predict case {case} with sliding orbits [ms]"] = 1e3 * c["sliding_median_s"]
         out["simulate case 5 to steady state [ms]"] = 1e3 * r["simulate_steady_s"]
+        if r.get("census_median_s"):
+            out["predict case 5 with orbits and the census [ms]"] = 1e3 * r["census_median_s"]
         # the headline ratios against solve_ivp (larger is better)
         out["ratio vs solve_ivp RK45, case 5 without orbits [x]"] = \
             r["ratio_no_sliding_vs_solve_ivp"]

@@ -43,9 +43,10 @@ def _modules(sub):
 
 
 def test_the_parser_sees_relative_imports():
-    """The check itself: a known import of filippov is resolved to its absolute name."""
+    """The check itself: known imports of filippov (one relative to the package, one to
+    its parent) are resolved to their absolute names."""
     found = {m for m, _, _, _ in _imports(PKG / "relay" / "filippov.py")}
-    assert "castor_tsypkin.relay.system" in found and "castor_tsypkin.relay.roots" in found
+    assert "castor_tsypkin.relay.system" in found and "castor_tsypkin._protocol" in found
 
 
 @pytest.mark.parametrize("path", _modules("relay"), ids=lambda p: p.name)

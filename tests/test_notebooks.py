@@ -36,6 +36,9 @@ def test_notebook_executes(path):
         if cell.cell_type == "code":
             assert not cell.outputs and cell.execution_count is None, "stored with outputs"
             assert "plt.show()" not in cell.source
-    client = nbclient.NotebookClient(nb, timeout=120, kernel_name=_kernel_name(),
+    # the per-cell timeout guards against a hang, it is not a speed test: a cell can pay
+    # numba's first compile of the kernels it uses (about 80 s on an idle 2-core machine,
+    # several minutes on a loaded one, where 120 s failed CI); speed is benchmarked
+    client = nbclient.NotebookClient(nb, timeout=900, kernel_name=_kernel_name(),
                                      resources={"metadata": {"path": str(NB_DIR)}})
     client.execute()

@@ -472,15 +472,10 @@ def _dominant_frequency(flow, rs, segs, h):
     one exponential of the augmented mode matrix, the others one step each."""
     from scipy.linalg import expm
 
-    from .orbits import _mode_matrices
-
-    n = rs.n_states
     aug, step = {}, {}
     for m in (1, -1, 0):
         if any(s.mode == m for s in segs):
-            M, b = _mode_matrices(flow, m, n)
-            a = np.zeros((n + 1, n + 1))
-            a[:n, :n], a[:n, n] = M, b
+            a = flow._mode(m).aug          # [[M, b], [0, 0]] of x' = M x + b
             aug[m], step[m] = a, expm(a * h)
     c = np.append(np.asarray(rs.C, float), 0.0)
     t0 = segs[0].t0
