@@ -385,6 +385,11 @@ def test_degree_30_plant_gives_its_real_crossings():
     ref = _phase_crossings_hz(30, 5)
     assert len(got) == 5
     np.testing.assert_allclose(got, ref, rtol=0.015)
+    # ... and the prediction says so: the unresolved part of the band starts between the
+    # last crossing reported and the first one that is not (the phase condition's 6th)
+    (note,) = pred.notes
+    f_lo = float(note.split()[1])
+    assert ref[-1] < f_lo < _phase_crossings_hz(30, 6)[-1] and "not resolved" in note
     # amplitude ~ (4/pi) |G(j w)| d for a nearly sinusoidal output (harmonics 3^-30 smaller)
     k = np.arange(1, 31)
     for lc in pred.limit_cycles:

@@ -52,6 +52,9 @@ class Prediction:
     spurious : list of (LimitCycle, str)
         Crossings that are rounding artefacts, with the reason
         (:func:`~castor_tsypkin.relay.census.spurious_crossings`).
+    notes : list of str
+        What the prediction could not resolve (a high-order loop: the part of the band
+        where the locus is below rounding, :func:`~castor_tsypkin.relay.conditioning.unresolved_from_hz`).
     """
 
     system: RelaySystem
@@ -61,6 +64,7 @@ class Prediction:
     limit_cycles: list = field(default_factory=list)
     attractors: list = field(default_factory=list)
     spurious: list = field(default_factory=list)
+    notes: list = field(default_factory=list)
 
     @property
     def case(self):
@@ -96,6 +100,7 @@ class Prediction:
             "spurious_crossings": [{"frequency_hz": lc.frequency_hz, "re_F": lc.re_F,
                                     "amplitude_output": lc.amplitude_output,
                                     "reason": why} for lc, why in self.spurious],
+            "notes": list(self.notes),
         })
 
     def _repr_html_(self):
@@ -142,6 +147,7 @@ class Prediction:
         tail = [f"  attractor: {a.summary()}" for a in self.attractors]
         tail += [f"  {lc.frequency_hz:9.4f} Hz: spurious crossing, not a limit cycle: {why}"
                  for lc, why in self.spurious]
+        tail += [f"  note: {n}" for n in self.notes]
         if not self.limit_cycles:
             why = ("every crossing of (45) in the band is spurious" if self.spurious
                    else "no crossing of (45) in the band")
@@ -222,9 +228,15 @@ def predict(params_or_sys, harmonics="exact", band_hz=(1.0, 40.0), relay_height=
     band = check_band(band_hz)
     N = parse_harmonics(harmonics)
     crossings = locus_crossings(rs, band, harmonics=N)
-    from ..relay.conditioning import check_precision
+    from ..relay.conditioning import CHECK_ORDER, check_precision, unresolved_from_hz
 
     check_precision(rs, crossings)  # one-line refusal instead of spurious crossings
+    notes = []
+    f_lo = unresolved_from_hz(rs, band) if rs.n_states >= CHECK_ORDER else None
+    if f_lo is not None:
+        notes.append(f"above {f_lo:.4g} Hz the locus is below 1e-12 of its largest value in "
+                     f"the band: crossings there are not resolved in double precision and "
+                     f"are not reported")
     cycles, spurious = spurious_crossings(build_limit_cycles(rs, crossings))
     flow = None
     if sliding_orbits and any(not lc.valid for lc in cycles):
@@ -242,4 +254,4 @@ def predict(params_or_sys, harmonics="exact", band_hz=(1.0, 40.0), relay_height=
         flow = FilippovFlow(rs)
     attractors = attractor_census(rs, cycles, flow=flow, follow=sliding_orbits and census)
     return Prediction(system=rs, params=params, harmonics=N, band_hz=band, limit_cycles=cycles,
-                      attractors=attractors, spurious=spurious)
+                      attractors=attractors, spurious=spurious, notes=notes)

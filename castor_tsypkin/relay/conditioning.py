@@ -19,7 +19,8 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["balanced", "locus_precision", "check_precision", "LOCUS_RTOL", "BALANCE_ORDER"]
+__all__ = ["balanced", "locus_precision", "check_precision", "unresolved_from_hz", "LOCUS_RTOL",
+           "BALANCE_ORDER", "CHECK_ORDER"]
 
 #: the realisation of a --tf loop of at least this order is balanced
 BALANCE_ORDER = 8
@@ -82,3 +83,27 @@ def check_precision(rs, crossings):
             f"{w[i] / (2 * np.pi):.4g} Hz; limit {LOCUS_RTOL:g}), so the crossings cannot "
             "be trusted; give the plant as a better-conditioned state-space model (for "
             "example a cascade of first- and second-order sections)")
+
+
+def unresolved_from_hz(rs, band_hz, floor=1e-12, n=400):
+    """The lowest frequency [Hz] of ``band_hz`` where the exact locus of ``rs`` falls below
+    ``floor`` times its largest magnitude in the band, else ``None``.
+
+    The crossing search treats sign changes of ``Im F`` below ``1e-12`` of the locus'
+    scale as rounding noise (:func:`~castor_tsypkin.relay.crossings.locus_crossings`), so
+    crossings above that frequency are not resolved in double precision: a high-order
+    lag, whose ``|G|`` spans tens of decades over the band, can have real ones there.
+    """
+    from .locus import exact_locus
+
+    lo, hi = band_hz
+    w = 2 * np.pi * np.geomspace(lo, hi, n)
+    with np.errstate(all="ignore"):
+        F, _ = exact_locus(rs, w)
+    mag = np.abs(F)
+    ok = np.isfinite(mag)
+    if not ok.any():
+        return None
+    small = ok & (mag < floor * float(np.max(mag[ok])))
+    return float(w[np.argmax(small)] / (2 * np.pi)) if small.any() else None
+
