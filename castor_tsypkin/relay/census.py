@@ -87,7 +87,7 @@ from .orbits import (
     _section,
     orbit_statistics,
 )
-from .system import RelaySystem, display_measures
+from .system import MeasuresAsAttributes, RelaySystem, display_measures
 
 __all__ = ["Attractor", "attractor_census", "follow_flow", "newton_k_fold",
            "unstable_directions", "sliding_eigenvalues", "neutral_family",
@@ -124,7 +124,7 @@ REPEAT_RTOL = 1e-5
 
 
 @dataclass(eq=False)
-class Attractor:
+class Attractor(MeasuresAsAttributes):
     """One attractor of a relay loop, as the census found it.
 
     Attributes
@@ -179,14 +179,6 @@ class Attractor:
     notes: list = field(default_factory=list)
     orbit: PeriodicOrbit | None = field(default=None, repr=False)
     measures: dict = field(default_factory=dict)
-
-    def __getattr__(self, name):
-        # the display measures read as attributes (only called for missing attributes)
-        measures = self.__dict__.get("measures", {})
-        if name in measures:
-            return measures[name]
-        raise AttributeError(f"{type(self).__name__!r} has no attribute {name!r} (display "
-                             f"measures: {', '.join(measures) or 'none'})")
 
     @property
     def periodic(self) -> bool:

@@ -36,7 +36,7 @@ import numpy as np
 from scipy.linalg import expm
 
 from .._protocol import html_table, json_ready
-from .system import display_measures
+from .system import MeasuresAsAttributes, display_measures
 
 __all__ = ["SteadyState", "analyse_steady"]
 
@@ -48,7 +48,7 @@ _WINDOW_RTOL = 1e-3
 
 
 @dataclass
-class SteadyState:
+class SteadyState(MeasuresAsAttributes):
     """Steady oscillation measured over a whole number of periods at the end of a run.
 
     Attributes
@@ -100,14 +100,6 @@ class SteadyState:
     measures: dict = field(default_factory=dict)
     #: the system's ``display`` items the measures come from (for ``__str__``)
     display: tuple = field(default=(), repr=False)
-
-    def __getattr__(self, name):
-        # the display measures read as attributes (only called for missing attributes)
-        measures = self.__dict__.get("measures", {})
-        if name in measures:
-            return measures[name]
-        raise AttributeError(f"{type(self).__name__!r} has no attribute {name!r} (display "
-                             f"measures: {', '.join(measures) or 'none'})")
 
     def to_dict(self) -> dict:
         """JSON-ready dict (the ``steady`` of ``simulate --json``): the fields, then the

@@ -20,7 +20,8 @@ from functools import cached_property
 import numpy as np
 
 __all__ = ["RelaySystem", "as_relay_system", "parse_coefficients", "tf_relay_system",
-           "display_measures", "check_continuous_time", "discrete_time_message"]
+           "display_measures", "MeasuresAsAttributes", "check_continuous_time",
+           "discrete_time_message"]
 
 
 def _finite_positive(name, value, unit, allow_zero=False):
@@ -288,6 +289,24 @@ def display_measures(system, state_max, state_min, state_mean) -> dict:
         out[f"{pre}peak_{unit}"] = float(factor * max(abs(hi), abs(lo)))
         out[f"{pre}mean_{unit}"] = float(factor * float(state_mean[nm]))
     return out
+
+
+class MeasuresAsAttributes:
+    """Mixin: a result's display measures (its ``measures`` dict, see
+    :func:`display_measures`) read as attributes, e.g. ``attractor.amplitude_deg``.
+
+    ``__getattr__`` is only called for missing attributes, so the fields win; a name that
+    is neither a field nor a measure raises ``AttributeError`` listing the measures.
+    """
+
+    __slots__ = ()
+
+    def __getattr__(self, name):
+        measures = self.__dict__.get("measures", {})
+        if name in measures:
+            return measures[name]
+        raise AttributeError(f"{type(self).__name__!r} has no attribute {name!r} (display "
+                             f"measures: {', '.join(measures) or 'none'})")
 
 
 def parse_coefficients(text, name="coefficients"):
