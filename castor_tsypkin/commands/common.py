@@ -7,15 +7,14 @@ plus ``--relay-height`` and ``--hysteresis`` for ``--tf`` loops.
 from __future__ import annotations
 
 import json
-import math
 from dataclasses import dataclass
 
-import numpy as np
+from .._protocol import json_ready
 
 __all__ = [
     "add_system_arguments", "add_band_arguments", "add_harmonics_argument",
     "resolve_system", "resolve_band", "parse_harmonics", "SystemChoice", "print_json",
-    "jsonable", "save_plot", "check_harmonics_exact", "write_figure",
+    "save_plot", "check_harmonics_exact", "write_figure",
 ]
 
 
@@ -159,29 +158,10 @@ def resolve_system(args) -> SystemChoice:
     return SystemChoice(case, params, rs)
 
 
-def jsonable(obj):
-    """Convert numpy scalars/arrays and non-finite floats (to ``None``) for JSON."""
-    if isinstance(obj, dict):
-        return {str(k): jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [jsonable(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return jsonable(obj.tolist())
-    if isinstance(obj, (np.bool_, bool)):
-        return bool(obj)
-    if isinstance(obj, (np.integer,)):
-        return int(obj)
-    if isinstance(obj, (np.floating, float)):
-        f = float(obj)
-        return f if math.isfinite(f) else None
-    if isinstance(obj, complex):
-        return {"re": jsonable(obj.real), "im": jsonable(obj.imag)}
-    return obj
-
-
 def print_json(obj):
-    """Print ``obj`` as strict JSON (no NaN/Infinity) on stdout."""
-    print(json.dumps(jsonable(obj), indent=2, allow_nan=False))
+    """Print ``obj`` as strict JSON (no NaN/Infinity) on stdout, made JSON-ready by
+    :func:`castor_tsypkin._protocol.json_ready` (non-finite floats become ``null``)."""
+    print(json.dumps(json_ready(obj), indent=2, allow_nan=False))
 
 
 def save_plot(result, path, figsize=(9, 6), dpi=120):
