@@ -326,8 +326,28 @@ def _verdict(sr: StudyResult):
 def _attractor_notes(sr: StudyResult):
     """The points of :func:`_attractor_note`, one ``(where, simulation, explanation)``
     row each, for a table below the verdict."""
-    s = sr.study
     rows = []
+    for where, kind, S, i, a_p, a_s in _off_prediction(sr):
+        if kind == "diverged":
+            rows.append((where, S.status[i], "left the small-angle range "
+                         "(|theta| > 1 rad)"))
+        else:
+            sim = f"{a_s:.3g} deg at {S.frequency_hz[i]:.3g} Hz"
+            pred = f"{a_p:.3g} deg" if np.isfinite(a_p) else "none"
+            why = ("still in its transient (not periodic to 1e-6)" if kind == "unsettled"
+                   else "settled on another attractor")
+            rows.append((where, sim, f"predicted {pred}; {why}"))
+    return rows
+
+
+def _off_prediction(sr: StudyResult):
+    """The simulated points that do not end on the predicted orbit, in study order:
+    ``(where, kind, S, i, a_p, a_s)`` with ``kind`` ``"diverged"`` (status not ok),
+    ``"unsettled"`` (not periodic at the end) or ``"other"`` (periodic, another
+    attractor); ``S`` the simulation series, ``i`` the point, ``a_p``/``a_s`` the predicted
+    and simulated amplitudes [deg].  "Off" is an amplitude more than 10 % from the
+    prediction, or a simulated amplitude where none is predicted."""
+    s = sr.study
     for _case, lab in s.series:
         P = sr.prediction[lab]
         for start in s.starts:
@@ -336,15 +356,9 @@ def _attractor_notes(sr: StudyResult):
                 a_p, a_s = P.amplitude_deg[i], S.amplitude_deg[i]
                 where = f"{s.axis} = {v:g} ({lab}, {start} start)"
                 if S.status[i] and S.status[i] != "ok":
-                    rows.append((where, S.status[i], "left the small-angle range "
-                                 "(|theta| > 1 rad)"))
+                    yield where, "diverged", S, i, a_p, a_s
                 elif np.isfinite(a_s) and (not np.isfinite(a_p) or abs(a_s - a_p) > 0.1 * a_p):
-                    sim = f"{a_s:.3g} deg at {S.frequency_hz[i]:.3g} Hz"
-                    pred = f"{a_p:.3g} deg" if np.isfinite(a_p) else "none"
-                    why = ("still in its transient (not periodic to 1e-6)" if not S.periodic[i]
-                           else "settled on another attractor")
-                    rows.append((where, sim, f"predicted {pred}; {why}"))
-    return rows
+                    yield where, ("other" if S.periodic[i] else "unsettled"), S, i, a_p, a_s
 
 
 def _attractor_note(sr: StudyResult):
@@ -356,21 +370,14 @@ def _attractor_note(sr: StudyResult):
     A run that is periodic but differs from the prediction has settled on another
     attractor.  The two are reported separately.
     """
-    s = sr.study
-    unsettled, other, diverged = [], [], []
-    for _case, lab in s.series:
-        P = sr.prediction[lab]
-        for start in s.starts:
-            S = sr.simulation[(lab, start)]
-            for i, v in enumerate(sr.values):
-                a_p, a_s = P.amplitude_deg[i], S.amplitude_deg[i]
-                where = f"{s.axis} = {v:g} ({lab}, {start} start)"
-                if S.status[i] and S.status[i] != "ok":
-                    diverged.append(f"{where}: {S.status[i]}")
-                elif np.isfinite(a_s) and (not np.isfinite(a_p) or abs(a_s - a_p) > 0.1 * a_p):
-                    txt = (f"{where}: {a_s:.3g} deg at {S.frequency_hz[i]:.3g} Hz vs predicted "
-                           + (f"{a_p:.3g} deg" if np.isfinite(a_p) else "none"))
-                    (other if S.periodic[i] else unsettled).append(txt)
+    found = {"unsettled": [], "other": [], "diverged": []}
+    for where, kind, S, i, a_p, a_s in _off_prediction(sr):
+        if kind == "diverged":
+            found[kind].append(f"{where}: {S.status[i]}")
+        else:
+            found[kind].append(f"{where}: {a_s:.3g} deg at {S.frequency_hz[i]:.3g} Hz vs "
+                               "predicted " + (f"{a_p:.3g} deg" if np.isfinite(a_p) else "none"))
+    unsettled, other, diverged = found["unsettled"], found["other"], found["diverged"]
     parts = []
     if unsettled:
         parts.append("Simulations still in their transient at the end of the run (not periodic "
