@@ -76,6 +76,7 @@ from .locus import (
     _check_omega,
     _modal_for,
     _singular_mask,
+    _truncated_sums,
     parse_harmonics,
 )
 from .steady import SteadyState
@@ -309,26 +310,7 @@ def truncated_delayed_locus(sys, omega, harmonics, delay=None):
     N = parse_harmonics(harmonics)
     if N == "exact":
         return exact_delayed_locus(rs, omega)
-    w = _check_omega(omega)
-    k = np.arange(1, 2 * N, 2, dtype=float)
-    singular = _singular_mask(rs, w, kmax=2 * N - 1)
-    F = np.full(w.shape, complex(np.inf, np.inf))
-    idx = np.flatnonzero(~singular)
-    rows = max(1, 2_000_000 // k.size)
-    tf = rs.tf
-    for start in range(0, idx.size, rows):
-        sel = idx[start:start + rows]
-        kw = np.multiply.outer(w[sel], k)
-        with np.errstate(all="ignore"):
-            G = np.asarray(tf(1j * kw.ravel(), warn_infinite=False),
-                           dtype=complex).reshape(kw.shape)
-            G = G * np.exp(-1j * kw * rs.delay)
-            F[sel] = G.real.sum(axis=1) + 1j * (G.imag / k).sum(axis=1)
-    bad = ~singular & ~np.isfinite(F)
-    if np.any(bad):
-        singular = singular | bad
-        F[bad] = complex(np.inf, np.inf)
-    return F, singular
+    return _truncated_sums(rs, _check_omega(omega), N, delay=rs.delay)
 
 
 def delayed_locus(sys, omega, harmonics="exact", delay=None, relay_height=None,

@@ -460,7 +460,13 @@ def truncated_locus(sys, omega, harmonics):
         from .delay import truncated_delayed_locus
 
         return truncated_delayed_locus(rs, omega, N)
-    w = _check_omega(omega)
+    return _truncated_sums(rs, _check_omega(omega), N)
+
+
+def _truncated_sums(rs: RelaySystem, w, N, delay=0.0):
+    """``(F, singular)``: the sums of :func:`truncated_locus` over ``k = 1, 3, ..., 2N-1``
+    at the checked frequencies ``w`` [rad/s], each term times ``e^{-ik w delay}`` for a
+    dead time ``delay > 0`` [s] (the delayed locus; no factor at ``delay = 0``)."""
     k = np.arange(1, 2 * N, 2, dtype=float)
     tf = rs.tf
     singular = _singular_mask(rs, w, kmax=2 * N - 1)
@@ -469,9 +475,12 @@ def truncated_locus(sys, omega, harmonics):
     rows = max(1, _CHUNK // k.size)
     for start in range(0, idx.size, rows):
         sel = idx[start:start + rows]
-        s = 1j * np.multiply.outer(w[sel], k).ravel()
+        kw = np.multiply.outer(w[sel], k)
         with np.errstate(all="ignore"):
-            G = np.asarray(tf(s, warn_infinite=False), dtype=complex).reshape(sel.size, k.size)
+            G = np.asarray(tf(1j * kw.ravel(), warn_infinite=False),
+                           dtype=complex).reshape(kw.shape)
+            if delay > 0:
+                G = G * np.exp(-1j * kw * delay)
             F[sel] = G.real.sum(axis=1) + 1j * (G.imag / k).sum(axis=1)
     bad = ~singular & ~np.isfinite(F)
     if np.any(bad):
