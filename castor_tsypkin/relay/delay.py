@@ -71,6 +71,7 @@ from scipy.optimize import brentq
 from .._protocol import json_ready
 from .crossings import LocusCrossing, check_band, crossing_grid
 from .cycles import Waveforms
+from .filippov import _run_text
 from .locus import (
     LocusResponse,
     _check_omega,
@@ -949,18 +950,8 @@ class DelayedSimulationResult:
         return delayed_simulation_plot(self, ax=ax, **kwargs)
 
     def __str__(self):
-        lines = [f"event-exact simulation of {self.system.name or 'relay loop'} with delay "
-                 f"{self.system.delay:g} s: {self.duration_s:g} s from {self.initial_label} "
-                 f"initial state ({', '.join(f'{v:.4g}' for v in self.initial_state)})",
-                 f"status: {self.status}" + (f" at t = {self.status_time:.6g} s"
-                                             if self.status != "ok" else ""),
-                 f"relay switches: {self.switches}"]
-        if self.steady is not None:
-            lines.append(str(self.steady))
-        elif self.status == "ok":
-            lines.append("steady state: not analysable (no repeating oscillation at the end)")
-        lines.extend(f"note: {n}" for n in self.notes)
-        return "\n".join(lines)
+        return _run_text(self, f"event-exact simulation of {self.system.name or 'relay loop'} "
+                               f"with delay {self.system.delay:g} s", "relay switches")
 
     def _repr_html_(self):
         return "<pre>" + str(self) + "</pre>"

@@ -1181,25 +1181,33 @@ class SimulationResult:
 
     def __str__(self):
         name = self.system.name or "relay loop"
-        lines = [f"Filippov simulation of {name}: {self.duration_s:g} s from "
-                 f"{self.initial_label} initial state "
-                 f"({', '.join(f'{v:.4g}' for v in self.initial_state)})",
-                 f"status: {self.status}" + (f" at t = {self.status_time:.6g} s"
-                                             if self.status != "ok" else ""),
-                 f"mode changes: {self.switches}"]
+        extra = []
         if self.status == "diverged":
             lim = self.flow._limit(self.initial_state)
             what = (self.system.state_names[self.system.divergence_state]
                     if self.system.divergence_state is not None else self.system.output_name)
             note = self.system.divergence_note
-            lines.append(f"  |{what}| passed the divergence limit {lim:g}"
+            extra.append(f"  |{what}| passed the divergence limit {lim:g}"
                          + (f" {note}" if note else ""))
-        if self.steady is not None:
-            lines.append(str(self.steady))
-        elif self.status == "ok":
-            lines.append("steady state: not analysable (no repeating oscillation at the end)")
-        lines.extend(f"note: {n}" for n in self.notes)
-        return "\n".join(lines)
+        return _run_text(self, f"Filippov simulation of {name}", "mode changes", extra)
+
+
+def _run_text(run, title, switches_label, extra=()) -> str:
+    """The ``__str__`` of a simulation result (:class:`SimulationResult`, and
+    :class:`~castor_tsypkin.relay.delay.DelayedSimulationResult`): ``title``, the duration
+    and start, the status, the switch count as ``switches_label``, the ``extra`` lines,
+    then the steady state (or why there is none) and the notes."""
+    lines = [f"{title}: {run.duration_s:g} s from {run.initial_label} initial state "
+             f"({', '.join(f'{v:.4g}' for v in run.initial_state)})",
+             f"status: {run.status}" + (f" at t = {run.status_time:.6g} s"
+                                        if run.status != "ok" else ""),
+             f"{switches_label}: {run.switches}", *extra]
+    if run.steady is not None:
+        lines.append(str(run.steady))
+    elif run.status == "ok":
+        lines.append("steady state: not analysable (no repeating oscillation at the end)")
+    lines.extend(f"note: {n}" for n in run.notes)
+    return "\n".join(lines)
 
 
 def _number_array(value, n, name, units):
