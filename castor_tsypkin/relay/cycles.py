@@ -626,8 +626,42 @@ def _extreme_abs(rs, ts, X, w, row, drow, dconst):
     return best
 
 
+class _CrossingCycle:
+    """What the cycles built at a locus crossing share (:class:`LimitCycle` and
+    :class:`~castor_tsypkin.relay.delay.DelayedLimitCycle`): the numbers read off
+    ``crossing``, the plot, and the text of the multipliers."""
+
+    __slots__ = ()
+
+    @property
+    def re_F(self):
+        """Re F at the locus crossing."""
+        return self.crossing.re_F
+
+    @property
+    def tsypkin_stable(self):
+        """Condition (47) at the locus crossing."""
+        return self.crossing.tsypkin_stable
+
+    def plot(self, ax=None, **kwargs):
+        """Plot the waveforms; see :func:`castor_tsypkin.plotting.cycle_plot.limit_cycle_plot`.
+
+        Returns
+        -------
+        PlotResult
+        """
+        from ..plotting.cycle_plot import limit_cycle_plot
+
+        return limit_cycle_plot(self, ax=ax, **kwargs)
+
+    def _multipliers_text(self) -> str:
+        """The multipliers for ``__str__``: ``-`` where there are none."""
+        return ("-" if self.multipliers is None
+                else ", ".join(f"{m:.4g}" for m in self.multipliers))
+
+
 @dataclass(eq=False)
-class LimitCycle:
+class LimitCycle(_CrossingCycle):
     """A symmetric limit cycle predicted at a crossing of the Tsypkin locus.
 
     Attributes
@@ -697,16 +731,6 @@ class LimitCycle:
         return self.crossing.period_s
 
     @property
-    def re_F(self):
-        """Re F at the crossing."""
-        return self.crossing.re_F
-
-    @property
-    def tsypkin_stable(self):
-        """Condition (47)."""
-        return self.crossing.tsypkin_stable
-
-    @property
     def harmonics(self):
         """Locus used for the crossing (``"exact"`` or N)."""
         return self.crossing.harmonics
@@ -766,17 +790,6 @@ class LimitCycle:
             N = 1000 if self.harmonics == "exact" else self.harmonics
             return harmonic_waveform(self.system, self.omega, N, n_points)
         raise ValueError(f"method must be 'exact' or 'harmonic', got {method!r}")
-
-    def plot(self, ax=None, **kwargs):
-        """Plot the waveforms; see :func:`castor_tsypkin.plotting.cycle_plot.limit_cycle_plot`.
-
-        Returns
-        -------
-        PlotResult
-        """
-        from ..plotting.cycle_plot import limit_cycle_plot
-
-        return limit_cycle_plot(self, ax=ax, **kwargs)
 
     def to_dict(self) -> dict:
         """JSON-ready record (one of the ``limit_cycles`` of ``predict --json``).
@@ -839,8 +852,7 @@ class LimitCycle:
                           notes=self.notes)
 
     def __str__(self):
-        mult = ("-" if self.multipliers is None
-                else ", ".join(f"{m:.4g}" for m in self.multipliers))
+        mult = self._multipliers_text()
         return (f"{self.frequency_hz:9.4f} Hz  |y|max={self.amplitude_output:.4g}  "
                 f"(47) {'stable' if self.tsypkin_stable else 'unstable'}  "
                 f"simple={self.simple} sliding={self.sliding_at_switch} "

@@ -70,7 +70,7 @@ from scipy.optimize import brentq
 
 from .._protocol import json_ready
 from .crossings import LocusCrossing, check_band, crossing_grid
-from .cycles import Waveforms
+from .cycles import Waveforms, _CrossingCycle
 from .filippov import _run_text
 from .locus import (
     LocusResponse,
@@ -545,7 +545,7 @@ def delayed_multipliers(rs: RelaySystem, x0, h, w1, s, m):
 
 
 @dataclass(eq=False)
-class DelayedLimitCycle:
+class DelayedLimitCycle(_CrossingCycle):
     """A symmetric limit cycle of a relay loop with dead time.
 
     Attributes
@@ -621,16 +621,6 @@ class DelayedLimitCycle:
         return 1.0 / self.period_s
 
     @property
-    def re_F(self):
-        """Re F at the locus crossing."""
-        return self.crossing.re_F
-
-    @property
-    def tsypkin_stable(self):
-        """Condition (47) at the locus crossing."""
-        return self.crossing.tsypkin_stable
-
-    @property
     def harmonics(self):
         return "exact"
 
@@ -665,12 +655,6 @@ class DelayedLimitCycle:
         w = np.where(u < s, w1, -w1) * np.where(first, 1.0, -1.0)
         return Waveforms(t, X, X @ rs.C, w, "exact", rs.state_names)
 
-    def plot(self, ax=None, **kwargs):
-        """Plot the waveforms (:func:`castor_tsypkin.plotting.cycle_plot.limit_cycle_plot`)."""
-        from ..plotting.cycle_plot import limit_cycle_plot
-
-        return limit_cycle_plot(self, ax=ax, **kwargs)
-
     def to_dict(self) -> dict:
         """JSON-ready summary."""
         return {
@@ -690,8 +674,7 @@ class DelayedLimitCycle:
         }
 
     def __str__(self):
-        mult = ("-" if self.multipliers is None
-                else ", ".join(f"{m:.4g}" for m in self.multipliers))
+        mult = self._multipliers_text()
         return (f"{self.frequency_hz:9.5g} Hz  period={self.period_s:.8g} s  "
                 f"|y|max={self.amplitude_output:.6g}  (47) "
                 f"{'stable' if self.tsypkin_stable else 'unstable'}  simple={self.simple}  "
