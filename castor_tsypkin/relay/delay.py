@@ -70,7 +70,7 @@ from scipy.optimize import brentq
 
 from .._protocol import json_ready
 from .crossings import LocusCrossing, check_band, crossing_grid
-from .cycles import Waveforms, _CrossingCycle
+from .cycles import Waveforms, _aug, _CrossingCycle
 from .filippov import _run_text
 from .locus import (
     LocusResponse,
@@ -139,14 +139,6 @@ def _split(tau, h):
     s = np.where(over, s - h, s)
     s = np.where(s < 0, 0.0, s)
     return m, s
-
-
-def _aug(A, b):
-    n = A.shape[0]
-    M = np.zeros((n + 1, n + 1))
-    M[:n, :n] = A
-    M[:n, n] = b
-    return M
 
 
 def _expm_batch(M):
