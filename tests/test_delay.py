@@ -16,14 +16,9 @@ def _main_cycle(rs, band=(0.005, 3.0)):
     return good[0]
 
 
-FOPDT = [(2.0, 1.5, 0.7, 1.3), (1.0, 1.0, 0.1, 1.0), (0.5, 2.0, 3.0, 2.0)]
-
-
-@pytest.mark.parametrize("K,T,L,d", FOPDT)
-def test_fopdt_closed_form_no_hysteresis(K, T, L, d):
-    rs = tf_relay_system([K], [T, 1], relay_height=d, delay=L)
-    P = 2 * T * np.log(2 * np.exp(L / T) - 1)          # closed form (derived in the issue)
-    a = K * d * (1 - np.exp(-L / T))
+def _check_fopdt_closed_form(rs, T, L, P, a):
+    """The FOPDT loop's first crossing, exact cycle and 40-period simulation against the
+    closed-form period ``P`` [s] and amplitude ``a``; returns ``(cycle, simulation)``."""
     cr = D.delayed_crossings(rs, (0.01 / T, 2.0 / L))[0]
     cyc = D.build_delayed_cycle(rs, cr)
     sim = D.simulate_delayed(rs, "small", 40 * P)
@@ -32,9 +27,21 @@ def test_fopdt_closed_form_no_hysteresis(K, T, L, d):
     assert cr.period_s == pytest.approx(P, rel=1e-9, abs=0)
     assert cyc.period_s == pytest.approx(P, rel=1e-9, abs=0)
     assert cyc.amplitude_output == pytest.approx(a, rel=1e-9, abs=0)
-    assert sim.status == "ok" and sim.steady.periodic
     assert sim.steady.period_s == pytest.approx(P, rel=1e-9, abs=0)
     assert sim.steady.amplitude_output == pytest.approx(a, rel=1e-9, abs=0)
+    return cyc, sim
+
+
+FOPDT = [(2.0, 1.5, 0.7, 1.3), (1.0, 1.0, 0.1, 1.0), (0.5, 2.0, 3.0, 2.0)]
+
+
+@pytest.mark.parametrize("K,T,L,d", FOPDT)
+def test_fopdt_closed_form_no_hysteresis(K, T, L, d):
+    rs = tf_relay_system([K], [T, 1], relay_height=d, delay=L)
+    P = 2 * T * np.log(2 * np.exp(L / T) - 1)          # closed form (derived in the issue)
+    a = K * d * (1 - np.exp(-L / T))
+    cyc, sim = _check_fopdt_closed_form(rs, T, L, P, a)
+    assert sim.status == "ok" and sim.steady.periodic
     # first-order plant, tau < h: the section has dimension n + m - 1 = 0
     assert cyc.pending_switches == 1 and cyc.multipliers.size == 0
 
@@ -46,14 +53,7 @@ def test_fopdt_closed_form_with_hysteresis(K, T, L, d, eps):
     a = K * d - (K * d - eps) * np.exp(-L / T)
     P = 2 * (L + T * np.log((a + K * d) / (K * d - eps)))
     assert D.fopdt_relay_cycle(K, T, L, d, eps) == pytest.approx((P, a), rel=1e-15)
-    cr = D.delayed_crossings(rs, (0.01 / T, 2.0 / L))[0]
-    cyc = D.build_delayed_cycle(rs, cr)
-    sim = D.simulate_delayed(rs, "small", 40 * P)
-    assert cr.period_s == pytest.approx(P, rel=1e-9, abs=0)
-    assert cyc.period_s == pytest.approx(P, rel=1e-9, abs=0)
-    assert cyc.amplitude_output == pytest.approx(a, rel=1e-9, abs=0)
-    assert sim.steady.period_s == pytest.approx(P, rel=1e-9, abs=0)
-    assert sim.steady.amplitude_output == pytest.approx(a, rel=1e-9, abs=0)
+    _check_fopdt_closed_form(rs, T, L, P, a)
 
 
 def test_pure_integrator_closed_form():
