@@ -205,16 +205,19 @@ def test_control_lti_with_delay_and_dispatch():
     rs = as_relay_system(G, delay=0.7)
     assert rs.delay == 0.7
     P = 2 * 1.5 * np.log(2 * np.exp(0.7 / 1.5) - 1)
-    # simulate() and locus_crossings() hand a delayed loop to the delayed analysis
+    # simulate(), locus_crossings() and predict() hand a delayed loop to the delayed
+    # analysis
     sim = simulate(rs, "small", 30 * P)
     assert sim.steady.period_s == pytest.approx(P, rel=1e-9)
     from castor_tsypkin.relay.crossings import locus_crossings
 
     assert locus_crossings(rs, (0.01, 2.0))[0].period_s == pytest.approx(P, rel=1e-9)
-    with pytest.raises(ValueError, match="delay"):
-        from castor_tsypkin.analysis.prediction import predict
+    from castor_tsypkin.analysis.prediction import predict
 
-        predict(rs)
+    pred = predict(rs, band_hz=(0.01, 2.0))
+    assert pred.limit_cycles[0].period_s == pytest.approx(P, rel=1e-9)   # the closed form
+    with pytest.raises(ValueError, match="harmonics"):
+        predict(rs, harmonics=3)
 
 
 def test_delayed_locus_plot_and_prediction_objects():

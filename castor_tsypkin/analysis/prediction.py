@@ -211,6 +211,10 @@ def predict(params_or_sys, harmonics="exact", band_hz=(1.0, 40.0), relay_height=
     Returns
     -------
     Prediction
+        For a loop with a dead time (``delay > 0``) a
+        :class:`~castor_tsypkin.relay.delay.DelayedPrediction` (the exact delayed cycles
+        and the DF crossings; like :func:`~castor_tsypkin.relay.filippov.simulate`, which
+        hands such a loop to the delayed simulator).
 
     Raises
     ------
@@ -220,9 +224,13 @@ def predict(params_or_sys, harmonics="exact", band_hz=(1.0, 40.0), relay_height=
         (:func:`~castor_tsypkin.relay.conditioning.check_precision`).
     """
     params, rs = resolve_params_or_sys(params_or_sys, relay_height, hysteresis)
-    if rs.delay > 0:
-        raise ValueError(f"predict() analyses delay-free loops, got delay = {rs.delay} [s]; "
-                         "use castor_tsypkin.relay.delay.predict_delayed")
+    if rs.delay > 0:   # a dead time: the exact delayed cycles (no sliding for tau > 0)
+        from ..relay.delay import predict_delayed
+
+        if harmonics != "exact":
+            raise ValueError(f"harmonics must be 'exact' for a loop with delay, got "
+                             f"{harmonics!r} [-]")
+        return predict_delayed(rs, band_hz)
     if band_hz is None:
         band_hz = (1.0, 40.0) if params is not None else default_band_hz(rs)
     band = check_band(band_hz)
