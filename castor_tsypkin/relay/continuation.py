@@ -1102,6 +1102,11 @@ def _scan_branch(i, branches, tracers, bifs, fam, wband, steps, max_points, span
                 continue
             if cycle and key in ("margin", "dip") and a.valid == b.valid:
                 continue
+            if key == "dip" and not ((a.tests["margin"] or 1.0) > 0
+                                     and (b.tests["margin"] or 1.0) > 0):
+                # a dip change where the switch margin is not positive at both ends is
+                # not reported (the margin's change is): decided before locating it
+                continue
             try:
                 at = _locate_root(tr, a, b, key, fa, fb)
             except (_Failure, ValueError, RuntimeError) as exc:
@@ -1124,8 +1129,6 @@ def _scan_branch(i, branches, tracers, bifs, fam, wband, steps, max_points, span
                 detail = f"angle {np.degrees(ang):.4g} deg"
                 if symmetric and abs(ang - np.pi / 2) < 1e-3:
                     kind = "period_doubling"
-            if key == "dip" and not ((a.tests["margin"] or 1.0) > 0 and (b.tests["margin"] or 1.0) > 0):
-                continue
             if _duplicate(bifs, kind, at.value, span):
                 continue
             bifs.append(_bif(kind, at, i, detail))
