@@ -76,6 +76,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections import OrderedDict
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -333,39 +334,58 @@ def _bialternate_det(J):
 
 
 class _Family:
-    """The family with a small cache of systems, flows and modal data per value."""
+    """The family with a cache of systems, flows and modal data per parameter value.
+
+    Keyed by the float value, least recently used first out: the branches of one
+    family are traced over the same range, so a value met again (a cycle branch, an
+    orbit branch, a located bifurcation and the branch switched to there) reuses the
+    system, its :class:`FilippovFlow` and its modal data instead of rebuilding them.
+    """
+
+    #: values kept (a system with its flow is a few kB)
+    size = 4096
 
     def __init__(self, family, span):
         self.family = family
         self.span = span
-        self._sys = {}
-        self._flows = {}
+        self._sys = OrderedDict()
+        self._flows = OrderedDict()
+        self._modal = OrderedDict()
+
+    def _get(self, cache, p, make):
+        got = cache.get(p)
+        if got is None:
+            got = make()
+            cache[p] = got
+            if len(cache) > self.size:
+                cache.popitem(last=False)
+        else:
+            cache.move_to_end(p)
+        return got
 
     def system(self, p) -> RelaySystem:
         p = float(p)
-        rs = self._sys.get(p)
-        if rs is None:
-            try:
-                rs = self.family(p)
-            except ValueError as exc:
-                # a value outside the family's domain (a speed below zero, ...): the
-                # branch cannot go there
-                raise _Failure(str(exc)) from None
-            if not isinstance(rs, RelaySystem):
-                raise TypeError(f"the family must return a RelaySystem, got {type(rs).__name__}")
-            if len(self._sys) > 64:
-                self._sys.clear()
-                self._flows.clear()
-            self._sys[p] = rs
+        return self._get(self._sys, p, lambda: self._make(p))
+
+    def _make(self, p):
+        try:
+            rs = self.family(p)
+        except ValueError as exc:
+            # a value outside the family's domain (a speed below zero, ...): the
+            # branch cannot go there
+            raise _Failure(str(exc)) from None
+        if not isinstance(rs, RelaySystem):
+            raise TypeError(f"the family must return a RelaySystem, got {type(rs).__name__}")
         return rs
 
     def flow(self, p) -> FilippovFlow:
         p = float(p)
-        f = self._flows.get(p)
-        if f is None:
-            f = FilippovFlow(self.system(p))
-            self._flows[p] = f
-        return f
+        return self._get(self._flows, p, lambda: FilippovFlow(self.system(p)))
+
+    def modal(self, p):
+        """The modal locus data (:func:`.locus._modal_for`) of the system at ``p``."""
+        p = float(p)
+        return self._get(self._modal, p, lambda: _modal_for(self.system(p)))
 
 
 class _CycleSolver:
@@ -384,7 +404,7 @@ class _CycleSolver:
         lo, hi = self.band
         if not (lo <= w <= hi) or _singular_mask(rs, np.array([w]))[0]:
             raise _Failure("the crossing left the band or reached a locus pole")
-        md = _modal_for(rs)
+        md = self.fam.modal(p)
         level = -np.pi * rs.hysteresis / (4.0 * rs.relay_height)
         if md.ok:
             re, im, d_im = md.sums(np.array([w]), derivative=True)
@@ -424,7 +444,7 @@ class _CycleSolver:
     def point(self, u, p):
         rs = self.fam.system(p)
         w = float(u[0])
-        md = _modal_for(rs)
+        md = self.fam.modal(p)
         if md.ok:
             re, im, d_im = md.sums(np.array([w]), derivative=True)
             re, slope = float(re[0]), float(d_im[0])
