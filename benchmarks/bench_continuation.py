@@ -12,7 +12,29 @@
   computes the same orbits point by point from the Tsypkin candidates;
 * ``sweep(..., what="predict")`` (no orbits, batched), for scale.
 
-``run() -> dict`` is the importable form.
+``run() -> dict`` is the importable form.  The last line prints the ratio of the full
+diagram's time to the orbit sweep's, both measured in this run.
+
+Measured (one run of both trees, the shared 2-core machine at load average ~2.4-3.0;
+"before" is the continuation without the per-value LRU of systems, flows and modal data
+and without the dip check before location)::
+
+                                                   before   after
+    full diagram, steps=100 (17 branches, 941 points,
+      24 bifurcations located)                     3.07 s   2.49 s
+    orbit branches only (7 branches, 321 points)   1.28 s   1.27 s
+    symmetric orbit branches from v = 5, traced
+      only (3 branches, 162 points)                0.18 s   0.18 s
+    sweep what='orbits', same 100 values           1.75 s   1.84 s
+    sweep what='predict' (no orbits, batched)      0.12 s   0.12 s
+    full diagram / sweep what='orbits'             1.75     1.36
+
+The times move with the machine's load by up to a factor of two (the full diagram took
+2.3-3.7 s after, 3.0-4.8 s before, over the runs of 20 minutes); the ratio to the sweep of
+the same run is the steadier figure.  The 2 s goal of issue #10 is met by the plain
+trace and not by the full diagram, whose time goes into the ~1700 Filippov flows of the
+bordered corrector's iterates, the bisection of segment changes and the Brent location,
+each at a parameter value of its own.
 """
 from __future__ import annotations
 
@@ -73,3 +95,4 @@ if __name__ == "__main__":
     print(f"sweep what='orbits', same {r['values']} values, one process: {r['sweep_orbits_s']:.2f} s")
     print(f"sweep what='predict' (no orbits, batched): {r['sweep_predict_s']:.2f} s")
     print("pitchforks at v =", ", ".join(f"{v:.8f}" for v in r["pitchforks"]))
+    print(f"full diagram / sweep what='orbits': {r['full_s'] / r['sweep_orbits_s']:.2f}")
