@@ -56,7 +56,10 @@ def _best(fn, repeat):
     return min(times), out
 
 
-def run(repeat=2):
+def run(quick=False, repeat=None):
+    """Time the case-5 continuation and the sweeps of the same 100 values (best of
+    ``repeat``: 1 with ``quick``, else 2); ``run(quick)`` is what ``run.py`` calls."""
+    repeat = (1 if quick else 2) if repeat is None else repeat
     from castor_tsypkin import paper_case, sweep
     from castor_tsypkin.studies.continuation import continuation
 
@@ -84,7 +87,7 @@ def run(repeat=2):
 
 
 if __name__ == "__main__":
-    r = run(repeat=1 if "--quick" in sys.argv else 2)
+    r = run(quick="--quick" in sys.argv)
     print(f"full diagram, steps=100: {r['full_s']:.2f} s ({r['full_branches']} branches, "
           f"{r['full_points']} points, {r['full_bifurcations']} bifurcations located)")
     print(f"orbit branches only, steps=100: {r['orbits_s']:.2f} s ({r['orbit_branches']} "

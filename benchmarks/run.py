@@ -226,6 +226,15 @@ def rows_sweep(r):
              r["projected_s_for_1e4"] <= r.get("target_s_for_1e4", 30.0))]
 
 
+def rows_continuation(r):
+    return [("continuation vs sweep", "case 5, v = 5-45 m/s, 100 steps: full diagram "
+             f"({r['full_branches']} branches, {r['full_bifurcations']} bifurcations) vs "
+             "sweep what='orbits' of the same 100 values",
+             f"{r['full_s']:.2f} s vs {r['sweep_orbits_s']:.2f} s",
+             f"{r['full_s'] / r['sweep_orbits_s']:.2f}x the sweep", "< 2 s",
+             r["full_s"] < 2.0)]
+
+
 def rows_generic(name, r, prefix=""):
     """Any other benchmark: every numeric entry whose key says ratio/speedup/per_s."""
     rows = []
@@ -238,7 +247,8 @@ def rows_generic(name, r, prefix=""):
 
 
 EXTRACT = {"bench_locus": rows_locus, "bench_predict": rows_predict,
-           "bench_simulate": rows_simulate, "bench_sweep": rows_sweep}
+           "bench_simulate": rows_simulate, "bench_sweep": rows_sweep,
+           "bench_continuation": rows_continuation}
 
 
 # --------------------------------------------------------------- --against REF
