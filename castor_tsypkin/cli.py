@@ -71,9 +71,9 @@ def _compile_notice(args):
     workers do not each compile again."""
     if getattr(args, "command", None) not in _KERNEL_COMMANDS:
         return
-    from .relay import _kernel
+    from .relay import _numba
 
-    if _kernel.is_compiled():
+    if _numba.is_compiled():
         return
     if sys.stderr.isatty():
         print(f"{PROG}: compiling the numerical kernels (first run after installing, about "

@@ -1,6 +1,6 @@
 """The compiled kernels against their numpy oracles (a second method).
 
-``FilippovFlow`` runs the numba-compiled event kernel (``castor_tsypkin.relay._kernel``);
+``FilippovFlow`` runs the numba-compiled event kernel (``castor_tsypkin.relay._numba.events``);
 ``oracles.numpy_flow.NumpyFlow`` is the same algorithm written separately in numpy
 (grid, guards, dips, start-point shifts, Newton roots, ties, Zeno and divergence), kept
 with the tests as the oracle.  The compiled flow is checked against closed forms and
@@ -35,7 +35,7 @@ from scipy.linalg import expm
 
 from castor_tsypkin.castor import initial_condition, paper_case
 from castor_tsypkin.castor.cases import case_numbers
-from castor_tsypkin.relay import _kernel
+from castor_tsypkin.relay import _numba
 from castor_tsypkin.relay.filippov import FilippovFlow, Section
 from castor_tsypkin.relay.system import RelaySystem, as_relay_system, tf_relay_system
 
@@ -60,8 +60,8 @@ def assert_same_run(a, b):
 
 def test_numba_is_installed_and_used():
     # numba is a dependency: the kernels must be compiled, not run as Python (~20x slower)
-    assert _kernel.HAVE_NUMBA
-    assert hasattr(_kernel._advance, "signatures")
+    assert _numba.HAVE_NUMBA
+    assert hasattr(_numba.events._advance, "signatures")
 
 
 @pytest.mark.parametrize("n", case_numbers())
@@ -181,7 +181,7 @@ def test_compiled_exponential_against_scipy():
         md = f._modes[mode]
         for t in (0.3 * f.dt, f.dt, 7.5 * f.dt, 40.25 * f.dt):
             ref = expm(md.aug * t)
-            got = _kernel.phi_compiled(md.stack, md.aug, f.dt, t)
+            got = _numba.linalg.phi_compiled(md.stack, md.aug, f.dt, t)
             # Pade(13) and the long-double step powers: ~1e-14 relative (scipy's own
             # error on this non-normal matrix is of the same order)
             assert np.allclose(got, ref, rtol=1e-11, atol=1e-12 * np.max(np.abs(ref)))
@@ -303,7 +303,6 @@ def test_locus_and_crossings_compiled_against_numpy(n):
     formulas in another order (bound 1e-12 relative); the crossings are refined to
     1e-13 relative by both, and the bound 1e-11 allows the last Newton step to differ
     by rounding."""
-    from castor_tsypkin.relay import _cycles_kernel
     from castor_tsypkin.relay.crossings import _refine_modal
     from castor_tsypkin.relay.locus import _modal_for
 
@@ -317,7 +316,7 @@ def test_locus_and_crossings_compiled_against_numpy(n):
         for x, y in zip(a, b):
             assert np.max(np.abs(x - y) / np.abs(y)) < 1e-12
     grid, g, ok, gap, noise, md, level = _bracket_inputs(rs, 2 * np.pi, 2 * np.pi * 40)
-    lo_i, hi_i = _cycles_kernel.sign_brackets(g, ok, gap, noise)
+    lo_i, hi_i = _numba.modal.sign_brackets(g, ok, gap, noise)
     assert lo_i.size > 0
     args = (md, grid[lo_i], grid[hi_i], g[lo_i], g[hi_i], level)
     wa, ra, sa = _refine_modal(*args)
@@ -334,7 +333,7 @@ def test_first_run_notice_only_on_a_terminal(monkeypatch, capsys):
 
     from castor_tsypkin import cli
 
-    monkeypatch.setattr(_kernel, "is_compiled", lambda: False)
+    monkeypatch.setattr(_numba, "is_compiled", lambda: False)
     assert cli.main(["predict", "--case", "99"]) == 2
     err = capsys.readouterr().err.splitlines()
     assert len(err) == 1 and "error" in err[0]
@@ -384,14 +383,14 @@ def test_root_by_the_exact_flow_when_the_taylor_terms_are_refused():
     h = f.dt
     c = seg.mode * np.asarray(rs.C, float)
     V = np.empty((60, rs.n_states + 1))
-    nt = _kernel._krylov(md.aug, xa, h, V)
+    nt = _numba.linalg._krylov(md.aug, xa, h, V)
     assert nt > 0
     out_poly = np.empty(rs.n_states + 1)
     out_flow = np.empty(rs.n_states + 1)
     args = (md.stack, md.aug, md.M, md.b, f.dt, xa, h, c, 0.0, 0.0, True, 0.0, rs.n_states)
     cw = np.zeros((2, 60))                  # the kernel's scratch for the coefficients
-    r_poly = _kernel._root(V, nt, *args, out_poly, cw)
-    r_flow = _kernel._root(V, 0, *args, out_flow, cw)
+    r_poly = _numba.events._root(V, nt, *args, out_poly, cw)
+    r_flow = _numba.events._root(V, 0, *args, out_flow, cw)
     assert r_poly > 0
     assert abs(r_poly - r_flow) <= 1e-13 * f.dt
     assert abs((k * f.dt + r_poly) - seg.t1) <= 1e-12 * f.dt
@@ -451,7 +450,6 @@ def test_crossing_grid_and_brackets_compiled_against_numpy(band_hz):
     its sign changes, for every paper case: the compiled assembly and bracket scan
     against numpy.  The grids are the same formulas, so they agree to rounding (bound
     1e-14 relative); the brackets are integer indices of the same samples: equal."""
-    from castor_tsypkin.relay import _cycles_kernel
     from castor_tsypkin.relay.crossings import crossing_grid
 
     lo, hi = 2 * np.pi * band_hz[0], 2 * np.pi * band_hz[1]
@@ -464,7 +462,7 @@ def test_crossing_grid_and_brackets_compiled_against_numpy(band_hz):
         assert ga.size == gb.size and np.all(np.diff(ga) > 0)
         assert np.max(np.abs(ga - gb) / gb) <= 1e-14
         _, g, ok, gap, noise, _, _ = _bracket_inputs(rs, lo, hi)
-        a = _cycles_kernel.sign_brackets(g, ok, gap, noise)
+        a = _numba.modal.sign_brackets(g, ok, gap, noise)
         b = numpy_cycles.sign_brackets_numpy(g, ok, gap, noise)
         assert np.array_equal(a[0], b[0]) and np.array_equal(a[1], b[1]), n
         brackets += b[0].size
@@ -611,14 +609,14 @@ def test_orbit_means_against_one_exponential_per_segment(n):
 
 @pytest.mark.parametrize("n", [1, 5, 19])
 def test_phi_taylor_against_extended_precision(n):
-    """The transition matrices of the Jacobians (``_kernel._phi_taylor``: the stack
+    """The transition matrices of the Jacobians (``_numba.linalg._phi_taylor``: the stack
     powers times the Taylor sum of the remainder) against the same matrices in long
     double (the exponential of the step and of the remainder by a 30-term series, the
     step raised to the power), column by column relative to the column's size, for
     times from 1e-5 to 60 grid steps of every mode.  Measured 3.5e-15 at worst (the
     scaled Pade remainder of ``_phi`` that it replaced: up to 1e-12, case 19); bound
     1e-13."""
-    from castor_tsypkin.relay import _kernel
+    from castor_tsypkin.relay import _numba
     from castor_tsypkin.relay.filippov import _expm_extended
 
     rs = paper_case(n).relay_system()
@@ -632,7 +630,7 @@ def test_phi_taylor_against_extended_precision(n):
             k = int(t // f.dt)
             r = t - k * f.dt
             ref = np.linalg.matrix_power(step, k) @ _expm_extended(np.asarray(md.aug, ld) * ld(r))
-            got = _kernel._phi_taylor(md.stack, md.taylor, md.taylor.shape[0], md.aug, f.dt, t)
+            got = _numba.linalg._phi_taylor(md.stack, md.taylor, md.taylor.shape[0], md.aug, f.dt, t)
             col = np.abs(ref).max(axis=0).astype(float)
             assert np.max(np.abs(got - ref.astype(float)) / col) <= 1e-13, (mode, t / f.dt)
 
@@ -702,7 +700,7 @@ _JIT_PROBE = """
 import json
 import numpy as np
 from castor_tsypkin.castor import paper_case
-from castor_tsypkin.relay import _kernel
+from castor_tsypkin.relay import _numba
 from castor_tsypkin.relay.filippov import FilippovFlow, Section
 
 rs = paper_case(5).relay_system()
@@ -711,7 +709,7 @@ x0 = np.array([1e-3, 0.0, 1e-3, 0.0])
 segs = f.advance(x0, f.initial_mode(x0), 0.3)
 secs = f.advance(x0, f.initial_mode(x0), 1.0, section=Section(rs.C, 1e-4, +1))
 print(json.dumps({
-    "compiled": hasattr(_kernel._advance, "signatures"),
+    "compiled": hasattr(_numba.events._advance, "signatures"),
     "segs": [[s.mode, s.end, s.next_mode, s.t0, s.t1, s.x1.tolist()] for s in segs + secs],
     "J": f.segment_jacobian(secs).tolist(),
 }))
@@ -753,26 +751,28 @@ def test_kernels_run_as_python_when_jit_is_disabled():
 
 def test_kernel_caches_share_one_key_over_every_kernel_module():
     """numba keys a module's on-disk cache on that module's file alone, but the kernels
-    of ``_follow_kernel`` and ``_cycles_kernel`` inline functions of ``_kernel``: with
-    file-only keys an edited ``_kernel.py`` left their old machine code in use (the
-    stale-cache crash the README used to warn about).  Every kernel's key must be the
-    hash of all three modules' sources (computed here independently with hashlib), and
-    so differ from numba's own file-only key of the same function."""
+    of ``_numba.maps`` and ``_numba.modal`` inline functions of ``_numba.linalg`` and
+    ``_numba.events``: with file-only keys an edited ``linalg.py`` left their old machine
+    code in use (the stale-cache crash the README used to warn about).  Every kernel's
+    key must be the hash of all the ``.py`` files of ``relay/_numba/`` in sorted order
+    (listed and hashed here independently with pathlib and hashlib), and so differ from
+    numba's own file-only key of the same function."""
     import hashlib
     import pathlib
 
     from numba.core.caching import InTreeCacheLocator
 
-    from castor_tsypkin.relay import _cycles_kernel, _follow_kernel
-
-    here = pathlib.Path(_kernel.__file__).resolve().parent
+    here = pathlib.Path(_numba.__file__).resolve().parent
+    files = sorted(here.glob("*.py"))
+    assert {f.name for f in files} >= {"__init__.py", "jit.py", "packs.py", "linalg.py",
+                                       "events.py", "maps.py", "modal.py"}
     h = hashlib.sha256()
-    for name in ("_kernel.py", "_follow_kernel.py", "_cycles_kernel.py"):
-        h.update((here / name).read_bytes())
-    kernels = (_kernel._advance, _kernel._taylor_terms, _follow_kernel._follow_steps,
-               _follow_kernel._settle_return, _cycles_kernel.build_core)
+    for f in files:
+        h.update(f.read_bytes())
+    kernels = (_numba.events._advance, _numba.linalg._taylor_terms, _numba.maps._follow_steps,
+               _numba.maps._settle_return, _numba.modal.build_core, _numba.packs._work)
     stamps = {d._cache._cache_file._source_stamp for d in kernels}
     assert stamps == {h.hexdigest()}
-    own = InTreeCacheLocator(_follow_kernel._follow_steps.py_func,
-                             _follow_kernel.__file__).get_source_stamp()
+    own = InTreeCacheLocator(_numba.maps._follow_steps.py_func,
+                             _numba.maps.__file__).get_source_stamp()
     assert own != h.hexdigest()

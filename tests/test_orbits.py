@@ -483,13 +483,13 @@ def _orbit_fields(lc):
     return out + [tuple(lc.notes)]
 
 
-@pytest.mark.skipif(not __import__("castor_tsypkin.relay._kernel",
+@pytest.mark.skipif(not __import__("castor_tsypkin.relay._numba",
                                    fromlist=["HAVE_NUMBA"]).HAVE_NUMBA,
                     reason="the compiled follow loop needs numba")
 @pytest.mark.parametrize("n", [3, 5, 11, 19])
 def test_compiled_follow_loop_is_the_python_loop_bit_for_bit(n, monkeypatch):
     """The escapes and settling runs of ``orbits._follow`` iterate the return map in one
-    compiled call between decisions (``_follow_kernel``); driven from Python one return
+    compiled call between decisions (``_numba.maps.follow_steps``); driven from Python one return
     at a time instead, every orbit, multiplier and note must come out identical, bit for
     bit (the same kernel computes each return; only the bookkeeping moved).  Cases 3 and
     5 escape to an asymmetric orbit, 11 and 19 through long irregular transients."""

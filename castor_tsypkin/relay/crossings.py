@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .._protocol import html_table, json_ready
-from . import _cycles_kernel
+from ._numba import modal as _modal
 from .locus import (
     UNDAMPED_RTOL,
     _modal_for,
@@ -174,7 +174,7 @@ def crossing_grid(rs: RelaySystem, lo, hi, harmonics, per_decade=160, per_gap=12
     poles, n_base, extra = _grid_parts(rs, lo, hi, harmonics, per_decade)
     # compiled (tested against the numpy oracle tests/oracles/numpy_cycles.py)
     extra = np.concatenate(extra) if extra else np.empty(0)
-    return (_cycles_kernel.assemble_grid(float(lo), float(hi), n_base,
+    return (_modal.assemble_grid(float(lo), float(hi), n_base,
                                          np.asarray(poles, float), int(per_gap), extra),
             poles)
 
@@ -253,7 +253,7 @@ def locus_crossings(sys, band_hz=(1.0, 40.0), harmonics="exact", relay_height=No
     # samples are pure rounding noise, which must not be reported as crossings
     fin = np.abs(F[ok])
     noise = 1e-12 * (float(np.max(fin.real + np.abs(fin.imag))) if fin.size else 0.0)
-    lo_i, hi_i = _cycles_kernel.sign_brackets(g, ok, gap, float(noise))
+    lo_i, hi_i = _modal.sign_brackets(g, ok, gap, float(noise))
     if md is not None and md.ok and lo_i.size:
         # all brackets at once: safeguarded Newton with the analytic d Im F / d omega
         w, re, slope = _refine_modal(md, grid[lo_i], grid[hi_i], g[lo_i], g[hi_i], level)
@@ -315,7 +315,7 @@ def _refine_modal(md, a, b, g_a, g_b, level, max_iter=100):
         Roots [rad/s], ``Re F`` there and ``d Im F / d omega`` there [s/rad].
     """
     # compiled (tested against the numpy oracle tests/oracles/numpy_cycles.py)
-    return _cycles_kernel.refine_crossings(np.asarray(a, float), np.asarray(b, float),
+    return _modal.refine_crossings(np.asarray(a, float), np.asarray(b, float),
                                            np.asarray(g_a, float), np.asarray(g_b, float),
                                            float(level), OMEGA_RTOL * 0.1, md.k_lam, md.k_r,
                                            md.k_w, int(max_iter))

@@ -42,7 +42,7 @@ import numpy as np
 import scipy.linalg as sla
 
 from .._protocol import html_table, json_ready
-from . import _cycles_kernel
+from ._numba import modal as _modal
 from .crossings import LocusCrossing
 from .roots import newton_bracketed
 from .system import RelaySystem
@@ -435,7 +435,7 @@ def exact_waveform(rs: RelaySystem, omega, n_points=401, x0=None):
     prop = system_propagator(rs)
     if prop.modal:
         # compiled (tested against the numpy oracle tests/oracles/numpy_cycles.py)
-        t, X, y, w = _cycles_kernel.symmetric_waveform(
+        t, X, y, w = _modal.symmetric_waveform(
             int(n_points), float(h), np.asarray(x0, float), *prop.compiled_modes,
             -rs.relay_height * np.asarray(rs.B, float), np.asarray(rs.C, float),
             float(rs.relay_height))
@@ -958,7 +958,7 @@ def build_limit_cycles(rs: RelaySystem, crossings) -> list:
     h = np.pi / omega
     # compiled (tested against the numpy oracle tests/oracles/numpy_cycles.py)
     rho = float(np.abs(rs.eigenvalues).max())
-    x0, first_change, best = _cycles_kernel.build_core(
+    x0, first_change, best = _modal.build_core(
         omega, *prop.compiled_modes, np.asarray(rs.B, float), np.asarray(rs.C, float),
         float(d), float(eps), rho)
     # --- switch conditions and multipliers

@@ -70,7 +70,7 @@ return map starts *on* its section).
 Implementation
 --------------
 :meth:`FilippovFlow.advance` runs the numba-compiled event kernel
-(:mod:`castor_tsypkin.relay._kernel`, ~6 us per segment).  Its independent numpy
+(:mod:`castor_tsypkin.relay._numba.events`, ~6 us per segment).  Its independent numpy
 reference lives with the tests (``tests/oracles/numpy_flow.py``): ``tests/test_kernel.py``
 runs both on the same motions and compares every event.
 
@@ -98,7 +98,10 @@ import numpy as np
 from scipy.linalg.lapack import dgebal, dgeev
 
 from .._protocol import html_table, json_ready
-from . import _kernel
+from ._numba import events as _events
+from ._numba import linalg as _linalg
+from ._numba import maps as _maps
+from ._numba import packs as _packs
 from .system import RelaySystem, as_relay_system
 
 __all__ = ["FilippovFlow", "Segment", "Section", "SimulationResult", "simulate", "MODES",
@@ -341,7 +344,7 @@ def _taylor_stack(Mh, max_terms=40, balance=None):
     size; the series is cut when two consecutive balanced terms fall below 1e-18.
     Returns ``None`` if the balanced norm exceeds 2 (then Krylov/expm is used).
     The terms are formed by the compiled loop
-    (:func:`castor_tsypkin.relay._kernel.taylor_terms_compiled`).
+    (:func:`castor_tsypkin.relay._numba.linalg.taylor_terms_compiled`).
     ``balance``: the output of ``dgebal`` of ``Mh``, if the caller has it.
     """
     # scipy.linalg.matrix_balance(Mh, permute=False, separate=True), without its
@@ -354,7 +357,7 @@ def _taylor_stack(Mh, max_terms=40, balance=None):
     sc[lo:hi + 1] = ps[lo:hi + 1]
     if np.linalg.norm(Bm, 1) > 2.0:
         return None
-    T = _kernel.taylor_terms_compiled(np.ascontiguousarray(Bm, dtype=float), max_terms)
+    T = _linalg.taylor_terms_compiled(np.ascontiguousarray(Bm, dtype=float), max_terms)
     return T * (sc[None, :, None] / sc[None, None, :])
 
 
@@ -415,7 +418,7 @@ class _Mode:
         Pade approximant of a long step loses accuracy in the squarings, by the
         non-normality of the castor's matrix: 1e-11 relative on delta' over 0.05 s).
         """
-        return _kernel.phi_compiled(self.stack, self.aug, self.dt, float(t))
+        return _linalg.phi_compiled(self.stack, self.aug, self.dt, float(t))
 
     def powers(self, h, count=64):
         """``expm(aug h)^j`` for ``j = 0..count-1`` (cached by ``h``)."""
@@ -550,7 +553,7 @@ class FilippovFlow:
         self._CA_w = np.array(self.CA, dtype=float).reshape(-1)
         self._C_w = np.array(self.system.C, dtype=float).reshape(-1)
         self._B_w = np.array(self.system.B, dtype=float).reshape(-1)
-        return _kernel.ModePack(stacks, taylors, ntay, augs, Ms, bs, float(self.dt), int(K))
+        return _packs.ModePack(stacks, taylors, ntay, augs, Ms, bs, float(self.dt), int(K))
 
     def _pack_guards(self, section, limit):
         """The guards of every mode for ``(section, limit)`` as stacked arrays (cached).
@@ -679,12 +682,12 @@ class FilippovFlow:
     def _run_compiled(self, x, mode, t_end, section, limit, max_events):
         """The arrays of one compiled ``advance`` loop; a mode inconsistent with ``x``
         raises the numpy kernel's ``ValueError``."""
-        out = _kernel.advance_compiled(
+        out = _events.advance_compiled(
             x, mode, t_end, self._pack, self._pack_guards(section, limit), self.can_slide,
             self._CA_w, self.d * self.CB, self._C_w, self._B_w,
             self.CB if self.CB != 0 else 1.0, self.max_switches, self.zeno_window_s,
             max_events)
-        if out[6][-1] == _kernel.END_INCONSISTENT:
+        if out[6][-1] == _packs.END_INCONSISTENT:
             raise self._inconsistent(int(out[1][-1]), section, limit, out[8], out[9])
         return out
 
@@ -723,11 +726,11 @@ class FilippovFlow:
         segment's mode."""
         x = np.asarray(x, dtype=float)
         limit = self._limit(x)
-        x1, m1, t1, end, bad_i, bad_v = _kernel.end_of_run_compiled(
+        x1, m1, t1, end, bad_i, bad_v = _events.end_of_run_compiled(
             x, mode, t_end, self._pack, self._pack_guards(section, limit), self.can_slide,
             self._CA_w, self.d * self.CB, self._C_w, self._B_w,
             self.CB if self.CB != 0 else 1.0, self.max_switches, self.zeno_window_s)
-        if end == _kernel.END_INCONSISTENT:
+        if end == _packs.END_INCONSISTENT:
             raise self._inconsistent(int(m1), section, limit, bad_i, bad_v)
         return x1, int(m1), float(t1), END_KINDS[int(end)]
 
@@ -1004,10 +1007,10 @@ class FilippovFlow:
         nmis = np.array([idx[s.next_mode] if s.next_mode is not None else 0
                          for s in segments], dtype=np.int64)
         ends = np.array([codes[s.end] if (s.end != "section" or s.section is not None)
-                         else _kernel.END_END for s in segments], dtype=np.int64)
+                         else _packs.END_END for s in segments], dtype=np.int64)
         taus = np.array([s.t1 - s.t0 for s in segments])
         x1s = np.array([s.x1 for s in segments], dtype=float)
-        J, status = _kernel._seg_jacobian(
+        J, status = _maps._seg_jacobian(
             mis, taus, x1s, ends, nmis, np.array(normal, dtype=float),
             bool(segments[0].mode == 0), self.P if self.P is not None else np.eye(self.n),
             self._pack, self._C_w, self._CA_w)

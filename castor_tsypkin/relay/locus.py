@@ -51,7 +51,7 @@ import numpy as np
 import scipy.linalg as sla
 
 from .._protocol import html_table, json_ready
-from . import _cycles_kernel
+from ._numba import modal as _modal
 from .system import RelaySystem, as_relay_system
 
 __all__ = [
@@ -302,7 +302,7 @@ class _Modal:
         # 10 points), numpy's vectorised complex tanh above (0.53 against 1.0 ms at 1e4)
         if w.size <= _COMPILED_SUMS_MAX:
             wf = np.ascontiguousarray(w.reshape(-1))
-            re, im, d = _cycles_kernel.locus_sums(wf, self.k_lam, self.k_r, self.k_w,
+            re, im, d = _modal.locus_sums(wf, self.k_lam, self.k_r, self.k_w,
                                                   bool(derivative))
             re, im, d = re.reshape(w.shape), im.reshape(w.shape), d.reshape(w.shape)
             return (re, im, d) if derivative else (re, im)

@@ -46,8 +46,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .._protocol import html_table, json_ready
-from . import _follow_kernel as _fk
-from . import _kernel
+from ._numba import maps as _maps
 from .filippov import END_KINDS, FilippovFlow, Section, Segment, _eig_small, _run_of_segments
 from .system import RelaySystem, display_measures
 
@@ -294,7 +293,7 @@ def _newton(flow, rs, x, level, symmetric, t_max, max_iter=30, mode=None):
     """Newton on the return map of the section ``C x = level`` from ``x`` (in relay
     ``mode``): ``(x, J, segments, iterations, residual)`` at the fixed point, else
     :class:`_OrbitFailure`.  With the compiled kernels the whole iteration runs in
-    :func:`castor_tsypkin.relay._kernel.newton_orbit_compiled` (tested against the
+    :func:`castor_tsypkin.relay._numba.maps.newton_orbit_compiled` (tested against the
     numpy oracle ``tests/oracles/numpy_flow.newton_numpy``)."""
     if mode is None:
         mode = flow.initial_mode(x)
@@ -307,24 +306,24 @@ def _newton_compiled(flow, rs, x, level, symmetric, t_max, max_iter, mode):
         raise ValueError(f"x0 must be finite, got {x.tolist()}")
     sec = _section(rs.C, -level, -1) if symmetric else _section(rs.C, level, +1)
     guards = flow._pack_guards(sec, flow._limit(x))
-    out = _kernel.newton_orbit_compiled(
+    out = _maps.newton_orbit_compiled(
         x, int(mode), level, symmetric, float(t_max), int(max_iter), NEWTON_RTOL, flow._C_w,
         flow._pack, guards, flow.can_slide, flow._CA_w, flow.d * flow.CB, flow._C_w,
         flow._B_w, flow.CB if flow.CB != 0 else 1.0, flow.max_switches, flow.zeno_window_s,
         flow.P if flow.P is not None else np.eye(rs.n_states))
     status, xn, J, it, res, last_end, bad_i, bad_v, arrays = out
-    if status == _kernel.NEWTON_OK:
+    if status == _maps.NEWTON_OK:
         _, modes, t0s, t1s, X0, X1, ends, nexts, _, _ = arrays
         segs = flow._segments_from_arrays(modes, t0s, t1s, X0, X1, ends, nexts, sec)
         return xn, J, segs, int(it), float(res)
-    if status == _kernel.NEWTON_INCONSISTENT:
+    if status == _maps.NEWTON_INCONSISTENT:
         raise flow._inconsistent(int(arrays[1][-1]), sec, flow._limit(x), bad_i, bad_v)
-    if status == _kernel.NEWTON_TANGENT:
+    if status == _maps.NEWTON_TANGENT:
         raise ValueError("segment_jacobian: the motion is tangent to an event surface")
-    if status == _kernel.NEWTON_NO_RETURN:
+    if status == _maps.NEWTON_NO_RETURN:
         raise _OrbitFailure(f"the trajectory did not return to the section (ended: "
                             f"{END_KINDS[int(last_end)]})")
-    if status == _kernel.NEWTON_MODE:
+    if status == _maps.NEWTON_MODE:
         if symmetric:
             raise _OrbitFailure("the half-period map does not reverse the relay (no "
                                 "symmetric orbit through this section)")
@@ -369,7 +368,7 @@ def orbit_statistics(flow, rs: RelaySystem, segments):
     are exact: over each sample step, ``int_0^h x dt`` follows from the mode's Taylor
     terms; where a mode has none (a large balanced norm), it is read off one exponential
     of the doubly augmented matrix ``[[M_aug, I], [0, 0]] tau``.  All of it runs in the
-    compiled :func:`castor_tsypkin.relay._kernel.stats_compiled`.
+    compiled :func:`castor_tsypkin.relay._numba.maps.stats_compiled`.
     """
     n = rs.n_states
     const = flow.__dict__.get("_stat_consts")
@@ -385,7 +384,7 @@ def orbit_statistics(flow, rs: RelaySystem, segments):
     idx = np.array([_MODE_INDEX[s.mode] for s in segments], dtype=np.int64)
     taus = np.array([s.t1 - s.t0 for s in segments])
     x0s = np.array([s.x0 for s in segments], dtype=float).reshape(len(segments), n)
-    best_max, best_min, integral = _kernel.stats_compiled(idx, taus, x0s, flow._pack,
+    best_max, best_min, integral = _maps.stats_compiled(idx, taus, x0s, flow._pack,
                                                           rows, rho)
     mean = integral / T
     return dict(period_s=T, sliding_percent=100.0 * slide / T, state_max=best_max[:n],
@@ -471,7 +470,7 @@ def _find(rs, x_seed, period_guess_s, settle_periods, symmetric, max_iter, flow)
 
 def _settle_compiled(flow, rs, x, T, settle_periods):
     """:func:`_settle_python` in one compiled call
-    (:func:`castor_tsypkin.relay._follow_kernel.settle_return`, the same numbers), or
+    (:func:`castor_tsypkin.relay._numba.maps.settle_return`, the same numbers), or
     ``None`` where that path needs Python (its fallbacks and errors)."""
     if (x.shape != (flow.n,)
             or np.count_nonzero(np.isfinite(x)) != x.size):
@@ -479,12 +478,12 @@ def _settle_compiled(flow, rs, x, T, settle_periods):
     limit = flow._limit(x)
     base = flow._pack_guards_base(_section(rs.C, 0.0, +1), limit)
     limit_from_x = flow.divergence_limit is None and flow.system.divergence_limit is None
-    status, x_start, mode, level = _fk.settle_return(
+    status, x_start, mode, level = _maps.settle_return(
         x, flow.initial_mode(x), T, settle_periods, SETTLE_MAX_EVENTS, 4 * T, flow._pack,
         flow._pack_guards(None, limit), base[0], base[1], flow.can_slide, flow._CA_w,
         flow.d * flow.CB, flow._C_w, flow._B_w, flow.CB if flow.CB != 0 else 1.0,
         flow.max_switches, flow.zeno_window_s, limit_from_x)
-    if status != _fk.SETTLE_OK:
+    if status != _maps.SETTLE_OK:
         return None
     return x_start, int(mode), float(level)
 
@@ -546,7 +545,7 @@ def _peak_from_run(flow, rs, run, t_from):
     x0s = run.X0[late]
     stacks, _, _, augs, _, _, dt, _ = flow._pack
     idx = np.where(modes == 1, 0, np.where(modes == -1, 1, 2)).astype(np.int64)
-    return _kernel._peak_y(idx, taus, x0s, stacks, augs, float(dt), flow._C_w)
+    return _maps._peak_y(idx, taus, x0s, stacks, augs, float(dt), flow._C_w)
 
 
 def _level_from_run(flow, rs, run, t_from):
@@ -668,13 +667,13 @@ def _approaches(flow, x, x_fixed, sec, t_max, periods=2, mode=None):
     if _COMPILED_FOLLOW and mode is not None:
         x = np.asarray(x, dtype=float)
         limit_from_x = flow.divergence_limit is None and flow.system.divergence_limit is None
-        got = _fk.approach_steps(
+        got = _maps.approach_steps(
             x, int(mode), x_fixed, periods, float(t_max), flow._pack,
             flow._pack_guards(sec, flow._limit(x)), flow.can_slide, flow._CA_w,
             flow.d * flow.CB, flow._C_w, flow._B_w, flow.CB if flow.CB != 0 else 1.0,
             flow.max_switches, flow.zeno_window_s, limit_from_x)
-        if got != _fk.APPROACH_INCONSISTENT:
-            return got == _fk.APPROACH_YES
+        if got != _maps.APPROACH_INCONSISTENT:
+            return got == _maps.APPROACH_YES
         # the Python loop below raises the kernel's error
     d = float(np.abs(x - x_fixed).max())
     for _ in range(periods):
@@ -816,11 +815,11 @@ def _follow(flow, rs, x, mode, T, scale, max_periods, newton_below, known, rejec
                 marks is None and bool(known), marks, prev, ratios, last_try, t_done,
                 max_periods * T)
             prev, ratios, last_try, t_done = got[:4]
-            if status == _fk.FOLLOW_CAP:
+            if status == _maps.FOLLOW_CAP:
                 break
-            if status == _fk.FOLLOW_INCONSISTENT:
+            if status == _maps.FOLLOW_INCONSISTENT:
                 _return_point(flow, x, sec, 4 * T, mode)     # raises its ValueError
-            if status == _fk.FOLLOW_FAIL:
+            if status == _maps.FOLLOW_FAIL:
                 sec = None                   # the motion no longer reaches the level
                 continue
             Px, mode, t_run = got[4:]
@@ -894,7 +893,7 @@ def _follow(flow, rs, x, mode, T, scale, max_periods, newton_below, known, rejec
 def _follow_compiled(flow, x, mode, sec, t_ret, scale, newton_below, need_marks, marks,
                      prev, ratios, last_try, t_done, t_cap):
     """The periods of :func:`_follow` that need no decision, in one compiled call
-    (:func:`castor_tsypkin.relay._follow_kernel.follow_steps`).
+    (:func:`castor_tsypkin.relay._numba.maps.follow_steps`).
 
     Returns ``(status, x, mode, (prev, ratios, last_try, t_done, Px, mode_P, t_run))``:
     the loop state after those periods and, with ``FOLLOW_DECIDE``, the next period's
@@ -911,7 +910,7 @@ def _follow_compiled(flow, x, mode, sec, t_ret, scale, newton_below, need_marks,
     n_r = min(len(ratios), 2)
     state = np.array([prev, ratios[-2] if n_r == 2 else 0.0, ratios[-1] if n_r else 0.0,
                       n_r, last_try, t_done, t_cap], dtype=float)
-    status, x, Px, mode, mode_p, t_run = _fk.follow_steps(
+    status, x, Px, mode, mode_p, t_run = _maps.follow_steps(
         x, int(mode), t_ret, flow._pack, guards, flow.can_slide, flow._CA_w,
         flow.d * flow.CB, flow._C_w, flow._B_w, flow.CB if flow.CB != 0 else 1.0,
         flow.max_switches, flow.zeno_window_s, limit_from_x, scale, newton_below,

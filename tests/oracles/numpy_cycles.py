@@ -1,4 +1,4 @@
-"""Numpy references of the compiled modal kernels (``relay/_cycles_kernel.py``): test oracles.
+"""Numpy references of the compiled modal kernels (``relay/_numba/modal.py``): test oracles.
 
 The batched numpy build of the symmetric cycles, the modal waveform, the crossing grid,
 the sign-change brackets and the safeguarded Newton refinement of the crossings, as
@@ -26,7 +26,7 @@ def modal_sums_numpy(md, omega, derivative=False):
 
 def build_core_numpy(rs, lam, V, Vinv, omega, h):
     """``(x0, first_change, best)`` of ``cycles.build_limit_cycles`` in batched numpy
-    (the oracle of the compiled ``_cycles_kernel.build_core``)."""
+    (the oracle of the compiled ``_numba.modal.build_core``)."""
     n = rs.n_states
     d = rs.relay_height
     eps = rs.hysteresis

@@ -1,6 +1,6 @@
 """Numpy reference of the event-exact Filippov flow: the oracle of the compiled kernels.
 
-This is the algorithm of :mod:`castor_tsypkin.relay._kernel` written a second time, in
+This is the algorithm of :mod:`castor_tsypkin.relay._numba.events` written a second time, in
 numpy, as it stood in the package before the compiled kernels became the only
 implementation: grid, guards, dips, start-point shifts, Newton roots, ties, Zeno and
 divergence (:class:`NumpyFlow`), the Jacobian of a chain of segments, the statistics of

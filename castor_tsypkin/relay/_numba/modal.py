@@ -21,9 +21,10 @@ import math
 
 import numpy as np
 
-from ._kernel import HAVE_NUMBA, _mv, _njit
+from .jit import _njit
+from .linalg import _mv
 
-__all__ = ["HAVE_NUMBA", "build_core", "modal_waveform", "symmetric_waveform", "locus_sums",
+__all__ = ["build_core", "modal_waveform", "symmetric_waveform", "locus_sums",
            "refine_crossings", "assemble_grid", "sign_brackets"]
 
 _EPS4 = 4 * np.finfo(float).eps

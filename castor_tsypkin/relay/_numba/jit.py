@@ -1,0 +1,86 @@
+"""The numba decorator of every kernel of :mod:`castor_tsypkin.relay._numba`, and the one
+on-disk cache key over all of the package's files.
+
+Every compiled function is ``numba.njit(cache=True, nogil=True, error_model="numpy")``.
+numba keys each module's cache on that module's own source only, so a kernel that calls
+a function of another module of this package would keep its old machine code after that
+other module was edited (and can crash): :func:`_install_cache_key` keys the cache of
+every function of the package on a hash of *all* its ``.py`` files.
+"""
+from __future__ import annotations
+
+import os
+
+try:                                    # pragma: no cover - exercised by the import
+    import numba
+    HAVE_NUMBA = True
+except ImportError:                     # pragma: no cover
+    numba = None
+    HAVE_NUMBA = False
+
+__all__ = ["HAVE_NUMBA", "kernel_sources"]
+
+
+def _njit(fn):
+    if numba is None:                   # pragma: no cover
+        return fn
+    # error_model='numpy': a division by zero gives inf/nan as in numpy (no exception)
+    return numba.njit(cache=True, nogil=True, error_model="numpy")(fn)
+
+
+# ---------------------------------------------------------------- one cache key
+def kernel_sources():
+    """Every ``.py`` file of this package, sorted: every compiled function's machine code
+    depends on all of them (a kernel inlines the functions it calls from the other
+    modules)."""
+    here = os.path.dirname(os.path.abspath(__file__))
+    return tuple(sorted(os.path.join(here, f) for f in os.listdir(here) if f.endswith(".py")))
+
+
+def _install_cache_key():
+    """Key numba's on-disk cache of every kernel module on the source of *all* of them.
+
+    numba keys each module's cache on that module's own source only, so a kernel that
+    calls a function of another kernel module keeps running its old machine code after
+    that other module was edited (and can crash).  The locators below are numba's own
+    (in-tree ``__pycache__``, then the user-wide cache directory) with the source stamp
+    replaced by a hash of every module of this package: an edit of any of them invalidates every
+    kernel's cache.  Functions of other files are left to numba's locators.
+    """
+    try:
+        from numba.core import caching
+    except ImportError:                 # pragma: no cover
+        return
+    base = getattr(caching, "CacheImpl", None) or getattr(caching, "_CacheImpl", None)
+    # numba >= 0.61 names them without the leading underscore
+    locs = [getattr(caching, name, None) or getattr(caching, "_" + name, None) for name in
+            ("UserProvidedCacheLocator", "InTreeCacheLocator", "UserWideCacheLocator")]
+    if base is None or None in locs:    # pragma: no cover - numba internals changed
+        return
+    sources = kernel_sources()
+
+    class _KernelStamp:
+        """Mixin: the source stamp of a kernel function is the hash of every kernel
+        module (their files' content)."""
+
+        @classmethod
+        def from_function(cls, py_func, py_file):
+            if os.path.abspath(py_file) not in sources:
+                return None
+            return super().from_function(py_func, py_file)
+
+        def get_source_stamp(self):
+            import hashlib
+
+            h = hashlib.sha256()
+            for path in sources:
+                with open(path, "rb") as fh:
+                    h.update(fh.read())
+            return h.hexdigest()
+
+    new = [type(f"Kernel{loc.__name__}", (_KernelStamp, loc), {}) for loc in locs]
+    if not any(c.__name__.startswith("Kernel") for c in base._locator_classes):
+        base._locator_classes = new + list(base._locator_classes)
+
+
+_install_cache_key()

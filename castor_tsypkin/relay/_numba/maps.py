@@ -1,0 +1,678 @@
+"""The return map of a section and what is built on it: the statistics of a periodic
+orbit (``orbits.orbit_statistics``), the Jacobian of a chain of segments (saltation
+matrices; ``FilippovFlow.segment_jacobian``), the peak of ``y`` that sets a section
+level (``orbits._level_from_run``), Newton on the return map (``orbits.newton_orbit``),
+and the loops of ``orbits._follow``, ``orbits._settle`` and the approach test.
+
+Each of the first three has its numpy oracle in ``tests/oracles``.  :func:`follow_steps`
+iterates the exact Filippov return map of one section in one compiled call, with the
+per-period bookkeeping of ``orbits._follow`` (the move, its ratios, the reset of the last
+Newton try and the jump along a steady escape), and hands control back at the first
+period that needs a decision in Python: a Newton try, a known orbit nearby, the first
+slow period while the known orbits are not yet placed on the section, a return that
+fails, or the end of the time budget.  That period itself is not processed: the caller
+runs its loop body on it, so the iteration (every state, move and decision) is the same
+bit for bit (``tests/test_orbits.py`` checks the two loops against each other).  Why: a
+period costs ~20 us of flow in the compiled event kernel, and as much again of call
+overhead and bookkeeping when it is driven from Python one return at a time; an escape
+runs 15-40 periods.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .events import _advance, _root, _run_end
+from .jit import _njit
+from .linalg import _dot, _expm, _field, _krylov, _maxabs, _mm, _mv, _phi, _phi_taylor
+from .packs import (
+    _NO_CAP,
+    _TRUE,
+    END_END,
+    END_ENTER,
+    END_EXIT,
+    END_INCONSISTENT,
+    END_SECTION,
+    END_SWITCH,
+    GuardPack,
+    ModePack,
+    _packs,
+    _work,
+)
+
+__all__ = [
+    "FOLLOW_CAP",
+    "FOLLOW_DECIDE",
+    "FOLLOW_FAIL",
+    "FOLLOW_INCONSISTENT",
+    "approach_steps",
+    "follow_steps",
+    "settle_return",
+    "NEWTON_OK",
+    "newton_orbit_compiled",
+    "stats_compiled",
+]
+
+
+# ---------------------------------------------------------------- orbit statistics
+@_njit
+def _samples(stack, taylor, nt, aug, dt, x0, tau, rho, n):
+    """The states at ``m + 1`` equally spaced points of a segment (as
+    ``orbits.orbit_statistics``: ``m = max(8, ceil(tau rho / 0.1))``), augmented; the
+    sample step's exponential from the mode's Taylor terms (:func:`_phi_taylor`)."""
+    m = max(8, int(math.ceil(tau * rho / 0.1)))
+    h = tau / m
+    P = _phi_taylor(stack, taylor, nt, aug, dt, h)
+    n1 = n + 1
+    X = np.empty((m + 1, n1))
+    for i in range(n):
+        X[0, i] = x0[i]
+    X[0, n] = 1.0
+    for k in range(1, m + 1):
+        for i in range(n1):
+            s = 0.0
+            for q in range(n1):
+                s += P[i, q] * X[k - 1, q]
+            X[k, i] = s
+    return X, h
+
+
+@_njit
+def _stats(mis, taus, x0s, mp, rows, rho):
+    """Extremes of every row of ``rows`` (the states, then ``y``) and the time integral
+    of the state over a chain of segments; the port of ``orbits.orbit_statistics``.
+
+    Returns ``(best_max, best_min, integral)``.
+    """
+    stacks, taylors, ntay, augs, Ms, bs, dt = (mp.stacks, mp.taylors, mp.ntay, mp.augs, mp.Ms,
+                                               mp.bs, mp.dt)
+    nseg = mis.size
+    n = x0s.shape[1]
+    nr = rows.shape[0]
+    n1 = n + 1
+    best_max = np.full(nr, -np.inf)
+    best_min = np.full(nr, np.inf)
+    integral = np.zeros(n)
+    V = np.empty((60, n1))
+    xs = np.empty(n1)
+    drow = np.empty(n)
+    cw = np.zeros((2, 60))
+    for si in range(nseg):
+        tau = taus[si]
+        if tau <= 0:
+            continue
+        mi = mis[si]
+        M = Ms[mi]
+        bvec = bs[mi]
+        X, h = _samples(stacks[mi], taylors[mi], ntay[mi], augs[mi], dt, x0s[si], tau, rho,
+                        n)
+        m1 = X.shape[0]
+        for j in range(nr):
+            for k in range(m1):
+                v = _dot(rows[j], X[k], n)
+                if v > best_max[j]:
+                    best_max[j] = v
+                if v < best_min[j]:
+                    best_min[j] = v
+            # every interior stationary point, refined on the exact flow (see
+            # orbits.orbit_statistics)
+            for q in range(n):
+                acc = 0.0
+                for i in range(n):
+                    acc += rows[j, i] * M[i, q]
+                drow[q] = acc
+            dconst = _dot(rows[j], bvec, n)
+            d1 = _dot(drow, X[0], n) + dconst
+            for a in range(m1 - 1):
+                d0 = d1
+                d1 = _dot(drow, X[a + 1], n) + dconst
+                if d0 == 0 or d1 == 0 or (d0 > 0) == (d1 > 0):
+                    continue
+                # the root of the derivative in the step, written as a guard that goes
+                # from >= 0 to < 0
+                flip = 1.0 if d0 > 0 else -1.0
+                c = flip * drow
+                nt = _krylov(augs[mi], X[a], h, V)
+                r = _root(V, nt, stacks[mi], augs[mi], M, bvec, dt, X[a], h, c,
+                          flip * dconst, 0.0, _TRUE, 0.0, n, xs, cw)
+                if r < 0:
+                    continue
+                v = _dot(rows[j], xs, n)
+                if d0 > 0:
+                    if v > best_max[j]:
+                        best_max[j] = v
+                else:
+                    if v < best_min[j]:
+                        best_min[j] = v
+        # exact time integral (see orbits._step_integral): over each of the m sample
+        # steps, int_0^h e^(aug s) ds = dt sum_j T_j u^(j+1) / (j + 1), u = h / dt, from
+        # the mode's Taylor terms T_j of aug dt, applied to the sum of the step starts
+        nt = ntay[mi]
+        u = h / dt
+        if nt > 0 and u <= 1.0:
+            ssum = np.zeros(n1)
+            for k in range(m1 - 1):
+                for i in range(n1):
+                    ssum[i] += X[k, i]
+            T = taylors[mi]
+            # Horner in u over the terms, highest first: w = sum_j c_j T_j ssum
+            w = np.zeros(n)
+            for jj in range(nt - 1, -1, -1):
+                cj = 1.0 / (jj + 1)
+                for i in range(n):
+                    acc = 0.0
+                    for q in range(n1):
+                        acc += T[jj, i, q] * ssum[q]
+                    w[i] = w[i] * u + cj * acc
+            for i in range(n):
+                integral[i] += dt * u * w[i]
+        else:
+            # one exponential of [[M_aug, I], [0, 0]] tau
+            nz = 2 * n1
+            Z = np.zeros((nz, nz))
+            aug = augs[mi]
+            for i in range(n1):
+                for q in range(n1):
+                    Z[i, q] = aug[i, q] * tau
+                Z[i, n1 + i] = tau
+            Ez = _expm(Z)
+            for i in range(n):
+                acc = 0.0
+                for q in range(n):
+                    acc += Ez[i, n1 + q] * x0s[si, q]
+                acc += Ez[i, n1 + n]
+                integral[i] += acc
+    return best_max, best_min, integral
+
+
+def stats_compiled(mode_idx, taus, x0s, modes_pack, rows, rho):
+    """``_stats`` on packed mode data (see ``FilippovFlow._pack_modes``)."""
+    stacks, taylors, ntay, augs, Ms, bs, dt, K = modes_pack
+    return _stats(np.ascontiguousarray(mode_idx, dtype=np.int64),
+                  np.ascontiguousarray(taus, dtype=float),
+                  np.ascontiguousarray(x0s, dtype=float),
+                  ModePack(stacks, taylors, ntay, augs, Ms, bs, float(dt), int(K)),
+                  np.ascontiguousarray(rows, dtype=float), float(rho))
+
+
+# ---------------------------------------------------------------- Jacobian, peak of y
+@_njit
+def _rank1_update(J, u, row, den):
+    """``J <- (I + u row^T / den) J`` in place."""
+    n = J.shape[0]
+    rJ = np.zeros(n)
+    for q in range(n):
+        acc = 0.0
+        for k in range(n):
+            acc += row[k] * J[k, q]
+        rJ[q] = acc / den
+    for i in range(n):
+        for q in range(n):
+            J[i, q] += u[i] * rJ[q]
+
+
+@_njit
+def _seg_jacobian(mis, taus, x1s, ends, nmis, normal, start_sliding, Pproj, mp, C, CA):
+    """``d x_end / d x0`` of a chain of segments (``FilippovFlow.segment_jacobian``).
+
+    ``ends`` are end codes, ``nmis`` the mode indices after each event.  Returns
+    ``(J, status)``: status 0, or 1 when the motion is tangent to an event surface
+    (index of the segment in ``J[0, 0]`` is not used; the caller raises).
+    """
+    stacks, taylors, ntay, augs, Ms, bs, dt = (mp.stacks, mp.taylors, mp.ntay, mp.augs, mp.Ms,
+                                               mp.bs, mp.dt)
+    n = x1s.shape[1]
+    nseg = mis.size
+    J = np.zeros((n, n))
+    if start_sliding:
+        for i in range(n):
+            for q in range(n):
+                J[i, q] = Pproj[i, q]
+    else:
+        for i in range(n):
+            J[i, i] = 1.0
+    for si in range(nseg):
+        mi = mis[si]
+        # the state block of the segment's transition matrix
+        J = _mm(_phi_taylor(stacks[mi], taylors[mi], ntay[mi], augs[mi], dt,
+                            taus[si])[:n, :n], J)
+        e = ends[si]
+        x = x1s[si]
+        if e == END_SWITCH or e == END_ENTER or e == END_EXIT:
+            # saltation S = I + (fa - fb) grad^T / (grad . fb)
+            fb = _field(Ms[mi], bs[mi], x, n)
+            fa = _field(Ms[nmis[si]], bs[nmis[si]], x, n)
+            grad = C if e != END_EXIT else CA
+            den = _dot(grad, fb, n)
+            if den == 0:
+                return J, 1
+            _rank1_update(J, fa - fb, grad, den)
+        elif e == END_SECTION:
+            # section projection I - f n^T / (n . f)
+            f = _field(Ms[mi], bs[mi], x, n)
+            den = _dot(normal, f, n)
+            if den == 0:
+                return J, 1
+            _rank1_update(J, -f, normal, den)
+    return J, 0
+
+
+@_njit
+def _peak_y(mis, taus, x0s, stacks, augs, dt, C):
+    """The largest ``y = C x`` at a quarter, half and three quarters of every segment
+    (one exponential of a quarter segment per segment, applied three times)."""
+    n = x0s.shape[1]
+    best = -np.inf
+    xa = np.empty(n + 1)
+    for si in range(mis.size):
+        mi = mis[si]
+        for i in range(n):
+            xa[i] = x0s[si, i]
+        xa[n] = 1.0
+        P = _phi(stacks[mi], augs[mi], dt, 0.25 * taus[si])
+        xs = xa
+        for _ in range(3):
+            xs = _mv(P, xs)
+            y = _dot(C, xs, n)
+            if y > best:
+                best = y
+    return best
+
+
+
+
+# ---------------------------------------------------------------- Newton on a return map
+#: statuses of :func:`_newton_orbit`
+NEWTON_OK, NEWTON_NO_RETURN, NEWTON_MODE, NEWTON_NOT_CONVERGED, NEWTON_INCONSISTENT, \
+    NEWTON_TANGENT = range(6)
+
+
+@_njit
+def _newton_orbit(x0, mode0, level, symmetric, t_max, max_iter, rtol, normal, mp, gp, lp,
+                  Pproj):
+    """Newton on the exact return map of the section ``normal . x = level`` (crossed
+    upwards): the port of ``orbits._newton`` with its map ``orbits._map``.
+
+    The guards ``gp`` are those of the section the map ends on: ``normal
+    . x = -level`` crossed downwards for the half-period map with the symmetry
+    (``symmetric``: ``P(x) = -phi(x)``), the section itself for the full-period map.
+    Each step solves ``[J - I; normal] dx = [-r; 0]`` in the least-squares sense (as
+    numpy's ``lstsq`` with its default cut-off), damps it to 0.3 of the orbit size and
+    projects the iterate back onto the section.
+
+    Returns ``(status, x, J, it, res, last_end, bad_i, bad_v, segments)``: ``status``
+    one of the ``NEWTON_*`` codes; ``x`` the last iterate, ``J`` the Jacobian of the
+    map there, ``segments`` the arrays of the last map's ``advance`` (as
+    :func:`_advance`).
+    """
+    n = x0.size
+    x = x0.copy()
+    scale = max(_maxabs(x, n), 1e-300)
+    nn = _dot(normal, normal, n)
+    sgn = -1.0 if symmetric else 1.0
+    want = -mode0 if symmetric else mode0
+    M = np.zeros((n + 1, n))
+    rhs = np.zeros(n + 1)
+    J = np.eye(n)
+    res = np.inf
+    rcond = 2.220446049250313e-16 * (n + 1)
+    it = 0
+    while True:
+        it += 1
+        segs = _advance(x, mode0, t_max, mp, gp, lp, _NO_CAP)
+        n_seg = segs[0]
+        modes = segs[1]
+        ends = segs[6]
+        last_end = ends[n_seg - 1]
+        if last_end == END_INCONSISTENT:
+            return (NEWTON_INCONSISTENT, x, J, it, res, last_end, segs[8], segs[9], segs)
+        if last_end != END_SECTION:
+            return (NEWTON_NO_RETURN, x, J, it, res, last_end, -1, 0.0, segs)
+        if modes[n_seg - 1] != want:
+            return (NEWTON_MODE, x, J, it, res, last_end, -1, 0.0, segs)
+        mis = np.empty(n_seg, dtype=np.int64)
+        nmis = np.empty(n_seg, dtype=np.int64)
+        taus = np.empty(n_seg)
+        nexts = segs[7]
+        for i in range(n_seg):
+            m = modes[i]
+            mis[i] = 0 if m == 1 else (1 if m == -1 else 2)
+            if ends[i] <= END_SECTION:
+                nx = nexts[i]
+                nmis[i] = 0 if nx == 1 else (1 if nx == -1 else 2)
+            else:
+                nmis[i] = 0
+            taus[i] = segs[3][i] - segs[2][i]
+        Jm, jst = _seg_jacobian(mis, taus, segs[5], ends, nmis, normal, modes[0] == 0,
+                                Pproj, mp, lp.C, lp.CA)
+        if jst != 0:
+            return (NEWTON_TANGENT, x, J, it, res, last_end, -1, 0.0, segs)
+        x1 = segs[5][n_seg - 1]
+        r = np.empty(n)
+        for i in range(n):
+            r[i] = sgn * x1[i] - x[i]
+            for q in range(n):
+                J[i, q] = sgn * Jm[i, q]
+        res = _maxabs(r, n) / scale
+        if res < rtol:
+            return (NEWTON_OK, x, J, it, res, last_end, -1, 0.0, segs)
+        if it >= max_iter:
+            return (NEWTON_NOT_CONVERGED, x, J, it, res, last_end, -1, 0.0, segs)
+        for i in range(n):
+            for q in range(n):
+                M[i, q] = J[i, q]
+            M[i, i] -= 1.0
+            M[n, i] = normal[i]
+            rhs[i] = -r[i]
+        rhs[n] = 0.0
+        dx = np.linalg.lstsq(M, rhs, rcond)[0]
+        step = _maxabs(dx, n) / scale
+        if step > 0.3:
+            for i in range(n):
+                dx[i] *= 0.3 / step
+        for i in range(n):
+            x[i] = x[i] + dx[i]
+        off = (level - _dot(normal, x, n)) / nn
+        for i in range(n):
+            x[i] = x[i] + normal[i] * off
+
+
+def newton_orbit_compiled(x0, mode0, level, symmetric, t_max, max_iter, rtol, normal,
+                          modes_pack, guards_pack, can_slide, CA, dCB, C, B, CB,
+                          max_switches, zeno_window, Pproj):
+    """Run :func:`_newton_orbit` with the packed mode and guard arrays."""
+    mp, gp, lp = _packs(modes_pack, guards_pack, can_slide, CA, dCB, C, B, CB, max_switches,
+                        zeno_window)
+    return _newton_orbit(np.array(x0, dtype=float), int(mode0), float(level), bool(symmetric),
+                         float(t_max), int(max_iter), float(rtol),
+                         np.array(normal, dtype=float), mp, gp, lp, Pproj)
+
+
+# ---------------------------------------------------------------- the follow loops
+
+#: why :func:`follow_steps` returned: a period needs a decision; the motion did not
+#: return to the section; the start mode is inconsistent with the state; the time
+#: budget is spent
+FOLLOW_DECIDE, FOLLOW_FAIL, FOLLOW_INCONSISTENT, FOLLOW_CAP = range(4)
+
+
+@_njit
+def _maxabs_diff(a, b, n):
+    m = 0.0
+    for i in range(n):
+        v = abs(a[i] - b[i])
+        m = max(m, v)
+    return m
+
+
+@_njit
+def _scratch(x0, K, ng, max_switches, ks, limit_from_x):
+    """The state, image and scratch arrays of a return-map loop, and its guard
+    constants (a copy where the divergence rows follow the state)."""
+    n = x0.size
+    kk = ks.copy() if limit_from_x else ks
+    return x0.copy(), np.empty(n), np.empty(n), _work(n, K, ng), np.empty(max_switches), kk
+
+
+@_njit
+def _limit_rows(kk, kinds, ngs, x, n):
+    """``FilippovFlow._limit`` without a set bound, into the divergence rows (kind 1) of
+    the guard constants ``kk``: ``1e6 max(1, max|x|)``."""
+    lim = 1e6 * max(1.0, _maxabs(x, n))
+    for a in range(kinds.shape[0]):
+        for g in range(ngs[a]):
+            if kinds[a, g] == 1:
+                kk[a, g] = lim
+
+
+@_njit
+def _return_once(x, mode, t_ret, mp, gp, lp, limit_from_x, work, recent, xs, Px):
+    """One return of the motion from ``x`` (relay ``mode``) to the section of the guards
+    ``gp``, its end state into ``Px``: ``(mode, t, end)`` of :func:`_run_end`; with
+    ``limit_from_x`` the divergence rows of ``gp.ks`` follow ``x`` first."""
+    if limit_from_x:
+        _limit_rows(gp.ks, gp.kinds, gp.ngs, x, x.size)
+    m1, t1, end, _, _ = _run_end(x, mode, t_ret, mp, gp, lp, work, recent, xs, Px)
+    return m1, t1, end
+
+
+@_njit
+def _with_ks(gp, kk):
+    """The guards ``gp`` with the constants ``kk``."""
+    return GuardPack(gp.Gs, kk, gp.Gds, gp.kds, gp.kinds, gp.prios, gp.poss, gp.secs,
+                     gp.absGs, gp.ngs)
+
+
+@_njit
+def _follow_steps(x0, mode0, t_ret, mp, gp, lp, limit_from_x, scale, newton_below,
+                  need_marks, marks_x, marks_mode, state):
+    n = x0.size
+    mode = mode0
+    x, Px, xs, work, recent, kk = _scratch(x0, mp.K, gp.Gs.shape[1], lp.max_switches, gp.ks,
+                                           limit_from_x)
+    gk = _with_ks(gp, kk)
+    prev, r_old, r_last, n_r, last_try, t_done, t_cap = (state[0], state[1], state[2],
+                                                          state[3], state[4], state[5],
+                                                          state[6])
+    m1 = mode
+    t1 = 0.0
+    status = FOLLOW_CAP
+    while t_done < t_cap:
+        m1, t1, end = _return_once(x, mode, t_ret, mp, gk, lp, limit_from_x, work, recent,
+                                   xs, Px)
+        if end == END_INCONSISTENT:
+            status = FOLLOW_INCONSISTENT
+            break
+        if end != END_SECTION:
+            status = FOLLOW_FAIL
+            break
+        move = _maxabs_diff(Px, x, n) / scale
+        decide = need_marks and move < 0.1
+        for j in range(marks_mode.size):
+            if marks_mode[j] == m1 and _maxabs_diff(Px, marks_x[j], n) < 0.05 * scale:
+                decide = True
+        q_now = move / prev if (np.isfinite(prev) and prev > 0) else np.inf
+        q_last = r_last if n_r > 0 else np.inf
+        steady = (0.05 < q_now < 0.95 and 0.05 < q_last < 0.95
+                  and abs(q_now - q_last) < 0.2 * q_now)
+        threshold = 5 * newton_below if steady else newton_below
+        lt = np.inf if move > 4 * last_try else last_try
+        if move < threshold and q_now < 1 and move < 0.5 * lt:
+            decide = True
+        if decide:
+            status = FOLLOW_DECIDE
+            break
+        # a period without a decision: the rest of the loop body of orbits._follow
+        t_done += t1
+        last_try = lt
+        if np.isfinite(prev) and prev > 0:
+            r_old = r_last
+            r_last = move / prev
+            n_r = min(n_r + 1, 2)
+            if n_r == 2:
+                lo = min(r_old, r_last)
+                hi = max(r_old, r_last)
+                if lo > 1.02 and hi < 1.5 * lo and move < 0.1:
+                    qq = (r_old + r_last) / 2
+                    c = qq / (qq - 1.0)
+                    size = 0.0
+                    for i in range(n):
+                        xs[i] = c * (Px[i] - x[i])
+                        size = max(size, abs(xs[i]))
+                    size = size / scale
+                    if size > 0.1:
+                        f = 0.1 / size
+                        for i in range(n):
+                            xs[i] = xs[i] * f
+                    for i in range(n):
+                        Px[i] = Px[i] + xs[i]
+                    n_r = 0
+                    move = np.inf
+        prev = move
+        for i in range(n):
+            x[i] = Px[i]
+        mode = m1
+    state[0] = prev
+    state[1] = r_old
+    state[2] = r_last
+    state[3] = n_r
+    state[4] = last_try
+    state[5] = t_done
+    return status, x, Px, mode, m1, t1
+
+
+def follow_steps(x0, mode0, t_ret, modes_pack, guards_pack, can_slide, CA, dCB, C, B, CB,
+                 max_switches, zeno_window, limit_from_x, scale, newton_below, need_marks,
+                 marks_x, marks_mode, state):
+    """Run :func:`_follow_steps` with the packed mode and guard arrays.
+
+    ``state``: float array ``[prev, r_old, r_last, n_r, last_try, t_done, t_cap]`` of the
+    loop of ``orbits._follow`` (the last move, the last two move ratios and how many of
+    them there are, the move at the last Newton try, the time done and the budget [s]),
+    updated in place.  Returns ``(status, x, Px, mode, mode_P, t_run)``: the ``FOLLOW_*``
+    status, the iterate and its mode, and (``FOLLOW_DECIDE``) its image ``Px`` on the
+    section, the mode there and the time to it [s].
+    """
+    mp, gp, lp = _packs(modes_pack, guards_pack, can_slide, CA, dCB, C, B, CB, max_switches,
+                        zeno_window)
+    return _follow_steps(np.array(x0, dtype=float), int(mode0), float(t_ret), mp, gp, lp,
+                         bool(limit_from_x), float(scale), float(newton_below),
+                         bool(need_marks), marks_x, marks_mode, state)
+
+
+@_njit
+def _approach_steps(x0, mode0, x_fixed, periods, t_ret, mp, gp, lp, limit_from_x):
+    n = x0.size
+    mode = mode0
+    x, Px, xs, work, recent, kk = _scratch(x0, mp.K, gp.Gs.shape[1], lp.max_switches, gp.ks,
+                                           limit_from_x)
+    gk = _with_ks(gp, kk)
+    d = _maxabs_diff(x, x_fixed, n)
+    got = APPROACH_YES
+    for _ in range(periods):
+        m1, t1, end = _return_once(x, mode, t_ret, mp, gk, lp, limit_from_x, work, recent,
+                                   xs, Px)
+        if end == END_INCONSISTENT:
+            got = APPROACH_INCONSISTENT
+            break
+        if end != END_SECTION:
+            got = APPROACH_NO
+            break
+        d_new = _maxabs_diff(Px, x_fixed, n)
+        if not d_new < d:
+            got = APPROACH_YES if d_new == 0.0 else APPROACH_NO
+            break
+        d = d_new
+        for i in range(n):
+            x[i] = Px[i]
+        mode = m1
+    return got
+
+
+#: results of :func:`approach_steps`
+APPROACH_NO, APPROACH_YES, APPROACH_INCONSISTENT = range(3)
+
+
+def approach_steps(x0, mode0, x_fixed, periods, t_ret, modes_pack, guards_pack, can_slide,
+                   CA, dCB, C, B, CB, max_switches, zeno_window, limit_from_x):
+    """``orbits._approaches`` in one compiled call: whether ``periods`` returns of the
+    motion from ``x0`` (relay ``mode0``) to the section of ``guards_pack`` each come
+    closer (max-norm) to ``x_fixed``.  ``APPROACH_NO``, ``APPROACH_YES``, or
+    ``APPROACH_INCONSISTENT`` (the start mode does not fit the state: the caller raises
+    the numpy kernel's error)."""
+    mp, gp, lp = _packs(modes_pack, guards_pack, can_slide, CA, dCB, C, B, CB, max_switches,
+                        zeno_window)
+    return _approach_steps(np.array(x0, dtype=float), int(mode0),
+                           np.array(x_fixed, dtype=float), int(periods), float(t_ret),
+                           mp, gp, lp, bool(limit_from_x))
+
+
+#: results of :func:`settle_return`: the start is found; anything else (a run that
+#: ended, slid for good, has no positive excursion, or does not return), which the
+#: caller redoes in Python for its fallbacks and messages
+SETTLE_OK, SETTLE_PYTHON = range(2)
+
+
+@_njit
+def _settle_return(x0, mode0, T, settle_periods, max_events, t_ret, mp, g_none, g_sec0,
+                   sec_sign, lp, limit_from_x):
+    n = x0.size
+    x_start = np.zeros(n)
+    C = lp.C
+    (n_seg, modes, t0s, t1s, X0, X1, ends, nexts, _, _) = _advance(
+        x0, mode0, settle_periods * T, mp, g_none, lp, max_events)
+    e = ends[n_seg - 1]
+    if e == END_END or e == END_SECTION:
+        after = modes[n_seg - 1]
+    elif e == END_SWITCH or e == END_ENTER or e == END_EXIT:
+        after = nexts[n_seg - 1]
+    else:
+        return SETTLE_PYTHON, x_start, 0, 0.0          # diverged, zeno, inconsistent
+    t_last = t1s[n_seg - 1]
+    if modes[n_seg - 1] == 0 and t_last - t0s[n_seg - 1] >= T:
+        return SETTLE_PYTHON, x_start, 0, 0.0
+    # the level: half the peak of y at three interior points of the late segments
+    t_from = min((settle_periods - 1) * T, 0.5 * t_last)
+    n_late = 0
+    for i in range(n_seg):
+        if t1s[i] > t_from:
+            n_late += 1
+    if n_late == 0:
+        return SETTLE_PYTHON, x_start, 0, 0.0
+    mis = np.empty(n_late, dtype=np.int64)
+    taus = np.empty(n_late)
+    x0s = np.empty((n_late, n))
+    j = 0
+    for i in range(n_seg):
+        if t1s[i] > t_from:
+            mis[j] = 0 if modes[i] == 1 else (1 if modes[i] == -1 else 2)
+            taus[j] = t1s[i] - t0s[i]
+            for q in range(n):
+                x0s[j, q] = X0[i, q]
+            j += 1
+    ymax = _peak_y(mis, taus, x0s, mp.stacks, mp.augs, mp.dt, C)
+    if not ymax > 0:
+        return SETTLE_PYTHON, x_start, 0, 0.0
+    scale = 0.0
+    for i in range(n_seg + 1):
+        acc = 0.0
+        for q in range(n):
+            v = X0[i, q] if i < n_seg else X1[n_seg - 1, q]
+            acc += abs(v) * abs(C[q])
+        scale = max(scale, acc)
+    if not ymax > 1e-9 * scale:
+        return SETTLE_PYTHON, x_start, 0, 0.0
+    level = 0.5 * ymax
+    # the return to the section C x = level crossed upwards (the guards of offset 0,
+    # patched as FilippovFlow._pack_guards does)
+    ks = g_sec0.ks
+    kk = ks.copy()
+    for a in range(kk.shape[0]):
+        for g in range(kk.shape[1]):
+            kk[a, g] = ks[a, g] - sec_sign[a, g] * level
+    x_end = X1[n_seg - 1].copy()
+    m1, t1, end = _return_once(x_end, after, t_ret, mp, _with_ks(g_sec0, kk), lp,
+                               limit_from_x, _work(n, mp.K, g_sec0.Gs.shape[1]),
+                               np.empty(lp.max_switches), np.empty(n), x_start)
+    if end != END_SECTION:
+        return SETTLE_PYTHON, x_start, 0, 0.0
+    return SETTLE_OK, x_start, m1, level
+
+
+def settle_return(x0, mode0, T, settle_periods, max_events, t_ret, modes_pack, guards_none,
+                  guards_sec0, sec_sign, can_slide, CA, dCB, C, B, CB, max_switches,
+                  zeno_window, limit_from_x):
+    """The start of ``orbits._find`` in one compiled call: the settling run of
+    ``settle_periods`` periods ``T`` [s] from ``x0`` (at most ``max_events`` mode
+    changes), the section level (half the peak of ``y`` over its last period, as
+    ``orbits._level_from_run``) and the return to that section (at most ``t_ret`` s).
+    ``guards_none``: the packed guards without a section; ``guards_sec0`` and
+    ``sec_sign``: those of ``C x = 0`` crossed upwards, whose offset is patched in.
+    Returns ``(status, x_start, mode, level)``; with ``SETTLE_PYTHON`` the caller runs
+    the Python path (same numbers; its fallbacks and errors)."""
+    mp, g_none, lp = _packs(modes_pack, guards_none, can_slide, CA, dCB, C, B, CB,
+                            max_switches, zeno_window)
+    return _settle_return(np.array(x0, dtype=float), int(mode0), float(T), int(settle_periods),
+                          int(max_events), float(t_ret), mp, g_none, GuardPack(*guards_sec0),
+                          sec_sign, lp, bool(limit_from_x))

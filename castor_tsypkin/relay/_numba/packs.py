@@ -1,0 +1,120 @@
+"""The typed packs the kernels of :mod:`castor_tsypkin.relay._numba` take, the codes they
+share with :mod:`..filippov`, and the layout of the scratch of one segment.
+
+Encoding
+--------
+mode index ``mi``: 0 for mode +1, 1 for mode -1, 2 for sliding (mode 0).
+guard kinds: 0 section, 1 diverged, 2 relay, 3 exit_up, 4 exit_dn.
+end codes: the index in ``END_KINDS`` (0 switch, 1 enter_sliding, 2 exit_sliding,
+3 section, 4 end, 5 diverged, 6 zeno); -1 means "mode inconsistent with the state" (the
+caller raises a ``ValueError`` naming the guard).
+"""
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+from .jit import _njit
+
+__all__ = ["ModePack", "GuardPack", "LoopPack", "END_SWITCH", "END_ENTER", "END_EXIT",
+           "END_SECTION", "END_END", "END_DIVERGED", "END_ZENO", "END_INCONSISTENT"]
+
+
+class ModePack(NamedTuple):
+    """The data of the three modes, stacked (index 0: mode +1, 1: mode -1, 2: sliding;
+    ``FilippovFlow._pack_modes``)."""
+    stacks: np.ndarray          # (3, K + 1, n + 1, n + 1) step maps Phi(j dt)
+    taylors: np.ndarray         # (3, tmax, n + 1, n + 1) Taylor terms of aug dt
+    ntay: np.ndarray            # (3,) int64: how many of them (0: none)
+    augs: np.ndarray            # (3, n + 1, n + 1) augmented matrices [[M, b], [0, 0]]
+    Ms: np.ndarray              # (3, n, n)
+    bs: np.ndarray              # (3, n)
+    dt: float                   # grid step [s]
+    K: int                      # grid steps per block
+
+
+class GuardPack(NamedTuple):
+    """The affine guards ``G x + k`` of every mode, stacked by mode (at most 6 rows;
+    ``FilippovFlow._pack_guards``): rows, constants, their derivatives along the field,
+    kind codes, priorities, must-stay-positive flags, section flags, row 1-norms and
+    the number of rows of each mode."""
+    Gs: np.ndarray
+    ks: np.ndarray
+    Gds: np.ndarray
+    kds: np.ndarray
+    kinds: np.ndarray
+    prios: np.ndarray
+    poss: np.ndarray
+    secs: np.ndarray
+    absGs: np.ndarray
+    ngs: np.ndarray
+
+
+class LoopPack(NamedTuple):
+    """The constants of the relay loop the event loop needs."""
+    can_slide: bool             # C B > 0 and no hysteresis
+    CA: np.ndarray              # C A (the exit guards of sliding)
+    dCB: float                  # d C B
+    C: np.ndarray
+    B: np.ndarray
+    CB: float                   # C B (1 where it is 0: never divided by then)
+    max_switches: int           # the Zeno guard: events ...
+    zeno_window: float          # ... within this window [s]
+
+
+def _packs(modes_pack, guards_pack, can_slide, CA, dCB, C, B, CB, max_switches,
+           zeno_window):
+    """The three packs with the scalar fields of the types the kernels are compiled for
+    (one specialisation)."""
+    stacks, taylors, ntay, augs, Ms, bs, dt, K = modes_pack
+    return (ModePack(stacks, taylors, ntay, augs, Ms, bs, float(dt), int(K)),
+            GuardPack(*guards_pack),
+            LoopPack(bool(can_slide), CA, float(dCB), C, B, float(CB), int(max_switches),
+                     float(zeno_window)))
+
+
+END_SWITCH, END_ENTER, END_EXIT, END_SECTION, END_END, END_DIVERGED, END_ZENO = range(7)
+END_INCONSISTENT = -1
+
+# Flags and small integers passed between kernels as typed scalars, not literals: numba
+# compiles a separate specialisation of the callee for every literal argument (a second
+# _advance for the constant "no event limit", a second _root and _newton for the
+# constant flags: ~8 s of the first compile), with the same machine arithmetic.
+_TRUE = np.bool_(True)
+_FALSE = np.bool_(False)
+_ROW0 = np.int64(0)
+_ROW1 = np.int64(1)
+_NO_CAP = np.int64(-1)
+
+
+#: rows of the stacked scratch of :func:`_segment` (see :func:`_work`); module constants
+#: are compile-time constants to numba, so ``gf[_GF_G0, i]`` costs what ``gf[1, i]`` does
+_GF_SCALE, _GF_G0, _GF_ST_TAU, _GF_ST_G, _GF_ST_D, _GF_FR_T, _GF_ABS_GD = range(7)
+_GB_ST_HAS, _GB_ON, _GB_FR_OK = range(3)
+_GX_ST, _GX_FR = range(2)
+_V1_XA, _V1_XS, _V1_ROOT = range(3)
+_VV_FIRST, _VV_LOCAL, _VV_EVENT = range(3)
+_TG_TAU, _TG_XMAX = range(2)
+_GD_G, _GD_D = range(2)
+
+
+@_njit
+def _work(n, K, ngmax):
+    """Scratch arrays of :func:`_segment`, allocated once per ``advance`` call, stacked
+    by shape: ``gf`` the per-guard floats (rows: scale, g at the start, shifted start
+    time, g and g' there, root time, |Gd|_1), ``gb`` the per-guard flags (shifted start
+    found, still on the surface, root found), ``gx`` the per-guard states (shifted
+    start, root), ``v1`` the augmented states (block start, shifted start, root), ``VV``
+    Taylor terms (first step, local state, event step), ``Xg`` the grid states, ``tg``
+    the grid times and max|x|, ``GD`` the grid values of g and g', ``d_known`` which g'
+    are formed, ``cw`` the coefficients of a root's polynomial."""
+    n1 = n + 1
+    return (np.zeros((7, ngmax)), np.zeros((3, ngmax), dtype=np.bool_),
+            np.zeros((2, ngmax, n1)), np.zeros((3, n1)), np.zeros((3, 60, n1)),
+            np.zeros((K + 2, n1)), np.zeros((2, K + 2)), np.zeros((2, K + 2, ngmax)),
+            np.zeros((K + 2, ngmax), dtype=np.bool_), np.zeros((2, 60)))
+
+
+#: grid points of a block whose states and guards are formed at a time: the scan for
+#: an event stops at the first step that has one, so the rest of a 32-step block (half
