@@ -387,10 +387,10 @@ def test_root_by_the_exact_flow_when_the_taylor_terms_are_refused():
     assert nt > 0
     out_poly = np.empty(rs.n_states + 1)
     out_flow = np.empty(rs.n_states + 1)
-    args = (md.stack, md.aug, md.M, md.b, f.dt, xa, h, c, 0.0, 0.0, True, 0.0, rs.n_states)
+    rf = _numba.packs.RootFlow(md.stack, md.aug, md.M, md.b, f.dt, xa, h, c, 0.0, rs.n_states)
     cw = np.zeros((2, 60))                  # the kernel's scratch for the coefficients
-    r_poly = _numba.events._root(V, nt, *args, out_poly, cw)
-    r_flow = _numba.events._root(V, 0, *args, out_flow, cw)
+    r_poly = _numba.events._root(V, nt, rf, 0.0, True, 0.0, out_poly, cw)
+    r_flow = _numba.events._root(V, 0, rf, 0.0, True, 0.0, out_flow, cw)
     assert r_poly > 0
     assert abs(r_poly - r_flow) <= 1e-13 * f.dt
     assert abs((k * f.dt + r_poly) - seg.t1) <= 1e-12 * f.dt

@@ -72,6 +72,7 @@ from .packs import (
     END_SECTION,
     END_SWITCH,
     END_ZENO,
+    RootFlow,
     _packs,
     _work,
 )
@@ -155,16 +156,18 @@ def _newton_step(it, u, f, df, lo, hi, neg_lo, width, before, xtol):
 
 
 @_njit
-def _newton(deriv, lo, hi, f_lo, f_hi, xtol, use_poly, cw, nc, stack, aug, M, bvec, dt,
-            xa, h, c, kc, n):
+def _newton(deriv, lo, hi, f_lo, f_hi, xtol, use_poly, cw, nc, rf):
     """``roots.newton_bracketed`` in the bracket: the zero of ``g`` (``deriv`` False:
     on ``(g, g')``) or of ``g'`` (``deriv`` True: on ``(g', g'')``), from the Taylor
     polynomial (``use_poly``: the coefficients of ``g`` in ``cw[0, :nc]``, of ``g'`` in
-    ``cw[1, :nc]``) or from the exact flow.
+    ``cw[1, :nc]``) or from the exact flow ``rf`` (a :class:`.packs.RootFlow`).
 
     The polynomial is evaluated here, not through a helper that takes the flow's arrays:
     each array a call takes costs an atomic reference-count pair, more than a Horner
-    evaluation (perf: NRT_incref/decref at a third of the kernel's time before)."""
+    evaluation (perf: NRT_incref/decref at a third of the kernel's time before).  For the
+    same reason the fields of ``rf`` are read where they are used, not unpacked into
+    locals at the top (that made the event loop ~3 % slower: case 5, 2 s of sliding
+    motion, 205 -> 210 us)."""
     u = _secant_start(lo, hi, f_lo, f_hi)
     neg_lo = f_lo < 0
     width = hi - lo
@@ -174,9 +177,11 @@ def _newton(deriv, lo, hi, f_lo, f_hi, xtol, use_poly, cw, nc, stack, aug, M, bv
         if use_poly:
             f, df = _horner(cw, row, nc, u)
         elif deriv:
-            f, df = _gd_gdd(u, stack, aug, M, bvec, dt, xa, h, c, kc, n)
+            f, df = _gd_gdd(u, rf.stack, rf.aug, rf.M, rf.bvec, rf.dt, rf.xa, rf.h, rf.c,
+                            rf.kc, rf.n)
         else:
-            f, df = _g_gd(u, stack, aug, M, bvec, dt, xa, h, c, kc, n)
+            f, df = _g_gd(u, rf.stack, rf.aug, rf.M, rf.bvec, rf.dt, rf.xa, rf.h, rf.c,
+                          rf.kc, rf.n)
         done, u_new, lo, hi, width = _newton_step(it, u, f, df, lo, hi, neg_lo, width,
                                                   before, xtol)
         if done:
@@ -187,24 +192,25 @@ def _newton(deriv, lo, hi, f_lo, f_hi, xtol, use_poly, cw, nc, stack, aug, M, bv
 
 
 @_njit
-def _root(V, nt, stack, aug, M, bvec, dt, xa, h, c, kc, u_lo, crossing, tol, n, out, cw):
+def _root(V, nt, rf, u_lo, crossing, tol, out, cw):
     """First zero of ``c x(s) + kc`` on ``[u_lo h, h]`` (``FilippovFlow._root``).
 
     Returns ``s`` (``-1.0`` for none) and writes the augmented state there to ``out``.
     ``cw``: scratch for the coefficients of ``g`` (row 0) and ``g'`` (row 1) of the
-    step's Taylor polynomial, ``(2, 60)``.
+    step's Taylor polynomial, ``(2, 60)``; ``rf``: the flow of the step and the guard
+    ``c x + kc`` (a :class:`.packs.RootFlow`).
     """
-    xtol = 1e-16 * dt / h
+    xtol = 1e-16 * rf.dt / rf.h
     use_poly = nt > 0
     nc = nt
     ndc = max(nt - 1, 0)
     if use_poly:
         for j in range(nt):
             s = 0.0
-            for i in range(n):
-                s += V[j, i] * c[i]
+            for i in range(rf.n):
+                s += V[j, i] * rf.c[i]
             cw[0, nt - 1 - j] = s       # highest power first
-        cw[0, nt - 1] += kc
+        cw[0, nt - 1] += rf.kc
         deg = nt - 1
         for i in range(nt - 1):
             cw[1, i] = cw[0, i] * (deg - i)
@@ -216,39 +222,41 @@ def _root(V, nt, stack, aug, M, bvec, dt, xa, h, c, kc, u_lo, crossing, tol, n, 
             d_lo = _horner(cw, _ROW1, ndc, u_lo)[0]
             d_hi = _horner(cw, _ROW1, ndc, 1.0)[0]
         else:
-            d_lo = _gd_gdd(u_lo, stack, aug, M, bvec, dt, xa, h, c, kc, n)[0]
-            d_hi = _gd_gdd(1.0, stack, aug, M, bvec, dt, xa, h, c, kc, n)[0]
+            d_lo = _gd_gdd(u_lo, rf.stack, rf.aug, rf.M, rf.bvec, rf.dt, rf.xa, rf.h, rf.c,
+                           rf.kc, rf.n)[0]
+            d_hi = _gd_gdd(1.0, rf.stack, rf.aug, rf.M, rf.bvec, rf.dt, rf.xa, rf.h, rf.c,
+                           rf.kc, rf.n)[0]
         if not (d_lo < 0 < d_hi):
             return -1.0
-        ue = _newton(_TRUE, u_lo, 1.0, d_lo, d_hi, xtol, use_poly, cw, ndc, stack, aug, M,
-                     bvec, dt, xa, h, c, kc, n)
+        ue = _newton(_TRUE, u_lo, 1.0, d_lo, d_hi, xtol, use_poly, cw, ndc, rf)
         ge = (_horner(cw, _ROW0, nc, ue)[0] if use_poly
-              else _g_val(ue, stack, aug, dt, xa, h, c, kc, n))
+              else _g_val(ue, rf.stack, rf.aug, rf.dt, rf.xa, rf.h, rf.c, rf.kc,
+                          rf.n))
         if not (ge < -tol):
             return -1.0
         lo = u_lo
         hi = ue
     g_lo = (_horner(cw, _ROW0, nc, lo)[0] if use_poly
-            else _g_val(lo, stack, aug, dt, xa, h, c, kc, n))
+            else _g_val(lo, rf.stack, rf.aug, rf.dt, rf.xa, rf.h, rf.c, rf.kc, rf.n))
     if g_lo < 0:
         u = lo
     else:
         g_hi = (_horner(cw, _ROW0, nc, hi)[0] if use_poly
-                else _g_val(hi, stack, aug, dt, xa, h, c, kc, n))
+                else _g_val(hi, rf.stack, rf.aug, rf.dt, rf.xa, rf.h, rf.c, rf.kc,
+                            rf.n))
         if g_hi >= 0:
             if not crossing:
                 return -1.0
             u = hi
         else:
-            u = _newton(_FALSE, lo, hi, g_lo, g_hi, xtol, use_poly, cw, nc, stack, aug, M,
-                        bvec, dt, xa, h, c, kc, n)
+            u = _newton(_FALSE, lo, hi, g_lo, g_hi, xtol, use_poly, cw, nc, rf)
     if use_poly:
         _poly_state(V, nt, u, out)
     else:
-        res = _flow_state(u, stack, aug, dt, xa, h, n)
+        res = _flow_state(u, rf.stack, rf.aug, rf.dt, rf.xa, rf.h, rf.n)
         for i in range(out.size):
             out[i] = res[i]
-    return u * h
+    return u * rf.h
 
 
 # ---------------------------------------------------------------- one segment
@@ -496,8 +504,9 @@ def _segment(mode, mi, x, t_start, t_end, mp, gp, lp, n, x_out, work):
                 u_lo = (gf[_GF_ST_TAU, i] / hstep
                         if (j == 0 and use_left and gb[_GB_ST_HAS, i]) else 0.0)
                 tol = _SURFACE_RTOL * gf[_GF_SCALE, i] if kind[i] == 0 else 0.0
-                r = _root(VV[_VV_EVENT], nt, stack, aug, M, bvec, dt, Xg[j], hstep, G[i], k[i],
-                          u_lo, cross, tol, n, v1[_V1_ROOT], cw)
+                r = _root(VV[_VV_EVENT], nt,
+                          RootFlow(stack, aug, M, bvec, dt, Xg[j], hstep, G[i], k[i], n),
+                          u_lo, cross, tol, v1[_V1_ROOT], cw)
                 if r < 0:
                     continue
                 t_ev = tg[_TG_TAU, j] + r

@@ -37,6 +37,7 @@ from .packs import (
     END_SWITCH,
     GuardPack,
     ModePack,
+    RootFlow,
     _packs,
     _work,
 )
@@ -134,8 +135,8 @@ def _stats(mis, taus, x0s, mp, rows, rho):
                 flip = 1.0 if d0 > 0 else -1.0
                 c = flip * drow
                 nt = _krylov(augs[mi], X[a], h, V)
-                r = _root(V, nt, stacks[mi], augs[mi], M, bvec, dt, X[a], h, c,
-                          flip * dconst, 0.0, _TRUE, 0.0, n, xs, cw)
+                r = _root(V, nt, RootFlow(stacks[mi], augs[mi], M, bvec, dt, X[a], h, c,
+                                          flip * dconst, n), 0.0, _TRUE, 0.0, xs, cw)
                 if r < 0:
                     continue
                 v = _dot(rows[j], xs, n)

@@ -17,7 +17,7 @@ import numpy as np
 
 from .jit import _njit
 
-__all__ = ["ModePack", "GuardPack", "LoopPack", "END_SWITCH", "END_ENTER", "END_EXIT",
+__all__ = ["ModePack", "GuardPack", "LoopPack", "RootFlow", "END_SWITCH", "END_ENTER", "END_EXIT",
            "END_SECTION", "END_END", "END_DIVERGED", "END_ZENO", "END_INCONSISTENT"]
 
 
@@ -49,6 +49,21 @@ class GuardPack(NamedTuple):
     secs: np.ndarray
     absGs: np.ndarray
     ngs: np.ndarray
+
+
+class RootFlow(NamedTuple):
+    """What the root finder of one guard in one step needs (``events._root``): the exact
+    flow of the mode over the step from ``xa`` and the guard ``c x + kc``."""
+    stack: np.ndarray           # (K + 1, n + 1, n + 1) step maps of the mode
+    aug: np.ndarray             # (n + 1, n + 1) its augmented matrix
+    M: np.ndarray               # (n, n)
+    bvec: np.ndarray            # (n,)
+    dt: float                   # grid step [s]
+    xa: np.ndarray              # (n + 1,) augmented state at the start of the step
+    h: float                    # the step [s]
+    c: np.ndarray               # (n,) guard row
+    kc: float                   # guard constant
+    n: int                      # states
 
 
 class LoopPack(NamedTuple):
