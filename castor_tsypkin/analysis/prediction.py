@@ -206,7 +206,7 @@ def predict(params_or_sys, harmonics="exact", band_hz=(1.0, 40.0), relay_height=
         (:func:`~castor_tsypkin.relay.census.attractor_census`).  ``False`` lists in
         ``attractors`` only the stable cycles and orbits that the search found: the
         computation of a prediction without the census (case 5: ~1.3 ms without sliding
-        orbits, ~4 ms with them, ~30 ms with the census, measured on 2 shared cores).
+        orbits, ~3.6 ms with them, ~20 ms with the census, measured on 2 cores).
 
     Returns
     -------
