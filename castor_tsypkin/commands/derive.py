@@ -24,7 +24,7 @@ __all__ = ["register", "run", "derive_report"]
 def register(subparsers):
     """Add the ``derive`` parser to ``subparsers``."""
     p = subparsers.add_parser(
-        "derive", help="symbolic model (23), G(p), G(p)H(p); numbers for a case or file",
+        "derive", help="symbolic model (23), G(p), H(p), G(p)H(p); numbers for a case or file",
         description="Print the castor model derived with sympy from the equations of motion "
                     "(20): the coefficients a, b, c, l, m, n, d, e of (23)/(25), q^T u, and "
                     "G(p) = e1^T (pI-A)^-1 u, G(p)H(p) = q^T (pI-A)^-1 u.  With --case or "
