@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .jit import _njit
+from .jit import _inline, _njit
 from .linalg import (
     _EPS4,
     _dot,
@@ -85,7 +85,7 @@ _TIE_RTOL = 1e-10
 
 
 # ---------------------------------------------------------------- root of one guard
-@_njit
+@_inline
 def _g_gd(u, stack, aug, M, bvec, dt, xa, h, c, kc, n):
     """``(g, dg/du)`` at ``u`` on the exact flow."""
     xs = _flow_state(u, stack, aug, dt, xa, h, n)
@@ -98,7 +98,7 @@ def _g_gd(u, stack, aug, M, bvec, dt, xa, h, c, kc, n):
     return _dot(c, xs, n) + kc, s * h
 
 
-@_njit
+@_inline
 def _gd_gdd(u, stack, aug, M, bvec, dt, xa, h, c, kc, n):
     """``(dg/du, d2g/du2)`` at ``u`` on the exact flow."""
     v = _field(M, bvec, _flow_state(u, stack, aug, dt, xa, h, n), n)
@@ -111,7 +111,7 @@ def _gd_gdd(u, stack, aug, M, bvec, dt, xa, h, c, kc, n):
     return _dot(c, v, n) * h, s2 * h * h
 
 
-@_njit
+@_inline
 def _g_val(u, stack, aug, dt, xa, h, c, kc, n):
     """``g`` at ``u`` on the exact flow."""
     xs = _flow_state(u, stack, aug, dt, xa, h, n)

@@ -28,6 +28,18 @@ def _njit(fn):
     return numba.njit(cache=True, nogil=True, error_model="numpy")(fn)
 
 
+def _inline(fn):
+    """A thin wrapper of a heavy kernel, inlined into each caller's numba IR before
+    typing: without a library of its own, the heavy kernel's machine code is not
+    optimised and emitted once more for it (each compiled function links the code of
+    every function it calls).  Only for wrappers of a few lines: inlining a large
+    function makes its callers' single LLVM function slower to optimise than the
+    separate function was."""
+    if numba is None:                   # pragma: no cover
+        return fn
+    return numba.njit(cache=True, nogil=True, error_model="numpy", inline="always")(fn)
+
+
 # ---------------------------------------------------------------- one cache key
 def kernel_sources():
     """Every ``.py`` file of this package, sorted: every compiled function's machine code

@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 
-from .jit import _njit
+from .jit import _inline, _njit
 
 _EPS4 = 4 * np.finfo(float).eps
 _PADE13 = np.array((64764752532480000.0, 32382376266240000.0, 7771770303897600.0,
@@ -164,14 +164,18 @@ def _comb(P, c0, c1, c2, c3):
 
 
 @_njit
-def _expm(M):
-    """Padé(13) with scaling and squaring (the algorithm of ``filippov._expm``)."""
+def _expm(M, t):
+    """``expm(M t)`` by Padé(13) with scaling and squaring (the algorithm of
+    ``filippov._expm``).  Written as loops into a few arrays, without array expressions
+    (``aug * t``, ``V + U``): each of those compiles to a broadcasting loop nest, and
+    this function's code is optimised and emitted again in every kernel that calls it
+    (the first ``predict`` after installing compiles ~20 of them)."""
     n = M.shape[0]
     nrm = 0.0
     for j in range(n):
         s = 0.0
         for i in range(n):
-            s += abs(M[i, j])
+            s += abs(M[i, j] * t)
         if s > nrm:
             nrm = s
     R = np.zeros((n, n))
@@ -182,12 +186,12 @@ def _expm(M):
     sq = 0
     if nrm > _THETA13:
         sq = max(0, int(math.ceil(math.log2(nrm / _THETA13))))
-    # powers I, A^2, A^4, A^6 of A = M / 2^sq as one stack
+    # powers I, A^2, A^4, A^6 of A = M t / 2^sq as one stack
     A = np.empty((n, n))
     f = 0.5 ** sq
     for i in range(n):
         for j in range(n):
-            A[i, j] = M[i, j] * f
+            A[i, j] = (M[i, j] * t) * f
     P = np.zeros((4, n, n))
     for i in range(n):
         P[0, i, i] = 1.0
@@ -195,13 +199,24 @@ def _expm(M):
     _mm_into(P[1], P[1], P[2])
     _mm_into(P[2], P[1], P[3])
     b = _PADE13
-    W1 = _comb(P, 0.0, b[9], b[11], b[13])
-    W2 = _comb(P, b[1], b[3], b[5], b[7])
-    U = _mm(A, _mm(P[3], W1) + W2)
-    Z1 = _comb(P, 0.0, b[8], b[10], b[12])
-    Z2 = _comb(P, b[0], b[2], b[4], b[6])
-    V = _mm(P[3], Z1) + Z2
-    R = _solve(V - U, V + U)
+    # U = A (A^6 W1 + W2), V = A^6 Z1 + Z2: both products land in R, then
+    # R <- (V - U)^-1 (V + U)
+    W = _comb(P, 0.0, b[9], b[11], b[13])
+    _mm_into(P[3], W, R)
+    W = _comb(P, b[1], b[3], b[5], b[7])
+    for i in range(n):
+        for j in range(n):
+            W[i, j] += R[i, j]
+    U = _mm(A, W)
+    W = _comb(P, 0.0, b[8], b[10], b[12])
+    _mm_into(P[3], W, R)
+    W = _comb(P, b[0], b[2], b[4], b[6])
+    for i in range(n):
+        for j in range(n):
+            v = R[i, j] + W[i, j]
+            A[i, j] = v - U[i, j]
+            W[i, j] = v + U[i, j]
+    R = _solve(A, W)
     for _ in range(sq):
         R = _mm(R, R)
     return R
@@ -212,12 +227,12 @@ def _phi(stack, aug, dt, t):
     """``expm(aug t)`` as in ``_Mode.phi``: direct up to one grid step, beyond it the
     extended-precision powers of the step times the remainder's exponential."""
     if t <= dt * (1 + 1e-12):
-        return _expm(aug * t)
+        return _expm(aug, t)
     k = int(t // dt)
     r = t - k * dt
     P = _stack_power(stack, k)
     if r > 0:
-        return _mm(P, _expm(aug * r))
+        return _mm(P, _expm(aug, r))
     return P
 
 
@@ -379,7 +394,7 @@ def _horner(C, r, nc, u):
     return p, dp
 
 
-@_njit
+@_inline
 def _flow_state(u, stack, aug, dt, xa, h, n):
     P = _phi(stack, aug, dt, u * h)
     return _mv(P, xa)

@@ -177,7 +177,7 @@ def _stats(mis, taus, x0s, mp, rows, rho):
                 for q in range(n1):
                     Z[i, q] = aug[i, q] * tau
                 Z[i, n1 + i] = tau
-            Ez = _expm(Z)
+            Ez = _expm(Z, 1.0)
             for i in range(n):
                 acc = 0.0
                 for q in range(n):
