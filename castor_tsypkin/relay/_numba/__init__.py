@@ -35,7 +35,7 @@ def is_compiled() -> bool:
 
     if numba.config.DISABLE_JIT:        # NUMBA_DISABLE_JIT=1: plain Python, nothing to compile
         return True
-    for disp in (events._advance, events._end_of_run, maps._stats, maps._seg_jacobian,
+    for disp in (events._advance, maps._stats, maps._seg_jacobian,
                  maps._peak_y, linalg._taylor_terms, maps._newton_orbit, maps._follow_steps,
                  maps._approach_steps, maps._settle_return, modal.build_core,
                  modal.modal_waveform, modal.locus_sums, modal.refine_crossings):

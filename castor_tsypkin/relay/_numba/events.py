@@ -53,6 +53,7 @@ from .packs import (
     _GF_ST_TAU,
     _GX_FR,
     _GX_ST,
+    _NO_CAP,
     _ROW0,
     _ROW1,
     _TG_TAU,
@@ -564,13 +565,17 @@ def _next_start(end, x1, C, B, CB, n, x):
 
 
 @_njit
-def _advance(x0, mode0, t_end, mp, gp, lp, max_events):
-    """The ``advance`` loop: the arrays of its segments
-    ``(n_seg, modes, t0s, t1s, X0, X1, ends, nexts, bad_i, bad_v)``."""
+def _advance(x0, mode0, t_end, mp, gp, lp, max_events, keep):
+    """The event loop: segment after segment from ``x0`` in relay mode ``mode0`` until
+    ``t_end`` [s], a section or guard ends the run, or ``max_events`` mode changes (-1:
+    no limit).  Returns the arrays of its segments ``(n_seg, modes, t0s, t1s, X0, X1,
+    ends, nexts, bad_i, bad_v)``; with ``keep`` False only the last segment's row (for
+    return-map iterations, which need the end of the run only).  The package's only
+    event loop."""
     K = mp.K
     C, B, CB, max_switches, zeno_window = lp.C, lp.B, lp.CB, lp.max_switches, lp.zeno_window
     n = x0.size
-    cap = 64
+    cap = 64 if keep else 1
     modes = np.empty(cap, dtype=np.int64)
     t0s = np.empty(cap)
     t1s = np.empty(cap)
@@ -588,77 +593,44 @@ def _advance(x0, mode0, t_end, mp, gp, lp, max_events):
     bad_i = -1
     bad_v = 0.0
     work = _work(n, K, gp.Gs.shape[1])
+    r = 0
     while True:
         mi = 0 if mode == 1 else (1 if mode == -1 else 2)
         t1, end, nxt, bad_i, bad_v = _segment(mode, mi, x, t, t_end, mp, gp, lp, n, x1, work)
-        if n_seg == cap:
-            cap *= 2
-            modes = _grow_1(modes, cap)
-            nexts = _grow_1(nexts, cap)
-            ends = _grow_1(ends, cap)
-            t0s = _grow_1(t0s, cap)
-            t1s = _grow_1(t1s, cap)
-            X0 = _grow_2(X0, cap)
-            X1 = _grow_2(X1, cap)
-        modes[n_seg] = mode
-        t0s[n_seg] = t
-        t1s[n_seg] = t1
+        if keep:
+            r = n_seg
+            if r == cap:
+                cap *= 2
+                modes = _grow_1(modes, cap)
+                nexts = _grow_1(nexts, cap)
+                ends = _grow_1(ends, cap)
+                t0s = _grow_1(t0s, cap)
+                t1s = _grow_1(t1s, cap)
+                X0 = _grow_2(X0, cap)
+                X1 = _grow_2(X1, cap)
+        modes[r] = mode
+        t0s[r] = t
+        t1s[r] = t1
         for i in range(n):
-            X0[n_seg, i] = x[i]
-            X1[n_seg, i] = x1[i]
-        ends[n_seg] = end
-        nexts[n_seg] = nxt
+            X0[r, i] = x[i]
+            X1[r, i] = x1[i]
+        ends[r] = end
+        nexts[r] = nxt
         n_seg += 1
         if end == END_INCONSISTENT or end > END_EXIT:
             break
         n_events += 1
         if _zeno(recent, n_events, t1, max_switches, zeno_window):
-            ends[n_seg - 1] = END_ZENO
+            ends[r] = END_ZENO
             break
         if max_events >= 0 and n_events >= max_events:
             break
         _next_start(end, x1, C, B, CB, n, x)
         mode = nxt
         t = t1
-    return (n_seg, modes[:n_seg], t0s[:n_seg], t1s[:n_seg], X0[:n_seg], X1[:n_seg],
-            ends[:n_seg], nexts[:n_seg], bad_i, bad_v)
-
-
-@_njit
-def _run_end(x0, mode0, t_end, mp, gp, lp, work, recent, x, x1):
-    """The end of :func:`_advance` (no event limit) without storing its segments, for
-    return-map iterations: ``(mode, t1, end, bad_i, bad_v)`` of the last segment, whose
-    end state is written to ``x1``.  ``work`` (:func:`_work`), ``recent``
-    (``max_switches``) and ``x`` (``n``) are scratch."""
-    C, B, CB, max_switches, zeno_window = lp.C, lp.B, lp.CB, lp.max_switches, lp.zeno_window
-    n = x0.size
-    for i in range(n):
-        x[i] = x0[i]
-    mode = mode0
-    t = 0.0
-    n_events = 0
-    while True:
-        mi = 0 if mode == 1 else (1 if mode == -1 else 2)
-        t1, end, nxt, bad_i, bad_v = _segment(mode, mi, x, t, t_end, mp, gp, lp, n, x1, work)
-        if end == END_INCONSISTENT or end > END_EXIT:
-            return mode, t1, end, bad_i, bad_v
-        n_events += 1
-        if _zeno(recent, n_events, t1, max_switches, zeno_window):
-            return mode, t1, END_ZENO, bad_i, bad_v
-        _next_start(end, x1, C, B, CB, n, x)
-        mode = nxt
-        t = t1
-
-
-@_njit
-def _end_of_run(x0, mode0, t_end, mp, gp, lp):
-    """:func:`_run_end` with its scratch: ``(x1, mode, t1, end, bad_i, bad_v)``."""
-    n = x0.size
-    x1 = np.empty(n)
-    mode, t1, end, bad_i, bad_v = _run_end(
-        x0, mode0, t_end, mp, gp, lp, _work(n, mp.K, gp.Gs.shape[1]),
-        np.empty(lp.max_switches), np.empty(n), x1)
-    return x1, mode, t1, end, bad_i, bad_v
+    m = r + 1
+    return (m, modes[:m], t0s[:m], t1s[:m], X0[:m], X1[:m], ends[:m], nexts[:m], bad_i,
+            bad_v)
 
 
 def end_of_run_compiled(x0, mode0, t_end, modes_pack, guards_pack, can_slide, CA, dCB, C, B,
@@ -667,7 +639,9 @@ def end_of_run_compiled(x0, mode0, t_end, modes_pack, guards_pack, can_slide, CA
     ``(x1, mode, t1, end, bad_i, bad_v)`` of the last segment."""
     mp, gp, lp = _packs(modes_pack, guards_pack, can_slide, CA, dCB, C, B, CB, max_switches,
                         zeno_window)
-    return _end_of_run(x0, int(mode0), float(t_end), mp, gp, lp)
+    _, modes, _, t1s, _, X1, ends, _, bad_i, bad_v = _advance(
+        x0, int(mode0), float(t_end), mp, gp, lp, _NO_CAP, _FALSE)
+    return X1[0], modes[0], t1s[0], ends[0], bad_i, bad_v
 
 
 @_njit
@@ -694,6 +668,6 @@ def advance_compiled(x0, mode0, t_end, modes_pack, guards_pack, can_slide, CA, d
     mp, gp, lp = _packs(modes_pack, guards_pack, can_slide, CA, dCB, C, B, CB, max_switches,
                         zeno_window)
     return _advance(x0, int(mode0), float(t_end), mp, gp, lp,
-                    int(max_events) if max_events is not None else -1)
+                    int(max_events) if max_events is not None else -1, _TRUE)
 
 

@@ -23,10 +23,11 @@ import math
 
 import numpy as np
 
-from .events import _advance, _root, _run_end
+from .events import _advance, _root
 from .jit import _njit
 from .linalg import _dot, _expm, _field, _krylov, _maxabs, _mm, _mv, _phi, _phi_taylor
 from .packs import (
+    _FALSE,
     _NO_CAP,
     _TRUE,
     END_END,
@@ -39,7 +40,6 @@ from .packs import (
     ModePack,
     RootFlow,
     _packs,
-    _work,
 )
 
 __all__ = [
@@ -321,7 +321,7 @@ def _newton_orbit(x0, mode0, level, symmetric, t_max, max_iter, rtol, normal, mp
     it = 0
     while True:
         it += 1
-        segs = _advance(x, mode0, t_max, mp, gp, lp, _NO_CAP)
+        segs = _advance(x, mode0, t_max, mp, gp, lp, _NO_CAP, _TRUE)
         n_seg = segs[0]
         modes = segs[1]
         ends = segs[6]
@@ -408,12 +408,11 @@ def _maxabs_diff(a, b, n):
 
 
 @_njit
-def _scratch(x0, K, ng, max_switches, ks, limit_from_x):
-    """The state, image and scratch arrays of a return-map loop, and its guard
-    constants (a copy where the divergence rows follow the state)."""
-    n = x0.size
+def _scratch(x0, ks, limit_from_x):
+    """The state and image of a return-map loop, and its guard constants (a copy where
+    the divergence rows follow the state)."""
     kk = ks.copy() if limit_from_x else ks
-    return x0.copy(), np.empty(n), np.empty(n), _work(n, K, ng), np.empty(max_switches), kk
+    return x0.copy(), np.empty(x0.size), kk
 
 
 @_njit
@@ -428,14 +427,18 @@ def _limit_rows(kk, kinds, ngs, x, n):
 
 
 @_njit
-def _return_once(x, mode, t_ret, mp, gp, lp, limit_from_x, work, recent, xs, Px):
+def _return_once(x, mode, t_ret, mp, gp, lp, limit_from_x, Px):
     """One return of the motion from ``x`` (relay ``mode``) to the section of the guards
-    ``gp``, its end state into ``Px``: ``(mode, t, end)`` of :func:`_run_end`; with
-    ``limit_from_x`` the divergence rows of ``gp.ks`` follow ``x`` first."""
+    ``gp``, its end state into ``Px``: ``(mode, t, end)`` of the last segment of
+    :func:`_advance`; with ``limit_from_x`` the divergence rows of ``gp.ks`` follow
+    ``x`` first."""
     if limit_from_x:
         _limit_rows(gp.ks, gp.kinds, gp.ngs, x, x.size)
-    m1, t1, end, _, _ = _run_end(x, mode, t_ret, mp, gp, lp, work, recent, xs, Px)
-    return m1, t1, end
+    _, modes, _, t1s, _, X1, ends, _, _, _ = _advance(x, mode, t_ret, mp, gp, lp, _NO_CAP,
+                                                      _FALSE)
+    for i in range(x.size):
+        Px[i] = X1[0, i]
+    return modes[0], t1s[0], ends[0]
 
 
 @_njit
@@ -450,8 +453,8 @@ def _follow_steps(x0, mode0, t_ret, mp, gp, lp, limit_from_x, scale, newton_belo
                   need_marks, marks_x, marks_mode, state):
     n = x0.size
     mode = mode0
-    x, Px, xs, work, recent, kk = _scratch(x0, mp.K, gp.Gs.shape[1], lp.max_switches, gp.ks,
-                                           limit_from_x)
+    x, Px, kk = _scratch(x0, gp.ks, limit_from_x)
+    xs = np.empty(n)
     gk = _with_ks(gp, kk)
     prev, r_old, r_last, n_r, last_try, t_done, t_cap = (state[0], state[1], state[2],
                                                           state[3], state[4], state[5],
@@ -460,8 +463,7 @@ def _follow_steps(x0, mode0, t_ret, mp, gp, lp, limit_from_x, scale, newton_belo
     t1 = 0.0
     status = FOLLOW_CAP
     while t_done < t_cap:
-        m1, t1, end = _return_once(x, mode, t_ret, mp, gk, lp, limit_from_x, work, recent,
-                                   xs, Px)
+        m1, t1, end = _return_once(x, mode, t_ret, mp, gk, lp, limit_from_x, Px)
         if end == END_INCONSISTENT:
             status = FOLLOW_INCONSISTENT
             break
@@ -546,14 +548,12 @@ def follow_steps(x0, mode0, t_ret, modes_pack, guards_pack, can_slide, CA, dCB, 
 def _approach_steps(x0, mode0, x_fixed, periods, t_ret, mp, gp, lp, limit_from_x):
     n = x0.size
     mode = mode0
-    x, Px, xs, work, recent, kk = _scratch(x0, mp.K, gp.Gs.shape[1], lp.max_switches, gp.ks,
-                                           limit_from_x)
+    x, Px, kk = _scratch(x0, gp.ks, limit_from_x)
     gk = _with_ks(gp, kk)
     d = _maxabs_diff(x, x_fixed, n)
     got = APPROACH_YES
     for _ in range(periods):
-        m1, t1, end = _return_once(x, mode, t_ret, mp, gk, lp, limit_from_x, work, recent,
-                                   xs, Px)
+        m1, t1, end = _return_once(x, mode, t_ret, mp, gk, lp, limit_from_x, Px)
         if end == END_INCONSISTENT:
             got = APPROACH_INCONSISTENT
             break
@@ -602,7 +602,7 @@ def _settle_return(x0, mode0, T, settle_periods, max_events, t_ret, mp, g_none, 
     x_start = np.zeros(n)
     C = lp.C
     (n_seg, modes, t0s, t1s, X0, X1, ends, nexts, _, _) = _advance(
-        x0, mode0, settle_periods * T, mp, g_none, lp, max_events)
+        x0, mode0, settle_periods * T, mp, g_none, lp, max_events, _TRUE)
     e = ends[n_seg - 1]
     if e == END_END or e == END_SECTION:
         after = modes[n_seg - 1]
@@ -654,8 +654,7 @@ def _settle_return(x0, mode0, T, settle_periods, max_events, t_ret, mp, g_none, 
             kk[a, g] = ks[a, g] - sec_sign[a, g] * level
     x_end = X1[n_seg - 1].copy()
     m1, t1, end = _return_once(x_end, after, t_ret, mp, _with_ks(g_sec0, kk), lp,
-                               limit_from_x, _work(n, mp.K, g_sec0.Gs.shape[1]),
-                               np.empty(lp.max_switches), np.empty(n), x_start)
+                               limit_from_x, x_start)
     if end != END_SECTION:
         return SETTLE_PYTHON, x_start, 0, 0.0
     return SETTLE_OK, x_start, m1, level
