@@ -770,7 +770,7 @@ def test_kernel_caches_share_one_key_over_every_kernel_module():
     for f in files:
         h.update(f.read_bytes())
     kernels = (_numba.events._advance, _numba.linalg._taylor_terms, _numba.maps._follow_steps,
-               _numba.maps._settle_return, _numba.modal.build_core, _numba.packs._work)
+               _numba.maps._newton_orbit, _numba.modal.build_core, _numba.packs._work)
     stamps = {d._cache._cache_file._source_stamp for d in kernels}
     assert stamps == {h.hexdigest()}
     own = InTreeCacheLocator(_numba.maps._follow_steps.py_func,

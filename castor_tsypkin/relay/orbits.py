@@ -458,37 +458,13 @@ def _find(rs, x_seed, period_guess_s, settle_periods, symmetric, max_iter, flow)
     flow = flow if flow is not None else FilippovFlow(rs)
     T = float(period_guess_s)
     x = np.asarray(x_seed, float)
-    got = _settle_compiled(flow, rs, x, T, settle_periods) if _COMPILED_FOLLOW else None
-    if got is not None:
-        x_start, mode, level = got
-    else:
-        x_start, mode, level = _settle_python(flow, rs, x, T, settle_periods)
+    x_start, mode, level = _settle(flow, rs, x, T, settle_periods)
     x, J, segs, it, res = _newton(flow, rs, x_start, level, symmetric, 4 * T, max_iter,
                                   mode)
     return _build(flow, rs, x, level, symmetric, J, segs, it, res), x_start, mode
 
 
-def _settle_compiled(flow, rs, x, T, settle_periods):
-    """:func:`_settle_python` in one compiled call
-    (:func:`castor_tsypkin.relay._numba.maps.settle_return`, the same numbers), or
-    ``None`` where that path needs Python (its fallbacks and errors)."""
-    if (x.shape != (flow.n,)
-            or np.count_nonzero(np.isfinite(x)) != x.size):
-        return None
-    limit = flow._limit(x)
-    base = flow._pack_guards_base(_section(rs.C, 0.0, +1), limit)
-    limit_from_x = flow.divergence_limit is None and flow.system.divergence_limit is None
-    status, x_start, mode, level = _maps.settle_return(
-        x, flow.initial_mode(x), T, settle_periods, SETTLE_MAX_EVENTS, 4 * T, flow._pack,
-        flow._pack_guards(None, limit), base[0], base[1], flow.can_slide, flow._CA_w,
-        flow.d * flow.CB, flow._C_w, flow._B_w, flow.CB if flow.CB != 0 else 1.0,
-        flow.max_switches, flow.zeno_window_s, limit_from_x)
-    if status != _maps.SETTLE_OK:
-        return None
-    return x_start, int(mode), float(level)
-
-
-def _settle_python(flow, rs, x, T, settle_periods):
+def _settle(flow, rs, x, T, settle_periods):
     """``(x_start, mode, level)`` of :func:`_find`: where the motion from the seed ``x``,
     after settling, first crosses the section ``C x = level`` upwards, ``level`` taken
     from the settling run."""
@@ -662,19 +638,7 @@ def _known_on_section(flow, known, sec):
 
 def _approaches(flow, x, x_fixed, sec, t_max, periods=2, mode=None):
     """True if ``periods`` returns of the motion from ``x`` (in relay ``mode``) to
-    ``sec`` each come closer to the fixed point ``x_fixed`` of that return map (in one
-    compiled call with the compiled kernels: the same returns)."""
-    if _COMPILED_FOLLOW and mode is not None:
-        x = np.asarray(x, dtype=float)
-        limit_from_x = flow.divergence_limit is None and flow.system.divergence_limit is None
-        got = _maps.approach_steps(
-            x, int(mode), x_fixed, periods, float(t_max), flow._pack,
-            flow._pack_guards(sec, flow._limit(x)), flow.can_slide, flow._CA_w,
-            flow.d * flow.CB, flow._C_w, flow._B_w, flow.CB if flow.CB != 0 else 1.0,
-            flow.max_switches, flow.zeno_window_s, limit_from_x)
-        if got != _maps.APPROACH_INCONSISTENT:
-            return got == _maps.APPROACH_YES
-        # the Python loop below raises the kernel's error
+    ``sec`` each come closer to the fixed point ``x_fixed`` of that return map."""
     d = float(np.abs(x - x_fixed).max())
     for _ in range(periods):
         try:

@@ -37,7 +37,7 @@ def is_compiled() -> bool:
         return True
     for disp in (events._advance, maps._stats, maps._seg_jacobian,
                  maps._peak_y, linalg._taylor_terms, maps._newton_orbit, maps._follow_steps,
-                 maps._approach_steps, maps._settle_return, modal.build_core,
+                 modal.build_core,
                  modal.modal_waveform, modal.locus_sums, modal.refine_crossings):
         if disp.signatures:
             continue

@@ -2,7 +2,7 @@
 orbit (``orbits.orbit_statistics``), the Jacobian of a chain of segments (saltation
 matrices; ``FilippovFlow.segment_jacobian``), the peak of ``y`` that sets a section
 level (``orbits._level_from_run``), Newton on the return map (``orbits.newton_orbit``),
-and the loops of ``orbits._follow``, ``orbits._settle`` and the approach test.
+and the loop of ``orbits._follow``.
 
 Each of the first three has its numpy oracle in ``tests/oracles``.  :func:`follow_steps`
 iterates the exact Filippov return map of one section in one compiled call, with the
@@ -15,7 +15,9 @@ runs its loop body on it, so the iteration (every state, move and decision) is t
 bit for bit (``tests/test_orbits.py`` checks the two loops against each other).  Why: a
 period costs ~20 us of flow in the compiled event kernel, and as much again of call
 overhead and bookkeeping when it is driven from Python one return at a time; an escape
-runs 15-40 periods.
+runs 15-40 periods.  The other loops of returns (the settling start of an orbit search,
+the approach test) run a few periods from Python: compiled, each would be one more
+kernel that emits the whole event loop again on the first run (~2.5 s each).
 """
 from __future__ import annotations
 
@@ -24,13 +26,12 @@ import math
 import numpy as np
 
 from .events import _advance, _root
-from .jit import _njit
+from .jit import _inline, _njit
 from .linalg import _dot, _expm, _field, _krylov, _maxabs, _mm, _mv, _phi, _phi_taylor
 from .packs import (
     _FALSE,
     _NO_CAP,
     _TRUE,
-    END_END,
     END_ENTER,
     END_EXIT,
     END_INCONSISTENT,
@@ -47,9 +48,7 @@ __all__ = [
     "FOLLOW_DECIDE",
     "FOLLOW_FAIL",
     "FOLLOW_INCONSISTENT",
-    "approach_steps",
     "follow_steps",
-    "settle_return",
     "NEWTON_OK",
     "newton_orbit_compiled",
     "stats_compiled",
@@ -426,7 +425,7 @@ def _limit_rows(kk, kinds, ngs, x, n):
                 kk[a, g] = lim
 
 
-@_njit
+@_inline
 def _return_once(x, mode, t_ret, mp, gp, lp, limit_from_x, Px):
     """One return of the motion from ``x`` (relay ``mode``) to the section of the guards
     ``gp``, its end state into ``Px``: ``(mode, t, end)`` of the last segment of
@@ -542,137 +541,3 @@ def follow_steps(x0, mode0, t_ret, modes_pack, guards_pack, can_slide, CA, dCB, 
     return _follow_steps(np.array(x0, dtype=float), int(mode0), float(t_ret), mp, gp, lp,
                          bool(limit_from_x), float(scale), float(newton_below),
                          bool(need_marks), marks_x, marks_mode, state)
-
-
-@_njit
-def _approach_steps(x0, mode0, x_fixed, periods, t_ret, mp, gp, lp, limit_from_x):
-    n = x0.size
-    mode = mode0
-    x, Px, kk = _scratch(x0, gp.ks, limit_from_x)
-    gk = _with_ks(gp, kk)
-    d = _maxabs_diff(x, x_fixed, n)
-    got = APPROACH_YES
-    for _ in range(periods):
-        m1, t1, end = _return_once(x, mode, t_ret, mp, gk, lp, limit_from_x, Px)
-        if end == END_INCONSISTENT:
-            got = APPROACH_INCONSISTENT
-            break
-        if end != END_SECTION:
-            got = APPROACH_NO
-            break
-        d_new = _maxabs_diff(Px, x_fixed, n)
-        if not d_new < d:
-            got = APPROACH_YES if d_new == 0.0 else APPROACH_NO
-            break
-        d = d_new
-        for i in range(n):
-            x[i] = Px[i]
-        mode = m1
-    return got
-
-
-#: results of :func:`approach_steps`
-APPROACH_NO, APPROACH_YES, APPROACH_INCONSISTENT = range(3)
-
-
-def approach_steps(x0, mode0, x_fixed, periods, t_ret, modes_pack, guards_pack, can_slide,
-                   CA, dCB, C, B, CB, max_switches, zeno_window, limit_from_x):
-    """``orbits._approaches`` in one compiled call: whether ``periods`` returns of the
-    motion from ``x0`` (relay ``mode0``) to the section of ``guards_pack`` each come
-    closer (max-norm) to ``x_fixed``.  ``APPROACH_NO``, ``APPROACH_YES``, or
-    ``APPROACH_INCONSISTENT`` (the start mode does not fit the state: the caller raises
-    the numpy kernel's error)."""
-    mp, gp, lp = _packs(modes_pack, guards_pack, can_slide, CA, dCB, C, B, CB, max_switches,
-                        zeno_window)
-    return _approach_steps(np.array(x0, dtype=float), int(mode0),
-                           np.array(x_fixed, dtype=float), int(periods), float(t_ret),
-                           mp, gp, lp, bool(limit_from_x))
-
-
-#: results of :func:`settle_return`: the start is found; anything else (a run that
-#: ended, slid for good, has no positive excursion, or does not return), which the
-#: caller redoes in Python for its fallbacks and messages
-SETTLE_OK, SETTLE_PYTHON = range(2)
-
-
-@_njit
-def _settle_return(x0, mode0, T, settle_periods, max_events, t_ret, mp, g_none, g_sec0,
-                   sec_sign, lp, limit_from_x):
-    n = x0.size
-    x_start = np.zeros(n)
-    C = lp.C
-    (n_seg, modes, t0s, t1s, X0, X1, ends, nexts, _, _) = _advance(
-        x0, mode0, settle_periods * T, mp, g_none, lp, max_events, _TRUE)
-    e = ends[n_seg - 1]
-    if e == END_END or e == END_SECTION:
-        after = modes[n_seg - 1]
-    elif e == END_SWITCH or e == END_ENTER or e == END_EXIT:
-        after = nexts[n_seg - 1]
-    else:
-        return SETTLE_PYTHON, x_start, 0, 0.0          # diverged, zeno, inconsistent
-    t_last = t1s[n_seg - 1]
-    if modes[n_seg - 1] == 0 and t_last - t0s[n_seg - 1] >= T:
-        return SETTLE_PYTHON, x_start, 0, 0.0
-    # the level: half the peak of y at three interior points of the late segments
-    t_from = min((settle_periods - 1) * T, 0.5 * t_last)
-    n_late = 0
-    for i in range(n_seg):
-        if t1s[i] > t_from:
-            n_late += 1
-    if n_late == 0:
-        return SETTLE_PYTHON, x_start, 0, 0.0
-    mis = np.empty(n_late, dtype=np.int64)
-    taus = np.empty(n_late)
-    x0s = np.empty((n_late, n))
-    j = 0
-    for i in range(n_seg):
-        if t1s[i] > t_from:
-            mis[j] = 0 if modes[i] == 1 else (1 if modes[i] == -1 else 2)
-            taus[j] = t1s[i] - t0s[i]
-            for q in range(n):
-                x0s[j, q] = X0[i, q]
-            j += 1
-    ymax = _peak_y(mis, taus, x0s, mp.stacks, mp.augs, mp.dt, C)
-    if not ymax > 0:
-        return SETTLE_PYTHON, x_start, 0, 0.0
-    scale = 0.0
-    for i in range(n_seg + 1):
-        acc = 0.0
-        for q in range(n):
-            v = X0[i, q] if i < n_seg else X1[n_seg - 1, q]
-            acc += abs(v) * abs(C[q])
-        scale = max(scale, acc)
-    if not ymax > 1e-9 * scale:
-        return SETTLE_PYTHON, x_start, 0, 0.0
-    level = 0.5 * ymax
-    # the return to the section C x = level crossed upwards (the guards of offset 0,
-    # patched as FilippovFlow._pack_guards does)
-    ks = g_sec0.ks
-    kk = ks.copy()
-    for a in range(kk.shape[0]):
-        for g in range(kk.shape[1]):
-            kk[a, g] = ks[a, g] - sec_sign[a, g] * level
-    x_end = X1[n_seg - 1].copy()
-    m1, t1, end = _return_once(x_end, after, t_ret, mp, _with_ks(g_sec0, kk), lp,
-                               limit_from_x, x_start)
-    if end != END_SECTION:
-        return SETTLE_PYTHON, x_start, 0, 0.0
-    return SETTLE_OK, x_start, m1, level
-
-
-def settle_return(x0, mode0, T, settle_periods, max_events, t_ret, modes_pack, guards_none,
-                  guards_sec0, sec_sign, can_slide, CA, dCB, C, B, CB, max_switches,
-                  zeno_window, limit_from_x):
-    """The start of ``orbits._find`` in one compiled call: the settling run of
-    ``settle_periods`` periods ``T`` [s] from ``x0`` (at most ``max_events`` mode
-    changes), the section level (half the peak of ``y`` over its last period, as
-    ``orbits._level_from_run``) and the return to that section (at most ``t_ret`` s).
-    ``guards_none``: the packed guards without a section; ``guards_sec0`` and
-    ``sec_sign``: those of ``C x = 0`` crossed upwards, whose offset is patched in.
-    Returns ``(status, x_start, mode, level)``; with ``SETTLE_PYTHON`` the caller runs
-    the Python path (same numbers; its fallbacks and errors)."""
-    mp, g_none, lp = _packs(modes_pack, guards_none, can_slide, CA, dCB, C, B, CB,
-                            max_switches, zeno_window)
-    return _settle_return(np.array(x0, dtype=float), int(mode0), float(T), int(settle_periods),
-                          int(max_events), float(t_ret), mp, g_none, GuardPack(*guards_sec0),
-                          sec_sign, lp, bool(limit_from_x))
