@@ -27,7 +27,7 @@ import numpy as np
 
 from .events import _advance, _root
 from .jit import _inline, _njit
-from .linalg import _dot, _expm, _field, _krylov, _maxabs, _mm, _mv, _phi, _phi_taylor
+from .linalg import _dot, _expm, _field, _krylov, _maxabs, _mm, _mv, _phi, _phi_taylor, _solve
 from .packs import (
     _FALSE,
     _NO_CAP,
@@ -297,9 +297,13 @@ def _newton_orbit(x0, mode0, level, symmetric, t_max, max_iter, rtol, normal, mp
     The guards ``gp`` are those of the section the map ends on: ``normal
     . x = -level`` crossed downwards for the half-period map with the symmetry
     (``symmetric``: ``P(x) = -phi(x)``), the section itself for the full-period map.
-    Each step solves ``[J - I; normal] dx = [-r; 0]`` in the least-squares sense (as
-    numpy's ``lstsq`` with its default cut-off), damps it to 0.3 of the orbit size and
-    projects the iterate back onto the section.
+    Each step solves the bordered system ``[[J - I, normal], [normal^T, 0]] [dx; lam]
+    = [-r; 0]`` (Gaussian elimination, :func:`..linalg._solve`), damps ``dx`` to 0.3 of
+    the orbit size and projects the iterate back onto the section.  ``J`` maps into the
+    section plane and ``normal . r = 0``, so ``lam = 0`` and ``dx`` is the solution of
+    ``[J - I; normal] dx = [-r; 0]``, which the numpy oracle finds by least squares
+    (``tests/oracles``; numba's ``lstsq`` cost ~3.4 s of the first compile).  A singular
+    system (a multiplier at +1 on the section) ends with ``NEWTON_NOT_CONVERGED``.
 
     Returns ``(status, x, J, it, res, last_end, bad_i, bad_v, segments)``: ``status``
     one of the ``NEWTON_*`` codes; ``x`` the last iterate, ``J`` the Jacobian of the
@@ -312,11 +316,10 @@ def _newton_orbit(x0, mode0, level, symmetric, t_max, max_iter, rtol, normal, mp
     nn = _dot(normal, normal, n)
     sgn = -1.0 if symmetric else 1.0
     want = -mode0 if symmetric else mode0
-    M = np.zeros((n + 1, n))
-    rhs = np.zeros(n + 1)
+    M = np.zeros((n + 1, n + 1))
+    rhs = np.zeros((n + 1, 1))
     J = np.eye(n)
     res = np.inf
-    rcond = 2.220446049250313e-16 * (n + 1)
     it = 0
     while True:
         it += 1
@@ -363,10 +366,14 @@ def _newton_orbit(x0, mode0, level, symmetric, t_max, max_iter, rtol, normal, mp
             for q in range(n):
                 M[i, q] = J[i, q]
             M[i, i] -= 1.0
+            M[i, n] = normal[i]
             M[n, i] = normal[i]
-            rhs[i] = -r[i]
-        rhs[n] = 0.0
-        dx = np.linalg.lstsq(M, rhs, rcond)[0]
+            rhs[i, 0] = -r[i]
+        M[n, n] = 0.0
+        rhs[n, 0] = 0.0
+        dx = _solve(M, rhs)[:n, 0]
+        if not np.isfinite(_maxabs(dx, n)):
+            return (NEWTON_NOT_CONVERGED, x, J, it, res, last_end, -1, 0.0, segs)
         step = _maxabs(dx, n) / scale
         if step > 0.3:
             for i in range(n):
