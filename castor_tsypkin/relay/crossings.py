@@ -174,8 +174,8 @@ def crossing_grid(rs: RelaySystem, lo, hi, harmonics, per_decade=160, per_gap=12
     poles, n_base, extra = _grid_parts(rs, lo, hi, harmonics, per_decade)
     # compiled (tested against the numpy oracle tests/oracles/numpy_cycles.py)
     extra = np.concatenate(extra) if extra else np.empty(0)
-    return (_modal.assemble_grid(float(lo), float(hi), n_base,
-                                         np.asarray(poles, float), int(per_gap), extra),
+    return (np.unique(_modal.assemble_grid(float(lo), float(hi), n_base,
+                                           np.asarray(poles, float), int(per_gap), extra)),
             poles)
 
 

@@ -37,6 +37,7 @@ from .packs import (
     END_INCONSISTENT,
     END_SECTION,
     END_SWITCH,
+    FollowPack,
     GuardPack,
     ModePack,
     RootFlow,
@@ -455,9 +456,10 @@ def _with_ks(gp, kk):
 
 
 @_njit
-def _follow_steps(x0, mode0, t_ret, mp, gp, lp, limit_from_x, scale, newton_below,
-                  need_marks, marks_x, marks_mode, state):
+def _follow_steps(x0, mode0, t_ret, mp, gp, lp, fp, state):
     n = x0.size
+    limit_from_x, scale, newton_below = fp.limit_from_x, fp.scale, fp.newton_below
+    need_marks, marks_x, marks_mode = fp.need_marks, fp.marks_x, fp.marks_mode
     mode = mode0
     x, Px, kk = _scratch(x0, gp.ks, limit_from_x)
     xs = np.empty(n)
@@ -545,6 +547,7 @@ def follow_steps(x0, mode0, t_ret, modes_pack, guards_pack, can_slide, CA, dCB, 
     """
     mp, gp, lp = _packs(modes_pack, guards_pack, can_slide, CA, dCB, C, B, CB, max_switches,
                         zeno_window)
-    return _follow_steps(np.array(x0, dtype=float), int(mode0), float(t_ret), mp, gp, lp,
-                         bool(limit_from_x), float(scale), float(newton_below),
-                         bool(need_marks), marks_x, marks_mode, state)
+    fp = FollowPack(bool(limit_from_x), float(scale), float(newton_below), bool(need_marks),
+                    marks_x, marks_mode)
+    return _follow_steps(np.array(x0, dtype=float), int(mode0), float(t_ret), mp, gp, lp, fp,
+                         state)

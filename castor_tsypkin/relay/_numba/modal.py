@@ -488,8 +488,9 @@ def assemble_grid(lo, hi, n_base, poles, per_gap, extra):
     """The sample frequencies of ``crossings.crossing_grid``: ``n_base`` log-spaced points
     over ``[lo, hi]`` (the edges exact), ``per_gap`` Chebyshev-like points in every gap
     between consecutive breakpoints (``lo``, the ``poles``, ``hi``) and the ``extra``
-    points; those outside the band or within 1e-9 (relative) of a pole are dropped, the
-    rest sorted without repeats."""
+    points; those outside the band or within 1e-9 (relative) of a pole are dropped.  The
+    rest is returned unsorted, with repeats: the caller sorts it (``np.unique``; numba's
+    ``np.sort`` was ~1 s of the first compile)."""
     n_gap = poles.size + 1
     pts = np.empty(n_base + n_gap * per_gap + extra.size)
     a = math.log(lo)
@@ -523,14 +524,7 @@ def assemble_grid(lo, hi, n_base, poles, per_gap, extra):
         if not near:
             keep[k] = p
             k += 1
-    srt = np.sort(keep[:k])
-    out = np.empty(k)
-    u = 0
-    for i in range(k):
-        if u == 0 or srt[i] != out[u - 1]:
-            out[u] = srt[i]
-            u += 1
-    return out[:u]
+    return keep[:k]
 
 
 @_njit

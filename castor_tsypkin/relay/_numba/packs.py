@@ -17,7 +17,7 @@ import numpy as np
 
 from .jit import _njit
 
-__all__ = ["ModePack", "GuardPack", "LoopPack", "RootFlow", "END_SWITCH", "END_ENTER", "END_EXIT",
+__all__ = ["ModePack", "GuardPack", "LoopPack", "RootFlow", "FollowPack", "END_SWITCH", "END_ENTER", "END_EXIT",
            "END_SECTION", "END_END", "END_DIVERGED", "END_ZENO", "END_INCONSISTENT"]
 
 
@@ -76,6 +76,16 @@ class LoopPack(NamedTuple):
     CB: float                   # C B (1 where it is 0: never divided by then)
     max_switches: int           # the Zeno guard: events ...
     zeno_window: float          # ... within this window [s]
+
+
+class FollowPack(NamedTuple):
+    """The settings of one call of the follow loop (``maps._follow_steps``)."""
+    limit_from_x: bool          # the divergence rows of the guards follow the state
+    scale: float                # the orbit size the moves are measured in
+    newton_below: float         # a move below this (of the scale) asks for a Newton try
+    need_marks: bool            # the known orbits are not yet placed on the section
+    marks_x: np.ndarray         # (m, n) where they cross the section ...
+    marks_mode: np.ndarray      # (m,) int64: ... and in which relay mode
 
 
 def _packs(modes_pack, guards_pack, can_slide, CA, dCB, C, B, CB, max_switches,
