@@ -7,6 +7,7 @@ stderr and exit with status 2, without a traceback.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
 import os
 import re
@@ -65,28 +66,35 @@ _KERNEL_COMMANDS = ("locus", "predict", "simulate", "paper", "sweep", "continue"
 
 def _compile_notice(args):
     """Before the one-time compilation of the numerical kernels (the first run after
-    installing: about 80 s without output otherwise), say so on stderr when it is a
-    terminal; scripts reading stderr get only the command's own output.  ``paper`` and
-    ``sweep`` compile here, before their worker processes are forked, so that the
-    workers do not each compile again."""
+    installing: about 35 s of CPU), say so on stderr when it is a terminal, and name
+    each kernel as it compiles; scripts reading stderr get only the command's own
+    output.  Returns the context the command runs in (it reports the compiles).
+    ``paper`` and ``sweep`` compile here, before their worker processes are forked, so
+    that the workers do not each compile again."""
     if getattr(args, "command", None) not in _KERNEL_COMMANDS:
-        return
+        return contextlib.nullcontext()
     from .relay import _numba
 
     if _numba.is_compiled():
-        return
+        return contextlib.nullcontext()
+    notice = contextlib.nullcontext()
     if sys.stderr.isatty():
         print(f"{PROG}: compiling the numerical kernels (first run after installing, about "
-              "80 s; cached afterwards)", file=sys.stderr, flush=True)
-    if args.command in ("paper", "sweep"):
-        # every kernel: a prediction with sliding orbits, a waveform, a short simulation
-        from .analysis import predict
-        from .castor import paper_case
-        from .relay.filippov import simulate
+              "35 s; cached afterwards)", file=sys.stderr, flush=True)
+        notice = _numba.report_compiles(lambda text: print(f"{PROG}:   {text}",
+                                                          file=sys.stderr, flush=True))
+    if args.command not in ("paper", "sweep"):
+        return notice
+    # every kernel: a prediction with sliding orbits, a waveform, a short simulation
+    from .analysis import predict
+    from .castor import paper_case
+    from .relay.filippov import simulate
 
+    with notice:
         pred = predict(paper_case(5))
         pred.limit_cycles[0].waveforms(16)
         simulate(paper_case(5), "small", 0.05)
+    return contextlib.nullcontext()
 
 
 def _interrupted(exc) -> bool:
@@ -230,8 +238,8 @@ def _main(argv=None) -> int:
     try:
         argv = _protect_negative_ranges(sys.argv[1:] if argv is None else list(argv))
         args = parser.parse_args(argv)
-        _compile_notice(args)
-        status = args.func(args)
+        with _compile_notice(args):
+            status = args.func(args)
     except BrokenPipeError:  # e.g. `castor-tsypkin cases --json | head`: not an error
         try:
             sys.stdout = open(os.devnull, "w")

@@ -776,3 +776,28 @@ def test_kernel_caches_share_one_key_over_every_kernel_module():
     own = InTreeCacheLocator(_numba.maps._follow_steps.py_func,
                              _numba.maps.__file__).get_source_stamp()
     assert own != h.hexdigest()
+
+
+def test_compile_progress_names_each_entry_kernel_once():
+    """The CLI's compile progress (``_numba.report_compiles``) on numba's compile events:
+    one line when an entry kernel starts compiling, none for an entry kernel compiled
+    inside another (the segment Jacobians inside Newton), none for other functions, and
+    nothing once the context is left."""
+    from numba.core import event
+
+    said = []
+    evs = [(_numba.maps._newton_orbit, "Newton on the return map"),
+           (_numba.maps._seg_jacobian, None), (_numba.linalg._expm, None)]
+    with _numba.report_compiles(said.append):
+        for disp, _ in evs:
+            event.start_event("numba:compile", data={"dispatcher": disp})
+        for disp, _ in reversed(evs):
+            event.end_event("numba:compile", data={"dispatcher": disp})
+        event.start_event("numba:compile", data={"dispatcher": _numba.events._advance})
+        event.end_event("numba:compile", data={"dispatcher": _numba.events._advance})
+    event.start_event("numba:compile", data={"dispatcher": _numba.maps._stats})
+    event.end_event("numba:compile", data={"dispatcher": _numba.maps._stats})
+    assert said == ["compiling Newton on the return map ...", "compiling the event loop ..."]
+    # every kernel Python calls is in the registry (is_compiled asks each of them)
+    assert set(_numba.entry_kernels()) >= {_numba.events._advance, _numba.maps._follow_steps,
+                                           _numba.maps._newton_orbit, _numba.modal.build_core}

@@ -18,7 +18,55 @@ from __future__ import annotations
 from . import events, linalg, maps, modal, packs
 from .jit import HAVE_NUMBA
 
-__all__ = ["HAVE_NUMBA", "events", "linalg", "maps", "modal", "packs", "is_compiled"]
+__all__ = ["HAVE_NUMBA", "events", "linalg", "maps", "modal", "packs", "is_compiled",
+           "entry_kernels", "report_compiles"]
+
+
+def entry_kernels() -> dict:
+    """The compiled functions that Python calls, each with what it does in a few words
+    (the CLI's compile progress; :func:`is_compiled`).  Everything else compiles as part
+    of one of them."""
+    return {events._advance: "the event loop", maps._stats: "the orbit statistics",
+            maps._seg_jacobian: "the segment Jacobians", maps._peak_y: "the section level",
+            linalg._taylor_terms: "the Taylor steps",
+            maps._newton_orbit: "Newton on the return map",
+            maps._follow_steps: "the follow loop of the orbit search",
+            modal.build_core: "the exact cycle build", modal.modal_waveform: "the waveforms",
+            modal.locus_sums: "the exact locus sums",
+            modal.refine_crossings: "the locus crossings",
+            modal.assemble_grid: "the frequency grid", modal.sign_brackets: "the sign changes",
+            modal.symmetric_waveform: "the symmetric waveforms"}
+
+
+def report_compiles(say):
+    """A context manager: inside it, ``say(text)`` is called as each kernel of
+    :func:`entry_kernels` starts compiling (numba's event API; not for one compiled
+    inside another); the first run after installing otherwise sits silent for half a
+    minute."""
+    import contextlib
+
+    if not HAVE_NUMBA:                  # pragma: no cover
+        return contextlib.nullcontext()
+    from numba.core import event
+
+    names = {d.py_func: what for d, what in entry_kernels().items()}
+
+    class _Listener(event.Listener):
+        def __init__(self):
+            self.depth = 0
+
+        def on_start(self, ev):
+            what = names.get(getattr(ev.data.get("dispatcher"), "py_func", None))
+            if what is not None:
+                if self.depth == 0:
+                    say(f"compiling {what} ...")
+                self.depth += 1
+
+        def on_end(self, ev):
+            if names.get(getattr(ev.data.get("dispatcher"), "py_func", None)) is not None:
+                self.depth -= 1
+
+    return event.install_listener("numba:compile", _Listener())
 
 
 def is_compiled() -> bool:
@@ -35,10 +83,7 @@ def is_compiled() -> bool:
 
     if numba.config.DISABLE_JIT:        # NUMBA_DISABLE_JIT=1: plain Python, nothing to compile
         return True
-    for disp in (events._advance, maps._stats, maps._seg_jacobian,
-                 maps._peak_y, linalg._taylor_terms, maps._newton_orbit, maps._follow_steps,
-                 modal.build_core,
-                 modal.modal_waveform, modal.locus_sums, modal.refine_crossings):
+    for disp in entry_kernels():
         if disp.signatures:
             continue
         try:
