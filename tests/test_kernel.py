@@ -801,3 +801,31 @@ def test_compile_progress_names_each_entry_kernel_once():
     # every kernel Python calls is in the registry (is_compiled asks each of them)
     assert set(_numba.entry_kernels()) >= {_numba.events._advance, _numba.maps._follow_steps,
                                            _numba.maps._newton_orbit, _numba.modal.build_core}
+
+
+def test_cli_runs_with_jit_disabled():
+    """``castor-tsypkin predict`` under ``NUMBA_DISABLE_JIT=1`` (the kernels as Python,
+    for debugging) answers as the compiled code does: case 13's eight crossings and
+    checked cycles without the orbit search.  The cycles come from Newton on the closed
+    forms, not from a long flow, so only libm's rounding against LLVM's intrinsics
+    separates the two (~1e-15); the bound is 1e-12 relative.  (The CLI asked a plain
+    function for numba's signatures and crashed before.)"""
+    import json
+    import os
+    import subprocess
+    import sys
+
+    from castor_tsypkin.analysis import predict
+
+    env = dict(os.environ, NUMBA_DISABLE_JIT="1")
+    proc = subprocess.run([sys.executable, "-m", "castor_tsypkin", "predict", "--case", "13",
+                           "--no-sliding-orbits", "--no-census", "--json"], env=env,
+                          capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr
+    got = json.loads(proc.stdout)["limit_cycles"]
+    ref = predict(paper_case(13), sliding_orbits=False, census=False).limit_cycles
+    assert len(got) == len(ref) == 8
+    for g, r in zip(got, ref):
+        assert g["frequency_hz"] == pytest.approx(r.frequency_hz, rel=1e-12)
+        assert g["amplitude_output"] == pytest.approx(r.amplitude_output, rel=1e-12)
+        assert g["tsypkin_stable"] == r.tsypkin_stable and g["simple"] == r.simple
