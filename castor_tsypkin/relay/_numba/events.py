@@ -283,12 +283,31 @@ def _event(mode, kind, can_slide, CA, dCB, x, n):
 _CHUNK = 8
 
 
-@_inline
-def _check_start(mi, x, gp, n, work):
-    """The guard scales, start values and ``|Gd|_1`` of mode ``mi`` at ``x`` into the
-    scratch; False if ``x`` is not finite or a divergence guard is already negative."""
-    G, k, Gd, kind, absG, ng = gp.Gs[mi], gp.ks[mi], gp.Gds[mi], gp.kinds[mi], gp.absGs[mi], gp.ngs[mi]
-    gf = work[0]
+@_njit
+def _segment(mode, mi, x, t_start, t_end, mp, gp, lp, n, x_out, work):
+    """One segment; returns (t1, end, next_mode, bad_guard, bad_value); ``x_out`` <- x1.
+    ``work``: the scratch arrays of :func:`_work`, stacked by shape."""
+    stacks, taylors, ntay, augs, Ms, bs, dt, K = mp
+    Gs, ks, Gds, kds, kinds, prios, poss, secs, absGs, ngs = gp
+    can_slide, CA, dCB = lp.can_slide, lp.CA, lp.dCB
+    gf, gb, gx, v1, VV, Xg, tg, GD, d_known, cw = work
+    n1 = n + 1
+    stack = stacks[mi]
+    taylor = taylors[mi]
+    nty = ntay[mi]
+    aug = augs[mi]
+    M = Ms[mi]
+    bvec = bs[mi]
+    ng = ngs[mi]
+    G = Gs[mi]
+    k = ks[mi]
+    Gd = Gds[mi]
+    kd = kds[mi]
+    kind = kinds[mi]
+    prio = prios[mi]
+    pos = poss[mi]
+    sec = secs[mi]
+    absG = absGs[mi]
     xmax = _maxabs(x, n)
     finite = True
     for i in range(n):
@@ -305,268 +324,52 @@ def _check_start(mi, x, gp, n, work):
     for i in range(ng):
         if kind[i] == 1 and gf[_GF_G0, i] < 0:
             div_bad = True
-    return finite and not div_bad
-
-
-@_inline
-def _shifted_starts(mi, h0, mp, gp, n, work):
-    """Guards on their surface at the start (``v1[_V1_XA]``): the first of the shifted
-    start times ``1e-6, 1e-4, 1e-2`` grid steps where each is off it (the last one in
-    any case), its state, value and derivative into the scratch.  Returns ``(any_on,
-    nt0)``: whether a guard was on its surface and the number of Taylor terms of the
-    first step formed for that (-1: none)."""
-    G, k, Gd, kd, absG, ng = gp.Gs[mi], gp.ks[mi], gp.Gds[mi], gp.kds[mi], gp.absGs[mi], gp.ngs[mi]
-    gf, gb, gx, v1, VV = work[0], work[1], work[2], work[3], work[4]
+    if div_bad or not finite:
+        for i in range(n):
+            x_out[i] = x[i]
+        return t_start, END_DIVERGED, 0, -1, 0.0
+    # ---- start points: guards on their surface at the start
+    rem = t_end - t_start
+    h0 = min(dt, rem)
     any_on = False
     for i in range(ng):
         gb[_GB_ST_HAS, i] = False
         gb[_GB_ON, i] = abs(gf[_GF_G0, i]) <= _SURFACE_RTOL * gf[_GF_SCALE, i]
         if gb[_GB_ON, i]:
             any_on = True
-    nt0 = -1
-    if not any_on:
-        return any_on, nt0
-    stack, taylor, nty, aug, dt = mp.stacks[mi], mp.taylors[mi], mp.ntay[mi], mp.augs[mi], mp.dt
-    nt0 = _step_taylor(taylor, nty, aug, dt, v1[_V1_XA], h0, VV[_VV_FIRST])
-    for lev_i in range(3):
-        tau0 = _TAU0_LEVELS[lev_i] * dt
-        if nt0 > 0 and tau0 <= h0:
-            _poly_state(VV[_VV_FIRST], nt0, tau0 / h0, v1[_V1_XS])
-        else:
-            _local_state(stack, aug, dt, v1[_V1_XA], tau0, VV[_VV_LOCAL], v1[_V1_XS])
-        xsm = _maxabs_row(v1, 1, n)
-        still = False
-        for i in range(ng):
-            if not gb[_GB_ON, i]:
-                continue
-            g = _dot_rows(G, i, v1, 1, n) + k[i]
-            sc = absG[i] * xsm + abs(k[i])
-            good = abs(g) > _SURFACE_RTOL * sc
-            if good or lev_i == 2:
-                gb[_GB_ST_HAS, i] = True
-                gf[_GF_ST_TAU, i] = tau0
-                for q in range(n):
-                    gx[_GX_ST, i, q] = v1[_V1_XS, q]
-                gf[_GF_ST_G, i] = g
-                gf[_GF_ST_D, i] = _dot_rows(Gd, i, v1, 1, n) + kd[i]
-            if good:
-                gb[_GB_ON, i] = False
-            else:
-                still = True
-        if not still:
-            break
-    return any_on, nt0
-
-
-@_inline
-def _block_times(tau, rem, dt, K, tg):
-    """The grid of the next block from ``tau``: its times into ``tg[_TG_TAU]``; returns
-    ``(n_reg, m)``: points 0..m-1, the regular ones (stack powers of the block start) up
-    to ``n_reg - 1``, then at most one shorter remainder step to the end of the run."""
-    left = rem - tau
-    nfull = min(K, int(left / dt))
-    if nfull >= 1:
-        n_reg = nfull + 1
-        m = n_reg
-        for j in range(n_reg):
-            tg[_TG_TAU, j] = tau + dt * j
-        if nfull < K and tau + nfull * dt < rem:
-            tg[_TG_TAU, m] = rem
-            m += 1
-    else:
-        n_reg = 1
-        m = 2
-        tg[_TG_TAU, 0] = tau
-        tg[_TG_TAU, 1] = rem
-    return n_reg, m
-
-
-@_inline
-def _fill(mi, lo, hi, n_reg, mp, gp, n, work):
-    """Grid points ``lo..hi-1`` of the block: states, max|x| and guard values into the
-    scratch.  Returns -1, or the index of the first point whose state is not finite."""
-    stack, aug, dt = mp.stacks[mi], mp.augs[mi], mp.dt
-    G, k, ng = gp.Gs[mi], gp.ks[mi], gp.ngs[mi]
-    v1, Xg, tg, GD, d_known = work[3], work[5], work[6], work[7], work[8]
-    n1 = n + 1
-    for jj in range(lo, hi):
-        if jj < n_reg:
-            # explicit indices, no slices: each slice costs an atomic
-            # reference-count pair (about 12 % of the kernel's time here)
-            for i in range(n1):
-                acc = 0.0
-                for q in range(n1):
-                    acc += stack[jj, i, q] * v1[_V1_XA, q]
-                Xg[jj, i] = acc
-        else:
-            P = _phi(stack, aug, dt, tg[_TG_TAU, jj] - tg[_TG_TAU, jj - 1])
-            last = _mv(P, Xg[jj - 1])
-            for i in range(n1):
-                Xg[jj, i] = last[i]
-        for i in range(n):
-            if not np.isfinite(Xg[jj, i]):
-                return jj
-        xmj = 0.0
-        for q in range(n):
-            if abs(Xg[jj, q]) > xmj:
-                xmj = abs(Xg[jj, q])
-        tg[_TG_XMAX, jj] = xmj
-        for i in range(ng):
-            s = 0.0
-            for q in range(n):
-                s += G[i, q] * Xg[jj, q]
-            GD[_GD_G, jj, i] = s + k[i]
-            d_known[jj, i] = False      # g' formed only where a dip needs it
-    return -1
-
-
-@_inline
-def _use_shifted_starts(gp, mi, work):
-    """The values and derivatives at the shifted starts stand for grid point 0; returns
-    the first guard whose field points out of the mode right away (an event at its
-    shifted start), or -1."""
-    pos, ng = gp.poss[mi], gp.ngs[mi]
-    gf, gb, GD, d_known = work[0], work[1], work[7], work[8]
-    for i in range(ng):
-        if gb[_GB_ST_HAS, i]:
-            GD[_GD_G, 0, i] = gf[_GF_ST_G, i]
-            GD[_GD_D, 0, i] = gf[_GF_ST_D, i]
-            d_known[0, i] = True
-    for i in range(ng):
-        if gb[_GB_ST_HAS, i] and pos[i] and gf[_GF_ST_G, i] < 0:
-            return i
-    return -1
-
-
-@_inline
-def _may_hit(i, j, hstep, kd, sec, gf, Xg, tg, GD, d_known, Gd, n):
-    """Whether guard ``i`` crosses zero downwards in step ``j`` or may dip below zero
-    inside it (both ends positive): ``(cross, dip)``."""
-    Gl = GD[_GD_G, j, i]
-    Gr = GD[_GD_G, j + 1, i]
-    cross = (Gl >= 0) and (Gr < 0)
-    dip = (Gl > 0) and (Gr >= 0)
-    if dip:
-        # the derivatives g' = Gd x + kd at the two ends, formed only when the
-        # bound |g'| <= |Gd|_1 max|x| + |kd| cannot rule the dip out (the
-        # margin 1e-9 covers the rounding of g' and of reach below): the
-        # decision is the same as with g' formed at every grid point
-        bl = (abs(GD[_GD_D, j, i]) if d_known[j, i]
-              else gf[_GF_ABS_GD, i] * tg[_TG_XMAX, j] + abs(kd[i]))
-        br = (abs(GD[_GD_D, j + 1, i]) if d_known[j + 1, i]
-              else gf[_GF_ABS_GD, i] * tg[_TG_XMAX, j + 1] + abs(kd[i]))
-        if min(Gl, Gr) > (hstep * max(bl, br) + 1e-3 * gf[_GF_SCALE, i]) * (1 + 1e-9):
-            dip = False
-    if dip:
-        for jj in (j, j + 1):
-            if not d_known[jj, i]:
-                s = 0.0
-                for q in range(n):
-                    s += Gd[i, q] * Xg[jj, q]
-                GD[_GD_D, jj, i] = s + kd[i]
-                d_known[jj, i] = True
-        Dl = GD[_GD_D, j, i]
-        Dr = GD[_GD_D, j + 1, i]
-        dip = (Dl < 0) and (Dr > 0)
-        if dip:
-            # a minimum inside the step cannot undercut the lower sample by more
-            # than h max|g'| (plus the beyond-quadratic part): see filippov
-            reach = hstep * max(-Dl, Dr) + 1e-3 * gf[_GF_SCALE, i]
-            dip = min(Gl, Gr) <= reach
-    if sec[i] and cross:
-        # sections need a crossing beyond round-off (sliding keeps y ~ 0)
-        cross = max(abs(Gl), abs(Gr)) > _SURFACE_RTOL * gf[_GF_SCALE, i]
-    return cross, dip
-
-
-@_inline
-def _step_roots(mi, j, hstep, first_step, use_left, nt0, mp, gp, n, work):
-    """The roots of every guard that may hit zero in step ``j`` (times from the block
-    start into ``gf[_GF_FR_T]``, states into ``gx[_GX_FR]``); returns ``(found, t_min)``,
-    the earliest of them."""
-    stack, taylor, nty, aug, M, bvec, dt = (mp.stacks[mi], mp.taylors[mi], mp.ntay[mi],
-                                            mp.augs[mi], mp.Ms[mi], mp.bs[mi], mp.dt)
-    G, k, Gd, kd, kind, sec, ng = (gp.Gs[mi], gp.ks[mi], gp.Gds[mi], gp.kds[mi],
-                                   gp.kinds[mi], gp.secs[mi], gp.ngs[mi])
-    gf, gb, gx, v1, VV, Xg, tg, GD, d_known, cw = work
-    n1 = n + 1
-    have = False
-    found = False
-    t_min = 0.0
-    nt = 0
-    for i in range(ng):
-        gb[_GB_FR_OK, i] = False
-        cross, dip = _may_hit(i, j, hstep, kd, sec, gf, Xg, tg, GD, d_known, Gd, n)
-        if not (cross or dip):
-            continue
-        if not have:
-            have = True
-            if first_step and nt0 >= 0:
-                nt = nt0
-                for a in range(nt0):
-                    for q in range(n1):
-                        VV[_VV_EVENT, a, q] = VV[_VV_FIRST, a, q]
-            else:
-                nt = _step_taylor(taylor, nty, aug, dt, Xg[j], hstep, VV[_VV_EVENT])
-        u_lo = (gf[_GF_ST_TAU, i] / hstep
-                if (j == 0 and use_left and gb[_GB_ST_HAS, i]) else 0.0)
-        tol = _SURFACE_RTOL * gf[_GF_SCALE, i] if kind[i] == 0 else 0.0
-        r = _root(VV[_VV_EVENT], nt,
-                  RootFlow(stack, aug, M, bvec, dt, Xg[j], hstep, G[i], k[i], n),
-                  u_lo, cross, tol, v1[_V1_ROOT], cw)
-        if r < 0:
-            continue
-        t_ev = tg[_TG_TAU, j] + r
-        gb[_GB_FR_OK, i] = True
-        gf[_GF_FR_T, i] = t_ev
-        for q in range(n1):
-            gx[_GX_FR, i, q] = v1[_V1_ROOT, q]
-        if not found or t_ev < t_min:
-            t_min = t_ev
-        found = True
-    return found, t_min
-
-
-@_inline
-def _earliest(t_min, dt, prio, ng, gf, gb):
-    """The guard of the event among the roots found: ties within ``_TIE_RTOL dt`` of
-    the earliest go to the lowest priority number, then the earlier time, then the
-    first guard (``min(ties, key=(prio, t))``)."""
-    sel = -1
-    for i in range(ng):
-        if gb[_GB_FR_OK, i] and gf[_GF_FR_T, i] <= t_min + _TIE_RTOL * dt:
-            if (sel < 0 or prio[i] < prio[sel]
-                    or (prio[i] == prio[sel] and gf[_GF_FR_T, i] < gf[_GF_FR_T, sel])):
-                sel = i
-    return sel
-
-
-@_njit
-def _segment(mode, mi, x, t_start, t_end, mp, gp, lp, n, x_out, work):
-    """One segment; returns (t1, end, next_mode, bad_guard, bad_value); ``x_out`` <- x1.
-    ``work``: the scratch arrays of :func:`_work`, stacked by shape.
-
-    The guards are checked at the start (:func:`_check_start`); guards on their surface
-    get shifted starts (:func:`_shifted_starts`); then the flow marches over blocks of
-    ``K`` grid steps (:func:`_block_times`), forming the grid points a chunk at a time
-    (:func:`_fill`) and, step by step, the roots of every guard that may hit zero in it
-    (:func:`_step_roots`); the earliest (:func:`_earliest`) ends the segment."""
-    dt, K = mp.dt, mp.K
-    kinds, prios, poss, ngs = gp.kinds, gp.prios, gp.poss, gp.ngs
-    gf, gb, gx, v1, VV, Xg, tg, GD, d_known, cw = work
-    kind = kinds[mi]
-    ng = ngs[mi]
-    if not _check_start(mi, x, gp, n, work):
-        for i in range(n):
-            x_out[i] = x[i]
-        return t_start, END_DIVERGED, 0, -1, 0.0
-    rem = t_end - t_start
-    h0 = min(dt, rem)
     for i in range(n):
         v1[_V1_XA, i] = x[i]
     v1[_V1_XA, n] = 1.0
-    any_on, nt0 = _shifted_starts(mi, h0, mp, gp, n, work)
-    pos = poss[mi]
+    nt0 = -1                      # -1: no first-step terms computed
+    if any_on:
+        nt0 = _step_taylor(taylor, nty, aug, dt, v1[_V1_XA], h0, VV[_VV_FIRST])
+        for lev_i in range(3):
+            tau0 = _TAU0_LEVELS[lev_i] * dt
+            if nt0 > 0 and tau0 <= h0:
+                _poly_state(VV[_VV_FIRST], nt0, tau0 / h0, v1[_V1_XS])
+            else:
+                _local_state(stack, aug, dt, v1[_V1_XA], tau0, VV[_VV_LOCAL], v1[_V1_XS])
+            xsm = _maxabs_row(v1, 1, n)
+            still = False
+            for i in range(ng):
+                if not gb[_GB_ON, i]:
+                    continue
+                g = _dot_rows(G, i, v1, 1, n) + k[i]
+                sc = absG[i] * xsm + abs(k[i])
+                good = abs(g) > _SURFACE_RTOL * sc
+                if good or lev_i == 2:
+                    gb[_GB_ST_HAS, i] = True
+                    gf[_GF_ST_TAU, i] = tau0
+                    for q in range(n):
+                        gx[_GX_ST, i, q] = v1[_V1_XS, q]
+                    gf[_GF_ST_G, i] = g
+                    gf[_GF_ST_D, i] = _dot_rows(Gd, i, v1, 1, n) + kd[i]
+                if good:
+                    gb[_GB_ON, i] = False
+                else:
+                    still = True
+            if not still:
+                break
     for i in range(ng):
         if pos[i] and gf[_GF_G0, i] < 0 and kind[i] != 1 and not gb[_GB_ST_HAS, i]:
             return t_start, END_INCONSISTENT, 0, i, gf[_GF_G0, i]
@@ -574,11 +377,27 @@ def _segment(mode, mi, x, t_start, t_end, mp, gp, lp, n, x_out, work):
     tau = 0.0
     first_block = True
     while True:
-        if rem - tau <= 0:
+        left = rem - tau
+        if left <= 0:
             for i in range(n):
                 x_out[i] = v1[_V1_XA, i]
             return t_start + rem, END_END, 0, -1, 0.0
-        n_reg, m = _block_times(tau, rem, dt, K, tg)
+        # the block: grid points 0..m-1 at taus, regular ones (stack powers of xa) up to
+        # n_reg - 1, then at most one shorter remainder step to the end of the run
+        nfull = min(K, int(left / dt))
+        if nfull >= 1:
+            n_reg = nfull + 1
+            m = n_reg
+            for j in range(n_reg):
+                tg[_TG_TAU, j] = tau + dt * j
+            if nfull < K and tau + nfull * dt < rem:
+                tg[_TG_TAU, m] = rem
+                m += 1
+        else:
+            n_reg = 1
+            m = 2
+            tg[_TG_TAU, 0] = tau
+            tg[_TG_TAU, 1] = rem
         use_left = first_block and any_on
         first_block = False
         filled = 0
@@ -586,34 +405,134 @@ def _segment(mode, mi, x, t_start, t_end, mp, gp, lp, n, x_out, work):
             while filled <= j + 1:
                 # the next chunk of grid points: states, finiteness, guard values
                 stop = min(filled + _CHUNK, m)
-                bad = _fill(mi, filled, stop, n_reg, mp, gp, n, work)
-                if bad >= 0:
-                    jb = max(bad - 1, 0)
+                for jj in range(filled, stop):
+                    if jj < n_reg:
+                        # explicit indices, no slices: each slice costs an atomic
+                        # reference-count pair (about 12 % of the kernel's time here)
+                        for i in range(n1):
+                            acc = 0.0
+                            for q in range(n1):
+                                acc += stack[jj, i, q] * v1[_V1_XA, q]
+                            Xg[jj, i] = acc
+                    else:
+                        P = _phi(stack, aug, dt, tg[_TG_TAU, jj] - tg[_TG_TAU, jj - 1])
+                        last = _mv(P, Xg[jj - 1])
+                        for i in range(n1):
+                            Xg[jj, i] = last[i]
+                    for i in range(n):
+                        if not np.isfinite(Xg[jj, i]):
+                            jb = max(jj - 1, 0)
+                            for q in range(n):
+                                x_out[q] = Xg[jb, q]
+                            return t_start + tg[_TG_TAU, jb], END_DIVERGED, 0, -1, 0.0
+                    xmj = 0.0
                     for q in range(n):
-                        x_out[q] = Xg[jb, q]
-                    return t_start + tg[_TG_TAU, jb], END_DIVERGED, 0, -1, 0.0
-                if filled == 0 and use_left:
-                    i = _use_shifted_starts(gp, mi, work)
-                    if i >= 0:
+                        if abs(Xg[jj, q]) > xmj:
+                            xmj = abs(Xg[jj, q])
+                    tg[_TG_XMAX, jj] = xmj
+                    for i in range(ng):
+                        s = 0.0
                         for q in range(n):
-                            x_out[q] = gx[_GX_ST, i, q]
-                        end, nxt = _event(mode, kind[i], lp.can_slide, lp.CA, lp.dCB,
-                                          gx[_GX_ST, i], n)
-                        return t_start + gf[_GF_ST_TAU, i], end, nxt, -1, 0.0
+                            s += G[i, q] * Xg[jj, q]
+                        GD[_GD_G, jj, i] = s + k[i]
+                        d_known[jj, i] = False      # g' formed only where a dip needs it
+                if filled == 0 and use_left:
+                    for i in range(ng):
+                        if gb[_GB_ST_HAS, i]:
+                            GD[_GD_G, 0, i] = gf[_GF_ST_G, i]
+                            GD[_GD_D, 0, i] = gf[_GF_ST_D, i]
+                            d_known[0, i] = True
+                    # the field points out of the mode right away: event at tau0
+                    for i in range(ng):
+                        if gb[_GB_ST_HAS, i] and pos[i] and gf[_GF_ST_G, i] < 0:
+                            for q in range(n):
+                                x_out[q] = gx[_GX_ST, i, q]
+                            end, nxt = _event(mode, kind[i], can_slide, CA, dCB, gx[_GX_ST, i], n)
+                            return t_start + gf[_GF_ST_TAU, i], end, nxt, -1, 0.0
                 filled = stop
             hstep = tg[_TG_TAU, j + 1] - tg[_TG_TAU, j]
-            first_step = j == 0 and tau == 0.0 and abs(hstep - min(dt, rem)) <= 1e-15 * dt
-            found, t_min = _step_roots(mi, j, hstep, first_step, use_left, nt0, mp, gp, n,
-                                       work)
+            have = False
+            found = False
+            t_min = 0.0
+            for i in range(ng):
+                gb[_GB_FR_OK, i] = False
+                Gl = GD[_GD_G, j, i]
+                Gr = GD[_GD_G, j + 1, i]
+                cross = (Gl >= 0) and (Gr < 0)
+                dip = (Gl > 0) and (Gr >= 0)
+                if dip:
+                    # the derivatives g' = Gd x + kd at the two ends, formed only when the
+                    # bound |g'| <= |Gd|_1 max|x| + |kd| cannot rule the dip out (the
+                    # margin 1e-9 covers the rounding of g' and of reach below): the
+                    # decision is the same as with g' formed at every grid point
+                    bl = (abs(GD[_GD_D, j, i]) if d_known[j, i]
+                          else gf[_GF_ABS_GD, i] * tg[_TG_XMAX, j] + abs(kd[i]))
+                    br = (abs(GD[_GD_D, j + 1, i]) if d_known[j + 1, i]
+                          else gf[_GF_ABS_GD, i] * tg[_TG_XMAX, j + 1] + abs(kd[i]))
+                    if min(Gl, Gr) > (hstep * max(bl, br) + 1e-3 * gf[_GF_SCALE, i]) * (1 + 1e-9):
+                        dip = False
+                if dip:
+                    for jj in (j, j + 1):
+                        if not d_known[jj, i]:
+                            s = 0.0
+                            for q in range(n):
+                                s += Gd[i, q] * Xg[jj, q]
+                            GD[_GD_D, jj, i] = s + kd[i]
+                            d_known[jj, i] = True
+                    Dl = GD[_GD_D, j, i]
+                    Dr = GD[_GD_D, j + 1, i]
+                    dip = (Dl < 0) and (Dr > 0)
+                if dip:
+                    # a minimum inside the step cannot undercut the lower sample by more
+                    # than h max|g'| (plus the beyond-quadratic part): see filippov
+                    reach = hstep * max(-Dl, Dr) + 1e-3 * gf[_GF_SCALE, i]
+                    dip = min(Gl, Gr) <= reach
+                if sec[i] and cross:
+                    # sections need a crossing beyond round-off (sliding keeps y ~ 0)
+                    cross = max(abs(Gl), abs(Gr)) > _SURFACE_RTOL * gf[_GF_SCALE, i]
+                if not (cross or dip):
+                    continue
+                if not have:
+                    have = True
+                    if (j == 0 and tau == 0.0 and nt0 >= 0
+                            and abs(hstep - min(dt, rem)) <= 1e-15 * dt):
+                        nt = nt0
+                        for a in range(nt0):
+                            for q in range(n1):
+                                VV[_VV_EVENT, a, q] = VV[_VV_FIRST, a, q]
+                    else:
+                        nt = _step_taylor(taylor, nty, aug, dt, Xg[j], hstep, VV[_VV_EVENT])
+                u_lo = (gf[_GF_ST_TAU, i] / hstep
+                        if (j == 0 and use_left and gb[_GB_ST_HAS, i]) else 0.0)
+                tol = _SURFACE_RTOL * gf[_GF_SCALE, i] if kind[i] == 0 else 0.0
+                r = _root(VV[_VV_EVENT], nt,
+                          RootFlow(stack, aug, M, bvec, dt, Xg[j], hstep, G[i], k[i], n),
+                          u_lo, cross, tol, v1[_V1_ROOT], cw)
+                if r < 0:
+                    continue
+                t_ev = tg[_TG_TAU, j] + r
+                gb[_GB_FR_OK, i] = True
+                gf[_GF_FR_T, i] = t_ev
+                for q in range(n1):
+                    gx[_GX_FR, i, q] = v1[_V1_ROOT, q]
+                if not found or t_ev < t_min:
+                    t_min = t_ev
+                found = True
             if found:
-                sel = _earliest(t_min, dt, prios[mi], ng, gf, gb)
+                # ties within _TIE_RTOL dt of the earliest: the lowest priority number,
+                # then the earlier time, then the first guard (min(ties, key=(prio, t)))
+                sel = -1
+                for i in range(ng):
+                    if gb[_GB_FR_OK, i] and gf[_GF_FR_T, i] <= t_min + _TIE_RTOL * dt:
+                        if (sel < 0 or prio[i] < prio[sel]
+                                or (prio[i] == prio[sel] and gf[_GF_FR_T, i] < gf[_GF_FR_T, sel])):
+                            sel = i
                 for q in range(n):
                     x_out[q] = gx[_GX_FR, sel, q]
-                end, nxt = _event(mode, kind[sel], lp.can_slide, lp.CA, lp.dCB,
-                                  gx[_GX_FR, sel], n)
+                end, nxt = _event(mode, kind[sel], can_slide, CA, dCB, gx[_GX_FR, sel], n)
                 return t_start + gf[_GF_FR_T, sel], end, nxt, -1, 0.0
         # no event in the block: the scan has formed every grid point (m >= 2)
-        for i in range(n + 1):
+        for i in range(n1):
             v1[_V1_XA, i] = Xg[m - 1, i]
         tau = tg[_TG_TAU, m - 1]
 
