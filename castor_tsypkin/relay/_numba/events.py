@@ -286,7 +286,15 @@ _CHUNK = 8
 @_njit
 def _segment(mode, mi, x, t_start, t_end, mp, gp, lp, n, x_out, work):
     """One segment; returns (t1, end, next_mode, bad_guard, bad_value); ``x_out`` <- x1.
-    ``work``: the scratch arrays of :func:`_work`, stacked by shape."""
+    ``work``: the scratch arrays of :func:`_work`, stacked by shape.
+
+    One function on purpose (the package's longest): split into seven steps inlined
+    into it (start check, shifted starts, block times, grid fill, the shifted starts'
+    event, a step's guard roots, the earliest event), each step took its per-mode arrays
+    from the packs again, a reference-count pair per array per call in the inner loops:
+    the headline "simulate case 5 5 s" of ``benchmarks/bench_simulate.py`` went from
+    0.60 to 2.06 ms and "predict case 5 with sliding orbits" from 3.8 to 6.7 ms
+    (``run.py --against``, one run).  The views are taken once, below."""
     stacks, taylors, ntay, augs, Ms, bs, dt, K = mp
     Gs, ks, Gds, kds, kinds, prios, poss, secs, absGs, ngs = gp
     can_slide, CA, dCB = lp.can_slide, lp.CA, lp.dCB
