@@ -88,7 +88,7 @@ def _compile_notice(args):
     # every kernel: a prediction with sliding orbits, a waveform, a short simulation
     from .analysis import predict
     from .castor import paper_case
-    from .relay.filippov import simulate
+    from .relay.simulation import simulate
 
     with notice:
         pred = predict(paper_case(5))

@@ -35,7 +35,7 @@ books = {
 ],
 "03_paper_fig10_fig11.ipynb": [
  ("md", "# 03 - The paper's Fig. 10 and Fig. 11\n\nFig. 10: theory vs simulation for cases 1, 2, 3, 5, 10; ours: exact Tsypkin cycle, sliding-aware orbit, exact Filippov simulation from 1e-5. (The full table with the truncated locus is in `castor-tsypkin paper`.)"),
- ("code", HEAD + "from castor_tsypkin.castor import paper_case, FIG10\nfrom castor_tsypkin.analysis.prediction import predict\nfrom castor_tsypkin.relay.filippov import simulate\nfrom castor_tsypkin.studies.paper import wobble_cycle"),
+ ("code", HEAD + "from castor_tsypkin.castor import paper_case, FIG10\nfrom castor_tsypkin.analysis.prediction import predict\nfrom castor_tsypkin.relay.simulation import simulate\nfrom castor_tsypkin.studies.paper import wobble_cycle"),
  ("code", "rows = []\nfor n in (1, 2, 3, 5, 10):\n    lc = wobble_cycle(predict(paper_case(n)))\n    orb = lc.sliding_orbit\n    st = simulate(paper_case(n), initial='small', duration=8).steady\n    rows.append((n, FIG10[n]['theory_frequency_hz'], round(lc.frequency_hz, 4), round(orb.frequency_hz, 4),\n                 FIG10[n]['sim_frequency_hz'], round(st.frequency_hz, 4), FIG10[n]['sim_amplitude_deg'], round(st.amplitude_deg, 3)))\nprint('case, paper theory f, exact f, orbit f, paper sim f, our sim f, paper sim amp, our sim amp')\nfor r in rows: print(r)"),
  ("md", "Fig. 11: theta(t) from the paper's initial conditions (cases 1-21: 0.2 rad, 0.01 m)."),
  ("code", "from castor_tsypkin.plotting.study_plot import fig11_grid, delta_plot\nsims = {n: simulate(paper_case(n), duration=3) for n in (1, 5, 6, 9, 10, 17)}\nfig = fig11_grid(sims, max_time_s=3).figure\nplt.close(fig)\nfig, ax = plt.subplots(figsize=(9, 3.5))\ndelta_plot(sims[6], ax=ax)\nplt.close(fig)"),

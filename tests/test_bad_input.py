@@ -251,7 +251,7 @@ def test_bad_tf_python_control_objects(num, den):
     """The analysis API takes python-control objects: the same messages come out."""
     from castor_tsypkin.analysis.prediction import predict
     from castor_tsypkin.relay.crossings import locus_crossings
-    from castor_tsypkin.relay.filippov import simulate
+    from castor_tsypkin.relay.simulation import simulate
 
     ref = api_error(tf_relay_system, num, den)
     G = control.tf(num, den)
@@ -418,7 +418,7 @@ DURATIONS = [("0", 0.0, ["duration must be > 0", "0", "[s]"]),
 @pytest.mark.parametrize("command", _commands_with("--duration"))
 @pytest.mark.parametrize("text,value,fragments", DURATIONS, ids=[d[0] for d in DURATIONS])
 def test_bad_duration(run_cli, command, text, value, fragments):
-    from castor_tsypkin.relay.filippov import simulate
+    from castor_tsypkin.relay.simulation import simulate
 
     for system in (["--case", "5"], ["--tf", "1", "1 3 3 1"]):
         msg = cli_error(run_cli, _command_argv(command, [*system, "--duration", text]))
@@ -432,7 +432,7 @@ def test_bad_duration(run_cli, command, text, value, fragments):
 def test_non_numeric_duration_names_parameter_and_value(run_cli, command):
     msg = cli_error(run_cli, _command_argv(command, ["--case", "5", "--duration", "abc"]))
     assert "duration" in msg and "'abc'" in msg
-    from castor_tsypkin.relay.filippov import simulate
+    from castor_tsypkin.relay.simulation import simulate
 
     api = api_error(simulate, paper_case(5), duration="abc")
     assert api == "duration must be a number of seconds or 'steady', got 'abc' [s]"
@@ -461,7 +461,7 @@ INITIALS = [
 @pytest.mark.parametrize("command", _commands_with("--initial"))
 @pytest.mark.parametrize("cid,text,fragments", INITIALS, ids=[i[0] for i in INITIALS])
 def test_bad_initial_state(run_cli, command, cid, text, fragments):
-    from castor_tsypkin.relay.filippov import simulate
+    from castor_tsypkin.relay.simulation import simulate
 
     msg = cli_error(run_cli, _command_argv(command, ["--case", "5", "--initial", text]))
     _maybe_skip_other_requirements(msg, command)
@@ -472,7 +472,7 @@ def test_bad_initial_state(run_cli, command, cid, text, fragments):
 
 @pytest.mark.parametrize("command", _commands_with("--initial"))
 def test_bad_initial_state_generic_loop(run_cli, command):
-    from castor_tsypkin.relay.filippov import simulate
+    from castor_tsypkin.relay.simulation import simulate
 
     msg = cli_error(run_cli, _command_argv(command, ["--tf", "1", "1 3 3 1", "--initial",
                                                      "1,2"]))
@@ -489,7 +489,7 @@ def test_bad_initial_state_generic_loop(run_cli, command):
 @pytest.mark.parametrize("value", [[0.1, 0, 0.01], np.zeros((2, 2, 2)), [0.1, "x", 0, 0],
                                    [np.nan, 0, 0, 0], object()])
 def test_bad_initial_state_api_arrays(value):
-    from castor_tsypkin.relay.filippov import simulate
+    from castor_tsypkin.relay.simulation import simulate
 
     msg = api_error(simulate, paper_case(5), initial=value, duration=1.0)
     assert msg.startswith("initial must ")

@@ -199,7 +199,7 @@ def test_control_lti_with_delay_and_dispatch():
     import control
 
     G = control.tf([2.0], [1.5, 1.0])
-    from castor_tsypkin.relay.filippov import simulate
+    from castor_tsypkin.relay.simulation import simulate
     from castor_tsypkin.relay.system import as_relay_system
 
     rs = as_relay_system(G, delay=0.7)

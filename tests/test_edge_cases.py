@@ -28,8 +28,8 @@ from reference import G_of, half_period_closure, sums
 from castor_tsypkin.analysis.prediction import predict
 from castor_tsypkin.castor import paper_case
 from castor_tsypkin.relay.crossings import locus_crossings
-from castor_tsypkin.relay.filippov import simulate
 from castor_tsypkin.relay.locus import exact_locus, truncated_locus
+from castor_tsypkin.relay.simulation import simulate
 from castor_tsypkin.relay.system import tf_relay_system
 
 TWO_PI = 2 * np.pi

@@ -20,9 +20,9 @@ from castor_tsypkin.castor import paper_case
 from castor_tsypkin.relay import tf_relay_system
 from castor_tsypkin.relay.crossings import default_band_hz, limit_cycles
 from castor_tsypkin.relay.cycles import affine_flow, build_limit_cycle, build_limit_cycles
-from castor_tsypkin.relay.filippov import simulate
 from castor_tsypkin.relay.locus import exact_locus
 from castor_tsypkin.relay.roots import newton_bracketed, newton_bracketed_batch
+from castor_tsypkin.relay.simulation import simulate
 
 CASES = range(1, 26)
 

@@ -253,7 +253,7 @@ def test_large_loop_gain_gives_the_cycle_not_divergence(gain, d):
     """Formerly ``simulate --tf 1e8 "1 3 3 1"`` (and d = 1e7) said "diverged" at t = 1.33 s:
     the fixed 1e6 bound.  The simulated steady cycle must be predict's stable one."""
     from castor_tsypkin import predict
-    from castor_tsypkin.relay.filippov import simulate
+    from castor_tsypkin.relay.simulation import simulate
 
     rs = _cube(gain, d)
     lc, = predict(rs, band_hz=None, sliding_orbits=False).limit_cycles
@@ -306,7 +306,7 @@ def test_long_simulation_keeps_a_bounded_tail(monkeypatch):
     MAX_SAMPLES samples (formerly everything: ~25 MB/s for case 5); the steady state
     of the kept tail is the same as the one of the whole run."""
     from castor_tsypkin.castor import paper_case
-    from castor_tsypkin.relay import filippov as F
+    from castor_tsypkin.relay import simulation as F
 
     full = F.simulate(paper_case(5), duration=40.0)
     assert full.notes == [] and len(full.segments) > 1000

@@ -229,7 +229,7 @@ def _steady_of_regularised(sysm, x_start, eps_reg):
 
 
 def test_regularised_tanh_converges_to_filippov_case5():
-    from castor_tsypkin.relay.filippov import simulate
+    from castor_tsypkin.relay.simulation import simulate
 
     res = simulate(CASE5, SMALL, 10.0)
     st = res.steady
@@ -308,7 +308,7 @@ def test_castor_bang_bang_stretch_against_dop853():
 
 def test_simulate_api_and_validation():
     from castor_tsypkin.castor import paper_case
-    from castor_tsypkin.relay.filippov import simulate
+    from castor_tsypkin.relay.simulation import simulate
 
     r = simulate(paper_case(5), "small", 3.0)
     assert r.status == "ok" and r.case == 5 and r.t[0] == 0 and np.isclose(r.t[-1], 3.0)
@@ -351,7 +351,7 @@ def test_steady_state_equals_periodic_orbit(case):
     # transient is ~0.76^140): agreement to 1e-9 relative
     orbits = pytest.importorskip("castor_tsypkin.relay.orbits")
     from castor_tsypkin.castor import paper_case
-    from castor_tsypkin.relay.filippov import simulate
+    from castor_tsypkin.relay.simulation import simulate
 
     S = paper_case(case).relay_system()
     res = simulate(S, "small", 20.0)
@@ -428,7 +428,7 @@ def test_steady_window_skips_the_transient():
     # round-off, converged to mismatch 0): 1e-9 leaves a wide margin
     from castor_tsypkin.analysis.prediction import predict
     from castor_tsypkin.castor import paper_case
-    from castor_tsypkin.relay.filippov import simulate
+    from castor_tsypkin.relay.simulation import simulate
 
     p = paper_case(3)
     x0 = [0.07051129912584538, 0.6614873743959757, 0.02294667514548537, 0.4734234407668146]
@@ -453,7 +453,7 @@ def test_unconverged_motion_is_not_a_multi_loop_orbit():
     # period of theta, off the limit by the ~1e-6 transient: 1e-5 relative
     from castor_tsypkin.analysis.prediction import predict
     from castor_tsypkin.castor import paper_case
-    from castor_tsypkin.relay.filippov import simulate
+    from castor_tsypkin.relay.simulation import simulate
 
     p = paper_case(19)
     x0 = [0.025274118777587555, 2.6829411003235792, 0.0026888867165605133,

@@ -43,9 +43,9 @@ def _modules(sub):
 
 
 def test_the_parser_sees_relative_imports():
-    """The check itself: known imports of filippov (one relative to the package, one to
-    its parent) are resolved to their absolute names."""
-    found = {m for m, _, _, _ in _imports(PKG / "relay" / "filippov.py")}
+    """The check itself: known imports of relay/simulation.py (one relative to the
+    package, one to its parent) are resolved to their absolute names."""
+    found = {m for m, _, _, _ in _imports(PKG / "relay" / "simulation.py")}
     assert "castor_tsypkin.relay.system" in found and "castor_tsypkin._protocol" in found
 
 
@@ -86,3 +86,15 @@ def test_studies_import_no_private_relay_name(path):
                 and not node.attr.startswith("__")):
             bad.append(f"line {node.lineno}: {node.value.id}.{node.attr}")
     assert not bad, bad
+
+
+def test_simulate_is_still_importable_from_filippov():
+    """``simulate``, ``SimulationResult`` and ``DEFAULT_DURATION_S`` moved to
+    ``relay/simulation.py``; scripts that import them from ``relay.filippov`` get the
+    same objects, and a misspelt name is still an AttributeError."""
+    from castor_tsypkin.relay import filippov, simulation
+
+    for name in ("simulate", "SimulationResult", "DEFAULT_DURATION_S"):
+        assert getattr(filippov, name) is getattr(simulation, name)
+    with pytest.raises(AttributeError, match="simulat"):
+        filippov.simulat  # noqa: B018

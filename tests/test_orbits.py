@@ -14,8 +14,9 @@ import pytest
 
 from castor_tsypkin.analysis import predict
 from castor_tsypkin.castor import paper_case
-from castor_tsypkin.relay.filippov import FilippovFlow, Section, simulate
+from castor_tsypkin.relay.filippov import FilippovFlow, Section
 from castor_tsypkin.relay.orbits import find_periodic_orbit
+from castor_tsypkin.relay.simulation import simulate
 
 
 @pytest.fixture(scope="module")

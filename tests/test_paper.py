@@ -8,7 +8,7 @@ import pytest
 from castor_tsypkin.analysis.prediction import predict
 from castor_tsypkin.castor import FIG10, paper_case
 from castor_tsypkin.cli import main
-from castor_tsypkin.relay.filippov import simulate
+from castor_tsypkin.relay.simulation import simulate
 from castor_tsypkin.studies.paper import markdown_to_html, wobble_cycle
 
 

@@ -23,8 +23,8 @@ from reference import G_of, half_period_closure, sums
 
 from castor_tsypkin.analysis.prediction import predict
 from castor_tsypkin.relay.crossings import default_band_hz
-from castor_tsypkin.relay.filippov import simulate
 from castor_tsypkin.relay.locus import exact_locus
+from castor_tsypkin.relay.simulation import simulate
 from castor_tsypkin.relay.system import tf_relay_system
 
 SETTINGS = dict(deadline=10_000, derandomize=True, database=None,

@@ -16,7 +16,7 @@ import pytest
 from castor_tsypkin.analysis.prediction import predict
 from castor_tsypkin.castor import paper_case
 from castor_tsypkin.cli import main
-from castor_tsypkin.relay.filippov import simulate
+from castor_tsypkin.relay.simulation import simulate
 from castor_tsypkin.studies import sweep
 from castor_tsypkin.studies.sweep import parse_axis_spec, point_changes
 

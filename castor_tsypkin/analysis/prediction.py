@@ -213,7 +213,7 @@ def predict(params_or_sys, harmonics="exact", band_hz=(1.0, 40.0), relay_height=
     Prediction
         For a loop with a dead time (``delay > 0``) a
         :class:`~castor_tsypkin.relay.delay.DelayedPrediction` (the exact delayed cycles
-        and the DF crossings; like :func:`~castor_tsypkin.relay.filippov.simulate`, which
+        and the DF crossings; like :func:`~castor_tsypkin.relay.simulation.simulate`, which
         hands such a loop to the delayed simulator).
 
     Raises

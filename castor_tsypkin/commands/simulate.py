@@ -31,7 +31,7 @@ def register(subparsers):
 
 def run(args):
     """Run the command; returns the exit status."""
-    from ..relay.filippov import simulate
+    from ..relay.simulation import simulate
 
     choice = resolve_system(args)
     initial = args.initial

@@ -8,7 +8,7 @@ __all__ = ["simulation_plot", "delayed_simulation_plot"]
 
 
 def simulation_plot(result, ax=None, states=None):
-    """Plot a :class:`~castor_tsypkin.relay.filippov.SimulationResult`.
+    """Plot a :class:`~castor_tsypkin.relay.simulation.SimulationResult`.
 
     Parameters
     ----------

@@ -14,9 +14,10 @@ from .delay import (
     predict_delayed,
     simulate_delayed,
 )
-from .filippov import DEFAULT_DURATION_S, FilippovFlow, Section, Segment, SimulationResult, simulate
+from .filippov import FilippovFlow, Section, Segment
 from .locus import LocusResponse, exact_locus, truncated_locus, tsypkin_locus
 from .orbits import PeriodicOrbit, attach_sliding_orbits, find_periodic_orbit
+from .simulation import DEFAULT_DURATION_S, SimulationResult, simulate
 from .steady import SteadyState, analyse_steady
 from .system import RelaySystem, as_relay_system, parse_coefficients, tf_relay_system
 

@@ -71,7 +71,6 @@ from scipy.optimize import brentq
 from .._protocol import json_ready
 from .crossings import LocusCrossing, check_band, crossing_grid
 from .cycles import Waveforms, _aug, _CrossingCycle
-from .filippov import _run_text
 from .locus import (
     LocusResponse,
     _check_omega,
@@ -80,6 +79,7 @@ from .locus import (
     _truncated_sums,
     parse_harmonics,
 )
+from .simulation import _run_text
 from .steady import SteadyState
 from .system import RelaySystem, _finite_positive, as_relay_system
 
@@ -1015,7 +1015,7 @@ def simulate_delayed(sys, initial="small", duration=None, *, delay=None, relay_h
         More than ``max_switches`` relay switches within ``zeno_window_s`` (default
         ``10 dt``) stop the run with status ``"zeno"``.
     steady_fraction, periodic_rtol
-        As :func:`castor_tsypkin.relay.filippov.simulate`.
+        As :func:`castor_tsypkin.relay.simulation.simulate`.
 
     Returns
     -------

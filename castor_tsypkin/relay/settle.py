@@ -1,7 +1,7 @@
 """Run the exact flow until the motion settles: ``simulate(duration="steady")``.
 
 :func:`run_until_steady` runs the event-exact Filippov flow for
-:data:`STEADY_START_S` (20 s, the default duration of :func:`~.filippov.simulate`),
+:data:`STEADY_START_S` (20 s, the default duration of :func:`~.simulation.simulate`),
 then extends the same run to 40, 80, 160 and at most :data:`STEADY_CAP_S` (320 s) of
 simulated time, doubling each time, until the steady-state analysis of the run
 (:func:`~.steady.analyse_steady`, its periodicity test at ``periodic_rtol``) passes.

@@ -103,7 +103,7 @@ class RelaySystem:
         ``<name>_amplitude_<unit>``, ``<name>_peak_<unit>`` and ``<name>_mean_<unit>``
         (see :func:`display_measures`).
     initial_states : mapping of str to tuple of float
-        Named initial states for :func:`~castor_tsypkin.relay.filippov.simulate`
+        Named initial states for :func:`~castor_tsypkin.relay.simulation.simulate`
         (castor: ``"paper"`` and ``"small"``).  Without ``"small"``, ``"small"`` is 1e-5
         in the first state; without ``"paper"``, ``"paper"`` is an error.
     initial_notes : mapping of str to str

@@ -14,7 +14,7 @@ and the PNG figures into one folder:
 
 Every number in the report is formatted from the objects the public API returns
 (:func:`~castor_tsypkin.analysis.prediction.predict`,
-:func:`~castor_tsypkin.relay.filippov.simulate`, :func:`~castor_tsypkin.studies.sweep`);
+:func:`~castor_tsypkin.relay.simulation.simulate`, :func:`~castor_tsypkin.studies.sweep`);
 the rounding is the only change (frequencies to 4 decimals, amplitudes to 3).
 """
 from __future__ import annotations
@@ -102,7 +102,7 @@ def fig10_rows(quick=False, progress=None):
     """Everything the Fig. 10 table shows, per case (plain dicts, API values)."""
     from ..analysis.prediction import predict
     from ..castor import FIG10, paper_case
-    from ..relay.filippov import simulate
+    from ..relay.simulation import simulate
 
     preds, exact_f = {}, {}
     for n in FIG10_CASES:
@@ -371,7 +371,7 @@ def build_report(out_dir="paper-results", quick=False, progress=True, workers=2)
     from ..castor import paper_case
     from ..plotting.study_plot import delta_plot, fig10_plot, fig11_grid, study_plot
     from ..plotting.sweep_plot import sweep_plot
-    from ..relay.filippov import simulate
+    from ..relay.simulation import simulate
     from .design_maps import alpha_trail_map, kv_map, stiffness_summary
     from .parameter_studies import run_studies
     from .sweep import sweep

@@ -17,7 +17,7 @@ What is computed (``what=``)
     :func:`castor_tsypkin.relay.orbits.attach_sliding_orbits`) of the crossings whose
     symmetric cycle is invalid, as ``predict()`` computes it.  Slower (~0.2 s per point).
 ``"simulate"``
-    A Filippov simulation per point (:func:`castor_tsypkin.relay.filippov.simulate`,
+    A Filippov simulation per point (:func:`castor_tsypkin.relay.simulation.simulate`,
     keyword arguments from ``simulate_kwargs``; default start ``"small"``, i.e.
     theta = delta = 1e-5 as in cases 22-25) and its steady state.
 
@@ -424,7 +424,7 @@ def _orbit_for(rs, rec):
 
 
 def _simulate_point(params, kwargs, threshold_deg):
-    from ..relay.filippov import simulate
+    from ..relay.simulation import simulate
 
     pt = _empty_point()
     kw = {"initial": "small"}
@@ -740,7 +740,7 @@ def sweep(base_params, axes, *, what="predict", executor=None, chunk_size=DEFAUL
     harmonics : "exact" or int
         Locus; a truncated locus uses the serial path per point.
     simulate_kwargs : dict, optional
-        Keyword arguments of :func:`~castor_tsypkin.relay.filippov.simulate` for
+        Keyword arguments of :func:`~castor_tsypkin.relay.simulation.simulate` for
         ``what="simulate"`` (default ``initial="small"``).
     max_amplitude_deg : float
         Cycles with larger peak ``|theta|`` [deg] are not counted.
