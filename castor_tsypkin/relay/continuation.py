@@ -393,6 +393,11 @@ class _CycleSolver:
 
     kind = "symmetric_cycle"
     symmetric = True
+    #: the tracer corrects at the predicted p where the tangent's p share is above this
+    #: (a point costs no flow: the bordered corrector is as cheap)
+    fixed_p_above = 0.3
+    #: the bordered corrector goes on to convergence (see _Tracer.correct)
+    freeze = False
 
     def __init__(self, fam: _Family, band):
         self.fam = fam
@@ -543,6 +548,12 @@ def _signature(segs):
 class _OrbitSolver:
     """Filippov orbit: ``P(x; p) - x = 0`` on the section ``C x = level``."""
 
+    #: every new p costs a FilippovFlow, so the tracer corrects at fixed p (compiled
+    #: Newton, one flow) wherever the tangent's p share is above this, and the bordered
+    #: corrector keeps p after its first step (see _Tracer.correct)
+    fixed_p_above = 0.1
+    freeze = True
+
     def __init__(self, fam: _Family, symmetric, level, mode, period):
         self.fam = fam
         self.symmetric = bool(symmetric)
@@ -629,23 +640,33 @@ class _Tracer:
         self.pr = self.p1 - self.p0
         self.h_max = 1.0 / steps
         self.max_points = max_points
+        # (z, d G / d p) of the last forward difference of a frozen corrector
+        self._gp = None
 
     # scaled coordinates z = (u / us, (p - p0) / pr)
     def z(self, pt, us):
         return np.concatenate([pt.u / us, [(pt.value - self.p0) / self.pr]])
 
-    def correct(self, z0, normal, us, max_iter=10):
+    def correct(self, z0, normal, us, max_iter=10, freeze=False):
         """Newton on ``G(u, p) = 0`` and ``normal . (z - z0) = 0`` from ``z0``; returns
-        the corrected point (its full evaluation) or raises :class:`_Failure`.
-        ``d G / d p`` is a forward difference taken once per solve."""
-        return self._correct(z0, normal, us, max_iter, None)
+        ``(point, iterations)`` (the point's full evaluation) or raises
+        :class:`_Failure`.
 
-    def _correct(self, z0, normal, us, max_iter, Gp):
+        ``d G / d p`` is a forward difference taken once per solve (with ``freeze``, the
+        one of the previous solve of this tracer if it was taken within two largest
+        steps).  With ``freeze`` the parameter is kept after the first bordered step and
+        Newton at that fixed ``p`` finishes (the compiled one for orbits, on the flow of
+        that ``p``); only if it fails do the bordered iterations go on.  Either way the
+        point solves ``G = 0`` at its own ``p`` to the solver's tolerance: the hyperplane
+        only chooses which ``p``, and ``d G / d p`` only how fast it is found.
+        """
         z = np.array(z0, float)
         m = us.size
-        used = 0
-        for _ in range(max_iter):
-            used += 1
+        Gp = None
+        if freeze and self._gp is not None and \
+                float(np.linalg.norm(self._gp[0] - z)) <= 2.0 * self.h_max:
+            Gp = self._gp[1]
+        for used in range(1, max_iter + 1):
             u = z[:m] * us
             p = self.p0 + z[m] * self.pr
             if not (min(self.p0, self.p1) - 0.25 * abs(self.pr) <= p
@@ -658,6 +679,8 @@ class _Tracer:
                 dp = 1e-7 * abs(self.pr)
                 G2, _ = self.s.residual(u, p + dp)
                 Gp = (G2 - G) / dp * self.pr
+                if freeze:
+                    self._gp = (z.copy(), Gp)
             M = np.vstack([np.hstack([Gu * us[None, :], Gp[:, None]]), normal[None, :]])
             rhs = -np.concatenate([G, [float(normal @ (z - z0))]])
             dz, *_ = np.linalg.lstsq(M, rhs, rcond=None)
@@ -665,12 +688,18 @@ class _Tracer:
                 raise _Failure("the corrector diverged")
             z = z + dz
             if float(np.abs(dz).max()) < 1e-10:
-                break
-        else:
-            raise _Failure("the corrector did not converge")
-        u = z[:m] * us
-        p = self.p0 + z[m] * self.pr
-        return self.s.point(u, p), used
+                if self.s.freeze:
+                    # an orbit: the last step moves p by < 1e-10 of the range, so the
+                    # point is solved at the p of this iterate (Newton at fixed p on its
+                    # cached flow), not at a new p that would need a flow of its own
+                    return self.s.solve_at(z[:m] * us, p), used
+                return self.s.point(z[:m] * us, self.p0 + z[m] * self.pr), used
+            if freeze and used == 1:
+                try:
+                    return self.s.solve_at(z[:m] * us, self.p0 + z[m] * self.pr), used + 1
+                except _Failure:
+                    pass
+        raise _Failure("the corrector did not converge")
 
     def trace(self, seed, direction, joined=None):
         """Points from ``seed`` (excluded) in ``direction`` (+1 towards stop, -1 towards
@@ -727,7 +756,7 @@ class _Tracer:
                     new = None
                 else:
                     new = None
-                if new is None and abs(t[m]) > 0.3:
+                if new is None and abs(t[m]) > self.s.fixed_p_above:
                     # the branch is far from a fold: the step in p is the natural one,
                     # and Newton at fixed p (compiled for orbits) is the corrector
                     try:
@@ -741,7 +770,7 @@ class _Tracer:
                         e[m] = 1.0
                         new, it = self.correct(zp, e, us)
                     else:
-                        new, it = self.correct(zp, t, us)
+                        new, it = self.correct(zp, t, us, freeze=self.s.freeze)
                 zn = self.z(new, us)
                 # the correction of a secant predictor is O(h^2): a large one is a jump
                 # to another branch
