@@ -279,6 +279,12 @@ def headlines(name, r):
         out[f"simulate case {r['case']} {r['duration_s']:g} s [ms]"] = 1e3 * r["wall_ours_s"]
     elif name == "bench_sweep":
         out[f"sweep of {r['points']} points [s]"] = r["seconds"]
+    elif name == "bench_continuation":
+        out["continuation case 5, full diagram, 100 steps [s]"] = r["full_s"]
+        out["continuation case 5, orbit branches only [s]"] = r["orbits_s"]
+        out["continuation case 5, plain trace [s]"] = r["trace_s"]
+        out["sweep what='orbits', same 100 values [s]"] = r["sweep_orbits_s"]
+        out["full diagram / sweep what='orbits' (same run)"] = r["full_s"] / r["sweep_orbits_s"]
     return out
 
 

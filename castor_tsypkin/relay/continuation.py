@@ -324,13 +324,25 @@ class _Failure(RuntimeError):
 def _bialternate_det(J):
     """``det(J (.) J - I)``: zero where two eigenvalues of ``J`` have product 1."""
     n = J.shape[0]
-    idx = [(p, q) for p in range(1, n) for q in range(p)]
-    m = len(idx)
-    B = np.empty((m, m))
-    for a, (p, q) in enumerate(idx):
-        for b, (r, s) in enumerate(idx):
-            B[a, b] = J[p, r] * J[q, s] - J[p, s] * J[q, r]
-    return float(np.linalg.det(B - np.eye(m)))
+    P, Q = _pairs(n)
+    # B[a, b] = J[p_a, p_b] J[q_a, q_b] - J[p_a, q_b] J[q_a, p_b], all entries at once
+    B = J[P[:, None], P[None, :]] * J[Q[:, None], Q[None, :]] \
+        - J[P[:, None], Q[None, :]] * J[Q[:, None], P[None, :]]
+    return float(np.linalg.det(B - np.eye(P.size)))
+
+
+_PAIRS = {}
+
+
+def _pairs(n):
+    """Index arrays ``(p, q)`` of the pairs ``p > q`` of ``range(n)``, in the order of the
+    bialternate product's rows (cached per ``n``)."""
+    got = _PAIRS.get(n)
+    if got is None:
+        idx = [(p, q) for p in range(1, n) for q in range(p)]
+        got = _PAIRS[n] = (np.array([p for p, _ in idx], dtype=np.intp),
+                           np.array([q for _, q in idx], dtype=np.intp))
+    return got
 
 
 class _Family:
@@ -969,8 +981,12 @@ def continue_family(family, span, *, band_hz=None, steps=100, census=4, max_poin
                        np.array([q.orbit.output_mean if q.orbit is not None else 0.0
                                  for q in pts]))
                 br.__dict__["_arr"] = arr
+                br.__dict__["_span"] = (float(arr[1].min()), float(arr[1].max()))
             _, v, f, a, mu = arr
             tol = 1e-12 * max(1.0, abs(pt.value))
+            vmin, vmax = br.__dict__["_span"]
+            if not (vmin - tol <= pt.value <= vmax + tol):
+                continue                  # outside the branch's values: no segment holds it
             if v.size == 1:
                 hit = np.abs(v - pt.value) <= tol
                 wts = np.zeros(1)
