@@ -518,8 +518,9 @@ def _cycle_point(rs, lc, p, bound_ok=True):
     W_ev = None
     # the switch margin decides sliding (32) only without hysteresis
     tests = {"slope": float(lc.crossing.slope),
-             "margin": float(lc.switch_margin) if rs.hysteresis == 0 else None,
-             "dip": _interior_dip(rs, lc)}
+             "margin": float(lc.switch_margin) if rs.hysteresis == 0 else None}
+    # "dip" (the interior dip of y + eps) is evaluated on demand by _test_value: it is
+    # only compared where the cycle's validity changes between two points
     if lc.multipliers is not None:
         from .cycles import half_period_jacobian
 
@@ -555,6 +556,14 @@ def _signature(segs):
         if not out or out[-1] != s.mode:
             out.append(int(s.mode))
     return tuple(out)
+
+
+@dataclass(frozen=True)
+class _Sequence:
+    """The parameter value and segment sequence of an orbit (no other data)."""
+
+    value: float
+    signature: tuple
 
 
 class _OrbitSolver:
@@ -615,6 +624,21 @@ class _OrbitSolver:
         C = rs.C
         u = np.asarray(u, float)
         return self.point(u + C * ((self.level - float(C @ u)) / float(C @ C)), p)
+
+    def signature_at(self, u, p):
+        """Newton at fixed ``p`` as :meth:`solve_at`, returning only ``(value,
+        signature)`` (as a :class:`_Sequence`): the bisection of a segment change needs no
+        more, and skips the orbit's statistics and multipliers."""
+        rs = self.fam.system(p)
+        C = rs.C
+        u = np.asarray(u, float)
+        u = u + C * ((self.level - float(C @ u)) / float(C @ C))
+        try:
+            _, _, segs, _, _ = _orb._newton(self.fam.flow(p), rs, u, self.level,
+                                            self.symmetric, 4.0 * self.period, 30, self.mode)
+        except (RuntimeError, ValueError, np.linalg.LinAlgError) as exc:
+            raise _Failure(str(exc)) from None
+        return _Sequence(float(p), _signature(segs))
 
     def point(self, u, p):
         rs = self.fam.system(p)
@@ -813,9 +837,10 @@ class _Tracer:
                 break
         return pts[1:], status
 
-    def on_chord(self, a, b, sigma):
+    def on_chord(self, a, b, sigma, sequence_only=False):
         """The corrected point ``sigma`` of the way from ``a`` to ``b`` (on the
-        hyperplane orthogonal to the chord)."""
+        hyperplane orthogonal to the chord).  With ``sequence_only`` an orbit solved at
+        fixed ``p`` is returned as its :class:`_Sequence` only (the same Newton solve)."""
         us = self.s.scale(a)
         za, zb = self.z(a, us), self.z(b, us)
         c = zb - za
@@ -828,6 +853,8 @@ class _Tracer:
             # away from a fold the chord's parameter value fixes the point: Newton at
             # fixed p (compiled for orbits) instead of the bordered corrector
             try:
+                if sequence_only and hasattr(self.s, "signature_at"):
+                    return self.s.signature_at(z0[:m] * us, self.p0 + z0[m] * self.pr)
                 return self.s.solve_at(z0[:m] * us, self.p0 + z0[m] * self.pr)
             except _Failure:
                 pass
@@ -836,6 +863,10 @@ class _Tracer:
 
 # ======================================================================= bifurcations
 def _test_value(pt, key):
+    """The test function ``key`` at ``pt`` (``None`` where it is undefined); a cycle's
+    ``"dip"`` is computed the first time it is asked for."""
+    if key == "dip" and "dip" not in pt.tests and pt.cycle is not None:
+        pt.tests["dip"] = _interior_dip(pt.system, pt.cycle)
     return pt.tests.get(key)
 
 
@@ -864,14 +895,18 @@ def _locate_root(tracer, a, b, key, fa, fb):
 
 def _locate_change(tracer, a, b, same, iters=45):
     """Bisection on sigma of the predicate ``same(point)`` (True at ``a``, False at
-    ``b``); a failed corrector counts as False.  Returns the last point with True and
-    the first with False."""
+    ``b``); a failed corrector counts as False.  Returns the last point with True (a full
+    point) and the first with False (a full point or a :class:`_Sequence`).
+
+    ``same`` looks only at ``value`` and ``signature``: the evaluations are the orbits'
+    Newton solves without their statistics (``sequence_only``), and the last True one is
+    evaluated in full at the end (the same solve, on the same cached flow)."""
     lo, hi = 0.0, 1.0
     p_lo, p_hi = a, b
     for _ in range(iters):
         mid = 0.5 * (lo + hi)
         try:
-            pt = tracer.on_chord(a, b, mid)
+            pt = tracer.on_chord(a, b, mid, sequence_only=True)
             ok = same(pt)
         except (_Failure, RuntimeError, ValueError, np.linalg.LinAlgError):
             pt, ok = None, False
@@ -884,6 +919,8 @@ def _locate_change(tracer, a, b, same, iters=45):
         # 1e-10 of the range: far below the 1e-8 the location promises
         if abs(p_hi.value - p_lo.value) < 1e-10 * abs(tracer.pr):
             break
+    if isinstance(p_lo, _Sequence):
+        p_lo = tracer.on_chord(a, b, lo)
     return p_lo, p_hi
 
 
@@ -1156,16 +1193,17 @@ def _scan_branch(i, branches, tracers, bifs, fam, wband, steps, max_points, span
             else ["fold", "ns"] + (["pitchfork"] if symmetric else ["pd"]))
     for a, b in zip(pts[:-1], pts[1:]):
         for key in keys:
+            # on a Tsypkin candidate only what happens to a real cycle counts: its
+            # multipliers and folds where it is valid, and where it stops being valid
+            # (decided before the test functions are evaluated)
+            if cycle and key in ("pitchfork", "ns", "slope") and not (a.valid and b.valid):
+                continue
+            if cycle and key in ("margin", "dip") and a.valid == b.valid:
+                continue
             fa, fb = _test_value(a, key), _test_value(b, key)
             if fa is None or fb is None or not (math.isfinite(fa) and math.isfinite(fb)):
                 continue
             if not (fa * fb < 0):
-                continue
-            # on a Tsypkin candidate only what happens to a real cycle counts: its
-            # multipliers and folds where it is valid, and where it stops being valid
-            if cycle and key in ("pitchfork", "ns", "slope") and not (a.valid and b.valid):
-                continue
-            if cycle and key in ("margin", "dip") and a.valid == b.valid:
                 continue
             if key == "dip" and not ((a.tests["margin"] or 1.0) > 0
                                      and (b.tests["margin"] or 1.0) > 0):
