@@ -69,8 +69,10 @@ two points, each ``sigma`` a corrected point) to ``1e-12`` of the step, i.e. far
 Branch switching: at a pitchfork the asymmetric pair is traced from the symmetric
 orbit along the critical eigenvector (one member; the other is its mirror image); at
 ``grazing_sliding`` and ``one_switch_loss`` the symmetric Filippov orbit on the invalid
-side is traced.  A period doubling or Neimark-Sacker point is located and reported,
-but no branch is started there (the doubled orbit or the torus is not followed).
+side is traced; at a period doubling of an orbit the orbit of twice the period is
+started along the eigenvector of -1 and traced (:mod:`.doubling`, up to four passes of
+the one-loop map).  At a Neimark-Sacker point an invariant torus is born, which is not a
+periodic orbit: the point is reported with a note, and no branch starts there.
 """
 from __future__ import annotations
 
@@ -110,6 +112,8 @@ BRANCH_KINDS = {
     "symmetric_cycle": "symmetric simple cycle (exact Tsypkin conditions)",
     "symmetric_orbit": "symmetric Filippov orbit (half-period map with x -> -x)",
     "asymmetric_orbit": "asymmetric Filippov orbit (full-period map; its mirror image is one too)",
+    "doubled_orbit": "orbit of twice the period born at a period doubling (passes of the "
+                     "full-period map)",
 }
 
 #: the unknowns u enter the arclength divided by this times their size at the seed (the
@@ -583,6 +587,17 @@ class _OrbitSolver:
         self.mode = int(mode)
         self.period = float(period)
 
+    def _return_map(self, flow, rs, x):
+        """``(P(x), J, segments)`` of the return map this orbit is a fixed point of."""
+        return _orb._map(flow, rs, x, self.level, self.symmetric, 4.0 * self.period,
+                         self.mode)
+
+    def _solve(self, flow, rs, u):
+        """Newton at fixed ``p`` from ``u`` on the section: ``(x, J, segments,
+        iterations, residual)`` (the compiled Newton of :mod:`.orbits`)."""
+        return _orb._newton(flow, rs, np.asarray(u, float), self.level, self.symmetric,
+                            4.0 * self.period, 30, self.mode)
+
     def residual(self, u, p):
         rs = self.fam.system(p)
         flow = self.fam.flow(p)
@@ -594,8 +609,7 @@ class _OrbitSolver:
         u = np.asarray(u, float)
         xp = u + C * ((self.level - float(C @ u)) / cc)
         try:
-            Px, J, segs = _orb._map(flow, rs, xp, self.level, self.symmetric,
-                                    4.0 * self.period, self.mode)
+            Px, J, segs = self._return_map(flow, rs, xp)
         except (RuntimeError, ValueError, np.linalg.LinAlgError) as exc:
             raise _Failure(str(exc)) from None
         n = rs.n_states
@@ -603,6 +617,10 @@ class _OrbitSolver:
         G = np.concatenate([Px - xp, [float(C @ u) - self.level]])
         Gu = np.vstack([(J - np.eye(n)) @ Pi, C[None, :]])
         return G, Gu
+
+    def _more_tests(self, flow, rs, x):
+        """Further test values of a point (none here; see :mod:`.doubling`)."""
+        return {}
 
     def scale(self, point):
         return np.full(point.u.size, max(float(np.abs(point.u).max()), 1e-300)) * _U_WEIGHT
@@ -634,8 +652,7 @@ class _OrbitSolver:
         u = np.asarray(u, float)
         u = u + C * ((self.level - float(C @ u)) / float(C @ C))
         try:
-            _, _, segs, _, _ = _orb._newton(self.fam.flow(p), rs, u, self.level,
-                                            self.symmetric, 4.0 * self.period, 30, self.mode)
+            _, _, segs, _, _ = self._solve(self.fam.flow(p), rs, u)
         except (RuntimeError, ValueError, np.linalg.LinAlgError) as exc:
             raise _Failure(str(exc)) from None
         return _Sequence(float(p), _signature(segs))
@@ -644,9 +661,10 @@ class _OrbitSolver:
         rs = self.fam.system(p)
         flow = self.fam.flow(p)
         try:
-            x, J, segs, it, res = _orb._newton(flow, rs, np.asarray(u, float), self.level,
-                                               self.symmetric, 4.0 * self.period, 30, self.mode)
+            x, J, segs, it, res = self._solve(flow, rs, u)
             orb = _orb._build(flow, rs, x, self.level, self.symmetric, J, segs, it, res)
+            tests = _map_tests(J, self.symmetric)
+            tests.update(self._more_tests(flow, rs, x))
         except (RuntimeError, ValueError, np.linalg.LinAlgError) as exc:
             raise _Failure(str(exc)) from None
         if not self.symmetric:
@@ -661,7 +679,7 @@ class _OrbitSolver:
             sliding_percent=float(orb.sliding_percent), multipliers=np.asarray(orb.multipliers),
             stable=bool(orb.orbitally_stable), valid=True, u=np.array(x), level=self.level,
             mode=self.mode, period_s=orb.period_s, eigenvalues=orb.return_eigenvalues,
-            tests=_map_tests(J, self.symmetric), signature=_signature(segs), system=rs,
+            tests=tests, signature=_signature(segs), system=rs,
             orbit=orb)
 
 
@@ -1242,6 +1260,15 @@ def _scan_branch(i, branches, tracers, bifs, fam, wband, steps, max_points, span
             elif kind in ("grazing_sliding", "one_switch_loss"):
                 side = b if not b.valid else a
                 _switch_to_orbit(side, fam, branches, add_branch, on_branch, notes, i)
+            elif kind == "period_doubling":
+                from .doubling import switch_period_doubling
+
+                switch_period_doubling(at, None if cycle else tr.s, fam, add_branch,
+                                       on_branch, notes, i)
+            elif kind == "neimark_sacker":
+                from .doubling import torus_note
+
+                notes.append(torus_note(at, i))
         if not cycle and a.signature != b.signature:
             sig_a = a.signature
             try:
