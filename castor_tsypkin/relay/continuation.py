@@ -447,6 +447,9 @@ class _CycleSolver:
     def merged(self, point, last):
         return ""
 
+    def collapsed(self, point):
+        return ""
+
     def solve_at(self, u, p):
         """Newton on ``omega`` at fixed ``p``."""
         w = float(u[0])
@@ -621,6 +624,10 @@ class _OrbitSolver:
     def _more_tests(self, flow, rs, x):
         """Further test values of a point (none here; see :mod:`.doubling`)."""
         return {}
+
+    def collapsed(self, point):
+        """Why ``point`` is not an orbit of this solver's kind (``""``: it is)."""
+        return ""
 
     def scale(self, point):
         return np.full(point.u.size, max(float(np.abs(point.u).max()), 1e-300)) * _U_WEIGHT
@@ -833,6 +840,11 @@ class _Tracer:
                         or abs(new.amplitude_output / max(last.amplitude_output, 1e-300) - 1) > 0.15)
                 if (jump or far) and h > 1e-6:
                     raise _Failure("step too large")
+                why = self.s.collapsed(new)
+                if why:
+                    # no longer an orbit of this kind (a doubled orbit closed onto the
+                    # one it doubles: the step passed the period doubling)
+                    raise _Failure(why)
             except _Failure as exc:
                 h *= 0.5
                 if h < 1e-7:

@@ -31,9 +31,10 @@ __all__ = ["DoubledSolver", "switch_period_doubling", "torus_note", "MAX_LOOPS"]
 #: doublings of a cascade); beyond, the period doubling is reported with a note
 MAX_LOOPS = 4
 
-#: a doubled orbit whose state after one pass is this close to its start (relative to
-#: its size) and closing has reached the orbit it doubled: its branch stops there
-_MERGE_GAP = 0.02
+#: a one-pass gap at most this (relative) is the orbit it doubles, run twice: far above
+#: the 1e-12 the Newton solves to, far below the gap of a doubled orbit a step away from
+#: its period doubling (the gap grows as the square root of the distance)
+_COLLAPSED_GAP = 1e-6
 
 
 class DoubledSolver(_OrbitSolver):
@@ -105,12 +106,17 @@ class DoubledSolver(_OrbitSolver):
         return {"gap": float(np.abs(xs[1] - xs[0]).max())
                 / max(float(np.abs(xs[0]).max()), 1e-300)}
 
-    def merged(self, point, last):
-        """A doubled orbit whose one-pass gap is almost gone, and closing, has reached the
-        orbit it doubles (the period doubling): the branch stops there."""
-        g, g0 = point.tests.get("gap", 1.0), last.tests.get("gap", 1.0)
-        if g < _MERGE_GAP and g < g0:
+    def collapsed(self, point):
+        """A point whose one-pass gap is at the Newton tolerance is the orbit it doubles,
+        run twice, not an orbit of twice the period: the branch ends before it."""
+        if point.tests.get("gap", 1.0) <= _COLLAPSED_GAP:
             return "reached the orbit it doubles (period doubling)"
+        return ""
+
+    def merged(self, point, last):
+        """Never: the branch ends where a step collapses onto the orbit it doubles
+        (:meth:`collapsed`, after the step has been halved down to the tracer's
+        smallest), i.e. at its period doubling."""
         return ""
 
 
@@ -167,9 +173,8 @@ def switch_period_doubling(at, solver, fam, add_branch, on_branch, notes, i):
                 pt, _ = tr.correct(z_at + amp * tvec, tvec, us)
             except _Failure:
                 continue
-            # a genuine orbit of twice the period: one pass does not close it (far above
-            # the 1e-12 the Newton solves to, and well below the displacement amp)
-            if pt.tests["gap"] > 1e-6:
+            # a genuine orbit of twice the period: one pass does not close it
+            if pt.tests["gap"] > _COLLAPSED_GAP:
                 if on_branch(new.kind, pt):
                     return None
                 return add_branch(new, pt, f"period doubling of branch [{i}]")
