@@ -99,3 +99,48 @@ def test_markdown_to_html():
 def test_paper_bad_workers(capsys, tmp_path):
     assert main(["paper", "--quick", "--workers", "0", "--out", str(tmp_path)]) == 2
     assert capsys.readouterr().err.count("\n") == 1
+
+
+def _curve_table(text, title):
+    """``{type: [(row, value)]}`` of the bifurcation-curve table under a map's title."""
+    sec = text.split(f"### {title}", 1)[1].split("\n### ", 1)[0].split("\n## ", 1)[0]
+    out = {}
+    for m in re.finditer(r"^\| (pitchfork|fold|period_doubling|neimark_sacker) \| "
+                         r"([^|]+) \| ([^|]+) \|$", sec, re.M):
+        out.setdefault(m.group(1), []).append((float(m.group(2)), float(m.group(3))))
+    return out
+
+
+def test_design_map_marks_the_bifurcation_curves(report):
+    from dataclasses import replace
+
+    from castor_tsypkin import sweep
+    from castor_tsypkin.studies.continuation import continuation
+    from castor_tsypkin.studies.design_maps import MAP_GRIDS, DesignMap, bifurcation_curves
+    from castor_tsypkin.studies.paper import CURVE_STEPS
+
+    _, text = report
+    drawn = _curve_table(text, "case 5: lateral stiffness k vs speed v")
+    # the curves drawn (the table is read back from the plotted markers) are the ones
+    # bifurcation_curves returns for the quick (k, v) map, computed here again in this
+    # process (the continuations depend on the map's base and axes only, not on its
+    # sweep); the table prints 12 significant digits: 1e-11 relative
+    nk, nv = MAP_GRIDS["kv"][1]
+    res = sweep(paper_case(5), {"k": np.geomspace(1e4, 1e6, nk),
+                                "v": np.linspace(5.0, 40.0, nv)}, what="predict",
+                executor="serial")
+    want = bifurcation_curves(DesignMap("kv", res, ""), steps=CURVE_STEPS, census=1,
+                              doubling=False)
+    assert want["row"] == "k" and want["along"] == "v"
+    want = {k: sorted(p) for k, p in want["points"].items() if p}
+    assert sorted(drawn) == sorted(want) and "pitchfork" in want
+    for kind, pts in want.items():
+        assert len(drawn[kind]) == len(pts)
+        np.testing.assert_allclose(np.array(drawn[kind]), np.array(pts), rtol=1e-11)
+    # a marked point is a located bifurcation of a one-parameter continuation at its
+    # row run here with another grid (100 steps instead of 12): each is located to 1e-8
+    # on the branch, so the two agree to 1e-8
+    k, v = drawn["pitchfork"][0]
+    d = continuation(replace(paper_case(5), k=k), "v", (5.0, 40.0), census=1,
+                     doubling=False)
+    assert min(abs(b.value - v) for b in d.of_type("pitchfork")) <= 1e-8

@@ -24,12 +24,17 @@ Pseudo-arclength: the unknowns ``z = (u, p)`` are scaled (``p`` by the range, ``
 five times its size at the seed, so that a branch advances mostly in ``p``); from the
 last point the predictor steps along the secant (the null vector of ``[G_u G_p]`` at the
 first point).  Where the branch is far from a fold (the secant's ``p`` component above
-0.3) the corrector is Newton at the predicted ``p`` from the predicted state (the
-compiled return-map Newton of :mod:`.orbits` for orbits): a sweep with the previous
-point as the seed.  Near a fold it is Newton on the bordered system, on the hyperplane
-orthogonal to the secant, so that the fold is passed.  The step grows by 1.3 after an
-easy correction and halves after a failed one, or after one that lands more than half
-a step from the prediction or moves the frequency or amplitude by more than 15 %.
+0.3 for cycles, 0.1 for orbits) the corrector is Newton at the predicted ``p`` from the
+predicted state (the compiled return-map Newton of :mod:`.orbits` for orbits): a sweep
+with the previous point as the seed.  Near a fold it is Newton on the bordered system,
+on the hyperplane orthogonal to the secant, so that the fold is passed.  Every new
+parameter value of an orbit costs a :class:`.filippov.FilippovFlow`, so for orbits the
+bordered corrector keeps ``p`` after its first step and finishes with Newton at that
+fixed ``p`` (going on with bordered steps only if that fails), reuses ``d G / d p``
+within two steps, and solves a converged point at the ``p`` of its last iterate.  The
+step grows by 1.3 after an easy correction and halves after a failed one, or after one
+that lands more than half a step from the prediction or moves the frequency or
+amplitude by more than 15 %.
 Requested values (``values=``) and the ends of the range are landed on exactly.  A
 branch stops at the end of the range, when an asymmetric orbit reaches the symmetric
 orbit it branches from, when a symmetric orbit stops sliding (it is then the symmetric
@@ -961,7 +966,7 @@ def _n_sliding(sig):
 # ========================================================================= the driver
 def continue_family(family, span, *, band_hz=None, steps=100, census=4, max_points=None,
                     name="p", unit="", label="", settle_periods=2, values=(), kinds=None,
-                    detect=True):
+                    detect=True, doubling=True, segments=True):
     """Trace every branch of periodic solutions of a family of relay loops.
 
     Parameters
@@ -993,6 +998,15 @@ def continue_family(family, span, *, band_hz=None, steps=100, census=4, max_poin
         Trace only branches of these kinds (:data:`BRANCH_KINDS`); default all.
     detect : bool, default True
         Detect, locate and switch at bifurcations; ``False`` only traces the branches.
+    doubling : bool, default True
+        Start and trace the orbit of twice the period at each period doubling
+        (:mod:`.doubling`); ``False`` locates and reports period doublings with a note
+        but follows no doubled orbit (a cascade of them is the dearest part of a
+        diagram).
+    segments : bool, default True
+        Locate the changes of an orbit's segment sequence (``sliding_segment_birth``,
+        ``sliding_segment_death``, ``crossing_sliding``); ``False`` skips them (they
+        start no branch, so nothing else changes).
 
     Returns
     -------
@@ -1152,7 +1166,7 @@ def continue_family(family, span, *, band_hz=None, steps=100, census=4, max_poin
     i = 0
     while detect and i < len(branches):
         _scan_branch(i, branches, tracers, bifs, fam, wband, steps, max_points, (p0, p1),
-                     add_branch, on_branch, notes)
+                     add_branch, on_branch, notes, doubling, segments)
         i += 1
 
     # the reported branches: orbits as traced, cycles only where valid (split there)
@@ -1214,7 +1228,7 @@ def _duplicate(bifs, kind, value, span):
 
 
 def _scan_branch(i, branches, tracers, bifs, fam, wband, steps, max_points, span, add_branch,
-                 on_branch, notes):
+                 on_branch, notes, doubling=True, segments=True):
     br, tr = branches[i], tracers[i]
     pts = br.points
     cycle = br.kind == "symmetric_cycle_candidate"
@@ -1272,6 +1286,9 @@ def _scan_branch(i, branches, tracers, bifs, fam, wband, steps, max_points, span
             elif kind in ("grazing_sliding", "one_switch_loss"):
                 side = b if not b.valid else a
                 _switch_to_orbit(side, fam, branches, add_branch, on_branch, notes, i)
+            elif kind == "period_doubling" and not doubling:
+                notes.append(f"period doubling on branch [{i}] at {at.value:.8g}: the "
+                             "doubled orbit is not followed (doubling=False)")
             elif kind == "period_doubling":
                 from .doubling import switch_period_doubling
 
@@ -1281,7 +1298,7 @@ def _scan_branch(i, branches, tracers, bifs, fam, wband, steps, max_points, span
                 from .doubling import torus_note
 
                 notes.append(torus_note(at, i))
-        if not cycle and a.signature != b.signature:
+        if segments and not cycle and a.signature != b.signature:
             sig_a = a.signature
             try:
                 lo, hi = _locate_change(tr, a, b, lambda pt, s=sig_a: pt.signature == s)

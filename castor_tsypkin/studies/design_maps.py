@@ -129,26 +129,44 @@ def _deg(x):
 CURVE_TYPES = ("pitchfork", "fold", "period_doubling", "neimark_sacker")
 
 
-def bifurcation_curves(dm: DesignMap, along=None, steps=40, types=CURVE_TYPES, census=2):
+def _row_points(base, row, rv, along, span, steps, census, types, doubling):
+    """``[(type, row value, value)]``: the bifurcations of ``types`` of one row of a
+    map, on branches that are stable somewhere (module level: it runs in workers)."""
+    from dataclasses import replace
+
+    from .continuation import continuation
+    from .sweep import point_changes
+
+    base = replace(base, **point_changes(base, {row: float(rv)}))
+    # the sliding-segment changes are not curves of the map: not located
+    d = continuation(base, along, span, steps=steps, census=census, doubling=doubling,
+                     segments=False)
+    return [(b.type, float(rv), float(b.value)) for b in d.bifurcations
+            if b.type in types and b.branch >= 0
+            and any(p.stable for p in d.branches[b.branch].points)]
+
+
+def bifurcation_curves(dm: DesignMap, along=None, steps=40, types=CURVE_TYPES, census=2,
+                       doubling=True, executor=None):
     """The bifurcation curves of a two-parameter map, row by row.
 
     For every value of one axis (a *row*) a one-parameter continuation
     (:func:`~castor_tsypkin.studies.continuation.continuation`) runs along the other
     axis, ``along`` (default the map's second axis), over the map's range; the
     bifurcations of ``types`` it locates on branches that carry a stable oscillation
-    somewhere are collected.
+    somewhere are collected.  ``steps`` and ``census`` are passed to the continuation
+    (a coarse ``steps`` only spaces the points: each bifurcation is still located to
+    1e-8); with ``doubling=False`` no orbit of twice the period is followed from a
+    period doubling (its location is still collected, the cascade's are not).  With an
+    ``executor`` (a process pool) the rows run in parallel, with the same result.
 
     Returns
     -------
     dict
         ``{"row": name, "along": name, "points": {type: [(row value, value), ...]}}``;
-        a curve is the set of points of one type (a row may contribute several).
+        a curve is the set of points of one type (a row may contribute several), in
+        the order of the rows.
     """
-    from dataclasses import replace
-
-    from .continuation import continuation
-    from .sweep import point_changes
-
     r = dm.result
     names = r.names
     along = along or names[1]
@@ -157,12 +175,15 @@ def bifurcation_curves(dm: DesignMap, along=None, steps=40, types=CURVE_TYPES, c
     row = names[0] if along == names[1] else names[1]
     vals = np.asarray(r.axes[along], float)
     span = (float(vals.min()), float(vals.max()))
+    rows = [float(rv) for rv in np.asarray(r.axes[row], float)]
+    args = [(r.base, row, rv, along, span, steps, census, tuple(types), doubling)
+            for rv in rows]
+    if executor is None:
+        found = [_row_points(*a) for a in args]
+    else:
+        found = list(executor.map(_row_points, *zip(*args)))
     out = {t: [] for t in types}
-    for rv in np.asarray(r.axes[row], float):
-        base = replace(r.base, **point_changes(r.base, {row: float(rv)}))
-        d = continuation(base, along, span, steps=steps, census=census)
-        for b in d.bifurcations:
-            if b.type in out and b.branch >= 0 and any(
-                    p.stable for p in d.branches[b.branch].points):
-                out[b.type].append((float(rv), float(b.value)))
+    for pts in found:
+        for kind, rv, value in pts:
+            out[kind].append((rv, value))
     return {"row": row, "along": along, "points": out}

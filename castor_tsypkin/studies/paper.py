@@ -342,6 +342,43 @@ def _save(fig, path, dpi=100):
     return Path(path).name
 
 
+#: steps of the one-parameter continuation per row of a design map (coarse: it spaces
+#: the points only, every bifurcation found is located to 1e-8; ~10-20 s per map)
+CURVE_STEPS = 12
+
+
+def _mark_curves(ax, curves, x_name):
+    """Draw the bifurcation curves on a map; returns ``{type: [(row, value), ...]}`` of
+    what is drawn (read back from the artists)."""
+    from ..plotting.bifurcation_plot import mark_bifurcation_curves
+
+    arts = mark_bifurcation_curves(ax, curves, x_name)
+    kinds = [k for k, pts in curves["points"].items() if pts]
+    out = {}
+    for kind, art in zip(kinds, arts):
+        xs, ys = np.asarray(art.get_xdata(), float), np.asarray(art.get_ydata(), float)
+        rows, vals = (xs, ys) if curves["row"] == x_name else (ys, xs)
+        out[kind] = [(float(a), float(b)) for a, b in zip(rows, vals)]
+    return out
+
+
+def _curves_markdown(curves, drawn):
+    """The report's lines on the bifurcation curves marked on one map."""
+    row, along = curves["row"], curves["along"]
+    found = [f"{k.replace('_', ' ')} ({len(p)} points on {len({r for r, _ in p})} rows)"
+             for k, p in drawn.items()]
+    head = (f"Bifurcation curves (white markers): a continuation in {along} at each "
+            f"{row} of the map ({CURVE_STEPS} steps; doubled orbits not followed), "
+            "bifurcations of branches that are stable somewhere, each located to 1e-8. ")
+    if not found:
+        return [head + "None found.", ""]
+    lines = [head + "Found: " + "; ".join(found) + ".", "",
+             f"| curve | {row} | {along} |", "|---|---|---|"]
+    for k, pts in drawn.items():
+        lines += [f"| {k} | {r:.12g} | {v:.12g} |" for r, v in pts]
+    return lines + [""]
+
+
 def build_report(out_dir="paper-results", quick=False, progress=True, workers=2):
     """Compute and write the report.
 
@@ -372,7 +409,7 @@ def build_report(out_dir="paper-results", quick=False, progress=True, workers=2)
     from ..plotting.study_plot import delta_plot, fig10_plot, fig11_grid, study_plot
     from ..plotting.sweep_plot import sweep_plot
     from ..relay.filippov import simulate
-    from .design_maps import alpha_trail_map, kv_map, stiffness_summary
+    from .design_maps import alpha_trail_map, bifurcation_curves, kv_map, stiffness_summary
     from .parameter_studies import run_studies
     from .sweep import sweep
 
@@ -474,6 +511,10 @@ def build_report(out_dir="paper-results", quick=False, progress=True, workers=2)
         say("design maps")
         kv = kv_map(quick=quick, executor=executor)
         at = alpha_trail_map(quick=quick, executor=executor)
+        say("design maps: bifurcation curves (a continuation per row)")
+        curves = {dm.name: bifurcation_curves(dm, steps=CURVE_STEPS, census=1,
+                                              doubling=False, executor=executor)
+                  for dm in (kv, at)}
     except BaseException:  # Ctrl-C: kill the workers now, do not wait for their chunks
         from .workers import stop_pool
 
@@ -546,15 +587,19 @@ def build_report(out_dir="paper-results", quick=False, progress=True, workers=2)
            "theta amplitude, grey/hatched = no stable small-angle oscillation predicted (no "
            "stable cycle or orbit with peak |theta| <= 30 deg; see below for what the motion "
            "does there).", ""]
+    drawn = {}
     for dm, fname in ((kv, "map_k_v.png"), (at, "map_alpha_tprime.png")):
         fig, ax = plt.subplots(figsize=(8.5, 6))
         sweep_plot(dm.result, ax=ax, title=dm.title)
+        # the map's horizontal axis is its first, which is the curves' row axis
+        drawn[dm.name] = _mark_curves(ax, curves[dm.name], dm.result.names[0])
         figs.append(_save(fig, out / fname))
         r = dm.result
         md += [f"### {dm.title}", "", f"![{dm.name}]({figs[-1]})", "",
                f"Oscillation at {int(r.has_oscillation.sum())} of {r.size} points; amplitude "
                f"{np.nanmin(np.where(r.has_oscillation, r.amplitude_deg, np.nan)):.3g} to "
                f"{np.nanmax(np.where(r.has_oscillation, r.amplitude_deg, np.nan)):.3g} deg.", ""]
+        md += _curves_markdown(curves[dm.name], drawn[dm.name])
     md += ["**Lateral stiffness.** " + summ["text"], ""]
     # what the grey cells of the (k, v) map are: simulate the softest fork at every speed
     say("design maps: simulating the softest fork")
@@ -589,4 +634,5 @@ def build_report(out_dir="paper-results", quick=False, progress=True, workers=2)
     say(f"wrote {out / 'report.md'}, report.html and {len(figs)} figures")
     return {"report": out / "report.md", "html": out / "report.html",
             "figures": [out / f for f in figs], "fig10": rows, "N": N, "studies": studies,
-            "maps": {"kv": kv, "alpha_t": at, "stiffness": summ}, "elapsed_s": elapsed}
+            "maps": {"kv": kv, "alpha_t": at, "stiffness": summ, "curves": curves,
+                     "drawn": drawn}, "elapsed_s": elapsed}
