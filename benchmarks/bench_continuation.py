@@ -15,26 +15,29 @@
 ``run() -> dict`` is the importable form.  The last line prints the ratio of the full
 diagram's time to the orbit sweep's, both measured in this run.
 
-Measured (one run of both trees, the shared 2-core machine at load average ~2.4-3.0;
-"before" is the continuation without the per-value LRU of systems, flows and modal data
-and without the dip check before location)::
+Measured with ``python benchmarks/run.py --only continuation --against 677f8a7 --rounds
+3`` (median of 3 interleaved rounds per tree, shared 2-core machine at load average
+~1.6-1.9; 677f8a7 is the tree before the corrector and location changes of issue #10)::
 
-                                                   before   after
-    full diagram, steps=100 (17 branches, 941 points,
-      24 bifurcations located)                     3.07 s   2.49 s
-    orbit branches only (7 branches, 321 points)   1.28 s   1.27 s
+                                                   677f8a7  this tree
+    full diagram, steps=100 (17 branches, 24
+      bifurcations located)                        2.43 s   1.90 s
+    orbit branches only                            1.34 s   1.00 s
     symmetric orbit branches from v = 5, traced
-      only (3 branches, 162 points)                0.18 s   0.18 s
-    sweep what='orbits', same 100 values           1.75 s   1.84 s
-    sweep what='predict' (no orbits, batched)      0.12 s   0.12 s
-    full diagram / sweep what='orbits'             1.75     1.36
+      only (3 branches, 162 points)                0.19 s   0.20 s
+    sweep what='orbits', same 100 values           1.93 s   2.02 s
+    full diagram / sweep what='orbits'             1.27     0.94
 
-The times move with the machine's load by up to a factor of two (the full diagram took
-2.3-3.7 s after, 3.0-4.8 s before, over the runs of 20 minutes); the ratio to the sweep of
-the same run is the steadier figure.  The 2 s goal of issue #10 is met by the plain
-trace and not by the full diagram, whose time goes into the ~1700 Filippov flows of the
-bordered corrector's iterates, the bisection of segment changes and the Brent location,
-each at a parameter value of its own.
+and alone on the quiet machine (load 0.7): full diagram 1.90 s (959 points), orbit
+branches 1.07 s, plain trace 0.19 s, sweep what='orbits' 1.78 s (ratio 1.07).  The
+Filippov flows built went from 1694 to 1207: the orbit corrector keeps ``p`` after its
+first bordered step and finishes by Newton at that fixed ``p``, solves a converged point
+at its last iterate's ``p``, corrects at fixed ``p`` wherever the tangent's ``p`` share is
+above 0.1, and the segment-change bisection evaluates only the Newton solves.  The 2 s
+goal of issue #10 is met; the 1.6 s aimed at is not: what is left is spread over the
+~800 points of the eight Tsypkin cycle candidates (~0.7 s, the exact cycle build per
+point), the bisections of segment changes (~0.3 s, 27 evaluations each), the asymmetric
+branches and the pitchfork switching (~0.8 s).
 """
 from __future__ import annotations
 
