@@ -14,7 +14,7 @@ from ._result import PlotResult
 __all__ = ["bifurcation_plot", "study_bifurcation_plot", "mark_bifurcation_curves"]
 
 _COLOURS = {"symmetric_cycle": "tab:blue", "symmetric_orbit": "tab:green",
-            "asymmetric_orbit": "tab:red"}
+            "asymmetric_orbit": "tab:red", "doubled_orbit": "tab:purple"}
 _MARKERS = {"fold": ("o", "F"), "pitchfork": ("D", "P"), "period_doubling": ("s", "PD"),
             "neimark_sacker": ("^", "NS"), "grazing_sliding": ("v", "GS"),
             "one_switch_loss": ("X", "1S"), "sliding_segment_birth": ("<", "SB"),
