@@ -24,12 +24,17 @@ Pseudo-arclength: the unknowns ``z = (u, p)`` are scaled (``p`` by the range, ``
 five times its size at the seed, so that a branch advances mostly in ``p``); from the
 last point the predictor steps along the secant (the null vector of ``[G_u G_p]`` at the
 first point).  Where the branch is far from a fold (the secant's ``p`` component above
-0.3) the corrector is Newton at the predicted ``p`` from the predicted state (the
-compiled return-map Newton of :mod:`.orbits` for orbits): a sweep with the previous
-point as the seed.  Near a fold it is Newton on the bordered system, on the hyperplane
-orthogonal to the secant, so that the fold is passed.  The step grows by 1.3 after an
-easy correction and halves after a failed one, or after one that lands more than half
-a step from the prediction or moves the frequency or amplitude by more than 15 %.
+0.3 for cycles, 0.1 for orbits) the corrector is Newton at the predicted ``p`` from the
+predicted state (the compiled return-map Newton of :mod:`.orbits` for orbits): a sweep
+with the previous point as the seed.  Near a fold it is Newton on the bordered system,
+on the hyperplane orthogonal to the secant, so that the fold is passed.  Every new
+parameter value of an orbit costs a :class:`.filippov.FilippovFlow`, so for orbits the
+bordered corrector keeps ``p`` after its first step and finishes with Newton at that
+fixed ``p`` (going on with bordered steps only if that fails), reuses ``d G / d p``
+within two steps, and solves a converged point at the ``p`` of its last iterate.  The
+step grows by 1.3 after an easy correction and halves after a failed one, or after one
+that lands more than half a step from the prediction or moves the frequency or
+amplitude by more than 15 %.
 Requested values (``values=``) and the ends of the range are landed on exactly.  A
 branch stops at the end of the range, when an asymmetric orbit reaches the symmetric
 orbit it branches from, when a symmetric orbit stops sliding (it is then the symmetric
@@ -69,8 +74,10 @@ two points, each ``sigma`` a corrected point) to ``1e-12`` of the step, i.e. far
 Branch switching: at a pitchfork the asymmetric pair is traced from the symmetric
 orbit along the critical eigenvector (one member; the other is its mirror image); at
 ``grazing_sliding`` and ``one_switch_loss`` the symmetric Filippov orbit on the invalid
-side is traced.  A period doubling or Neimark-Sacker point is located and reported,
-but no branch is started there (the doubled orbit or the torus is not followed).
+side is traced; at a period doubling of an orbit the orbit of twice the period is
+started along the eigenvector of -1 and traced (:mod:`.doubling`, up to four passes of
+the one-loop map).  At a Neimark-Sacker point an invariant torus is born, which is not a
+periodic orbit: the point is reported with a note, and no branch starts there.
 """
 from __future__ import annotations
 
@@ -110,6 +117,8 @@ BRANCH_KINDS = {
     "symmetric_cycle": "symmetric simple cycle (exact Tsypkin conditions)",
     "symmetric_orbit": "symmetric Filippov orbit (half-period map with x -> -x)",
     "asymmetric_orbit": "asymmetric Filippov orbit (full-period map; its mirror image is one too)",
+    "doubled_orbit": "orbit of twice the period born at a period doubling (passes of the "
+                     "full-period map)",
 }
 
 #: the unknowns u enter the arclength divided by this times their size at the seed (the
@@ -324,13 +333,25 @@ class _Failure(RuntimeError):
 def _bialternate_det(J):
     """``det(J (.) J - I)``: zero where two eigenvalues of ``J`` have product 1."""
     n = J.shape[0]
-    idx = [(p, q) for p in range(1, n) for q in range(p)]
-    m = len(idx)
-    B = np.empty((m, m))
-    for a, (p, q) in enumerate(idx):
-        for b, (r, s) in enumerate(idx):
-            B[a, b] = J[p, r] * J[q, s] - J[p, s] * J[q, r]
-    return float(np.linalg.det(B - np.eye(m)))
+    P, Q = _pairs(n)
+    # B[a, b] = J[p_a, p_b] J[q_a, q_b] - J[p_a, q_b] J[q_a, p_b], all entries at once
+    B = J[P[:, None], P[None, :]] * J[Q[:, None], Q[None, :]] \
+        - J[P[:, None], Q[None, :]] * J[Q[:, None], P[None, :]]
+    return float(np.linalg.det(B - np.eye(P.size)))
+
+
+_PAIRS = {}
+
+
+def _pairs(n):
+    """Index arrays ``(p, q)`` of the pairs ``p > q`` of ``range(n)``, in the order of the
+    bialternate product's rows (cached per ``n``)."""
+    got = _PAIRS.get(n)
+    if got is None:
+        idx = [(p, q) for p in range(1, n) for q in range(p)]
+        got = _PAIRS[n] = (np.array([p for p, _ in idx], dtype=np.intp),
+                           np.array([q for _, q in idx], dtype=np.intp))
+    return got
 
 
 class _Family:
@@ -393,6 +414,11 @@ class _CycleSolver:
 
     kind = "symmetric_cycle"
     symmetric = True
+    #: the tracer corrects at the predicted p where the tangent's p share is above this
+    #: (a point costs no flow: the bordered corrector is as cheap)
+    fixed_p_above = 0.3
+    #: the bordered corrector goes on to convergence (see _Tracer.correct)
+    freeze = False
 
     def __init__(self, fam: _Family, band):
         self.fam = fam
@@ -424,6 +450,9 @@ class _CycleSolver:
         return np.array([abs(point.u[0])]) * _U_WEIGHT
 
     def merged(self, point, last):
+        return ""
+
+    def collapsed(self, point):
         return ""
 
     def solve_at(self, u, p):
@@ -501,8 +530,9 @@ def _cycle_point(rs, lc, p, bound_ok=True):
     W_ev = None
     # the switch margin decides sliding (32) only without hysteresis
     tests = {"slope": float(lc.crossing.slope),
-             "margin": float(lc.switch_margin) if rs.hysteresis == 0 else None,
-             "dip": _interior_dip(rs, lc)}
+             "margin": float(lc.switch_margin) if rs.hysteresis == 0 else None}
+    # "dip" (the interior dip of y + eps) is evaluated on demand by _test_value: it is
+    # only compared where the cycle's validity changes between two points
     if lc.multipliers is not None:
         from .cycles import half_period_jacobian
 
@@ -540,8 +570,22 @@ def _signature(segs):
     return tuple(out)
 
 
+@dataclass(frozen=True)
+class _Sequence:
+    """The parameter value and segment sequence of an orbit (no other data)."""
+
+    value: float
+    signature: tuple
+
+
 class _OrbitSolver:
     """Filippov orbit: ``P(x; p) - x = 0`` on the section ``C x = level``."""
+
+    #: every new p costs a FilippovFlow, so the tracer corrects at fixed p (compiled
+    #: Newton, one flow) wherever the tangent's p share is above this, and the bordered
+    #: corrector keeps p after its first step (see _Tracer.correct)
+    fixed_p_above = 0.1
+    freeze = True
 
     def __init__(self, fam: _Family, symmetric, level, mode, period):
         self.fam = fam
@@ -550,6 +594,17 @@ class _OrbitSolver:
         self.level = float(level)
         self.mode = int(mode)
         self.period = float(period)
+
+    def _return_map(self, flow, rs, x):
+        """``(P(x), J, segments)`` of the return map this orbit is a fixed point of."""
+        return _orb._map(flow, rs, x, self.level, self.symmetric, 4.0 * self.period,
+                         self.mode)
+
+    def _solve(self, flow, rs, u):
+        """Newton at fixed ``p`` from ``u`` on the section: ``(x, J, segments,
+        iterations, residual)`` (the compiled Newton of :mod:`.orbits`)."""
+        return _orb._newton(flow, rs, np.asarray(u, float), self.level, self.symmetric,
+                            4.0 * self.period, 30, self.mode)
 
     def residual(self, u, p):
         rs = self.fam.system(p)
@@ -562,8 +617,7 @@ class _OrbitSolver:
         u = np.asarray(u, float)
         xp = u + C * ((self.level - float(C @ u)) / cc)
         try:
-            Px, J, segs = _orb._map(flow, rs, xp, self.level, self.symmetric,
-                                    4.0 * self.period, self.mode)
+            Px, J, segs = self._return_map(flow, rs, xp)
         except (RuntimeError, ValueError, np.linalg.LinAlgError) as exc:
             raise _Failure(str(exc)) from None
         n = rs.n_states
@@ -571,6 +625,14 @@ class _OrbitSolver:
         G = np.concatenate([Px - xp, [float(C @ u) - self.level]])
         Gu = np.vstack([(J - np.eye(n)) @ Pi, C[None, :]])
         return G, Gu
+
+    def _more_tests(self, flow, rs, x):
+        """Further test values of a point (none here; see :mod:`.doubling`)."""
+        return {}
+
+    def collapsed(self, point):
+        """Why ``point`` is not an orbit of this solver's kind (``""``: it is)."""
+        return ""
 
     def scale(self, point):
         return np.full(point.u.size, max(float(np.abs(point.u).max()), 1e-300)) * _U_WEIGHT
@@ -593,13 +655,28 @@ class _OrbitSolver:
         u = np.asarray(u, float)
         return self.point(u + C * ((self.level - float(C @ u)) / float(C @ C)), p)
 
+    def signature_at(self, u, p):
+        """Newton at fixed ``p`` as :meth:`solve_at`, returning only ``(value,
+        signature)`` (as a :class:`_Sequence`): the bisection of a segment change needs no
+        more, and skips the orbit's statistics and multipliers."""
+        rs = self.fam.system(p)
+        C = rs.C
+        u = np.asarray(u, float)
+        u = u + C * ((self.level - float(C @ u)) / float(C @ C))
+        try:
+            _, _, segs, _, _ = self._solve(self.fam.flow(p), rs, u)
+        except (RuntimeError, ValueError, np.linalg.LinAlgError) as exc:
+            raise _Failure(str(exc)) from None
+        return _Sequence(float(p), _signature(segs))
+
     def point(self, u, p):
         rs = self.fam.system(p)
         flow = self.fam.flow(p)
         try:
-            x, J, segs, it, res = _orb._newton(flow, rs, np.asarray(u, float), self.level,
-                                               self.symmetric, 4.0 * self.period, 30, self.mode)
+            x, J, segs, it, res = self._solve(flow, rs, u)
             orb = _orb._build(flow, rs, x, self.level, self.symmetric, J, segs, it, res)
+            tests = _map_tests(J, self.symmetric)
+            tests.update(self._more_tests(flow, rs, x))
         except (RuntimeError, ValueError, np.linalg.LinAlgError) as exc:
             raise _Failure(str(exc)) from None
         if not self.symmetric:
@@ -614,7 +691,7 @@ class _OrbitSolver:
             sliding_percent=float(orb.sliding_percent), multipliers=np.asarray(orb.multipliers),
             stable=bool(orb.orbitally_stable), valid=True, u=np.array(x), level=self.level,
             mode=self.mode, period_s=orb.period_s, eigenvalues=orb.return_eigenvalues,
-            tests=_map_tests(J, self.symmetric), signature=_signature(segs), system=rs,
+            tests=tests, signature=_signature(segs), system=rs,
             orbit=orb)
 
 
@@ -629,23 +706,33 @@ class _Tracer:
         self.pr = self.p1 - self.p0
         self.h_max = 1.0 / steps
         self.max_points = max_points
+        # (z, d G / d p) of the last forward difference of a frozen corrector
+        self._gp = None
 
     # scaled coordinates z = (u / us, (p - p0) / pr)
     def z(self, pt, us):
         return np.concatenate([pt.u / us, [(pt.value - self.p0) / self.pr]])
 
-    def correct(self, z0, normal, us, max_iter=10):
+    def correct(self, z0, normal, us, max_iter=10, freeze=False):
         """Newton on ``G(u, p) = 0`` and ``normal . (z - z0) = 0`` from ``z0``; returns
-        the corrected point (its full evaluation) or raises :class:`_Failure`.
-        ``d G / d p`` is a forward difference taken once per solve."""
-        return self._correct(z0, normal, us, max_iter, None)
+        ``(point, iterations)`` (the point's full evaluation) or raises
+        :class:`_Failure`.
 
-    def _correct(self, z0, normal, us, max_iter, Gp):
+        ``d G / d p`` is a forward difference taken once per solve (with ``freeze``, the
+        one of the previous solve of this tracer if it was taken within two largest
+        steps).  With ``freeze`` the parameter is kept after the first bordered step and
+        Newton at that fixed ``p`` finishes (the compiled one for orbits, on the flow of
+        that ``p``); only if it fails do the bordered iterations go on.  Either way the
+        point solves ``G = 0`` at its own ``p`` to the solver's tolerance: the hyperplane
+        only chooses which ``p``, and ``d G / d p`` only how fast it is found.
+        """
         z = np.array(z0, float)
         m = us.size
-        used = 0
-        for _ in range(max_iter):
-            used += 1
+        Gp = None
+        if freeze and self._gp is not None and \
+                float(np.linalg.norm(self._gp[0] - z)) <= 2.0 * self.h_max:
+            Gp = self._gp[1]
+        for used in range(1, max_iter + 1):
             u = z[:m] * us
             p = self.p0 + z[m] * self.pr
             if not (min(self.p0, self.p1) - 0.25 * abs(self.pr) <= p
@@ -658,6 +745,8 @@ class _Tracer:
                 dp = 1e-7 * abs(self.pr)
                 G2, _ = self.s.residual(u, p + dp)
                 Gp = (G2 - G) / dp * self.pr
+                if freeze:
+                    self._gp = (z.copy(), Gp)
             M = np.vstack([np.hstack([Gu * us[None, :], Gp[:, None]]), normal[None, :]])
             rhs = -np.concatenate([G, [float(normal @ (z - z0))]])
             dz, *_ = np.linalg.lstsq(M, rhs, rcond=None)
@@ -665,12 +754,18 @@ class _Tracer:
                 raise _Failure("the corrector diverged")
             z = z + dz
             if float(np.abs(dz).max()) < 1e-10:
-                break
-        else:
-            raise _Failure("the corrector did not converge")
-        u = z[:m] * us
-        p = self.p0 + z[m] * self.pr
-        return self.s.point(u, p), used
+                if self.s.freeze:
+                    # an orbit: the last step moves p by < 1e-10 of the range, so the
+                    # point is solved at the p of this iterate (Newton at fixed p on its
+                    # cached flow), not at a new p that would need a flow of its own
+                    return self.s.solve_at(z[:m] * us, p), used
+                return self.s.point(z[:m] * us, self.p0 + z[m] * self.pr), used
+            if freeze and used == 1:
+                try:
+                    return self.s.solve_at(z[:m] * us, self.p0 + z[m] * self.pr), used + 1
+                except _Failure:
+                    pass
+        raise _Failure("the corrector did not converge")
 
     def trace(self, seed, direction, joined=None):
         """Points from ``seed`` (excluded) in ``direction`` (+1 towards stop, -1 towards
@@ -727,7 +822,7 @@ class _Tracer:
                     new = None
                 else:
                     new = None
-                if new is None and abs(t[m]) > 0.3:
+                if new is None and abs(t[m]) > self.s.fixed_p_above:
                     # the branch is far from a fold: the step in p is the natural one,
                     # and Newton at fixed p (compiled for orbits) is the corrector
                     try:
@@ -741,7 +836,7 @@ class _Tracer:
                         e[m] = 1.0
                         new, it = self.correct(zp, e, us)
                     else:
-                        new, it = self.correct(zp, t, us)
+                        new, it = self.correct(zp, t, us, freeze=self.s.freeze)
                 zn = self.z(new, us)
                 # the correction of a secant predictor is O(h^2): a large one is a jump
                 # to another branch
@@ -750,6 +845,11 @@ class _Tracer:
                         or abs(new.amplitude_output / max(last.amplitude_output, 1e-300) - 1) > 0.15)
                 if (jump or far) and h > 1e-6:
                     raise _Failure("step too large")
+                why = self.s.collapsed(new)
+                if why:
+                    # no longer an orbit of this kind (a doubled orbit closed onto the
+                    # one it doubles: the step passed the period doubling)
+                    raise _Failure(why)
             except _Failure as exc:
                 h *= 0.5
                 if h < 1e-7:
@@ -772,9 +872,10 @@ class _Tracer:
                 break
         return pts[1:], status
 
-    def on_chord(self, a, b, sigma):
+    def on_chord(self, a, b, sigma, sequence_only=False):
         """The corrected point ``sigma`` of the way from ``a`` to ``b`` (on the
-        hyperplane orthogonal to the chord)."""
+        hyperplane orthogonal to the chord).  With ``sequence_only`` an orbit solved at
+        fixed ``p`` is returned as its :class:`_Sequence` only (the same Newton solve)."""
         us = self.s.scale(a)
         za, zb = self.z(a, us), self.z(b, us)
         c = zb - za
@@ -787,6 +888,8 @@ class _Tracer:
             # away from a fold the chord's parameter value fixes the point: Newton at
             # fixed p (compiled for orbits) instead of the bordered corrector
             try:
+                if sequence_only and hasattr(self.s, "signature_at"):
+                    return self.s.signature_at(z0[:m] * us, self.p0 + z0[m] * self.pr)
                 return self.s.solve_at(z0[:m] * us, self.p0 + z0[m] * self.pr)
             except _Failure:
                 pass
@@ -795,6 +898,10 @@ class _Tracer:
 
 # ======================================================================= bifurcations
 def _test_value(pt, key):
+    """The test function ``key`` at ``pt`` (``None`` where it is undefined); a cycle's
+    ``"dip"`` is computed the first time it is asked for."""
+    if key == "dip" and "dip" not in pt.tests and pt.cycle is not None:
+        pt.tests["dip"] = _interior_dip(pt.system, pt.cycle)
     return pt.tests.get(key)
 
 
@@ -823,14 +930,18 @@ def _locate_root(tracer, a, b, key, fa, fb):
 
 def _locate_change(tracer, a, b, same, iters=45):
     """Bisection on sigma of the predicate ``same(point)`` (True at ``a``, False at
-    ``b``); a failed corrector counts as False.  Returns the last point with True and
-    the first with False."""
+    ``b``); a failed corrector counts as False.  Returns the last point with True (a full
+    point) and the first with False (a full point or a :class:`_Sequence`).
+
+    ``same`` looks only at ``value`` and ``signature``: the evaluations are the orbits'
+    Newton solves without their statistics (``sequence_only``), and the last True one is
+    evaluated in full at the end (the same solve, on the same cached flow)."""
     lo, hi = 0.0, 1.0
     p_lo, p_hi = a, b
     for _ in range(iters):
         mid = 0.5 * (lo + hi)
         try:
-            pt = tracer.on_chord(a, b, mid)
+            pt = tracer.on_chord(a, b, mid, sequence_only=True)
             ok = same(pt)
         except (_Failure, RuntimeError, ValueError, np.linalg.LinAlgError):
             pt, ok = None, False
@@ -843,6 +954,8 @@ def _locate_change(tracer, a, b, same, iters=45):
         # 1e-10 of the range: far below the 1e-8 the location promises
         if abs(p_hi.value - p_lo.value) < 1e-10 * abs(tracer.pr):
             break
+    if isinstance(p_lo, _Sequence):
+        p_lo = tracer.on_chord(a, b, lo)
     return p_lo, p_hi
 
 
@@ -853,7 +966,7 @@ def _n_sliding(sig):
 # ========================================================================= the driver
 def continue_family(family, span, *, band_hz=None, steps=100, census=4, max_points=None,
                     name="p", unit="", label="", settle_periods=2, values=(), kinds=None,
-                    detect=True):
+                    detect=True, doubling=True, segments=True):
     """Trace every branch of periodic solutions of a family of relay loops.
 
     Parameters
@@ -885,6 +998,15 @@ def continue_family(family, span, *, band_hz=None, steps=100, census=4, max_poin
         Trace only branches of these kinds (:data:`BRANCH_KINDS`); default all.
     detect : bool, default True
         Detect, locate and switch at bifurcations; ``False`` only traces the branches.
+    doubling : bool, default True
+        Start and trace the orbit of twice the period at each period doubling
+        (:mod:`.doubling`); ``False`` locates and reports period doublings with a note
+        but follows no doubled orbit (a cascade of them is the dearest part of a
+        diagram).
+    segments : bool, default True
+        Locate the changes of an orbit's segment sequence (``sliding_segment_birth``,
+        ``sliding_segment_death``, ``crossing_sliding``); ``False`` skips them (they
+        start no branch, so nothing else changes).
 
     Returns
     -------
@@ -940,8 +1062,12 @@ def continue_family(family, span, *, band_hz=None, steps=100, census=4, max_poin
                        np.array([q.orbit.output_mean if q.orbit is not None else 0.0
                                  for q in pts]))
                 br.__dict__["_arr"] = arr
+                br.__dict__["_span"] = (float(arr[1].min()), float(arr[1].max()))
             _, v, f, a, mu = arr
             tol = 1e-12 * max(1.0, abs(pt.value))
+            vmin, vmax = br.__dict__["_span"]
+            if not (vmin - tol <= pt.value <= vmax + tol):
+                continue                  # outside the branch's values: no segment holds it
             if v.size == 1:
                 hit = np.abs(v - pt.value) <= tol
                 wts = np.zeros(1)
@@ -1040,7 +1166,7 @@ def continue_family(family, span, *, band_hz=None, steps=100, census=4, max_poin
     i = 0
     while detect and i < len(branches):
         _scan_branch(i, branches, tracers, bifs, fam, wband, steps, max_points, (p0, p1),
-                     add_branch, on_branch, notes)
+                     add_branch, on_branch, notes, doubling, segments)
         i += 1
 
     # the reported branches: orbits as traced, cycles only where valid (split there)
@@ -1102,7 +1228,7 @@ def _duplicate(bifs, kind, value, span):
 
 
 def _scan_branch(i, branches, tracers, bifs, fam, wband, steps, max_points, span, add_branch,
-                 on_branch, notes):
+                 on_branch, notes, doubling=True, segments=True):
     br, tr = branches[i], tracers[i]
     pts = br.points
     cycle = br.kind == "symmetric_cycle_candidate"
@@ -1111,16 +1237,17 @@ def _scan_branch(i, branches, tracers, bifs, fam, wband, steps, max_points, span
             else ["fold", "ns"] + (["pitchfork"] if symmetric else ["pd"]))
     for a, b in zip(pts[:-1], pts[1:]):
         for key in keys:
+            # on a Tsypkin candidate only what happens to a real cycle counts: its
+            # multipliers and folds where it is valid, and where it stops being valid
+            # (decided before the test functions are evaluated)
+            if cycle and key in ("pitchfork", "ns", "slope") and not (a.valid and b.valid):
+                continue
+            if cycle and key in ("margin", "dip") and a.valid == b.valid:
+                continue
             fa, fb = _test_value(a, key), _test_value(b, key)
             if fa is None or fb is None or not (math.isfinite(fa) and math.isfinite(fb)):
                 continue
             if not (fa * fb < 0):
-                continue
-            # on a Tsypkin candidate only what happens to a real cycle counts: its
-            # multipliers and folds where it is valid, and where it stops being valid
-            if cycle and key in ("pitchfork", "ns", "slope") and not (a.valid and b.valid):
-                continue
-            if cycle and key in ("margin", "dip") and a.valid == b.valid:
                 continue
             if key == "dip" and not ((a.tests["margin"] or 1.0) > 0
                                      and (b.tests["margin"] or 1.0) > 0):
@@ -1159,7 +1286,19 @@ def _scan_branch(i, branches, tracers, bifs, fam, wband, steps, max_points, span
             elif kind in ("grazing_sliding", "one_switch_loss"):
                 side = b if not b.valid else a
                 _switch_to_orbit(side, fam, branches, add_branch, on_branch, notes, i)
-        if not cycle and a.signature != b.signature:
+            elif kind == "period_doubling" and not doubling:
+                notes.append(f"period doubling on branch [{i}] at {at.value:.8g}: the "
+                             "doubled orbit is not followed (doubling=False)")
+            elif kind == "period_doubling":
+                from .doubling import switch_period_doubling
+
+                switch_period_doubling(at, None if cycle else tr.s, fam, add_branch,
+                                       on_branch, notes, i)
+            elif kind == "neimark_sacker":
+                from .doubling import torus_note
+
+                notes.append(torus_note(at, i))
+        if segments and not cycle and a.signature != b.signature:
             sig_a = a.signature
             try:
                 lo, hi = _locate_change(tr, a, b, lambda pt, s=sig_a: pt.signature == s)
