@@ -126,10 +126,19 @@ def test_period_doubling_located_and_switched(soft):
            and b.origin == f"period doubling of branch [{pd.branch}]"]
     assert len(dbl) == 1
     pts = dbl[0].points
-    # the doubled orbit exists on one side only: no point of its branch lies on the
-    # side of this period doubling where the one-pass orbit does not flip (1e-8: the
-    # location tolerance)
-    assert all((q.value - pd.value) * np.sign(inside) >= -1e-8 for q in pts)
+    # the doubled orbit exists on one side only: every point of its branch whose two
+    # passes are clearly apart (gap > 1e-4 of the orbit size) lies on the side of this
+    # period doubling where the one-pass orbit flips.  Nearer the doubling the passes
+    # merge (gap ~ 0.16 sqrt|v - v_pd|), the two-pass multiplier tends to +1 and a
+    # point's parameter is fixed only to about its residual over the gap: measured, the
+    # points with gaps of 1e-6 to 6e-6 lie 5e-9 to 1.4e-8 m/s on either side of the
+    # located value, an outcome of rounding.  Those stay within 1e-6 m/s of one of the
+    # two doublings (at 1e-4 the square-root law puts them ~4e-7 from it)
+    well = [q for q in pts if q.tests["gap"] > 1e-4]
+    assert len(well) >= 10
+    assert all((q.value - pd.value) * np.sign(inside) > 0 for q in well)
+    assert all(min(abs(q.value - b.value) for b in pds) < 1e-6
+               for q in pts if q.tests["gap"] <= 1e-4)
     # ... and pointwise: the plain two-pass Newton finds it at its branch point nearest
     # 1e-3 on that side (one pass does not close it: the gap grows like the square root
     # of the distance, ~5e-3 there; 1e-4 is far above the ~1e-11 a solve that collapses

@@ -22,7 +22,8 @@ def attractor_plot(attractor, ax=None, n_points=801):
     """
     import matplotlib.pyplot as plt
 
-    from ..relay.filippov import FilippovFlow, _sample
+    from ..relay.filippov import FilippovFlow
+    from ..relay.simulation import _sample
 
     if ax is None:
         _, ax = plt.subplots(figsize=(7, 3.5))
