@@ -193,7 +193,10 @@ def run(quick=False) -> dict:
     """Run the benchmark.  ``quick``: fewer repeats (the solve_ivp run is always 5 s)."""
     from castor_tsypkin.analysis.prediction import predict
     from castor_tsypkin.castor import paper_case
-    from castor_tsypkin.relay.simulation import simulate
+
+    # relay.filippov forwards simulate (it moved to relay.simulation): this import also
+    # works in the older trees that run.py --against times with this script
+    from castor_tsypkin.relay.filippov import simulate
 
     load_before = os.getloadavg()
     repeats = 6 if quick else 30
