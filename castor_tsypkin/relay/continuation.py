@@ -1314,6 +1314,33 @@ def _scan_branch(i, branches, tracers, bifs, fam, wband, steps, max_points, span
                                  f"{'/'.join(map(str, b.signature))}"))
 
 
+def _critical_direction(J, C):
+    """The real eigenvector of the return-map Jacobian ``J`` whose eigenvalue is nearest
+    -1, projected onto the section ``C x = const`` and scaled to a max-norm of 1: where
+    a new branch leaves a pitchfork or a period doubling."""
+    ev, V = np.linalg.eig(J)
+    k = int(np.argmin(np.abs(ev + 1.0)))
+    v = np.real(V[:, k])
+    v = v - C * (C @ v) / (C @ C)                 # stay on the section
+    return v / max(float(np.abs(v).max()), 1e-300)
+
+
+def _leave_along(solver, span, x, value, v, amp, scale):
+    """The first point of a new branch leaving the point ``(x, value)`` along ``v``: the
+    corrector on the hyperplane orthogonal to ``v`` at the (scaled) distance ``amp``,
+    with ``p`` free; ``None`` if it does not converge."""
+    tr = _Tracer(solver, span, 100, 10)
+    us = np.full(x.size, scale)
+    z_at = np.concatenate([x / us, [(value - tr.p0) / tr.pr]])
+    tvec = np.concatenate([v, [0.0]])
+    tvec /= np.linalg.norm(tvec)
+    try:
+        pt, _ = tr.correct(z_at + amp * tvec, tvec, us)
+    except _Failure:
+        return None
+    return pt
+
+
 def _switch_pitchfork(at, fam, symmetric, cycle, branches, add_branch, on_branch, notes, i):
     """Trace the asymmetric orbit born at a symmetry-breaking pitchfork."""
     rs = fam.system(at.value)
@@ -1334,11 +1361,7 @@ def _switch_pitchfork(at, fam, symmetric, cycle, branches, add_branch, on_branch
         except (RuntimeError, ValueError) as exc:
             notes.append(f"pitchfork on branch [{i}]: {exc}")
             return
-    ev, V = np.linalg.eig(J)
-    k = int(np.argmin(np.abs(ev + 1.0)))
-    v = np.real(V[:, k])
-    v = v - rs.C * (rs.C @ v) / (rs.C @ rs.C)     # stay on the section
-    v = v / max(float(np.abs(v).max()), 1e-300)
+    v = _critical_direction(J, rs.C)
     solver = _OrbitSolver(fam, False, level, mode, at.period_s)
     scale = max(float(np.abs(x).max()), 1e-300)
     for amp in (3e-3, 3e-2):
@@ -1346,14 +1369,8 @@ def _switch_pitchfork(at, fam, symmetric, cycle, branches, add_branch, on_branch
         for sgn in (1.0, -1.0):
             # the new branch leaves the symmetric one along v at (almost) fixed p: the
             # corrector on the hyperplane orthogonal to v at distance amp
-            tr = _Tracer(solver, fam.span, 100, 10)
-            us = np.full(x.size, scale)
-            z_at = np.concatenate([x / us, [(at.value - tr.p0) / tr.pr]])
-            tvec = np.concatenate([sgn * v, [0.0]])
-            tvec /= np.linalg.norm(tvec)
-            try:
-                pt, _ = tr.correct(z_at + amp * tvec, tvec, us)
-            except _Failure:
+            pt = _leave_along(solver, fam.span, x, at.value, sgn * v, amp, scale)
+            if pt is None:
                 continue
             if abs(pt.mean_deg if pt.mean_deg is not None else pt.orbit.output_mean) > 1e-6 * \
                     max(pt.amplitude_output, 1e-300) and not pt.orbit.symmetric:

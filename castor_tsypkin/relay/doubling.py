@@ -23,7 +23,7 @@ from __future__ import annotations
 import numpy as np
 
 from . import orbits as _orb
-from .continuation import _Failure, _OrbitSolver, _Tracer
+from .continuation import _critical_direction, _Failure, _leave_along, _OrbitSolver
 
 __all__ = ["DoubledSolver", "switch_period_doubling", "torus_note", "MAX_LOOPS"]
 
@@ -152,26 +152,16 @@ def switch_period_doubling(at, solver, fam, add_branch, on_branch, notes, i):
     except (_Failure, RuntimeError, ValueError, np.linalg.LinAlgError) as exc:
         notes.append(f"period doubling on branch [{i}] at {at.value:.8g}: {exc}")
         return None
-    ev, V = np.linalg.eig(J)
-    k = int(np.argmin(np.abs(ev + 1.0)))
-    v = np.real(V[:, k])
-    v = v - rs.C * (rs.C @ v) / (rs.C @ rs.C)          # stay on the section
-    v = v / max(float(np.abs(v).max()), 1e-300)
+    v = _critical_direction(J, rs.C)
     # a doubled symmetric orbit is followed on the full-period map, whose passes are
     # the symmetric orbit's periods
     new = DoubledSolver(fam, at.level, at.mode, 2.0 * at.period_s,
                         loops=loops if not solver.symmetric else 2)
     scale = max(float(np.abs(x).max()), 1e-300)
-    us = np.full(x.size, scale)
     for amp in (3e-3, 3e-2):
         for sgn in (1.0, -1.0):
-            tr = _Tracer(new, fam.span, 100, 10)
-            z_at = np.concatenate([x / us, [(at.value - tr.p0) / tr.pr]])
-            tvec = np.concatenate([sgn * v, [0.0]])
-            tvec /= np.linalg.norm(tvec)
-            try:
-                pt, _ = tr.correct(z_at + amp * tvec, tvec, us)
-            except _Failure:
+            pt = _leave_along(new, fam.span, x, at.value, sgn * v, amp, scale)
+            if pt is None:
                 continue
             # a genuine orbit of twice the period: one pass does not close it
             if pt.tests["gap"] > _COLLAPSED_GAP:
