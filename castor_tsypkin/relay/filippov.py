@@ -263,9 +263,6 @@ def _run_of_segments(segs):
                 last.x1, last.end, after)
 
 
-_TINY_LD = np.longdouble(2.0) ** -72
-
-
 def _expm_extended(M, terms=30, balance=None):
     """``expm(M)`` in ``np.longdouble``: scaling-only balancing (``D^-1 M D``, ``D`` a
     diagonal of powers of two: exact), scaling to a 1-norm ``<= 1/4``, a Taylor

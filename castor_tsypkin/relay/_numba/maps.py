@@ -303,7 +303,7 @@ def _newton_orbit(x0, mode0, level, symmetric, t_max, max_iter, rtol, normal, mp
     the orbit size and projects the iterate back onto the section.  ``J`` maps into the
     section plane and ``normal . r = 0``, so ``lam = 0`` and ``dx`` is the solution of
     ``[J - I; normal] dx = [-r; 0]``, which the numpy oracle finds by least squares
-    (``tests/oracles``; numba's ``lstsq`` cost ~3.4 s of the first compile).  A singular
+    (``tests/oracles``; numba's ``lstsq`` cost ~8 s of the first compile).  A singular
     system (a multiplier at +1 on the section) ends with ``NEWTON_NOT_CONVERGED``.
 
     Returns ``(status, x, J, it, res, last_end, bad_i, bad_v, segments)``: ``status``
