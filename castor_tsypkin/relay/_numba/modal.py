@@ -23,6 +23,7 @@ import numpy as np
 
 from .jit import _njit
 from .linalg import _mv
+from .packs import _TRUE
 
 __all__ = ["build_core", "modal_waveform", "symmetric_waveform", "locus_sums",
            "refine_crossings", "assemble_grid", "sign_brackets"]
@@ -76,6 +77,11 @@ def _der_der2(s, lam, c0, beta, w):
         d += (e * P).real
         d2 += (e * lam[j] * P).real
     return d, d2
+
+
+#: the ``kind`` of :func:`_nbb` as typed scalars (a literal 0 and 1 compiled it twice)
+_ZERO_OF_F = np.int64(0)
+_ZERO_OF_DF = np.int64(1)
 
 
 @_njit
@@ -236,7 +242,7 @@ def build_core(omegas, lam, Vinv, VwT, B, C, d, eps, rho):
                 i0 = k - 1
                 f0 = vals[i0, 0] + eps
                 if f0 > tol:
-                    fc = _nbb(0, tk[i0], tk[k], f0, vals[k, 0] + eps, 1e-14 * dt,
+                    fc = _nbb(_ZERO_OF_F, tk[i0], tk[k], f0, vals[k, 0] + eps, 1e-14 * dt,
                               1e-15 * scale, eps, lam, c0, beta, w0)
                 else:
                     fc = tk[i0]
@@ -251,11 +257,11 @@ def build_core(omegas, lam, Vinv, VwT, B, C, d, eps, rho):
                 continue
             if not (min(fa, fb) <= 0.5 * dt * max(abs(da), abs(db)) + tol):
                 continue
-            ts = _nbb(1, tk[k], tk[k + 1], da, db, 1e-14 * dt, 1e-15 * dscale[0], 0.0,
+            ts = _nbb(_ZERO_OF_DF, tk[k], tk[k + 1], da, db, 1e-14 * dt, 1e-15 * dscale[0], 0.0,
                       lam, c0, beta, w0)
             fmin = _val_der(ts, lam, c0, beta, w0)[0] + eps
             if ts > 1e-9 * dt and ts < h - 1e-9 * dt and fmin < -tol:
-                z0 = _nbb(0, tk[k], ts, fa, fmin, 1e-14 * dt, 1e-15 * scale, eps, lam, c0,
+                z0 = _nbb(_ZERO_OF_F, tk[k], ts, fa, fmin, 1e-14 * dt, 1e-15 * scale, eps, lam, c0,
                           beta, w0)
                 if not (fa > tol):
                     z0 = tk[k]
@@ -280,7 +286,7 @@ def build_core(omegas, lam, Vinv, VwT, B, C, d, eps, rho):
                 slack = 0.5 * dt * max(abs(da), abs(db))
                 if not (max(abs(vals[k, r]), abs(vals[k + 1, r])) + slack >= sampled):
                     continue
-                ts = _nbb(1, tk[k], tk[k + 1], da, db, 1e-14 * dt, 1e-15 * dscale[r], 0.0,
+                ts = _nbb(_ZERO_OF_DF, tk[k], tk[k + 1], da, db, 1e-14 * dt, 1e-15 * dscale[r], 0.0,
                           lam, c0, beta, w)
                 v = abs(_val_der(ts, lam, c0, beta, w)[0])
                 if v > best[i, r]:
@@ -423,7 +429,7 @@ def refine_crossings(a, b, g_a, g_b, level, rtol, lam, r, weight, max_iter):
         if not (w > lo and w < hi):
             w = 0.5 * (lo + hi)
         tol = rtol * lo
-        re, im, dim = _locus_one(w, lam, r, weight, True)
+        re, im, dim = _locus_one(w, lam, r, weight, _TRUE)
         for _ in range(max_iter):
             g = im - level
             if np.sign(g) == s_lo:
@@ -438,8 +444,8 @@ def refine_crossings(a, b, g_a, g_b, level, rtol, lam, r, weight, max_iter):
             if not (w_new > lo) or not (w_new < hi) or not math.isfinite(w_new):
                 w_new = 0.5 * (lo + hi)
             w = w_new
-            re, im, dim = _locus_one(w, lam, r, weight, True)
-        re, im, dim = _locus_one(w, lam, r, weight, True)
+            re, im, dim = _locus_one(w, lam, r, weight, _TRUE)
+        re, im, dim = _locus_one(w, lam, r, weight, _TRUE)
         w_out[i] = w
         re_out[i] = re
         d_out[i] = dim
