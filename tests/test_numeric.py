@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from castor_tsypkin.castor import _numeric, derive_model, paper_case
+from castor_tsypkin.castor import _numeric, derive_model, model_numbers, paper_case
 from castor_tsypkin.castor.symbolic import numeric_module_source
 
 # _numeric and derive_model().numeric evaluate the same rational expressions in
@@ -53,7 +53,7 @@ def test_generated_module_is_current():
 @pytest.mark.parametrize("params", [paper_case(n) for n in range(1, 26)]
                          + _random_castors(20, seed=8), ids=lambda p: p.name)
 def test_numeric_equals_the_sympy_derivation(params):
-    ours = _numeric.numeric(params)
+    ours = model_numbers.numeric(params)
     ref = derive_model().numeric(params)
     assert ours["t_prime_m"] == ref["t_prime_m"]
     _close(list(ours["coefficients"].values()), list(ref["coefficients"].values()))
@@ -117,9 +117,9 @@ def test_H_undefined_when_G_vanishes(monkeypatch):
     p = paper_case(5)
     vals = list(_numeric.model_values(*derive_model().parameter_values(p)))
     vals[9:12] = [0.0, 0.0, 0.0]
-    zero = _numeric.pack(vals, p)
+    zero = model_numbers.pack(vals, p)
     assert zero["H"] is None and zero["G"]["num"] == [0.0, 0.0, 0.0]
-    monkeypatch.setattr(_numeric, "numeric", lambda params: zero)
+    monkeypatch.setattr(model_numbers, "numeric", lambda params: zero)
     with pytest.raises(ValueError, match=r"H\(p\) = GH\(p\)/G\(p\) is undefined"):
         p.H_tf()
 
@@ -129,7 +129,7 @@ def test_H_with_a_degenerate_G_numerator():
     H's denominator drops to degree 0 and is made monic by that constant."""
     p = paper_case(1)
     assert p.c == 0.0
-    num = _numeric.numeric(p)
+    num = model_numbers.numeric(p)
     assert num["H"]["den"] == [1.0]
     g0 = num["G"]["num"][-1]
     np.testing.assert_allclose(num["H"]["num"], np.array(num["GH"]["num"]) / g0, rtol=1e-15)

@@ -6,62 +6,17 @@ Written by ``python tools/generate_numeric.py`` from the sympy derivation
 this file is what the derivation gives today.  :func:`model_values` is the derivation's
 expressions for the coefficients (23)/(25), ``q^T u`` and the numerators and
 denominator of G and GH, in the parameters (``alpha`` in rad, ``t_prime`` = t' in m),
-unnormalised; :func:`numeric` packs them as
+unnormalised; :func:`castor_tsypkin.castor.model_numbers.numeric` packs them as
 :meth:`~castor_tsypkin.castor.symbolic.CastorDerivation.numeric` does.
 """
 from __future__ import annotations
 
-import math
 from math import sin
 
-__all__ = ["model_values", "numeric", "pack", "COEFFICIENT_NAMES"]
+__all__ = ["model_values", "COEFFICIENT_NAMES"]
 
 #: names of the coefficients, in the order :func:`model_values` returns them first
 COEFFICIENT_NAMES = ('a', 'b', 'c', 'l', 'm', 'n', 'd', 'e')
-
-
-def numeric(params) -> dict:
-    """The model's numbers for ``params`` (see ``CastorDerivation.numeric``)."""
-    vals = model_values(params.I_s, params.I_wo, params.M_s, params.M_w, params.k,
-                        math.radians(params.alpha_deg), params.s, params.v, params.mu,
-                        params.R, params.g, params.h, params.t_prime)
-    return pack([float(x) for x in vals], params)
-
-
-def _trim(coeffs):
-    """Coefficients without exactly-zero leading entries (at least one kept)."""
-    i = 0
-    while i < len(coeffs) - 1 and coeffs[i] == 0.0:
-        i += 1
-    return list(coeffs[i:])
-
-
-def pack(vals, params) -> dict:
-    """The dict of ``numeric`` from the 21 values of :func:`model_values`.
-
-    G and GH share the monic denominator ``det(pI - A)``.  ``H = GH/G`` is GH's
-    numerator over G's, made monic by G's leading non-zero coefficient (for
-    ``t' + s = 0``, so ``c = 0``, G's numerator drops to degree 0).  ``"H"`` is
-    ``None`` when G's numerator is identically zero (then ``GH/G`` is undefined).
-    """
-    coeff = dict(zip(COEFFICIENT_NAMES, vals[:8]))
-    qtu = vals[8]
-    g_num, gh_num, den = vals[9:12], vals[12:16], vals[16:21]
-    lead = den[0]
-    den = [x / lead for x in den]
-    out = {
-        "t_prime_m": float(params.t_prime),
-        "qTu": qtu,
-        "coefficients": coeff,
-        "G": {"num": [x / lead for x in g_num], "den": list(den)},
-        "GH": {"num": [x / lead for x in gh_num], "den": list(den)},
-    }
-    h_den = _trim(g_num)
-    if h_den[0] == 0.0:
-        out["H"] = None
-    else:
-        out["H"] = {"num": [x / h_den[0] for x in gh_num], "den": [x / h_den[0] for x in h_den]}
-    return out
 
 
 def model_values(I_s, I_wo, M_s, M_w, k, alpha, s, v, mu, R, g, h, t_prime):

@@ -350,7 +350,7 @@ class CastorParameters:
         return control.tf(H["num"], H["den"])
 
     def _numeric(self):
-        from ._numeric import numeric
+        from .model_numbers import numeric
 
         return numeric(self)
 
