@@ -112,30 +112,20 @@ def newton_bracketed(f_and_d, lo, hi, f_lo, f_hi, xtol, max_iter=100):
         or when an iterate repeats the one before last (the rounding floor of ``f``,
         where Newton flips between two neighbouring points).
     """
-    u = lo - f_lo * (hi - lo) / (f_hi - f_lo) if f_hi != f_lo else 0.5 * (lo + hi)
-    if not lo < u < hi:
-        u = 0.5 * (lo + hi)
-    neg_lo = f_lo < 0
-    width = hi - lo
-    before = None
+    from ._numba.events import _newton_step, _secant_start
+
+    # the steps are the compiled event kernel's own (events._newton runs the same loop on
+    # a guard), so the method is written once
+    u = _secant_start(float(lo), float(hi), float(f_lo), float(f_hi))
+    neg_lo = bool(f_lo < 0)
+    width = float(hi) - float(lo)
+    lo, hi = float(lo), float(hi)
+    before = np.nan
     for it in range(max_iter):
         f, df = f_and_d(u)
-        if f == 0.0:
-            return u
-        if (f < 0) == neg_lo:
-            lo = u
-        else:
-            hi = u
-        step = -f / df if df != 0.0 else np.inf
-        tol = xtol + _EPS4 * abs(u)
-        if abs(step) <= tol:
-            return min(max(u + step, lo), hi)
-        u_new = u + step
-        if not lo <= u_new <= hi or (it % 2 == 1 and hi - lo > 0.5 * width):
-            u_new = 0.5 * (lo + hi)
-        if it % 2 == 1:
-            width = hi - lo
-        if hi - lo <= tol or u_new == before:
+        done, u_new, lo, hi, width = _newton_step(it, u, float(f), float(df), lo, hi, neg_lo,
+                                                  width, before, float(xtol))
+        if done:
             return u_new
         before, u = u, u_new
     return u
