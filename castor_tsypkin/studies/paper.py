@@ -500,12 +500,9 @@ def build_report(out_dir="paper-results", quick=False, progress=True, workers=2)
     md.append("")
 
     # ------------------------------------------------------- studies and maps
-    executor = None
-    if workers and workers > 1:
-        from .workers import worker_pool
+    from .workers import owned_pool
 
-        executor = worker_pool(workers)
-    try:
+    with owned_pool(workers if workers and workers > 1 else None) as executor:
         say("parameter studies (i)-(xi)")
         studies = run_studies(quick=quick, executor=executor, progress=say)
         say("design maps")
@@ -515,15 +512,6 @@ def build_report(out_dir="paper-results", quick=False, progress=True, workers=2)
         curves = {dm.name: bifurcation_curves(dm, steps=CURVE_STEPS, census=1,
                                               doubling=False, executor=executor)
                   for dm in (kv, at)}
-    except BaseException:  # Ctrl-C: kill the workers now, do not wait for their chunks
-        from .workers import stop_pool
-
-        stop_pool(executor, wait=False)
-        executor = None
-        raise
-    finally:
-        if executor is not None:
-            executor.shutdown()
     md += ["## Parameter studies: conclusions (i)-(xi)", "",
            "Prediction: exact Tsypkin crossing plus the Filippov orbit where the symmetric "
            "cycle slides (solid lines; the plain exact Tsypkin cycle dotted). Simulation: "

@@ -713,6 +713,36 @@ def _progress_fn(progress):
     raise TypeError("progress must be None, True or a callable(done, total)")
 
 
+
+def _run_chunks(tasks, executor, report, total):
+    """The results of :func:`_chunk_worker` for every task, in order: serially
+    (``executor`` None or ``"serial"``) or on ``executor``, reporting the points done.
+    On Ctrl-C (or any error) the queued chunks are dropped."""
+    results = [None] * len(tasks)
+    done = 0
+    if executor is None or executor == "serial":
+        for i, t in enumerate(tasks):
+            results[i] = _chunk_worker(t)
+            done += len(t[0])
+            if report:
+                report(done, total)
+        return results
+    from concurrent.futures import as_completed
+
+    futs = {executor.submit(_chunk_worker, t): i for i, t in enumerate(tasks)}
+    try:
+        for fut in as_completed(futs):
+            i = futs[fut]
+            results[i] = fut.result()
+            done += len(tasks[i][0])
+            if report:
+                report(done, total)
+    except BaseException:
+        for f in futs:
+            f.cancel()
+        raise
+    return results
+
 def sweep(base_params, axes, *, what="predict", executor=None, chunk_size=DEFAULT_CHUNK,
           progress=None, band_hz=(1.0, 40.0), harmonics="exact", simulate_kwargs=None,
           max_amplitude_deg=30.0, sim_threshold_deg=0.01, workers=2) -> SweepResult:
@@ -798,46 +828,12 @@ def sweep(base_params, axes, *, what="predict", executor=None, chunk_size=DEFAUL
     chunks = [params_list[i:i + chunk_size] for i in range(0, total, chunk_size)]
     tasks = [(c, cfg) for c in chunks]
     report = _progress_fn(progress)
-    results = [None] * len(tasks)
-    done = 0
-    own = None
-    if executor is None and len(tasks) > 1:
-        from .workers import worker_pool
+    from .workers import owned_pool
 
-        own = executor = worker_pool(max(1, min(int(workers), len(tasks))))
-    futs = {}
-    try:
-        if executor is None or executor == "serial":
-            for i, t in enumerate(tasks):
-                results[i] = _chunk_worker(t)
-                done += len(t[0])
-                if report:
-                    report(done, total)
-        else:
-            from concurrent.futures import as_completed
-
-            futs = {executor.submit(_chunk_worker, t): i for i, t in enumerate(tasks)}
-            for fut in as_completed(futs):
-                i = futs[fut]
-                results[i] = fut.result()
-                done += len(tasks[i][0])
-                if report:
-                    report(done, total)
-    except BaseException:
-        # Ctrl-C (or any error): drop the queued chunks and stop our own workers now
-        # rather than wait for every queued chunk (workers of workers.worker_pool ignore
-        # SIGINT and are killed here)
-        for f in futs:
-            f.cancel()
-        if own is not None:
-            from .workers import stop_pool
-
-            stop_pool(own, wait=False)
-            own = None
-        raise
-    finally:
-        if own is not None:
-            own.shutdown()
+    # our own pool unless one is given (Ctrl-C kills its workers: workers.owned_pool)
+    own = max(1, min(int(workers), len(tasks))) if executor is None and len(tasks) > 1 else None
+    with owned_pool(own) as pool:
+        results = _run_chunks(tasks, pool or executor, report, total)
     points = [pt for r in results for pt in r]
     shape = tuple(v.size for v in ax.values())
     arrays = {}

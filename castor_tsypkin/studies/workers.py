@@ -13,6 +13,7 @@ instead of :meth:`~concurrent.futures.Executor.shutdown`'s wait for every queued
 """
 from __future__ import annotations
 
+import contextlib
 import os
 import signal
 import sys
@@ -20,7 +21,7 @@ import threading
 import weakref
 from concurrent.futures import ProcessPoolExecutor
 
-__all__ = ["worker_pool", "stop_pool", "worker_init", "kill_all"]
+__all__ = ["worker_pool", "owned_pool", "stop_pool", "worker_init", "kill_all"]
 
 #: ``PR_SET_PDEATHSIG`` of ``<linux/prctl.h>``
 _PR_SET_PDEATHSIG = 1
@@ -62,6 +63,21 @@ def worker_pool(workers) -> ProcessPoolExecutor:
                                initargs=(os.getpid(),))
     _LIVE.add(pool)
     return pool
+
+
+@contextlib.contextmanager
+def owned_pool(workers):
+    """A :func:`worker_pool` of ``workers`` processes for a ``with`` block (``None`` for
+    ``workers=None``: no pool).  A normal end shuts it down; an exception or Ctrl-C
+    kills its workers at once (:func:`stop_pool` with ``wait=False``) instead of waiting
+    for their running chunks."""
+    pool = worker_pool(workers) if workers is not None else None
+    try:
+        yield pool
+    except BaseException:
+        stop_pool(pool, wait=False)
+        raise
+    stop_pool(pool)
 
 
 #: the pools :func:`worker_pool` made that are still referenced
