@@ -74,6 +74,7 @@ from .packs import (
     END_SWITCH,
     END_ZENO,
     RootFlow,
+    _named,
     _packs,
     _work,
 )
@@ -573,13 +574,15 @@ def _next_start(end, x1, C, B, CB, n, x):
 
 
 @_njit
-def _advance(x0, mode0, t_end, mp, gp, lp, max_events, keep):
+def _advance(x0, mode0, t_end, mode_data, guard_data, loop_data, max_events, keep):
     """The event loop: segment after segment from ``x0`` in relay mode ``mode0`` until
     ``t_end`` [s], a section or guard ends the run, or ``max_events`` mode changes (-1:
     no limit).  Returns the arrays of its segments ``(n_seg, modes, t0s, t1s, X0, X1,
     ends, nexts, bad_i, bad_v)``; with ``keep`` False only the last segment's row (for
     return-map iterations, which need the end of the run only).  The package's only
-    event loop."""
+    event loop.  ``mode_data, guard_data, loop_data``: the packs as plain tuples
+    (:func:`.packs._packs`)."""
+    mp, gp, lp = _named(mode_data, guard_data, loop_data)
     K = mp.K
     C, B, CB, max_switches, zeno_window = lp.C, lp.B, lp.CB, lp.max_switches, lp.zeno_window
     n = x0.size
@@ -645,10 +648,10 @@ def end_of_run_compiled(x0, mode0, t_end, modes_pack, guards_pack, can_slide, CA
                         CB, max_switches, zeno_window):
     """The end of the compiled ``advance`` loop (no event limit) without its segments:
     ``(x1, mode, t1, end, bad_i, bad_v)`` of the last segment."""
-    mp, gp, lp = _packs(modes_pack, guards_pack, can_slide, CA, dCB, C, B, CB, max_switches,
-                        zeno_window)
+    packs = _packs(modes_pack, guards_pack, can_slide, CA, dCB, C, B, CB, max_switches,
+                   zeno_window)
     _, modes, _, t1s, _, X1, ends, _, bad_i, bad_v = _advance(
-        x0, int(mode0), float(t_end), mp, gp, lp, _NO_CAP, _FALSE)
+        x0, int(mode0), float(t_end), *packs, _NO_CAP, _FALSE)
     return X1[0], modes[0], t1s[0], ends[0], bad_i, bad_v
 
 
@@ -673,9 +676,9 @@ def _grow_2(a, cap):
 def advance_compiled(x0, mode0, t_end, modes_pack, guards_pack, can_slide, CA, dCB, C, B,
                      CB, max_switches, zeno_window, max_events):
     """Run the compiled ``advance`` loop; the arrays of the segments it produced."""
-    mp, gp, lp = _packs(modes_pack, guards_pack, can_slide, CA, dCB, C, B, CB, max_switches,
-                        zeno_window)
-    return _advance(x0, int(mode0), float(t_end), mp, gp, lp,
+    packs = _packs(modes_pack, guards_pack, can_slide, CA, dCB, C, B, CB, max_switches,
+                   zeno_window)
+    return _advance(x0, int(mode0), float(t_end), *packs,
                     int(max_events) if max_events is not None else -1, _TRUE)
 
 

@@ -41,6 +41,7 @@ from .packs import (
     GuardPack,
     ModePack,
     RootFlow,
+    _named,
     _packs,
 )
 
@@ -290,8 +291,8 @@ NEWTON_OK, NEWTON_NO_RETURN, NEWTON_MODE, NEWTON_NOT_CONVERGED, NEWTON_INCONSIST
 
 
 @_njit
-def _newton_orbit(x0, mode0, level, symmetric, t_max, max_iter, rtol, normal, mp, gp, lp,
-                  Pproj):
+def _newton_orbit(x0, mode0, level, symmetric, t_max, max_iter, rtol, normal, mode_data,
+                  guard_data, loop_data, Pproj):
     """Newton on the exact return map of the section ``normal . x = level`` (crossed
     upwards): the port of ``orbits._newton`` with its map ``orbits._map``.
 
@@ -309,8 +310,10 @@ def _newton_orbit(x0, mode0, level, symmetric, t_max, max_iter, rtol, normal, mp
     Returns ``(status, x, J, it, res, last_end, bad_i, bad_v, segments)``: ``status``
     one of the ``NEWTON_*`` codes; ``x`` the last iterate, ``J`` the Jacobian of the
     map there, ``segments`` the arrays of the last map's ``advance`` (as
-    :func:`_advance`).
+    :func:`_advance`).  ``mode_data, guard_data, loop_data``: the packs as plain
+    tuples (:func:`.packs._packs`).
     """
+    mp, _, lp = _named(mode_data, guard_data, loop_data)
     n = x0.size
     x = x0.copy()
     scale = max(_maxabs(x, n), 1e-300)
@@ -324,7 +327,7 @@ def _newton_orbit(x0, mode0, level, symmetric, t_max, max_iter, rtol, normal, mp
     it = 0
     while True:
         it += 1
-        segs = _advance(x, mode0, t_max, mp, gp, lp, _NO_CAP, _TRUE)
+        segs = _advance(x, mode0, t_max, mode_data, guard_data, loop_data, _NO_CAP, _TRUE)
         n_seg = segs[0]
         modes = segs[1]
         ends = segs[6]
@@ -390,11 +393,11 @@ def newton_orbit_compiled(x0, mode0, level, symmetric, t_max, max_iter, rtol, no
                           modes_pack, guards_pack, can_slide, CA, dCB, C, B, CB,
                           max_switches, zeno_window, Pproj):
     """Run :func:`_newton_orbit` with the packed mode and guard arrays."""
-    mp, gp, lp = _packs(modes_pack, guards_pack, can_slide, CA, dCB, C, B, CB, max_switches,
-                        zeno_window)
+    packs = _packs(modes_pack, guards_pack, can_slide, CA, dCB, C, B, CB, max_switches,
+                   zeno_window)
     return _newton_orbit(np.array(x0, dtype=float), int(mode0), float(level), bool(symmetric),
                          float(t_max), int(max_iter), float(rtol),
-                         np.array(normal, dtype=float), mp, gp, lp, Pproj)
+                         np.array(normal, dtype=float), *packs, Pproj)
 
 
 # ---------------------------------------------------------------- the follow loops
@@ -434,15 +437,16 @@ def _limit_rows(kk, kinds, ngs, x, n):
 
 
 @_inline
-def _return_once(x, mode, t_ret, mp, gp, lp, limit_from_x, Px):
+def _return_once(x, mode, t_ret, mode_data, guard_data, loop_data, limit_from_x, Px):
     """One return of the motion from ``x`` (relay ``mode``) to the section of the guards
-    ``gp``, its end state into ``Px``: ``(mode, t, end)`` of the last segment of
-    :func:`_advance`; with ``limit_from_x`` the divergence rows of ``gp.ks`` follow
-    ``x`` first."""
+    ``guard_data``, its end state into ``Px``: ``(mode, t, end)`` of the last segment of
+    :func:`_advance`; with ``limit_from_x`` the divergence rows of the guard constants
+    follow ``x`` first."""
     if limit_from_x:
+        gp = GuardPack(*guard_data)
         _limit_rows(gp.ks, gp.kinds, gp.ngs, x, x.size)
-    _, modes, _, t1s, _, X1, ends, _, _, _ = _advance(x, mode, t_ret, mp, gp, lp, _NO_CAP,
-                                                      _FALSE)
+    _, modes, _, t1s, _, X1, ends, _, _, _ = _advance(x, mode, t_ret, mode_data, guard_data,
+                                                      loop_data, _NO_CAP, _FALSE)
     for i in range(x.size):
         Px[i] = X1[0, i]
     return modes[0], t1s[0], ends[0]
@@ -450,20 +454,21 @@ def _return_once(x, mode, t_ret, mp, gp, lp, limit_from_x, Px):
 
 @_njit
 def _with_ks(gp, kk):
-    """The guards ``gp`` with the constants ``kk``."""
-    return GuardPack(gp.Gs, kk, gp.Gds, gp.kds, gp.kinds, gp.prios, gp.poss, gp.secs,
-                     gp.absGs, gp.ngs)
+    """The guards ``gp`` with the constants ``kk``, as the plain tuple of
+    :func:`.packs._packs`."""
+    return (gp.Gs, kk, gp.Gds, gp.kds, gp.kinds, gp.prios, gp.poss, gp.secs, gp.absGs, gp.ngs)
 
 
 @_njit
-def _follow_steps(x0, mode0, t_ret, mp, gp, lp, fp, state):
+def _follow_steps(x0, mode0, t_ret, mode_data, guard_data, loop_data, fp, state):
+    gp = GuardPack(*guard_data)
     n = x0.size
     limit_from_x, scale, newton_below = fp.limit_from_x, fp.scale, fp.newton_below
     need_marks, marks_x, marks_mode = fp.need_marks, fp.marks_x, fp.marks_mode
     mode = mode0
     x, Px, kk = _scratch(x0, gp.ks, limit_from_x)
     xs = np.empty(n)
-    gk = _with_ks(gp, kk)
+    gk_data = _with_ks(gp, kk)
     prev, r_old, r_last, n_r, last_try, t_done, t_cap = (state[0], state[1], state[2],
                                                           state[3], state[4], state[5],
                                                           state[6])
@@ -471,7 +476,8 @@ def _follow_steps(x0, mode0, t_ret, mp, gp, lp, fp, state):
     t1 = 0.0
     status = FOLLOW_CAP
     while t_done < t_cap:
-        m1, t1, end = _return_once(x, mode, t_ret, mp, gk, lp, limit_from_x, Px)
+        m1, t1, end = _return_once(x, mode, t_ret, mode_data, gk_data, loop_data, limit_from_x,
+                                   Px)
         if end == END_INCONSISTENT:
             status = FOLLOW_INCONSISTENT
             break
@@ -545,9 +551,9 @@ def follow_steps(x0, mode0, t_ret, modes_pack, guards_pack, can_slide, CA, dCB, 
     status, the iterate and its mode, and (``FOLLOW_DECIDE``) its image ``Px`` on the
     section, the mode there and the time to it [s].
     """
-    mp, gp, lp = _packs(modes_pack, guards_pack, can_slide, CA, dCB, C, B, CB, max_switches,
-                        zeno_window)
+    packs = _packs(modes_pack, guards_pack, can_slide, CA, dCB, C, B, CB, max_switches,
+                   zeno_window)
     fp = FollowPack(bool(limit_from_x), float(scale), float(newton_below), bool(need_marks),
                     marks_x, marks_mode)
-    return _follow_steps(np.array(x0, dtype=float), int(mode0), float(t_ret), mp, gp, lp, fp,
+    return _follow_steps(np.array(x0, dtype=float), int(mode0), float(t_ret), *packs, fp,
                          state)

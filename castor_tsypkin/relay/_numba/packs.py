@@ -90,13 +90,29 @@ class FollowPack(NamedTuple):
 
 def _packs(modes_pack, guards_pack, can_slide, CA, dCB, C, B, CB, max_switches,
            zeno_window):
-    """The three packs with the scalar fields of the types the kernels are compiled for
-    (one specialisation)."""
+    """The fields of the three packs as *plain tuples* ``(mode_data, guard_data,
+    loop_data)``, with the scalar types the kernels are compiled for (one
+    specialisation), for the kernels Python calls (:func:`.events._advance`,
+    :func:`.maps._newton_orbit`, :func:`.maps._follow_steps`), which name them with
+    :func:`_named`.
+
+    Why not the named tuples themselves: numba types a named tuple argument in Python,
+    a plain one in C, 4.0 against 1.8 us a call, and a predict makes hundreds of calls.
+    ``benchmarks/run.py --against`` the named version: "predict case 5 with orbits and
+    the census" (what ``castor-tsypkin predict --case 5`` runs) 20.9 -> 18.9 ms (0.90),
+    "predict case 5 with sliding orbits" 3.94 -> 3.68 ms (0.93)."""
     stacks, taylors, ntay, augs, Ms, bs, dt, K = modes_pack
-    return (ModePack(stacks, taylors, ntay, augs, Ms, bs, float(dt), int(K)),
-            GuardPack(*guards_pack),
-            LoopPack(bool(can_slide), CA, float(dCB), C, B, float(CB), int(max_switches),
-                     float(zeno_window)))
+    return ((stacks, taylors, ntay, augs, Ms, bs, float(dt), int(K)),
+            tuple(guards_pack),
+            (bool(can_slide), CA, float(dCB), C, B, float(CB), int(max_switches),
+             float(zeno_window)))
+
+
+@_njit
+def _named(mode_data, guard_data, loop_data):
+    """The packs of the plain tuples of :func:`_packs`: ``(ModePack, GuardPack,
+    LoopPack)``."""
+    return ModePack(*mode_data), GuardPack(*guard_data), LoopPack(*loop_data)
 
 
 END_SWITCH, END_ENTER, END_EXIT, END_SECTION, END_END, END_DIVERGED, END_ZENO = range(7)
