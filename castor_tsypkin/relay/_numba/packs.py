@@ -15,7 +15,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .jit import _njit
+from .jit import _inline, _njit
 
 __all__ = ["ModePack", "GuardPack", "LoopPack", "RootFlow", "FollowPack", "END_SWITCH", "END_ENTER", "END_EXIT",
            "END_SECTION", "END_END", "END_DIVERGED", "END_ZENO", "END_INCONSISTENT"]
@@ -108,7 +108,7 @@ def _packs(modes_pack, guards_pack, can_slide, CA, dCB, C, B, CB, max_switches,
              float(zeno_window)))
 
 
-@_njit
+@_inline
 def _named(mode_data, guard_data, loop_data):
     """The packs of the plain tuples of :func:`_packs`: ``(ModePack, GuardPack,
     LoopPack)``."""
