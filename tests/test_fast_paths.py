@@ -18,7 +18,7 @@ import pytest
 from castor_tsypkin.analysis import predict
 from castor_tsypkin.castor import paper_case
 from castor_tsypkin.relay import tf_relay_system
-from castor_tsypkin.relay.crossings import default_band_hz, limit_cycles
+from castor_tsypkin.relay.crossings import default_band_hz, locus_crossings
 from castor_tsypkin.relay.cycles import affine_flow, build_limit_cycle, build_limit_cycles
 from castor_tsypkin.relay.locus import exact_locus
 from castor_tsypkin.relay.roots import newton_bracketed, newton_bracketed_batch
@@ -32,7 +32,7 @@ def crossings():
     out = {}
     for n in CASES:
         rs = paper_case(n).relay_system()
-        out[n] = (rs, limit_cycles(rs, (1.0, 40.0)))
+        out[n] = (rs, locus_crossings(rs, (1.0, 40.0)))
     return out
 
 
@@ -92,7 +92,7 @@ def test_batched_build_equals_serial_build_for_generic_loops(name):
     in the modal formulas), lightly damped poles, relative degree one."""
     num, den, d, eps = LOOPS[name]
     rs = tf_relay_system(num, den, relay_height=d, hysteresis=eps)
-    cr = limit_cycles(rs, default_band_hz(rs))
+    cr = locus_crossings(rs, default_band_hz(rs))
     assert cr, "each of these loops oscillates"
     fast = build_limit_cycles(rs, cr)
     slow = [build_limit_cycle(rs, c) for c in cr]

@@ -249,10 +249,10 @@ def test_cycle_build_compiled_against_numpy(n):
     measured agreement 4e-16 on x0, 5e-14 on the peaks and 1.5e-14 of the half period
     on the sign change; bounds 1e-12 and 1e-10."""
     from castor_tsypkin.relay import cycles
-    from castor_tsypkin.relay.crossings import limit_cycles
+    from castor_tsypkin.relay.crossings import locus_crossings
 
     rs = paper_case(n).relay_system()
-    cr = limit_cycles(rs, (1, 40))
+    cr = locus_crossings(rs, (1, 40))
     assert cr
     got = cycles.build_limit_cycles(rs, cr)
     prop = cycles.system_propagator(rs)
@@ -275,7 +275,7 @@ def test_cycle_build_compiled_against_numpy(n):
 
 
 def _bracket_inputs(rs, lo, hi):
-    """The crossing search's inputs on its grid, as ``crossings.limit_cycles`` forms
+    """The crossing search's inputs on its grid, as ``crossings.locus_crossings`` forms
     them for a modal loop: ``(grid, g, ok, gap, noise, md, level)``."""
     from castor_tsypkin.relay.crossings import crossing_grid
     from castor_tsypkin.relay.locus import _modal_for, exact_locus

@@ -63,7 +63,7 @@ class ModalBatch:
     ok : ndarray of bool, shape (K,)
         Loops whose eigenvector matrix is well conditioned (``cond(V) <
         MODAL_COND_MAX``, as :mod:`~castor_tsypkin.relay.locus` requires for its modal
-        route); the others must take the per-system API (``limit_cycles``,
+        route); the others must take the per-system API (``locus_crossings``,
         ``build_limit_cycle``).  Their modal data below is a placeholder.
     lam, V, Vinv : ndarray
         Eigenvalues and (inverse) eigenvectors of ``A``.

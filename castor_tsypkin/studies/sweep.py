@@ -73,7 +73,7 @@ Speed
 The exact locus of a whole chunk of parameter points is evaluated at once: the state
 matrices are stacked into a ``(K, 4, 4)`` array, eigen-decomposed with one batched
 ``np.linalg.eig`` and the modal (tanh) formula of :mod:`castor_tsypkin.relay.locus` is
-evaluated on every point's crossing grid (the same grid ``limit_cycles`` uses, so the
+evaluated on every point's crossing grid (the same grid ``locus_crossings`` uses, so the
 same brackets are found); the crossings are refined together by a vectorised
 Chandrupatla (inverse-quadratic / bisection) iteration to 1e-13 relative, and the cycle
 checks (waveform samples, dips, extremes refined to the exact stationary point,
