@@ -28,7 +28,9 @@ def entry_kernels() -> dict:
     of one of them."""
     return {events._advance: "the event loop", maps._stats: "the orbit statistics",
             maps._seg_jacobian: "the segment Jacobians", maps._peak_y: "the section level",
-            linalg._taylor_terms: "the Taylor steps",
+            linalg._taylor_terms: "the Taylor steps", linalg._phi: "the step exponentials",
+            events._secant_start: "the bracketed Newton start",
+            events._newton_step: "the bracketed Newton steps",
             maps._newton_orbit: "Newton on the return map",
             maps._follow_steps: "the follow loop of the orbit search",
             modal.build_core: "the exact cycle build", modal.modal_waveform: "the waveforms",
