@@ -14,8 +14,6 @@ import numpy as np
 
 __all__ = ["chandrupatla", "newton_bracketed", "newton_bracketed_batch"]
 
-_EPS4 = 4 * float(np.finfo(float).eps)
-
 
 def chandrupatla(f, a, b, fa, fb, rtol=1e-13, max_iter=100):
     """Vectorised bracketed root finding (Chandrupatla 1997), element-wise convergence.

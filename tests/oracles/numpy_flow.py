@@ -6,8 +6,10 @@ implementation: grid, guards, dips, start-point shifts, Newton roots, ties, Zeno
 divergence (:class:`NumpyFlow`), the Jacobian of a chain of segments, the statistics of
 an orbit, the peak of ``y`` on a run and the Newton iteration on the return map.  It
 shares with the package only the set-up that both need (the mode matrices, the
-extended-precision step powers, the guard layout), not the loops the compiled code
-runs, so ``tests/test_kernel.py`` compares two independent implementations.
+extended-precision step powers, the guard layout) and the safeguarded Newton step of a
+scalar root (``roots.newton_bracketed`` runs the kernels' own step), not the loops the
+compiled code runs, so ``tests/test_kernel.py`` compares two independent
+implementations of the flow.
 """
 from __future__ import annotations
 
