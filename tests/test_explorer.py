@@ -112,10 +112,6 @@ def test_session_shows_the_fast_prediction_of_each_change():
     ("hysteresis", "-0.1", "hysteresis must be >= 0, got -0.1 [units of y]"),
     ("dead_zone", "-1", "dead_zone must be >= 0, got -1 [units of y]"),
     ("input", "x", "input must be a number, got 'x' [units of y]"),
-    # shapes the analysis does not take yet: predict's own one-line refusal
-    ("relay_low", "-0.5", "predict is not available for a two position asymmetric loop"),
-    ("dead_zone", "0.1", "predict is not available for a three position loop"),
-    ("input", "0.2", "predict is not available for a two position asymmetric loop"),
     ("fmin", "50", "fmin must be below fmax"),
 ])
 def test_a_bad_value_is_refused_with_the_api_message(name, text, message):
@@ -129,6 +125,17 @@ def test_a_bad_value_is_refused_with_the_api_message(name, text, message):
     assert s.texts[name] == text                           # the field keeps what was typed
     s.set_text(name, str(before[0][name]))                 # a valid value clears it
     assert s.errors == {} and s.generation == 1
+
+
+@pytest.mark.parametrize("name, text", [("relay_low", "-0.5"), ("dead_zone", "0.002"),
+                                        ("input", "0.001")])
+def test_every_relay_shape_is_analysed(name, text):
+    """The relay shapes predict takes (asymmetric levels, a dead zone, an input): the
+    field is applied and the fast view is the prediction of that loop."""
+    s = Session(CASE5)
+    view = s.set_text(name, text)
+    assert s.errors == {} and s.generation == 1
+    assert view.prediction.system.relay.to_dict() == s.loop.system.relay.to_dict()
 
 
 def test_rows_list_each_distinct_orbit_once_with_its_crossings():
