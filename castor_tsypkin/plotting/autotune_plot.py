@@ -29,7 +29,7 @@ def autotune_plot(result, ax=None, n_points=801):
     """
     import matplotlib.pyplot as plt
 
-    from ..relay.autotune import _G
+    from ..relay.autotune import frequency_response as _G
 
     if ax is None:
         fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))

@@ -40,7 +40,7 @@ from .system import RelaySystem, _finite_positive, as_relay_system
 
 __all__ = ["relay_autotune", "AutotuneResult", "ultimate_point", "pid_rules",
            "identify_fopdt", "FOPDTModel", "relay_autotune_log", "LogAutotuneResult",
-           "cycle_log"]
+           "cycle_log", "frequency_response"]
 
 #: PID rules from the ultimate point: name -> (Kp/Ku, Ti/Tu, Td/Tu)
 PID_RULES = {
@@ -72,14 +72,18 @@ def pid_rules(Ku, Tu) -> dict:
     return out
 
 
-def _G(rs: RelaySystem, w):
-    """``G(i w) e^{-i w tau}`` from the state-space form (exact linear algebra)."""
+def frequency_response(rs: RelaySystem, w):
+    """``G(i w) e^{-i w tau}`` of the loop's plant from its state-space form (exact
+    linear algebra), for an array of frequencies ``w`` [rad/s]."""
     w = np.atleast_1d(np.asarray(w, float))
     n = rs.n_states
     M = 1j * w[:, None, None] * np.eye(n)[None] - rs.A[None]
     rhs = np.broadcast_to(rs.B.astype(complex)[:, None], (w.size, n, 1))
     out = np.linalg.solve(M, rhs)[..., 0] @ rs.C
     return out * np.exp(-1j * w * rs.delay)
+
+
+_G = frequency_response
 
 
 def ultimate_point(sys, delay=None, band_hz=None):

@@ -819,8 +819,8 @@ def identify_relay_log(analysis, model="auto") -> Identification:
     Raises
     ------
     ValueError
-        For an unknown model, a relay with a dead zone, or a model that has no cycle
-        like the log's (e.g. the SOPDT with a biased relay).
+        For an unknown model, a relay with a dead zone, or a model whose fit finds no
+        cycle like the log's.
     """
     key = str(model).strip().lower()
     if key not in MODELS + ("auto",):

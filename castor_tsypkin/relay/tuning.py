@@ -207,10 +207,10 @@ def _plant_response(plant):
         num, den = plant.num_den
         cb = num[0] / den[0] if len(den) - len(num) == 1 else 0.0
         return plant.frequency_response, abs(cb)
-    from .autotune import _G
+    from .autotune import frequency_response
 
     def G(w):
-        out = _G(plant, w)
+        out = frequency_response(plant, w)
         return out if np.ndim(w) else complex(out[0])
 
     return G, abs(float(plant.CB))
