@@ -44,6 +44,19 @@ T_TOL_S = 1e-8
 X_RTOL = 1e-6
 
 
+def _called_from_a_kernel(kernel):
+    """A compiled function that calls ``kernel``: the kernels that only other kernels
+    call have no Python wrapper (``_numba.jit._internal``)."""
+    import numba
+
+    if not hasattr(kernel, "py_func"):          # NUMBA_DISABLE_JIT: plain Python
+        return kernel
+    return _CALLERS.setdefault(kernel, numba.njit(lambda *args: kernel(*args)))
+
+
+_CALLERS: dict = {}
+
+
 def both(system, **kw):
     return FilippovFlow(system, **kw), NumpyFlow(system, **kw)
 
@@ -424,8 +437,9 @@ def test_root_by_the_exact_flow_when_the_taylor_terms_are_refused():
     out_flow = np.empty(rs.n_states + 1)
     rf = _numba.packs.RootFlow(md.stack, md.aug, md.M, md.b, f.dt, xa, h, c, 0.0, rs.n_states)
     cw = np.zeros((2, 60))                  # the kernel's scratch for the coefficients
-    r_poly = _numba.events._root(V, nt, rf, 0.0, True, 0.0, out_poly, cw)
-    r_flow = _numba.events._root(V, 0, rf, 0.0, True, 0.0, out_flow, cw)
+    r_poly = _called_from_a_kernel(_numba.events._root)(V, nt, rf, 0.0, True, 0.0, out_poly,
+                                                          cw)
+    r_flow = _called_from_a_kernel(_numba.events._root)(V, 0, rf, 0.0, True, 0.0, out_flow, cw)
     assert r_poly > 0
     assert abs(r_poly - r_flow) <= 1e-13 * f.dt
     assert abs((k * f.dt + r_poly) - seg.t1) <= 1e-12 * f.dt
@@ -669,7 +683,8 @@ def test_phi_taylor_against_extended_precision(n):
             k = int(t // f.dt)
             r = t - k * f.dt
             ref = np.linalg.matrix_power(step, k) @ expm_extended(np.asarray(md.aug, ld) * ld(r))
-            got = _numba.linalg._phi_taylor(md.stack, md.taylor, md.taylor.shape[0], md.aug, f.dt, t)
+            got = _called_from_a_kernel(_numba.linalg._phi_taylor)(
+                md.stack, md.taylor, md.taylor.shape[0], md.aug, f.dt, t)
             col = np.abs(ref).max(axis=0).astype(float)
             assert np.max(np.abs(got - ref.astype(float)) / col) <= 1e-13, (mode, t / f.dt)
 

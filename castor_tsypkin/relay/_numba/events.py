@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .jit import _inline, _njit
+from .jit import _inline, _internal, _njit
 from .linalg import (
     _EPS4,
     _dot,
@@ -155,7 +155,7 @@ def newton_step(it, u, f, df, lo, hi, neg_lo, width, before, xtol):
     return False, u_new, lo, hi, width
 
 
-@_njit
+@_internal
 def _newton(deriv, lo, hi, f_lo, f_hi, xtol, use_poly, cw, nc, rf):
     """``roots.newton_bracketed`` in the bracket: the zero of ``g`` (``deriv`` False:
     on ``(g, g')``) or of ``g'`` (``deriv`` True: on ``(g', g'')``), from the Taylor
@@ -191,7 +191,7 @@ def _newton(deriv, lo, hi, f_lo, f_hi, xtol, use_poly, cw, nc, rf):
     return u
 
 
-@_njit
+@_internal
 def _root(V, nt, rf, u_lo, crossing, tol, out, cw):
     """First zero of ``c x(s) + kc`` on ``[u_lo h, h]`` (``FilippovFlow._root``).
 
@@ -287,7 +287,7 @@ def _event(mi, gi, gp, lp, x, n):
 _CHUNK = 8
 
 
-@_njit
+@_internal
 def _segment(mi, x, t_start, t_end, mp, gp, lp, n, x_out, work):
     """One segment of mode index ``mi``; returns (t1, end, next mode index, bad_guard,
     bad_value); ``x_out`` <- x1.

@@ -28,6 +28,18 @@ def _njit(fn):
     return numba.njit(cache=True, nogil=True, error_model="numpy")(fn)
 
 
+def _internal(fn):
+    """A kernel that only other kernels call: compiled without the CPython and C
+    wrappers numba makes for every function by default (the CPython wrapper of a
+    function that takes the flow's packs unboxes some 30 arrays: thousands of lines of
+    LLVM IR, optimised and emitted for nothing).  Such a function cannot be called from
+    Python, except as plain Python under ``NUMBA_DISABLE_JIT=1``."""
+    if numba is None:                   # pragma: no cover
+        return fn
+    return numba.njit(cache=True, nogil=True, error_model="numpy", no_cpython_wrapper=True,
+                      no_cfunc_wrapper=True)(fn)
+
+
 def _inline(fn):
     """A thin wrapper of a heavy kernel, inlined into each caller's numba IR before
     typing: without a library of its own, the heavy kernel's machine code is not

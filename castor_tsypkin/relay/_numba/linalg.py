@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 
-from .jit import _inline, _njit
+from .jit import _inline, _internal, _njit
 
 _EPS4 = 4 * np.finfo(float).eps
 _PADE13 = np.array((64764752532480000.0, 32382376266240000.0, 7771770303897600.0,
@@ -44,7 +44,7 @@ def _phi1(z, e):
 
 
 # ---------------------------------------------------------------- small linear algebra
-@_njit
+@_internal
 def _mm(A, B):
     n, m = A.shape
     p = B.shape[1]
@@ -58,7 +58,7 @@ def _mm(A, B):
     return out
 
 
-@_njit
+@_internal
 def _mm_into(A, B, out):
     n, m = A.shape
     p = B.shape[1]
@@ -131,7 +131,7 @@ def _maxabs(x, n):
     return m
 
 
-@_njit
+@_internal
 def _solve(A, B):
     """``A^-1 B`` by Gaussian elimination with partial pivoting (LAPACK's ``gesv``
     algorithm; ``A`` is the well-conditioned Padé denominator)."""
@@ -173,7 +173,7 @@ def _solve(A, B):
     return X
 
 
-@_njit
+@_internal
 def _comb(P, c0, c1, c2, c3):
     """``c0 I + c1 A^2 + c2 A^4 + c3 A^6`` from the stack ``P``."""
     n = P.shape[1]
@@ -184,7 +184,7 @@ def _comb(P, c0, c1, c2, c3):
     return out
 
 
-@_njit
+@_internal
 def _expm(M, t):
     """``expm(M t)`` by Padé(13) with scaling and squaring (the algorithm of
     ``filippov._expm``).  Written as loops into a few arrays, without array expressions
@@ -257,7 +257,7 @@ def _phi(stack, aug, dt, t):
     return P
 
 
-@_njit
+@_internal
 def _stack_power(stack, k):
     """``Phi(dt)^k`` from the stack of ``Phi(j dt)``, ``j = 0..K``: a copy of entry
     ``k mod K`` times ``k // K`` factors of the last."""
@@ -275,7 +275,7 @@ def _stack_power(stack, k):
 phi_compiled = _phi
 
 
-@_njit
+@_internal
 def _phi_taylor(stack, taylor, nt, aug, dt, t):
     """``expm(aug t)`` as :func:`_phi`, with the exponential of the part of ``t`` up to
     one grid step ``u dt`` summed from the mode's Taylor terms, ``sum_j T_j u^j``
@@ -354,7 +354,7 @@ def _krylov(aug, xa, h, V):
 krylov_compiled = _krylov
 
 
-@_njit
+@_internal
 def _step_taylor(taylor, ntay, aug, dt, xa, h, V):
     """Taylor terms of a step of length ``h`` into ``V``; the count (0: none)."""
     n1 = xa.size
@@ -381,7 +381,7 @@ def _poly_state(V, nt, u, out):
             out[i] += w * V[j, i]
 
 
-@_njit
+@_internal
 def _local_state(stack, aug, dt, xa, s, Vtmp, out):
     n1 = xa.size
     if s == 0:

@@ -26,7 +26,7 @@ import math
 import numpy as np
 
 from .events import _root
-from .jit import _inline, _njit
+from .jit import _inline, _internal
 from .linalg import _dot, _expm, _field, _krylov, _maxabs, _mm, _mv, _phi, _phi_taylor
 from .packs import (
     _TRUE,
@@ -199,7 +199,7 @@ def _rank1_update(J, u, row, den):
             J[i, q] += u[i] * rJ[q]
 
 
-@_njit
+@_internal
 def _seg_jacobian(mis, taus, x1s, ends, nmis, normal, start_sliding, Pproj, mp, C, CA):
     """``d x_end / d x0`` of a chain of segments (``FilippovFlow.segment_jacobian``).
 

@@ -21,7 +21,7 @@ import math
 
 import numpy as np
 
-from .jit import _njit
+from .jit import _internal, _njit
 from .linalg import _mv, _phi1
 from .packs import _TRUE
 
@@ -33,7 +33,7 @@ _EPS4 = 4 * np.finfo(float).eps
 _ANCHOR = 16
 
 
-@_njit
+@_internal
 def _cexp(z):
     """``e^z``; a real exponential when ``z`` is real (a third of the cost)."""
     if z.imag == 0.0:
@@ -41,7 +41,7 @@ def _cexp(z):
     return cmath.exp(z)
 
 
-@_njit
+@_internal
 def _val_der(s, lam, c0, beta, w):
     """``(Re sum w (e^{lam s} c0 + s phi1(lam s) beta), Re sum w e^{lam s}(lam c0 + beta))``."""
     v = 0.0
@@ -55,7 +55,7 @@ def _val_der(s, lam, c0, beta, w):
     return v, d
 
 
-@_njit
+@_internal
 def _der_der2(s, lam, c0, beta, w):
     """``(f'(s), f''(s))`` of the row ``w``."""
     d = 0.0
@@ -73,7 +73,7 @@ _ZERO_OF_F = np.int64(0)
 _ZERO_OF_DF = np.int64(1)
 
 
-@_njit
+@_internal
 def _nbb(kind, lo, hi, f_lo, f_hi, tol, ftol, shift, lam, c0, beta, w):
     """Scalar form of ``roots.newton_bracketed_batch``.
 
@@ -343,7 +343,7 @@ def modal_waveform(t, h, x0, lam, Vinv, VwT, bvec):
 
 
 # ---------------------------------------------------------------- the exact locus
-@_njit
+@_internal
 def _locus_one(w, lam, r, weight, want_d):
     """``(Re F, Im F, d Im F / d omega)`` at one ``omega`` (see ``locus._Modal.sums``)."""
     half_h = math.pi / (2.0 * w)
