@@ -24,8 +24,10 @@ __all__ = ["HAVE_NUMBA", "kernel_sources"]
 def _njit(fn):
     if numba is None:                   # pragma: no cover
         return fn
-    # error_model='numpy': a division by zero gives inf/nan as in numpy (no exception)
-    return numba.njit(cache=True, nogil=True, error_model="numpy")(fn)
+    # error_model='numpy': a division by zero gives inf/nan as in numpy (no exception);
+    # no C wrapper (numba's cfunc wrapper serves first-class function calls, which the
+    # package does not make)
+    return numba.njit(cache=True, nogil=True, error_model="numpy", no_cfunc_wrapper=True)(fn)
 
 
 def _internal(fn):
