@@ -66,9 +66,10 @@ _KERNEL_COMMANDS = ("locus", "predict", "simulate", "paper", "sweep", "continue"
 
 def _compile_notice(args):
     """Before the one-time compilation of the numerical kernels (the first run after
-    installing: about 35 s of CPU), say so on stderr when it is a terminal, and name
-    each kernel as it compiles; scripts reading stderr get only the command's own
-    output.  Returns the context the command runs in (it reports the compiles).
+    installing: about 20 s on two cores, :func:`castor_tsypkin.relay._numba.warmup.warm_up`),
+    say so on stderr when it is a terminal, and name each kernel as it compiles; scripts
+    reading stderr get only the command's own output.  Returns the context the command
+    runs in (it reports the compiles).
     ``paper`` and ``sweep`` compile here, before their worker processes are forked, so
     that the workers do not each compile again."""
     if getattr(args, "command", None) not in _KERNEL_COMMANDS:
@@ -77,20 +78,31 @@ def _compile_notice(args):
 
     if _numba.is_compiled():
         return contextlib.nullcontext()
-    notice = contextlib.nullcontext()
-    if sys.stderr.isatty():
+    tty = sys.stderr.isatty()
+    if tty:
         print(f"{PROG}: compiling the numerical kernels (first run after installing, about "
-              "35 s; cached afterwards)", file=sys.stderr, flush=True)
-        notice = _numba.report_compiles(lambda text: print(f"{PROG}:   {text}",
-                                                          file=sys.stderr, flush=True))
+              "20 s; cached afterwards)", file=sys.stderr, flush=True)
+
+    def notice():
+        if not tty:
+            return contextlib.nullcontext()
+        return _numba.report_compiles(lambda text: print(f"{PROG}:   {text}",
+                                                         file=sys.stderr, flush=True))
+
+    if args.command != "locus":
+        # before the first kernel runs: the flow driver here and the other kernels in a
+        # helper process, on two cores
+        from .relay._numba.warmup import warm_up_at_first_use
+
+        warm_up_at_first_use()
     if args.command not in ("paper", "sweep"):
-        return notice
+        return notice()
     # every kernel: a prediction with sliding orbits, a waveform, a short simulation
     from .analysis import predict
     from .castor import paper_case
     from .relay.simulation import simulate
 
-    with notice:
+    with notice():
         pred = predict(paper_case(5))
         pred.limit_cycles[0].waveforms(16)
         simulate(paper_case(5), "small", 0.05)

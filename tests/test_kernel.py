@@ -823,7 +823,7 @@ def test_kernel_caches_share_one_key_over_every_kernel_module():
     for f in files:
         h.update(f.read_bytes())
     kernels = (_numba.driver._flow_job, _numba.linalg._taylor_terms, _numba.events._segment,
-               _numba.maps._seg_jacobian, _numba.modal.build_core, _numba.packs._work)
+               _numba.maps._seg_jacobian, _numba.modal._build_core, _numba.packs._work)
     stamps = {d._cache._cache_file._source_stamp for d in kernels}
     assert stamps == {h.hexdigest()}
     own = InTreeCacheLocator(_numba.driver._flow_job.py_func,
@@ -848,12 +848,12 @@ def test_compile_progress_names_each_entry_kernel_once():
             event.end_event("numba:compile", data={"dispatcher": disp})
         event.start_event("numba:compile", data={"dispatcher": _numba.linalg._taylor_terms})
         event.end_event("numba:compile", data={"dispatcher": _numba.linalg._taylor_terms})
-    event.start_event("numba:compile", data={"dispatcher": _numba.modal.build_core})
-    event.end_event("numba:compile", data={"dispatcher": _numba.modal.build_core})
+    event.start_event("numba:compile", data={"dispatcher": _numba.modal._build_core})
+    event.end_event("numba:compile", data={"dispatcher": _numba.modal._build_core})
     assert said == ["compiling the flow (event loop, return map, orbit statistics) ...",
                     "compiling the Taylor steps ..."]
     # every kernel Python calls is in the registry (is_compiled asks each of them)
-    assert set(_numba.entry_kernels()) >= {_numba.driver._flow_job, _numba.modal.build_core,
+    assert set(_numba.entry_kernels()) >= {_numba.driver._flow_job, _numba.modal._build_core,
                                            _numba.linalg._taylor_terms}
 
 

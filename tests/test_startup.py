@@ -106,3 +106,60 @@ def test_cli_parser_loads_no_engine():
             f"print(json.dumps([{_LOADED}, 'numba' in sys.modules, 'scipy' in sys.modules]))")
     loaded, numba_loaded, scipy_loaded = _run(code)
     assert loaded == [] and not numba_loaded and not scipy_loaded
+
+
+# ------------------------------------------------------------------ the first run
+def test_warm_up_dummy_packs_have_the_types_of_a_real_flow():
+    """The parallel first-run compilation (``_numba.warmup``) compiles the flow driver
+    for dummy packs: they must have the numba types of a real flow's packs (else the
+    first prediction compiles the driver a second time)."""
+    import numba
+
+    from castor_tsypkin import paper_case
+    from castor_tsypkin.relay._numba import warmup
+    from castor_tsypkin.relay.filippov import FilippovFlow
+
+    flow = FilippovFlow(paper_case(5).relay_system())
+    real = tuple(numba.typeof(p) for p in flow.kernel_packs(None, 1.0))
+    assert tuple(numba.typeof(p) for p in warmup.dummy_packs()) == real
+
+
+def test_warm_up_fills_a_cold_cache_and_leaves_no_process():
+    """``warm_up`` in a fresh interpreter with an empty numba cache: afterwards every
+    kernel Python calls is cached (``is_compiled``), its helper process has exited
+    (reaped: no child left), each kernel the helper compiled by signature holds exactly
+    that one specialisation in the main process (the driver found the helper's in the
+    cache: the signatures are the ones the driver uses), and a prediction in a second
+    fresh interpreter compiles nothing (the cache serves every kernel)."""
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as cache:
+        env = dict(os.environ, NUMBA_CACHE_DIR=cache, PYTHONPATH=str(ROOT))
+        code = ("import json, os\n"
+                "from castor_tsypkin.relay import _numba\n"
+                "from castor_tsypkin.relay._numba import warmup\n"
+                "did = warmup.warm_up()\n"
+                "kids = [p for p in os.listdir('/proc') if p.isdigit() and\n"
+                "        open(f'/proc/{p}/stat').read().split()[3] == str(os.getpid())]\n"
+                "same = [k.signatures == [t] for k, t in warmup.helper_signatures()]\n"
+                "print(json.dumps([did, _numba.is_compiled(), kids, same]))")
+        res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                             env=env, cwd=ROOT, timeout=1800)
+        assert res.returncode == 0, res.stderr
+        did, cached, kids, same = json.loads(res.stdout.strip().splitlines()[-1])
+        assert did and cached and kids == []
+        assert all(same), same
+        code = ("import json\n"
+                "from numba.core import event\n"
+                "seen = []\n"
+                "class L(event.Listener):\n"
+                "    def on_start(self, ev): seen.append(1)\n"
+                "    def on_end(self, ev): pass\n"
+                "event.register('numba:compile', L())\n"
+                "from castor_tsypkin import paper_case, predict\n"
+                "predict(paper_case(5))\n"
+                "print(json.dumps(len(seen)))")
+        res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                             env=env, cwd=ROOT, timeout=1800)
+        assert res.returncode == 0, res.stderr
+        assert json.loads(res.stdout.strip().splitlines()[-1]) == 0

@@ -31,13 +31,12 @@ def entry_kernels() -> dict:
     return {driver._flow_job: "the flow (event loop, return map, orbit statistics)",
             linalg._taylor_terms: "the Taylor steps", linalg._phi: "the step exponentials",
             linalg._krylov: "the Taylor terms of a step",
-            events.secant_start: "the bracketed Newton start",
             events.newton_step: "the bracketed Newton steps",
-            modal.build_core: "the exact cycle build", modal.modal_waveform: "the waveforms",
-            modal.locus_sums: "the exact locus sums",
-            modal.refine_crossings: "the locus crossings",
-            modal.assemble_grid: "the frequency grid", modal.sign_brackets: "the sign changes",
-            modal.symmetric_waveform: "the symmetric waveforms"}
+            modal._build_core: "the exact cycle build",
+            modal._locus_sums: "the exact locus sums",
+            modal._refine_crossings: "the locus crossings",
+            modal._assemble_grid: "the frequency grid", modal._sign_brackets: "the sign changes",
+            modal._symmetric_waveform: "the symmetric waveforms"}
 
 
 def report_compiles(say):

@@ -30,27 +30,20 @@ from __future__ import annotations
 import numpy as np
 
 from .events import _advance
-from .jit import _inline, _njit
-from .linalg import _dot, _maxabs, _solve
+from .jit import _inline, _njit, first_use
+from .linalg import _dot, _maxabs
 from .maps import (
     FOLLOW_CAP,
-    FOLLOW_DECIDE,
-    FOLLOW_FAIL,
-    FOLLOW_INCONSISTENT,
-    NEWTON_INCONSISTENT,
-    NEWTON_MODE,
-    NEWTON_NO_RETURN,
-    NEWTON_NOT_CONVERGED,
     NEWTON_OK,
-    NEWTON_TANGENT,
+    _follow_update,
     _limit_rows,
-    _maxabs_diff,
+    _newton_update,
     _peak_y,
     _seg_jacobian,
     _stats,
     _with_ks,
 )
-from .packs import CODE_OFFSET, END_INCONSISTENT, END_SECTION, _named
+from .packs import _named
 
 __all__ = ["advance_compiled", "end_of_run_compiled", "newton_orbit_compiled",
            "follow_steps", "stats_compiled", "seg_jacobian_compiled", "peak_y_compiled",
@@ -79,6 +72,91 @@ def _flow_job(job, x, mode0, want, fs, ints, fv, iv1, iv2, iv3, A, B, mode_data,
               guard_data, loop_data):
     mp, gp, lp = _named(mode_data, guard_data, loop_data)
     n = x.size
+    # ---- the jobs that run the flow: one advance loop below, each pass one run.  They
+    # come first: numba types the calls in source order, and the segment code, which
+    # ``warmup`` compiles here, before the segment Jacobians its helper compiles
+    if job <= JOB_FOLLOW:
+        newton = job == JOB_NEWTON
+        follow = job == JOB_FOLLOW
+        xw = x.copy()                 # where the next run starts
+        mode = mode0
+        t_run = fs[1] if newton else fs[0]
+        cap = ints[0] if job == JOB_ADVANCE else -1
+        keep = (ints[1] != 0) if job == JOB_ADVANCE else newton
+        # Newton on the return map (see ``returnmap.ReturnMap.newton``): the section level,
+        # the symmetry, the tolerance, the section normal fv and the sliding projection A
+        level, rtol, symmetric, max_iter = fs[0], fs[2], ints[0] != 0, ints[1]
+        scale = max(_maxabs(xw, n), 1e-300)
+        nn = _dot(fv, fv, n) if newton else 1.0
+        sgn = -1.0 if symmetric else 1.0
+        Mb = np.zeros((n + 1, n + 1))
+        rhs = np.zeros((n + 1, 1))
+        J = np.eye(n)
+        res = np.inf
+        it = 0
+        # the follow loop (see ``returnmap.ReturnMap.iterate``): its settings and its state
+        # fv = [prev, r_old, r_last, n_r, last_try, t_done, t_cap], known orbits A, iv1
+        limit_from_x = follow and ints[0] != 0
+        f_scale, newton_below, need_marks = fs[1], fs[2], ints[1] != 0
+        Px = np.zeros(n)
+        xs = np.zeros(n)
+        kk = gp.ks.copy() if limit_from_x else gp.ks
+        guards = _with_ks(gp, kk)
+        m1 = mode
+        t1 = 0.0
+        status = FOLLOW_CAP if follow else NEWTON_OK
+        while True:
+            if follow:
+                if not fv[5] < fv[6]:           # the time done against the budget
+                    status = FOLLOW_CAP
+                    break
+                if limit_from_x:
+                    _limit_rows(kk, guards.kinds, guards.ngs, xw, n)
+            it += 1
+            seg = _advance(xw, mode, t_run, mp, guards, lp, cap, keep)
+            if job == JOB_ADVANCE:
+                oi = np.zeros(1, dtype=np.int64)
+                of = np.zeros(1)
+                oi[0] = seg[8]
+                of[0] = seg[9]
+                return (0, oi, of, np.zeros((0, 0)), np.zeros((0, 0)), seg[0], seg[1], seg[2],
+                        seg[3], seg[4], seg[5], seg[6], seg[7])
+            if newton:
+                status, last_end, bad_i, bad_v, res = _newton_update(
+                    seg, xw, J, Mb, rhs, fv, A, want, it, level, rtol, max_iter, sgn, scale,
+                    nn, res, mp, lp)
+                if status >= 0:
+                    oi = np.zeros(3, dtype=np.int64)
+                    oi[0] = it
+                    oi[1] = last_end
+                    oi[2] = bad_i
+                    of = np.zeros(n + 2)
+                    for i in range(n):
+                        of[i] = xw[i]
+                    of[n] = res
+                    of[n + 1] = bad_v
+                    return (status, oi, of, J, np.zeros((0, 0)), seg[0], seg[1], seg[2],
+                            seg[3], seg[4], seg[5], seg[6], seg[7])
+                continue
+            # ---- follow: one return of the map, then the period's bookkeeping
+            status, m1, t1 = _follow_update(seg, xw, Px, xs, fv, f_scale, newton_below,
+                                            need_marks, A, iv1)
+            if status >= 0:
+                break
+            mode = m1
+        # the follow job's end (its state is in fv)
+        oi = np.zeros(2, dtype=np.int64)
+        oi[0] = mode
+        oi[1] = m1
+        of = np.zeros(2 * n + 1)
+        for i in range(n):
+            of[i] = xw[i]
+            of[n + i] = Px[i]
+        of[2 * n] = t1
+        r = _no_run(n)
+        return (status, oi, of, np.zeros((0, 0)), np.zeros((0, 0)), r[0], r[1], r[2], r[3], r[4],
+                r[5], r[6], r[7])
+    # ---- the jobs that run no flow
     if job == JOB_STATS:
         best_max, best_min, integral = _stats(iv1, fv, A, mp, B, fs[0])
         nr = best_max.size
@@ -94,221 +172,12 @@ def _flow_job(job, x, mode0, want, fs, ints, fv, iv1, iv2, iv3, A, B, mode_data,
         r = _no_run(n)
         return (status, np.zeros(0, dtype=np.int64), np.zeros(0), J, np.zeros((0, 0)), r[0],
                 r[1], r[2], r[3], r[4], r[5], r[6], r[7])
-    if job == JOB_PEAK:
-        of = np.zeros(1)
-        of[0] = _peak_y(iv1, fv, A, mp.stacks, mp.augs, mp.dt, x)
-        r = _no_run(n)
-        return (0, np.zeros(0, dtype=np.int64), of, np.zeros((0, 0)), np.zeros((0, 0)), r[0],
-                r[1], r[2], r[3], r[4], r[5], r[6], r[7])
-    # ---- the jobs that run the flow: one advance loop below, each pass one run
-    newton = job == JOB_NEWTON
-    follow = job == JOB_FOLLOW
-    xw = x.copy()                 # where the next run starts
-    mode = mode0
-    t_run = fs[1] if newton else fs[0]
-    cap = ints[0] if job == JOB_ADVANCE else -1
-    keep = (ints[1] != 0) if job == JOB_ADVANCE else newton
-    # Newton on the return map (see ``returnmap.ReturnMap.newton``): the section level,
-    # the symmetry, the tolerance, the section normal fv and the sliding projection A
-    level, rtol, symmetric, max_iter = fs[0], fs[2], ints[0] != 0, ints[1]
-    scale = max(_maxabs(xw, n), 1e-300)
-    nn = _dot(fv, fv, n) if newton else 1.0
-    sgn = -1.0 if symmetric else 1.0
-    Mb = np.zeros((n + 1, n + 1))
-    rhs = np.zeros((n + 1, 1))
-    J = np.eye(n)
-    res = np.inf
-    it = 0
-    # the follow loop (see ``returnmap.ReturnMap.iterate``): its settings and its state
-    # fv = [prev, r_old, r_last, n_r, last_try, t_done, t_cap], known orbits A, iv1
-    limit_from_x = follow and ints[0] != 0
-    f_scale, newton_below, need_marks = fs[1], fs[2], ints[1] != 0
-    Px = np.zeros(n)
-    xs = np.zeros(n)
-    kk = gp.ks.copy() if limit_from_x else gp.ks
-    guards = _with_ks(gp, kk)
-    prev, r_old, r_last, n_r, last_try, t_done, t_cap = 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
-    if follow:
-        prev, r_old, r_last, n_r, last_try, t_done, t_cap = (fv[0], fv[1], fv[2], fv[3],
-                                                              fv[4], fv[5], fv[6])
-    m1 = mode
-    t1 = 0.0
-    status = FOLLOW_CAP if follow else NEWTON_OK
-    while True:
-        if follow:
-            if not t_done < t_cap:
-                status = FOLLOW_CAP
-                break
-            if limit_from_x:
-                _limit_rows(kk, guards.kinds, guards.ngs, xw, n)
-        it += 1
-        seg = _advance(xw, mode, t_run, mp, guards, lp, cap, keep)
-        n_seg = seg[0]
-        ends = seg[6]
-        if job == JOB_ADVANCE:
-            oi = np.zeros(1, dtype=np.int64)
-            of = np.zeros(1)
-            oi[0] = seg[8]
-            of[0] = seg[9]
-            return (0, oi, of, np.zeros((0, 0)), np.zeros((0, 0)), seg[0], seg[1], seg[2],
-                    seg[3], seg[4], seg[5], seg[6], seg[7])
-        if newton:
-            modes = seg[1]
-            last_end = ends[n_seg - 1]
-            bad_i = -1
-            bad_v = 0.0
-            status = -1
-            if last_end == END_INCONSISTENT:
-                status = NEWTON_INCONSISTENT
-                bad_i = seg[8]
-                bad_v = seg[9]
-            elif last_end != END_SECTION:
-                status = NEWTON_NO_RETURN
-            elif modes[n_seg - 1] != want:
-                status = NEWTON_MODE
-            else:
-                mis = np.empty(n_seg, dtype=np.int64)
-                nmis = np.empty(n_seg, dtype=np.int64)
-                taus = np.empty(n_seg)
-                nexts = seg[7]
-                for i in range(n_seg):
-                    mis[i] = lp.index_of[modes[i] + CODE_OFFSET]
-                    if ends[i] <= END_SECTION:
-                        nmis[i] = lp.index_of[nexts[i] + CODE_OFFSET]
-                    else:
-                        nmis[i] = 0
-                    taus[i] = seg[3][i] - seg[2][i]
-                Jm, jst = _seg_jacobian(mis, taus, seg[5], ends, nmis, fv,
-                                        lp.is_slide[mis[0]], A, mp, lp.C, lp.CA)
-                if jst != 0:
-                    status = NEWTON_TANGENT
-                else:
-                    x1 = seg[5][n_seg - 1]
-                    r = np.empty(n)
-                    for i in range(n):
-                        r[i] = sgn * x1[i] - xw[i]
-                        for q in range(n):
-                            J[i, q] = sgn * Jm[i, q]
-                    res = _maxabs(r, n) / scale
-                    if res < rtol:
-                        status = NEWTON_OK
-                    elif it >= max_iter:
-                        status = NEWTON_NOT_CONVERGED
-                    else:
-                        # the bordered system [[J - I, normal], [normal^T, 0]]
-                        for i in range(n):
-                            for q in range(n):
-                                Mb[i, q] = J[i, q]
-                            Mb[i, i] -= 1.0
-                            Mb[i, n] = fv[i]
-                            Mb[n, i] = fv[i]
-                            rhs[i, 0] = -r[i]
-                        Mb[n, n] = 0.0
-                        rhs[n, 0] = 0.0
-                        dx = _solve(Mb, rhs)[:n, 0]
-                        if not np.isfinite(_maxabs(dx, n)):
-                            status = NEWTON_NOT_CONVERGED
-                        else:
-                            step = _maxabs(dx, n) / scale
-                            if step > 0.3:
-                                for i in range(n):
-                                    dx[i] *= 0.3 / step
-                            for i in range(n):
-                                xw[i] = xw[i] + dx[i]
-                            off = (level - _dot(fv, xw, n)) / nn
-                            for i in range(n):
-                                xw[i] = xw[i] + fv[i] * off
-            if status >= 0:
-                oi = np.zeros(3, dtype=np.int64)
-                oi[0] = it
-                oi[1] = last_end
-                oi[2] = bad_i
-                of = np.zeros(n + 2)
-                for i in range(n):
-                    of[i] = xw[i]
-                of[n] = res
-                of[n + 1] = bad_v
-                return (status, oi, of, J, np.zeros((0, 0)), seg[0], seg[1], seg[2], seg[3],
-                        seg[4], seg[5], seg[6], seg[7])
-            continue
-        # ---- follow: one return of the map, then the period's bookkeeping
-        X1 = seg[5]
-        for i in range(n):
-            Px[i] = X1[0, i]
-        m1 = seg[1][0]
-        t1 = seg[3][0]
-        end = ends[0]
-        if end == END_INCONSISTENT:
-            status = FOLLOW_INCONSISTENT
-            break
-        if end != END_SECTION:
-            status = FOLLOW_FAIL
-            break
-        move = _maxabs_diff(Px, xw, n) / f_scale
-        decide = need_marks and move < 0.1
-        for j in range(iv1.size):
-            if iv1[j] == m1 and _maxabs_diff(Px, A[j], n) < 0.05 * f_scale:
-                decide = True
-        q_now = move / prev if (np.isfinite(prev) and prev > 0) else np.inf
-        q_last = r_last if n_r > 0 else np.inf
-        steady = (0.05 < q_now < 0.95 and 0.05 < q_last < 0.95
-                  and abs(q_now - q_last) < 0.2 * q_now)
-        threshold = 5 * newton_below if steady else newton_below
-        lt = np.inf if move > 4 * last_try else last_try
-        if move < threshold and q_now < 1 and move < 0.5 * lt:
-            decide = True
-        if decide:
-            status = FOLLOW_DECIDE
-            break
-        # a period without a decision: the rest of the loop body of
-        # ``orbits.follow_motion``
-        t_done += t1
-        last_try = lt
-        if np.isfinite(prev) and prev > 0:
-            r_old = r_last
-            r_last = move / prev
-            n_r = min(n_r + 1, 2)
-            if n_r == 2:
-                lo = min(r_old, r_last)
-                hi = max(r_old, r_last)
-                if lo > 1.02 and hi < 1.5 * lo and move < 0.1:
-                    qq = (r_old + r_last) / 2
-                    c = qq / (qq - 1.0)
-                    size = 0.0
-                    for i in range(n):
-                        xs[i] = c * (Px[i] - xw[i])
-                        size = max(size, abs(xs[i]))
-                    size = size / f_scale
-                    if size > 0.1:
-                        f = 0.1 / size
-                        for i in range(n):
-                            xs[i] = xs[i] * f
-                    for i in range(n):
-                        Px[i] = Px[i] + xs[i]
-                    n_r = 0
-                    move = np.inf
-        prev = move
-        for i in range(n):
-            xw[i] = Px[i]
-        mode = m1
-    # the follow job's end
-    fv[0] = prev
-    fv[1] = r_old
-    fv[2] = r_last
-    fv[3] = n_r
-    fv[4] = last_try
-    fv[5] = t_done
-    oi = np.zeros(2, dtype=np.int64)
-    oi[0] = mode
-    oi[1] = m1
-    of = np.zeros(2 * n + 1)
-    for i in range(n):
-        of[i] = xw[i]
-        of[n + i] = Px[i]
-    of[2 * n] = t1
+    # JOB_PEAK
+    of = np.zeros(1)
+    of[0] = _peak_y(iv1, fv, A, mp.stacks, mp.augs, mp.dt, x)
     r = _no_run(n)
-    return (status, oi, of, np.zeros((0, 0)), np.zeros((0, 0)), r[0], r[1], r[2], r[3], r[4],
-            r[5], r[6], r[7])
+    return (0, np.zeros(0, dtype=np.int64), of, np.zeros((0, 0)), np.zeros((0, 0)), r[0], r[1],
+            r[2], r[3], r[4], r[5], r[6], r[7])
 
 
 def _writable(a, dtype=float):
@@ -321,6 +190,7 @@ def _writable(a, dtype=float):
 def advance_compiled(x0, mode0, t_end, packs, max_events):
     """The ``advance`` loop: ``(n_seg, modes, t0s, t1s, X0, X1, ends, nexts, bad_i,
     bad_v)`` of the segments it produced (:func:`.events._advance`)."""
+    first_use()
     out = _flow_job(JOB_ADVANCE, _writable(x0), int(mode0), 0,
                     (float(t_end), 0.0, 0.0, 0.0),
                     (int(max_events) if max_events is not None else -1, 1, 0, 0),
@@ -331,6 +201,7 @@ def advance_compiled(x0, mode0, t_end, packs, max_events):
 def end_of_run_compiled(x0, mode0, t_end, packs):
     """The end of the ``advance`` loop (no event limit) without its segments: ``(x1,
     mode, t1, end, bad_i, bad_v)`` of the last segment."""
+    first_use()
     out = _flow_job(JOB_ADVANCE, _writable(x0), int(mode0), 0,
                     (float(t_end), 0.0, 0.0, 0.0), (-1, 0, 0, 0),
                     _F1, _I1, _I1, _I1, _F2, _F2, *packs)
@@ -342,6 +213,7 @@ def newton_orbit_compiled(x0, mode0, want, level, symmetric, t_max, max_iter, rt
     """Newton on the exact return map (:func:`.maps._newton_orbit`): ``(status, x, J, it,
     res, last_end, bad_i, bad_v, segments)``, ``segments`` the arrays of the last map's
     ``advance`` (as :func:`advance_compiled`)."""
+    first_use()
     x = np.array(x0, dtype=float)
     n = x.size
     out = _flow_job(JOB_NEWTON, x, int(mode0), int(want),
@@ -365,6 +237,7 @@ def follow_steps(x0, mode0, t_ret, packs, limit_from_x, scale, newton_below, nee
     the iterate and its mode, and (``FOLLOW_DECIDE``) its image ``Px`` on the section,
     the mode there and the time to it [s].
     """
+    first_use()
     x = np.array(x0, dtype=float)
     n = x.size
     out = _flow_job(JOB_FOLLOW, x, int(mode0), 0,
@@ -379,6 +252,7 @@ def follow_steps(x0, mode0, t_ret, packs, limit_from_x, scale, newton_below, nee
 def stats_compiled(mode_idx, taus, x0s, packs, rows, rho):
     """Extremes of every row of ``rows`` and the time integral of the state over a chain
     of segments (:func:`.maps._stats`): ``(best_max, best_min, integral)``."""
+    first_use()
     x0s = _writable(x0s)
     out = _flow_job(JOB_STATS, np.zeros(x0s.shape[1]), 0, 0, (float(rho), 0.0, 0.0, 0.0),
                     (0, 0, 0, 0), _writable(taus), _writable(mode_idx, np.int64), _I1, _I1,
@@ -391,6 +265,7 @@ def seg_jacobian_compiled(mode_idx, taus, x1s, ends, next_idx, normal, start_sli
                           Pproj, packs):
     """``d x_end / d x0`` of a chain of segments (:func:`.maps._seg_jacobian`): ``(J,
     status)``."""
+    first_use()
     out = _flow_job(JOB_JACOBIAN, np.array(normal, dtype=float), 0, 0,
                     (0.0, 0.0, 0.0, 0.0), (int(bool(start_sliding)), 0, 0, 0),
                     _writable(taus), _writable(mode_idx, np.int64),
@@ -402,6 +277,7 @@ def seg_jacobian_compiled(mode_idx, taus, x1s, ends, next_idx, normal, start_sli
 def peak_y_compiled(mode_idx, taus, x0s, packs, row):
     """The largest ``row . x`` at a quarter, half and three quarters of every segment
     (:func:`.maps._peak_y`)."""
+    first_use()
     out = _flow_job(JOB_PEAK, _writable(row), 0, 0, (0.0, 0.0, 0.0, 0.0), (0, 0, 0, 0),
                     _writable(taus), _writable(mode_idx, np.int64), _I1, _I1,
                     _writable(x0s), _F2, *packs)

@@ -18,7 +18,7 @@ except ImportError:                     # pragma: no cover
     numba = None
     HAVE_NUMBA = False
 
-__all__ = ["HAVE_NUMBA", "kernel_sources"]
+__all__ = ["HAVE_NUMBA", "kernel_sources", "entry", "first_use", "FIRST_USE"]
 
 
 def _njit(fn):
@@ -40,6 +40,37 @@ def _internal(fn):
         return fn
     return numba.njit(cache=True, nogil=True, error_model="numpy", no_cpython_wrapper=True,
                       no_cfunc_wrapper=True)(fn)
+
+
+#: called once, before the first call of any kernel's Python entry point (see
+#: :func:`entry`; :mod:`.warmup` sets it for the command line's first run)
+FIRST_USE = [None]
+
+
+def entry(kernel):
+    """The Python entry point of the compiled ``kernel``: before the first call of any
+    entry point the hook in :data:`FIRST_USE` runs once (the command line's parallel
+    first-run compilation, :mod:`.warmup`).  ``.kernel`` is the dispatcher."""
+    def call(*args):
+        hook = FIRST_USE[0]
+        if hook is not None:
+            FIRST_USE[0] = None
+            hook()
+        return kernel(*args)
+
+    call.kernel = kernel
+    call.__name__ = getattr(kernel, "__name__", "kernel")
+    call.__doc__ = getattr(kernel, "__doc__", None)
+    return call
+
+
+def first_use():
+    """Run the first-use hook now if it is still pending (the Python wrappers of the
+    kernels that are not :func:`entry` points call it)."""
+    hook = FIRST_USE[0]
+    if hook is not None:
+        FIRST_USE[0] = None
+        hook()
 
 
 def _inline(fn):

@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 
-from .jit import _inline, _internal, _njit
+from .jit import _inline, _internal, _njit, entry
 
 _EPS4 = 4 * np.finfo(float).eps
 _PADE13 = np.array((64764752532480000.0, 32382376266240000.0, 7771770303897600.0,
@@ -271,8 +271,9 @@ def _stack_power(stack, k):
     return P
 
 
-#: ``expm(aug t)`` of a mode (see ``_Mode.phi``), compiled: ``(stack, aug, dt, t)``
-phi_compiled = _phi
+#: ``expm(aug t)`` of a mode (see ``linear.LinearMode.phi``), compiled: ``(stack, aug, dt,
+#: t)``
+phi_compiled = entry(_phi)
 
 
 @_internal
@@ -351,7 +352,7 @@ def _krylov(aug, xa, h, V):
 
 
 #: the Taylor terms of one step of the flow, compiled: ``(aug, xa, h, V) -> count``
-krylov_compiled = _krylov
+krylov_compiled = entry(_krylov)
 
 
 @_internal
@@ -464,7 +465,7 @@ def _taylor_terms(Bm, max_terms):
     return out[:count].copy()
 
 
-taylor_terms_compiled = _taylor_terms
+taylor_terms_compiled = entry(_taylor_terms)
 
 
 @_inline

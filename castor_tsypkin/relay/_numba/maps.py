@@ -27,11 +27,13 @@ import numpy as np
 
 from .events import _root
 from .jit import _inline, _internal
-from .linalg import _dot, _expm, _field, _krylov, _maxabs, _mm, _mv, _phi, _phi_taylor
+from .linalg import _dot, _expm, _field, _krylov, _maxabs, _mm, _mv, _phi, _phi_taylor, _solve
 from .packs import (
     _TRUE,
+    CODE_OFFSET,
     END_ENTER,
     END_EXIT,
+    END_INCONSISTENT,
     END_SECTION,
     END_SWITCH,
     GuardPack,
@@ -75,7 +77,7 @@ def _samples(stack, taylor, nt, aug, dt, x0, tau, rho, n):
     return X, h
 
 
-@_inline
+@_internal
 def _stats(mis, taus, x0s, mp, rows, rho):
     """Extremes of every row of ``rows`` (the states, then ``y``) and the time integral
     of the state over a chain of segments; the port of ``orbits.orbit_statistics``.
@@ -245,7 +247,7 @@ def _seg_jacobian(mis, taus, x1s, ends, nmis, normal, start_sliding, Pproj, mp, 
     return J, 0
 
 
-@_inline
+@_internal
 def _peak_y(mis, taus, x0s, stacks, augs, dt, C):
     """The largest ``y = C x`` at a quarter, half and three quarters of every segment
     (one exponential of a quarter segment per segment, applied three times)."""
@@ -314,3 +316,173 @@ def _with_ks(gp, kk):
     """The guards ``gp`` with the constants ``kk``."""
     return GuardPack(gp.Gs, kk, gp.Gds, gp.kds, gp.kinds, gp.prios, gp.poss, gp.secs,
                      gp.absGs, gp.ngs, gp.targets, gp.slides)
+
+
+# ---------------------------------------------------------------- steps of the flow jobs
+@_internal
+def _newton_update(seg, xw, J, Mb, rhs, normal, Pproj, want, it, level, rtol, max_iter, sgn,
+                   scale, nn, res, mp, lp):
+    """One step of Newton on the exact return map of the section ``normal . x = level``
+    after the map's run ``seg`` (the arrays of :func:`.events._advance`) from ``xw``
+    (the newton job of :func:`.driver._flow_job`; see ``returnmap.ReturnMap.newton``).
+
+    The map must end on the section in the relay mode ``want``; its Jacobian (the
+    segment Jacobian, with the sign ``sgn`` of the symmetry) goes into ``J``.  Unless
+    the residual is below ``rtol`` (relative to ``scale``) or ``it`` reached
+    ``max_iter``, the bordered system ``[[J - I, normal], [normal^T, 0]] [dx; lam] =
+    [-r; 0]`` gives the step (in the scratch ``Mb``, ``rhs``), damped to 0.3 of the orbit
+    size, and ``xw`` moves by it and back onto the section (``nn = normal . normal``).
+
+    Returns ``(status, last_end, bad_i, bad_v, res)``: a ``NEWTON_*`` status (-1: go on
+    from the updated ``xw``), the run's last end code, the inconsistent guard and its
+    value, and the residual (``res`` as given where the step did not reach it).
+    """
+    n = xw.size
+    n_seg = seg[0]
+    modes = seg[1]
+    ends = seg[6]
+    last_end = ends[n_seg - 1]
+    bad_i = -1
+    bad_v = 0.0
+    status = -1
+    if last_end == END_INCONSISTENT:
+        status = NEWTON_INCONSISTENT
+        bad_i = seg[8]
+        bad_v = seg[9]
+    elif last_end != END_SECTION:
+        status = NEWTON_NO_RETURN
+    elif modes[n_seg - 1] != want:
+        status = NEWTON_MODE
+    else:
+        mis = np.empty(n_seg, dtype=np.int64)
+        nmis = np.empty(n_seg, dtype=np.int64)
+        taus = np.empty(n_seg)
+        nexts = seg[7]
+        for i in range(n_seg):
+            mis[i] = lp.index_of[modes[i] + CODE_OFFSET]
+            if ends[i] <= END_SECTION:
+                nmis[i] = lp.index_of[nexts[i] + CODE_OFFSET]
+            else:
+                nmis[i] = 0
+            taus[i] = seg[3][i] - seg[2][i]
+        Jm, jst = _seg_jacobian(mis, taus, seg[5], ends, nmis, normal, lp.is_slide[mis[0]],
+                                Pproj, mp, lp.C, lp.CA)
+        if jst != 0:
+            status = NEWTON_TANGENT
+        else:
+            x1 = seg[5][n_seg - 1]
+            r = np.empty(n)
+            for i in range(n):
+                r[i] = sgn * x1[i] - xw[i]
+                for q in range(n):
+                    J[i, q] = sgn * Jm[i, q]
+            res = _maxabs(r, n) / scale
+            if res < rtol:
+                status = NEWTON_OK
+            elif it >= max_iter:
+                status = NEWTON_NOT_CONVERGED
+            else:
+                for i in range(n):
+                    for q in range(n):
+                        Mb[i, q] = J[i, q]
+                    Mb[i, i] -= 1.0
+                    Mb[i, n] = normal[i]
+                    Mb[n, i] = normal[i]
+                    rhs[i, 0] = -r[i]
+                Mb[n, n] = 0.0
+                rhs[n, 0] = 0.0
+                dx = _solve(Mb, rhs)[:n, 0]
+                if not np.isfinite(_maxabs(dx, n)):
+                    status = NEWTON_NOT_CONVERGED
+                else:
+                    step = _maxabs(dx, n) / scale
+                    if step > 0.3:
+                        for i in range(n):
+                            dx[i] *= 0.3 / step
+                    for i in range(n):
+                        xw[i] = xw[i] + dx[i]
+                    off = (level - _dot(normal, xw, n)) / nn
+                    for i in range(n):
+                        xw[i] = xw[i] + normal[i] * off
+    return status, last_end, bad_i, bad_v, res
+
+
+@_internal
+def _follow_update(seg, xw, Px, xs, fv, f_scale, newton_below, need_marks, marks_x,
+                   marks_mode):
+    """The bookkeeping of one period of the follow loop (the follow job of
+    :func:`.driver._flow_job`; ``orbits.follow_motion`` and
+    ``returnmap.ReturnMap.iterate``) after the return ``seg`` from ``xw``: its image
+    into ``Px``, then either a decision (a Newton try, a known orbit ``marks_x`` in its
+    mode ``marks_mode`` nearby, the first slow period while ``need_marks``, a failed
+    return) or the rest of the loop body: the move ratios, the jump along a steady
+    escape (``xs`` its scratch), and ``xw`` <- ``Px``.  ``fv`` is the loop's state
+    ``[prev, r_old, r_last, n_r, last_try, t_done, t_cap]``, updated in place when the
+    period needs no decision.
+
+    Returns ``(status, m1, t1)``: a ``FOLLOW_*`` status (-1: go on), the image's relay
+    mode and the return's time [s].
+    """
+    n = xw.size
+    X1 = seg[5]
+    for i in range(n):
+        Px[i] = X1[0, i]
+    m1 = seg[1][0]
+    t1 = seg[3][0]
+    end = seg[6][0]
+    if end == END_INCONSISTENT:
+        return FOLLOW_INCONSISTENT, m1, t1
+    if end != END_SECTION:
+        return FOLLOW_FAIL, m1, t1
+    prev, r_old, r_last, n_r, last_try, t_done = fv[0], fv[1], fv[2], fv[3], fv[4], fv[5]
+    move = _maxabs_diff(Px, xw, n) / f_scale
+    decide = need_marks and move < 0.1
+    for j in range(marks_mode.size):
+        if marks_mode[j] == m1 and _maxabs_diff(Px, marks_x[j], n) < 0.05 * f_scale:
+            decide = True
+    q_now = move / prev if (np.isfinite(prev) and prev > 0) else np.inf
+    q_last = r_last if n_r > 0 else np.inf
+    steady = (0.05 < q_now < 0.95 and 0.05 < q_last < 0.95
+              and abs(q_now - q_last) < 0.2 * q_now)
+    threshold = 5 * newton_below if steady else newton_below
+    lt = np.inf if move > 4 * last_try else last_try
+    if move < threshold and q_now < 1 and move < 0.5 * lt:
+        decide = True
+    if decide:
+        return FOLLOW_DECIDE, m1, t1
+    # a period without a decision: the rest of the loop body of orbits.follow_motion
+    t_done += t1
+    last_try = lt
+    if np.isfinite(prev) and prev > 0:
+        r_old = r_last
+        r_last = move / prev
+        n_r = min(n_r + 1, 2)
+        if n_r == 2:
+            lo = min(r_old, r_last)
+            hi = max(r_old, r_last)
+            if lo > 1.02 and hi < 1.5 * lo and move < 0.1:
+                qq = (r_old + r_last) / 2
+                c = qq / (qq - 1.0)
+                size = 0.0
+                for i in range(n):
+                    xs[i] = c * (Px[i] - xw[i])
+                    size = max(size, abs(xs[i]))
+                size = size / f_scale
+                if size > 0.1:
+                    f = 0.1 / size
+                    for i in range(n):
+                        xs[i] = xs[i] * f
+                for i in range(n):
+                    Px[i] = Px[i] + xs[i]
+                n_r = 0
+                move = np.inf
+    prev = move
+    for i in range(n):
+        xw[i] = Px[i]
+    fv[0] = prev
+    fv[1] = r_old
+    fv[2] = r_last
+    fv[3] = n_r
+    fv[4] = last_try
+    fv[5] = t_done
+    return -1, m1, t1

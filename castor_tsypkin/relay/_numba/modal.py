@@ -21,7 +21,7 @@ import math
 
 import numpy as np
 
-from .jit import _internal, _njit
+from .jit import _internal, _njit, entry
 from .linalg import _mv, _phi1
 from .packs import _TRUE
 
@@ -119,7 +119,7 @@ def _nbb(kind, lo, hi, f_lo, f_hi, tol, ftol, shift, lam, c0, beta, w):
 
 
 @_njit
-def build_core(omegas, lam, Vinv, VwT, B, C, d, eps, rho):
+def _build_core(omegas, lam, Vinv, VwT, B, C, d, eps, rho):
     """``(x0, first_change, best)`` of every cycle (see ``cycles.build_limit_cycles``).
 
     ``lam``, ``Vinv`` hold one member of each complex-conjugate pair and ``VwT`` the
@@ -280,7 +280,7 @@ def build_core(omegas, lam, Vinv, VwT, B, C, d, eps, rho):
     return x0s, first, best
 
 
-@_njit
+@_internal
 def modal_waveform(t, h, x0, lam, Vinv, VwT, bvec):
     """Exact states at the times ``t`` (ascending) of a symmetric cycle: ``x(t)`` from
     ``x0`` under ``x' = A x + b`` on the first half period, ``-x(t - h)`` on the second
@@ -370,7 +370,7 @@ def _locus_one(w, lam, r, weight, want_d):
 
 
 @_njit
-def locus_sums(omega, lam, r, weight, want_d):
+def _locus_sums(omega, lam, r, weight, want_d):
     """``Re F``, ``Im F`` and (if ``want_d``) ``d Im F / d omega`` of the exact locus at
     every ``omega`` [rad/s]: ``locus._Modal.sums`` for the modes ``lam`` with residues
     ``r`` (``weight`` 2 for one member of a conjugate pair, 1 otherwise)."""
@@ -387,7 +387,7 @@ def locus_sums(omega, lam, r, weight, want_d):
 
 
 @_njit
-def refine_crossings(a, b, g_a, g_b, level, rtol, lam, r, weight, max_iter):
+def _refine_crossings(a, b, g_a, g_b, level, rtol, lam, r, weight, max_iter):
     """Roots of ``Im F = level`` in the brackets ``[a_i, b_i]``: the scalar form of
     ``crossings._refine_modal`` (regula falsi start, Newton with the exact
     ``d Im F / d omega``, bisection when a step leaves the shrinking bracket, to
@@ -428,7 +428,7 @@ def refine_crossings(a, b, g_a, g_b, level, rtol, lam, r, weight, max_iter):
 
 
 @_njit
-def symmetric_waveform(n_points, h, x0, lam, Vinv, VwT, bvec, C, d):
+def _symmetric_waveform(n_points, h, x0, lam, Vinv, VwT, bvec, C, d):
     """``(t, x, y, w)`` of ``cycles.exact_waveform`` in one call: the times of
     ``numpy.linspace(0, 2 h, n_points)``, the states by :func:`modal_waveform` (for an
     odd ``n_points``, whose middle sample is ``t = h``, the first half only, mirrored),
@@ -465,7 +465,7 @@ def symmetric_waveform(n_points, h, x0, lam, Vinv, VwT, bvec, C, d):
 
 # ---------------------------------------------------------------- the crossing search
 @_njit
-def assemble_grid(lo, hi, n_base, poles, per_gap, extra):
+def _assemble_grid(lo, hi, n_base, poles, per_gap, extra):
     """The sample frequencies of ``crossings.crossing_grid``: ``n_base`` log-spaced points
     over ``[lo, hi]`` (the edges exact), ``per_gap`` Chebyshev-like points in every gap
     between consecutive breakpoints (``lo``, the ``poles``, ``hi``) and the ``extra``
@@ -509,7 +509,7 @@ def assemble_grid(lo, hi, n_base, poles, per_gap, extra):
 
 
 @_njit
-def sign_brackets(g, ok, gap, noise):
+def _sign_brackets(g, ok, gap, noise):
     """Consecutive trusted samples (``ok`` and ``|g| > noise``) in the same gap between
     poles where ``g`` changes sign: the index pairs ``(lo_i, hi_i)`` (as
     ``crossings.limit_cycles``; a sample at a root itself is skipped over)."""
@@ -530,3 +530,12 @@ def sign_brackets(g, ok, gap, noise):
         prev = i
         prev_s = s
     return lo_i[:nb], hi_i[:nb]
+
+
+# the Python entry points (the first call runs jit.FIRST_USE)
+build_core = entry(_build_core)
+locus_sums = entry(_locus_sums)
+refine_crossings = entry(_refine_crossings)
+symmetric_waveform = entry(_symmetric_waveform)
+assemble_grid = entry(_assemble_grid)
+sign_brackets = entry(_sign_brackets)
