@@ -224,3 +224,26 @@ def test_an_integrating_loop_rests_on_the_kernel_of_a():
     # a double integrator's zero eigenvalue is defective: the band's motion drifts
     assert census.dead_band_rest(tf_relay_system([1.0], [1.0, 0.0, 0.0],
                                                  dead_zone=0.3)) is None
+
+
+@pytest.mark.parametrize("name", ["sliding_on_thresholds", "sliding_on_thresholds_levels"])
+def test_attach_sliding_orbits_on_a_new_shape(name):
+    """A crossing whose simple cycle is invalid (as a cycle analysis hands it over: the
+    fields ``attach_sliding_orbits`` reads) gets the Filippov orbit its motion settles
+    on: the same orbit as Newton from a settled state (period to 1e-9: both solve the
+    same fixed point to 1e-12), stable, found with the half-period map only where the
+    loop has the mirror symmetry."""
+    from castor_tsypkin.relay.orbits import attach_sliding_orbits
+
+    rs = shape_system(name)
+    flow = FilippovFlow(rs)
+    x0 = shape_start(rs)
+    run = flow.run(x0, flow.initial_mode(x0), 60.0)
+    ref = find_periodic_orbit(rs, run.x_end, 3.0, settle_periods=2, flow=flow)
+    lc = SimpleNamespace(system=rs, valid=False, x0=run.x_end, period_s=ref.period_s,
+                         sliding_orbit=None, unstable_sliding_orbit=None, notes=[])
+    attach_sliding_orbits(lc, flow=flow)
+    orb = lc.sliding_orbit
+    assert orb is not None and orb.orbitally_stable, lc.notes
+    assert orb.period_s == pytest.approx(ref.period_s, rel=1e-9)
+    assert orb.symmetric == flow.symmetric

@@ -261,7 +261,7 @@ def _root(V, nt, rf, u_lo, crossing, tol, out, cw):
 
 # ---------------------------------------------------------------- one segment
 @_inline
-def _event(mi, gi, gp, lp, x, n):
+def _event(mi, gi, gp, sl_CA, sl_lo, sl_hi, x, n):
     """(end code, next mode index) of a hit of guard ``gi`` of mode ``mi``, read off the
     switching table: a section keeps the mode, an exit leaves sliding into the row's
     target, a relay threshold enters the row's sliding mode where the fields point
@@ -275,8 +275,8 @@ def _event(mi, gi, gp, lp, x, n):
         return END_EXIT, gp.targets[mi, gi]
     sl = gp.slides[mi, gi]
     if sl >= 0:
-        cax = _dot(lp.CA, x, n)
-        if lp.slide_lo[sl] < cax < lp.slide_hi[sl]:
+        cax = _dot(sl_CA, x, n)
+        if sl_lo[sl] < cax < sl_hi[sl]:
             return END_ENTER, sl
     return END_SWITCH, gp.targets[mi, gi]
 
@@ -288,7 +288,7 @@ _CHUNK = 8
 
 
 @_internal
-def _segment(mi, x, t_start, t_end, mp, gp, lp, n, x_out, work):
+def _segment(mi, x, t_start, t_end, mp, gp, sl_CA, sl_lo, sl_hi, n, x_out, work):
     """One segment of mode index ``mi``; returns (t1, end, next mode index, bad_guard,
     bad_value); ``x_out`` <- x1.
     ``work``: the scratch arrays of :func:`_work`, stacked by shape.
@@ -459,7 +459,7 @@ def _segment(mi, x, t_start, t_end, mp, gp, lp, n, x_out, work):
                         if gb[_GB_ST_HAS, i] and pos[i] and gf[_GF_ST_G, i] < 0:
                             for q in range(n):
                                 x_out[q] = gx[_GX_ST, i, q]
-                            end, nxt = _event(mi, i, gp, lp, gx[_GX_ST, i], n)
+                            end, nxt = _event(mi, i, gp, sl_CA, sl_lo, sl_hi, gx[_GX_ST, i], n)
                             return t_start + gf[_GF_ST_TAU, i], end, nxt, -1, 0.0
                 filled = stop
             hstep = tg[_TG_TAU, j + 1] - tg[_TG_TAU, j]
@@ -541,7 +541,7 @@ def _segment(mi, x, t_start, t_end, mp, gp, lp, n, x_out, work):
                             sel = i
                 for q in range(n):
                     x_out[q] = gx[_GX_FR, sel, q]
-                end, nxt = _event(mi, sel, gp, lp, gx[_GX_FR, sel], n)
+                end, nxt = _event(mi, sel, gp, sl_CA, sl_lo, sl_hi, gx[_GX_FR, sel], n)
                 return t_start + gf[_GF_FR_T, sel], end, nxt, -1, 0.0
         # no event in the block: the scan has formed every grid point (m >= 2)
         for i in range(n1):
@@ -611,7 +611,8 @@ def _advance(x0, mode0, t_end, mp, gp, lp, max_events, keep):
     work = _work(n, K, gp.Gs.shape[1])
     r = 0
     while True:
-        t1, end, nxt, bad_i, bad_v = _segment(mi, x, t, t_end, mp, gp, lp, n, x1, work)
+        t1, end, nxt, bad_i, bad_v = _segment(mi, x, t, t_end, mp, gp, lp.CA, lp.slide_lo,
+                                              lp.slide_hi, n, x1, work)
         if keep:
             r = n_seg
             if r == cap:
