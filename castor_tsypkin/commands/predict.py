@@ -3,8 +3,11 @@ from __future__ import annotations
 
 from .common import (
     add_band_arguments,
+    add_force_argument,
     add_harmonics_argument,
     add_system_arguments,
+    check_cost,
+    check_output,
     parse_harmonics,
     print_json,
     resolve_band,
@@ -16,6 +19,19 @@ __all__ = ["register", "run"]
 
 
 def register(sub):
+    """Add the ``predict`` sub-command to ``sub``.
+
+    Parameters
+    ----------
+    sub : argparse._SubParsersAction
+        The sub-command parsers of :func:`castor_tsypkin.cli.build_parser`; the
+        ``predict`` parser is added to them.
+
+    Returns
+    -------
+    argparse.ArgumentParser
+        The parser of ``castor-tsypkin predict``.
+    """
     p = sub.add_parser(
         "predict", help="predict limit cycles (Tsypkin locus + exact checks + sliding orbits)",
         description="Find every crossing of the Tsypkin locus in a band and report, for each, "
@@ -31,19 +47,47 @@ def register(sub):
                    help="do not follow the motion from unstable cycles and orbits: "
                         "'attractors' lists only the stable ones found")
     p.add_argument("--json", action="store_true", help="print JSON instead of a table")
-    p.add_argument("--plot", metavar="FILE", help="write the locus with the cycles marked (PNG)")
+    p.add_argument("--plot", metavar="FILE",
+                   help="write the locus with the cycles marked (png, svg or pdf)")
+    add_force_argument(p)
     p.set_defaults(func=run)
     return p
 
 
 def run(args):
+    """Run ``castor-tsypkin predict``.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line of ``castor-tsypkin predict``.
+
+    Returns
+    -------
+    int
+        The exit status: 0 on success.
+
+    Raises
+    ------
+    ValueError
+        For bad input, which the CLI prints as one line with exit status 2.
+    """
     from ..analysis.prediction import predict
+    from ..relay.crossings import locus_crossings
+    from ..relay.domains import crossing_search_cost, prediction_cost
 
     harmonics = parse_harmonics(args.harmonics)
+    check_output(args.plot, "--plot")
     choice = resolve_system(args)
     if choice.system.delay > 0:
         return _run_delayed(args, choice)
     band = resolve_band(args, choice)
+    rs = choice.system
+    # the cost before the work: the crossing search from the inputs, then the cycles,
+    # orbits and census from the crossings it finds
+    check_cost("predict", crossing_search_cost(rs, band, harmonics), args)
+    found = locus_crossings(rs, band, harmonics=harmonics)
+    check_cost("predict", prediction_cost(rs, band, harmonics, [c.omega for c in found]), args)
     src = choice.params if choice.params is not None else choice.system
     pred = predict(src, harmonics=harmonics, band_hz=band,
                    relay=choice.system.relay, input=choice.system.input,
@@ -62,11 +106,13 @@ def run(args):
 def _run_delayed(args, choice):
     """``predict --delay``: the exact cycles of the delayed loop (no sliding for tau > 0)."""
     from ..relay.delay import predict_delayed
+    from ..relay.domains import delayed_prediction_cost
     from .common import check_harmonics_exact
 
     check_harmonics_exact(args.harmonics)
     band = resolve_band(args, choice)
-    pred = predict_delayed(choice.system, band)
+    check_cost("predict", delayed_prediction_cost(choice.system, band), args)
+    pred = predict_delayed(choice.system, band, census=not args.no_census)
     if args.plot:
         save_plot(pred, args.plot, figsize=(9, 6.5), dpi=130)
     if args.json:

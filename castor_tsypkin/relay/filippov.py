@@ -113,9 +113,6 @@ from .system import as_relay_system
 __all__ = ["FilippovFlow", "Segment", "Section", "Run", "RunEnd", "MODES", "END_KINDS",
            "EVENT_KINDS"]
 
-#: names that moved to :mod:`.simulation`, still importable from here
-_MOVED = ("simulate", "SimulationResult", "DEFAULT_DURATION_S")
-
 #: the three modes of the classical loop: +1 (w = -d), -1 (w = +d), 0 (sliding); a
 #: loop's own are :attr:`FilippovFlow.modes`
 MODES = (1, -1, 0)
@@ -130,7 +127,7 @@ _SECTIONS: dict = {}
 
 @dataclass(frozen=True, eq=False)
 class Section:
-    """A Poincaré section ``normal . x - offset = 0``.
+    """A Poincaré section ``dot(normal, x) - offset = 0``.
 
     Parameters
     ----------
@@ -529,7 +526,9 @@ class FilippovFlow:
         priorities, flags and transitions depend only on the number of section rows and
         on the switching table (:meth:`_guard_meta`).  A level mode's own rows are its
         thresholds ``s C x + k`` (:class:`~castor_tsypkin.relay.switching.Guard`); a
-        sliding mode's are its exits ``-C A x - C B w_a`` and ``C A x + C B w_b``."""
+        sliding mode's are its exits ``-C A x - C B w_a`` and ``C A x + C B w_b``.  The
+        numpy oracle (``NumpyFlow._build_guards`` in ``tests/oracles/numpy_flow.py``)
+        builds the same rows from the relay's rules: equal bit for bit (tested)."""
         n = self.n
         ngmax = 6
         tab = self.table
@@ -976,10 +975,3 @@ class FilippovFlow:
             return np.eye(self.n)
         return self._segment_jacobian_compiled(segments)
 
-
-def __getattr__(name):
-    if name in _MOVED:
-        from . import simulation
-
-        return getattr(simulation, name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

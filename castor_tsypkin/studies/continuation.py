@@ -39,6 +39,20 @@ def family_of(sys_or_params, name):
     ------
     ValueError
         For a name the system does not have (the message lists the known ones).
+
+    Parameters
+    ----------
+    sys_or_params : CastorParameters or RelaySystem
+    name : str
+        A :func:`~castor_tsypkin.studies.sweep` axis name for a castor; ``relay_height``,
+        ``hysteresis``, ``num0, num1, ...`` or ``den0, den1, ...`` for a generic loop.
+
+    Returns
+    -------
+    family : callable
+        ``value -> RelaySystem``.
+    unit : str
+    label : str
     """
     if hasattr(sys_or_params, "relay_system") and hasattr(sys_or_params, "t_prime"):
         base = sys_or_params
@@ -59,7 +73,15 @@ def family_of(sys_or_params, name):
     if num is not None and den is not None:
         known += [f"num{i}" for i in range(len(num))] + [f"den{i}" for i in range(len(den))]
     if name == "relay_height":
-        return (lambda v: rs.with_relay(relay_height=v)), "units of w", rs.name
+        if rs.relay.is_symmetric:
+            return (lambda v: rs.with_relay(relay_height=v)), "units of w", rs.name
+        high, low, h = rs.relay.high, rs.relay.low, rs.relay.height
+
+        def levels(v):
+            # the half swing (high - low)/2 becomes v, the levels keep their ratio
+            return rs.with_relay(levels=(high * v / h, low * v / h))
+
+        return levels, "units of w", rs.name
     if name == "hysteresis":
         return (lambda v: rs.with_relay(hysteresis=v)), "units of y", rs.name
     m = _COEF.match(str(name))
@@ -70,8 +92,8 @@ def family_of(sys_or_params, name):
             def tf(value):
                 n, d = list(num), list(den)
                 (n if which == "num" else d)[i] = float(value)
-                return tf_relay_system(n, d, relay_height=rs.relay_height,
-                                       hysteresis=rs.hysteresis)
+                # the whole loop but the coefficient: its relay, input and delay
+                return tf_relay_system(n, d, relay=rs.relay, input=rs.input, delay=rs.delay)
 
             return tf, "-", rs.name
     raise ValueError(f"unknown parameter {name!r}; known parameters are {', '.join(known)}")
@@ -98,6 +120,15 @@ def continuation(sys_or_params, name, span, *, band_hz=None, steps=100, census=4
     Returns
     -------
     BifurcationDiagram
+
+    Examples
+    --------
+    >>> from castor_tsypkin import continuation, paper_case
+    >>> d = continuation(paper_case(5), "v", (5, 45), steps=40)
+    >>> stable = [b for b in d.bifurcations if b.type == "pitchfork"
+    ...           and any(p.stable for p in d.branches[b.branch].points)]
+    >>> [(d.branches[b.branch].kind, round(b.value, 4)) for b in stable]
+    [('symmetric_orbit', 17.0704), ('symmetric_orbit', 31.4639)]
     """
     if callable(sys_or_params) and not isinstance(sys_or_params, RelaySystem) \
             and not hasattr(sys_or_params, "relay_system"):
