@@ -730,8 +730,9 @@ def test_packed_guards_equal_the_per_mode_guards(n):
     assert set(f.modes) == set(fn._modes)
     for sec in (None, Section(rs.C, 0.013, +1), Section(rs.C, -0.2, -1),
                 Section(rs.C, 0.0, 0), Section(np.arange(1.0, rs.n_states + 1), 3.7e-5, 0)):
-        (Gs, ks, Gds, kds, kinds, prios, poss, secs, absGs, ngs, _, _), sign = \
-            f._pack_guards_build(sec, 2.5)
+        (G2, F3, I4, B2, ngs), sign = f._pack_guards_build(sec, 2.5)
+        Gs, Gds, ks, kds, absGs = G2[:, 0], G2[:, 1], F3[:, 0], F3[:, 1], F3[:, 2]
+        kinds, prios, poss, secs = I4[:, 0], I4[:, 1], B2[:, 0], B2[:, 1]
         for i, m in enumerate(f.modes):
             G, k, Gd, kd, kind, prio, pos = fn._build_guards(m, sec, 2.5)
             g = len(kind)

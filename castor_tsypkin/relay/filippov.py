@@ -418,9 +418,10 @@ class FilippovFlow:
                 lo[i], hi[i] = tab.slide_interval(m)
                 sc[i] = m.surface
                 isl[i] = True
-        return _packs.LoopPack(self._CA_w, self._C_w, self._B_w,
+        return _packs.LoopPack(np.array([self._CA_w, self._C_w, self._B_w]),
                                self.CB if self.CB != 0 else 1.0, self.max_switches,
-                               self.zeno_window_s, codes, index_of, lo, hi, sc, isl)
+                               self.zeno_window_s, codes, index_of, np.array([lo, hi, sc]),
+                               isl)
 
     def _guard_meta(self, n_sec):
         """``(kinds, prios, poss, secs, ngs, targets, slides)`` of the packed guards with
@@ -480,7 +481,9 @@ class FilippovFlow:
         out, sec_sign = self._pack_guards_base(section, limit)
         offset = 0.0 if section is None else section.offset
         if offset != 0.0:
-            out = (out[0], out[1] - sec_sign * offset) + out[2:]
+            F3 = out[1].copy()
+            F3[:, 0] = out[1][:, 0] - sec_sign * offset
+            out = (out[0], F3) + out[2:]
         if len(cache) > 64:
             cache.clear()
         cache[key] = out
@@ -500,15 +503,15 @@ class FilippovFlow:
             # the same section crossed the other way: its one section row negated, which
             # is exact (so are its products with M and b, whose zeros stay +0 as BLAS
             # makes them), the other rows the same
-            (Gs, ks, Gds, kds, *rest), sec_sign = other
-            secs = rest[3]
-            Gs, ks, Gds, kds, sec_sign = (Gs.copy(), ks.copy(), Gds.copy(), kds.copy(),
-                                          sec_sign.copy())
+            (G2, F3, *rest), sec_sign = other
+            secs = rest[1][:, 1]
+            G2, F3, sec_sign = G2.copy(), F3.copy(), sec_sign.copy()
+            Gs, Gds, ks, kds = G2[:, 0], G2[:, 1], F3[:, 0], F3[:, 1]   # views
             for arr in (Gs, ks, sec_sign):
                 arr[secs] = -arr[secs]
             for arr in (Gds, kds):
                 arr[secs] = 0.0 - arr[secs]
-            base = ((Gs, ks, Gds, kds, *rest), sec_sign)
+            base = ((G2, F3, *rest), sec_sign)
             bases[base_key] = base
         if base is None:
             zero = None if section is None else Section(section.normal, 0.0, section.direction)
@@ -590,8 +593,11 @@ class FilippovFlow:
             Gds[i, :g] = G @ md.M
             kds[i, :g] = G @ md.b
             absGs[i, :g] = np.abs(G).sum(axis=1)
-        return ((Gs, ks, Gds, kds, kinds, prios, poss, secs, absGs, ngs, targets, slides),
-                sec_sign)
+        # five arrays for the kernels (.packs.GuardPack): every array a kernel takes costs
+        # a reference-count pair per call
+        return ((np.stack([Gs, Gds], axis=1), np.stack([ks, kds, absGs], axis=1),
+                 np.stack([kinds, prios, targets, slides], axis=1),
+                 np.stack([poss, secs], axis=1), ngs), sec_sign)
 
     def kernel_packs(self, section, limit):
         """The mode, guard and loop data of the compiled kernels for runs that stop at
@@ -617,7 +623,7 @@ class FilippovFlow:
     def inconsistent_mode(self, mode, section, limit, bad_i, bad_v):
         """The ``ValueError`` for a start in ``mode`` whose guard ``bad_i`` (for
         ``(section, limit)``) is ``bad_v < 0``: the mode cannot hold at that state."""
-        kinds = self._pack_guards(section, limit)[4][self._index[mode]]
+        kinds = self._pack_guards(section, limit)[2][self._index[mode], 0]
         kinds = [_GUARD_KINDS[int(k)] for k in kinds]
         return ValueError(f"mode {mode:+d} is inconsistent with the state: guard "
                           f"{kinds[bad_i]} = {bad_v:.3g} < 0 (use initial_mode(x))")

@@ -78,7 +78,8 @@ def _flow_job(job, x, mode0, want, fs, ints, fv, iv1, iv2, iv3, A, B, mode_data,
     if job <= JOB_FOLLOW:
         newton = job == JOB_NEWTON
         follow = job == JOB_FOLLOW
-        xw = x.copy()                 # where the next run starts
+        # where the next run starts (the advance job's run leaves its start as it is)
+        xw = x if job == JOB_ADVANCE else x.copy()
         mode = mode0
         t_run = fs[1] if newton else fs[0]
         cap = ints[0] if job == JOB_ADVANCE else -1
@@ -89,18 +90,20 @@ def _flow_job(job, x, mode0, want, fs, ints, fv, iv1, iv2, iv3, A, B, mode_data,
         scale = max(_maxabs(xw, n), 1e-300)
         nn = _dot(fv, fv, n) if newton else 1.0
         sgn = -1.0 if symmetric else 1.0
-        Mb = np.zeros((n + 1, n + 1))
-        rhs = np.zeros((n + 1, 1))
-        J = np.eye(n)
+        if newton:                    # the scratch of the jobs, only where they run
+            Mb = np.zeros((n + 1, n + 1))
+            rhs = np.zeros((n + 1, 1))
+            J = np.eye(n)
         res = np.inf
         it = 0
         # the follow loop (see ``returnmap.ReturnMap.iterate``): its settings and its state
         # fv = [prev, r_old, r_last, n_r, last_try, t_done, t_cap], known orbits A, iv1
         limit_from_x = follow and ints[0] != 0
         f_scale, newton_below, need_marks = fs[1], fs[2], ints[1] != 0
-        Px = np.zeros(n)
-        xs = np.zeros(n)
-        kk = gp.ks.copy() if limit_from_x else gp.ks
+        if follow:
+            Px = np.zeros(n)
+            xs = np.zeros(n)
+        kk = gp.F3.copy() if limit_from_x else gp.F3
         guards = _with_ks(gp, kk)
         m1 = mode
         t1 = 0.0
@@ -111,7 +114,7 @@ def _flow_job(job, x, mode0, want, fs, ints, fv, iv1, iv2, iv3, A, B, mode_data,
                     status = FOLLOW_CAP
                     break
                 if limit_from_x:
-                    _limit_rows(kk, guards.kinds, guards.ngs, xw, n)
+                    _limit_rows(kk, guards.I4, guards.ngs, xw, n)
             it += 1
             seg = _advance(xw, mode, t_run, mp, guards, lp, cap, keep)
             if job == JOB_ADVANCE:
@@ -168,7 +171,8 @@ def _flow_job(job, x, mode0, want, fs, ints, fv, iv1, iv2, iv3, A, B, mode_data,
         return (0, np.zeros(0, dtype=np.int64), integral, OA, np.zeros((0, 0)), r[0], r[1],
                 r[2], r[3], r[4], r[5], r[6], r[7])
     if job == JOB_JACOBIAN:
-        J, status = _seg_jacobian(iv1, fv, A, iv2, iv3, x, ints[0] != 0, B, mp, lp.C, lp.CA)
+        J, status = _seg_jacobian(iv1, fv, A, iv2, iv3, x, ints[0] != 0, B, mp, lp.V3[1],
+                                  lp.V3[0])
         r = _no_run(n)
         return (status, np.zeros(0, dtype=np.int64), np.zeros(0), J, np.zeros((0, 0)), r[0],
                 r[1], r[2], r[3], r[4], r[5], r[6], r[7])

@@ -266,19 +266,20 @@ def _event(mi, gi, gp, sl_CA, sl_lo, sl_hi, x, n):
     switching table: a section keeps the mode, an exit leaves sliding into the row's
     target, a relay threshold enters the row's sliding mode where the fields point
     against each other (``slide_lo < C A x < slide_hi``), else switches to its target."""
-    kind = gp.kinds[mi, gi]
+    I4 = gp.I4
+    kind = I4[mi, 0, gi]
     if kind == 0:
         return END_SECTION, mi
     if kind == 1:
         return END_DIVERGED, 0
     if kind >= 3:
-        return END_EXIT, gp.targets[mi, gi]
-    sl = gp.slides[mi, gi]
+        return END_EXIT, I4[mi, 2, gi]
+    sl = I4[mi, 3, gi]
     if sl >= 0:
         cax = _dot(sl_CA, x, n)
         if sl_lo[sl] < cax < sl_hi[sl]:
             return END_ENTER, sl
-    return END_SWITCH, gp.targets[mi, gi]
+    return END_SWITCH, I4[mi, 2, gi]
 
 
 
@@ -301,7 +302,7 @@ def _segment(mi, x, t_start, t_end, mp, gp, sl_CA, sl_lo, sl_hi, n, x_out, work)
     0.60 to 2.06 ms and "predict case 5 with sliding orbits" from 3.8 to 6.7 ms
     (``run.py --against``, one run).  The views are taken once, below."""
     stacks, taylors, ntay, augs, Ms, bs, dt, K = mp
-    Gs, ks, Gds, kds, kinds, prios, poss, secs, absGs, ngs, _, _ = gp
+    G2, F3, I4, B2, ngs = gp
     gf, gb, gx, v1, VV, Xg, tg, GD, d_known, cw = work
     n1 = n + 1
     stack = stacks[mi]
@@ -311,15 +312,15 @@ def _segment(mi, x, t_start, t_end, mp, gp, sl_CA, sl_lo, sl_hi, n, x_out, work)
     M = Ms[mi]
     bvec = bs[mi]
     ng = ngs[mi]
-    G = Gs[mi]
-    k = ks[mi]
-    Gd = Gds[mi]
-    kd = kds[mi]
-    kind = kinds[mi]
-    prio = prios[mi]
-    pos = poss[mi]
-    sec = secs[mi]
-    absG = absGs[mi]
+    G = G2[mi, 0]
+    Gd = G2[mi, 1]
+    k = F3[mi, 0]
+    kd = F3[mi, 1]
+    absG = F3[mi, 2]
+    kind = I4[mi, 0]
+    prio = I4[mi, 1]
+    pos = B2[mi, 0]
+    sec = B2[mi, 1]
     xmax = _maxabs(x, n)
     finite = True
     for i in range(n):
@@ -568,8 +569,8 @@ def _next_start(end, x1, lp, nxt, n, x):
     the sliding mode ``nxt`` the state is put exactly on its surface ``y = c`` along
     ``B`` (sliding moves on the surface)."""
     if end == END_ENTER:
-        B = lp.B
-        cy = (_dot(lp.C, x1, n) - lp.slide_c[nxt]) / lp.CB
+        B = lp.V3[2]
+        cy = (_dot(lp.V3[1], x1, n) - lp.S3[2, nxt]) / lp.CB
         for i in range(n):
             x[i] = x1[i] - B[i] * cy
     else:
@@ -608,11 +609,11 @@ def _advance(x0, mode0, t_end, mp, gp, lp, max_events, keep):
     x1 = np.empty(n)
     bad_i = -1
     bad_v = 0.0
-    work = _work(n, K, gp.Gs.shape[1])
+    work = _work(n, K, gp.G2.shape[2])
     r = 0
     while True:
-        t1, end, nxt, bad_i, bad_v = _segment(mi, x, t, t_end, mp, gp, lp.CA, lp.slide_lo,
-                                              lp.slide_hi, n, x1, work)
+        t1, end, nxt, bad_i, bad_v = _segment(mi, x, t, t_end, mp, gp, lp.V3[0], lp.S3[0],
+                                              lp.S3[1], n, x1, work)
         if keep:
             r = n_seg
             if r == cap:

@@ -301,21 +301,20 @@ def _scratch(x0, ks, limit_from_x):
 
 
 @_inline
-def _limit_rows(kk, kinds, ngs, x, n):
+def _limit_rows(F3, I4, ngs, x, n):
     """``FilippovFlow._limit`` without a set bound, into the divergence rows (kind 1) of
-    the guard constants ``kk``: ``1e6 max(1, max|x|)``."""
+    the guard constants ``F3[:, 0]``: ``1e6 max(1, max|x|)``."""
     lim = 1e6 * max(1.0, _maxabs(x, n))
-    for a in range(kinds.shape[0]):
+    for a in range(I4.shape[0]):
         for g in range(ngs[a]):
-            if kinds[a, g] == 1:
-                kk[a, g] = lim
+            if I4[a, 0, g] == 1:
+                F3[a, 0, g] = lim
 
 
 @_inline
-def _with_ks(gp, kk):
-    """The guards ``gp`` with the constants ``kk``."""
-    return GuardPack(gp.Gs, kk, gp.Gds, gp.kds, gp.kinds, gp.prios, gp.poss, gp.secs,
-                     gp.absGs, gp.ngs, gp.targets, gp.slides)
+def _with_ks(gp, F3):
+    """The guards ``gp`` with the constants ``F3`` (:class:`.packs.GuardPack`)."""
+    return GuardPack(gp.G2, F3, gp.I4, gp.B2, gp.ngs)
 
 
 # ---------------------------------------------------------------- steps of the flow jobs
@@ -366,7 +365,7 @@ def _newton_update(seg, xw, J, Mb, rhs, normal, Pproj, want, it, level, rtol, ma
                 nmis[i] = 0
             taus[i] = seg[3][i] - seg[2][i]
         Jm, jst = _seg_jacobian(mis, taus, seg[5], ends, nmis, normal, lp.is_slide[mis[0]],
-                                Pproj, mp, lp.C, lp.CA)
+                                Pproj, mp, lp.V3[1], lp.V3[0])
         if jst != 0:
             status = NEWTON_TANGENT
         else:

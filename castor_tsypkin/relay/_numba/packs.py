@@ -5,11 +5,11 @@ Encoding
 --------
 The relay loop is a table (:mod:`..switching`): mode ``mi`` (an index into every
 per-mode array) has the affine field of :class:`ModePack`, the guards of
-:class:`GuardPack` with, per guard row, the mode that follows it (``targets``) and the
-sliding mode entered instead where the fields point against each other there
-(``slides``, -1: none), and in :class:`LoopPack` its public code (``codes``; the
-inverse table ``index_of[code + 3]``) and, for a sliding mode, the interval of ``C A x``
-where sliding holds and the level of its surface.
+:class:`GuardPack` with, per guard row, the mode that follows it and the sliding mode
+entered instead where the fields point against each other there (-1: none), and in
+:class:`LoopPack` its public code (``codes``; the inverse table ``index_of[code + 3]``)
+and, for a sliding mode, the interval of ``C A x`` where sliding holds and the level of
+its surface.
 guard kinds: 0 section, 1 diverged, 2 relay, 3 exit (to the level above the surface),
 4 exit (to the level below).
 end codes: the index in ``END_KINDS`` (0 switch, 1 enter_sliding, 2 exit_sliding,
@@ -46,22 +46,22 @@ class ModePack(NamedTuple):
 
 class GuardPack(NamedTuple):
     """The affine guards ``G x + k`` of every mode, stacked by mode (at most 6 rows;
-    ``FilippovFlow``): rows, constants, their derivatives along the field, kind codes,
-    priorities, must-stay-positive flags, section flags, row 1-norms, the number of
-    rows of each mode, and the mode index after each row's event and the sliding mode
-    entered instead (-1: none)."""
-    Gs: np.ndarray
-    ks: np.ndarray
-    Gds: np.ndarray
-    kds: np.ndarray
-    kinds: np.ndarray
-    prios: np.ndarray
-    poss: np.ndarray
-    secs: np.ndarray
-    absGs: np.ndarray
+    ``FilippovFlow``), in five arrays (every array a kernel takes costs an atomic
+    reference-count pair per call, and the dispatch of a call types each one):
+
+    * ``G2`` ``(m, 2, 6, n)``: the rows ``G`` and their derivatives along the field
+      ``G M``;
+    * ``F3`` ``(m, 3, 6)``: the constants ``k``, their derivatives ``G b`` and the row
+      1-norms;
+    * ``I4`` ``(m, 4, 6)`` int64: the kind codes, the priorities, the mode index after
+      each row's event and the sliding mode entered instead (-1: none);
+    * ``B2`` ``(m, 2, 6)`` bool: must-stay-positive flags, section flags;
+    * ``ngs`` ``(m,)`` int64: the number of rows of each mode."""
+    G2: np.ndarray
+    F3: np.ndarray
+    I4: np.ndarray
+    B2: np.ndarray
     ngs: np.ndarray
-    targets: np.ndarray
-    slides: np.ndarray
 
 
 class RootFlow(NamedTuple):
@@ -81,17 +81,14 @@ class RootFlow(NamedTuple):
 
 class LoopPack(NamedTuple):
     """The constants of the relay loop the event loop needs."""
-    CA: np.ndarray              # C A (the sliding condition and exit guards)
-    C: np.ndarray
-    B: np.ndarray
+    V3: np.ndarray              # (3, n): C A (the sliding condition, exit guards), C, B
     CB: float                   # C B (1 where it is 0: never divided by then)
     max_switches: int           # the Zeno guard: events ...
     zeno_window: float          # ... within this window [s]
     codes: np.ndarray           # (m,) int64: the public code of each mode
     index_of: np.ndarray        # (7,) int64: the mode index of code c at c + CODE_OFFSET
-    slide_lo: np.ndarray        # (m,) a sliding mode holds while slide_lo < C A x ...
-    slide_hi: np.ndarray        # (m,) ... < slide_hi (entry test)
-    slide_c: np.ndarray         # (m,) the level of its surface y = c
+    S3: np.ndarray              # (3, m): a sliding mode holds while S3[0] < C A x <
+    #                             S3[1] (entry test); S3[2] the level c of its surface
     is_slide: np.ndarray        # (m,) bool: a sliding mode
 
 
@@ -117,10 +114,10 @@ def kernel_packs(mode_pack, guard_pack, loop_pack):
     the census" (what ``castor-tsypkin predict --case 5`` runs) 20.9 -> 18.9 ms (0.90),
     "predict case 5 with sliding orbits" 3.94 -> 3.68 ms (0.93)."""
     stacks, taylors, ntay, augs, Ms, bs, dt, K = mode_pack
-    CA, C, B, CB, ms, zw, codes, index_of, lo, hi, sc, isl = loop_pack
+    V3, CB, ms, zw, codes, index_of, S3, isl = loop_pack
     return ((stacks, taylors, ntay, augs, Ms, bs, float(dt), int(K)),
             tuple(guard_pack),
-            (CA, C, B, float(CB), int(ms), float(zw), codes, index_of, lo, hi, sc, isl))
+            (V3, float(CB), int(ms), float(zw), codes, index_of, S3, isl))
 
 
 @_inline

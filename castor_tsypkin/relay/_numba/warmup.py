@@ -46,15 +46,12 @@ def dummy_packs(n=2, modes=3):
     mode_pack = packs.ModePack(f((modes, 2, n1, n1)), f((modes, 1, n1, n1)),
                                f(modes, dtype=i64), f((modes, n1, n1)), f((modes, n, n)),
                                f((modes, n)), 1.0, 1)
-    guard_pack = packs.GuardPack(f((modes, 6, n)), f((modes, 6)), f((modes, 6, n)),
-                                 f((modes, 6)), f((modes, 6), dtype=i64),
-                                 f((modes, 6), dtype=i64), f((modes, 6), dtype=np.bool_),
-                                 f((modes, 6), dtype=np.bool_), f((modes, 6)),
-                                 f(modes, dtype=i64), f((modes, 6), dtype=i64),
-                                 f((modes, 6), dtype=i64))
-    loop_pack = packs.LoopPack(f(n), f(n), f(n), 1.0, 1, 1.0, f(modes, dtype=i64),
-                               f(2 * packs.CODE_OFFSET + 1, dtype=i64), f(modes), f(modes),
-                               f(modes), f(modes, dtype=np.bool_))
+    guard_pack = packs.GuardPack(f((modes, 2, 6, n)), f((modes, 3, 6)),
+                                 f((modes, 4, 6), dtype=i64), f((modes, 2, 6), dtype=np.bool_),
+                                 f(modes, dtype=i64))
+    loop_pack = packs.LoopPack(f((3, n)), 1.0, 1, 1.0, f(modes, dtype=i64),
+                               f(2 * packs.CODE_OFFSET + 1, dtype=i64), f((3, modes)),
+                               f(modes, dtype=np.bool_))
     return packs.kernel_packs(mode_pack, guard_pack, loop_pack)
 
 
@@ -86,7 +83,7 @@ def helper_signatures():
     f2 = np.zeros((1, 2))
     # the arrays of one run of the event loop (events._advance)
     seg = (1, i1, f1, f1, f2, f2, i1, i1, 1, 1.0)
-    out = [(maps._seg_jacobian, (i1, f1, f2, i1, i1, f1, True, f2, mp, lp.C, lp.CA)),
+    out = [(maps._seg_jacobian, (i1, f1, f2, i1, i1, f1, True, f2, mp, lp.V3[1], lp.V3[0])),
            (maps._newton_update, (seg, f1, f2, f2, f2, f1, f2, 1, 1, 1.0, 1.0, 1, 1.0, 1.0,
                                   1.0, 1.0, mp, lp)),
            (maps._follow_update, (seg, f1, f1, f1, f1, 1.0, 1.0, True, f2, i1)),
