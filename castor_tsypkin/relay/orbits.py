@@ -258,8 +258,13 @@ def _section(normal, level, direction):
 
 def _return_point(flow, x, section, t_max, mode):
     """``(x, mode, t)`` where the motion from ``x`` in relay ``mode`` next reaches
-    ``section`` (crossed upwards: the full return map of its level)."""
-    return ReturnMap(flow, section.offset, t_max, normal=section.normal)(x, mode)
+    ``section``: one step of the full return map of its level
+    (:meth:`.returnmap.ReturnMap.__call__`, without making the map object: the inner
+    loop of the searches)."""
+    end = flow.end_state(x, int(mode), float(t_max), section)
+    if end.end != "section":
+        raise OrbitFailure(f"the trajectory did not return to the section (ended: {end.end})")
+    return end.x, end.mode, end.t
 
 
 #: run the periods of :func:`follow_motion` that need no decision in one compiled call
