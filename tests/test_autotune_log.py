@@ -7,8 +7,8 @@ import math
 
 import numpy as np
 import pytest
+from relay_logs import simulated_log, write_csv
 from scipy.integrate import solve_ivp
-from scipy.optimize import brentq
 
 from castor_tsypkin.relay.autotune import relay_autotune, relay_autotune_log
 from castor_tsypkin.relay.experiment import analyse_relay_log, relay_log_from_arrays
@@ -31,8 +31,6 @@ from castor_tsypkin.relay.tuning import (
     simc,
     tuning_rules,
 )
-
-from relay_logs import simulated_log, write_csv
 
 # the processes of the identification tests: (model, true parameters, num, den, delay,
 # relay levels, hysteresis, log length [s]); the logs are 0.01 s samples

@@ -44,6 +44,19 @@ T_TOL_S = 1e-8
 X_RTOL = 1e-6
 
 
+def _called_from_a_kernel(kernel):
+    """A compiled function that calls ``kernel``: the kernels that only other kernels
+    call have no Python wrapper (``_numba.jit._internal``)."""
+    import numba
+
+    if not hasattr(kernel, "py_func"):          # NUMBA_DISABLE_JIT: plain Python
+        return kernel
+    return _CALLERS.setdefault(kernel, numba.njit(lambda *args: kernel(*args)))
+
+
+_CALLERS: dict = {}
+
+
 def both(system, **kw):
     return FilippovFlow(system, **kw), NumpyFlow(system, **kw)
 
@@ -424,8 +437,9 @@ def test_root_by_the_exact_flow_when_the_taylor_terms_are_refused():
     out_flow = np.empty(rs.n_states + 1)
     rf = _numba.packs.RootFlow(md.stack, md.aug, md.M, md.b, f.dt, xa, h, c, 0.0, rs.n_states)
     cw = np.zeros((2, 60))                  # the kernel's scratch for the coefficients
-    r_poly = _numba.events._root(V, nt, rf, 0.0, True, 0.0, out_poly, cw)
-    r_flow = _numba.events._root(V, 0, rf, 0.0, True, 0.0, out_flow, cw)
+    r_poly = _called_from_a_kernel(_numba.events._root)(V, nt, rf, 0.0, True, 0.0, out_poly,
+                                                          cw)
+    r_flow = _called_from_a_kernel(_numba.events._root)(V, 0, rf, 0.0, True, 0.0, out_flow, cw)
     assert r_poly > 0
     assert abs(r_poly - r_flow) <= 1e-13 * f.dt
     assert abs((k * f.dt + r_poly) - seg.t1) <= 1e-12 * f.dt
@@ -669,7 +683,8 @@ def test_phi_taylor_against_extended_precision(n):
             k = int(t // f.dt)
             r = t - k * f.dt
             ref = np.linalg.matrix_power(step, k) @ expm_extended(np.asarray(md.aug, ld) * ld(r))
-            got = _numba.linalg._phi_taylor(md.stack, md.taylor, md.taylor.shape[0], md.aug, f.dt, t)
+            got = _called_from_a_kernel(_numba.linalg._phi_taylor)(
+                md.stack, md.taylor, md.taylor.shape[0], md.aug, f.dt, t)
             col = np.abs(ref).max(axis=0).astype(float)
             assert np.max(np.abs(got - ref.astype(float)) / col) <= 1e-13, (mode, t / f.dt)
 
@@ -715,8 +730,9 @@ def test_packed_guards_equal_the_per_mode_guards(n):
     assert set(f.modes) == set(fn._modes)
     for sec in (None, Section(rs.C, 0.013, +1), Section(rs.C, -0.2, -1),
                 Section(rs.C, 0.0, 0), Section(np.arange(1.0, rs.n_states + 1), 3.7e-5, 0)):
-        (Gs, ks, Gds, kds, kinds, prios, poss, secs, absGs, ngs, _, _), sign = \
-            f._pack_guards_build(sec, 2.5)
+        (G2, F3, I4, B2, ngs), sign = f._pack_guards_build(sec, 2.5)
+        Gs, Gds, ks, kds, absGs = G2[:, 0], G2[:, 1], F3[:, 0], F3[:, 1], F3[:, 2]
+        kinds, prios, poss, secs = I4[:, 0], I4[:, 1], B2[:, 0], B2[:, 1]
         for i, m in enumerate(f.modes):
             G, k, Gd, kd, kind, prio, pos = fn._build_guards(m, sec, 2.5)
             g = len(kind)
@@ -808,7 +824,7 @@ def test_kernel_caches_share_one_key_over_every_kernel_module():
     for f in files:
         h.update(f.read_bytes())
     kernels = (_numba.driver._flow_job, _numba.linalg._taylor_terms, _numba.events._segment,
-               _numba.maps._seg_jacobian, _numba.modal.build_core, _numba.packs._work)
+               _numba.maps._seg_jacobian, _numba.modal._build_core, _numba.packs._work)
     stamps = {d._cache._cache_file._source_stamp for d in kernels}
     assert stamps == {h.hexdigest()}
     own = InTreeCacheLocator(_numba.driver._flow_job.py_func,
@@ -833,12 +849,12 @@ def test_compile_progress_names_each_entry_kernel_once():
             event.end_event("numba:compile", data={"dispatcher": disp})
         event.start_event("numba:compile", data={"dispatcher": _numba.linalg._taylor_terms})
         event.end_event("numba:compile", data={"dispatcher": _numba.linalg._taylor_terms})
-    event.start_event("numba:compile", data={"dispatcher": _numba.modal.build_core})
-    event.end_event("numba:compile", data={"dispatcher": _numba.modal.build_core})
+    event.start_event("numba:compile", data={"dispatcher": _numba.modal._build_core})
+    event.end_event("numba:compile", data={"dispatcher": _numba.modal._build_core})
     assert said == ["compiling the flow (event loop, return map, orbit statistics) ...",
                     "compiling the Taylor steps ..."]
     # every kernel Python calls is in the registry (is_compiled asks each of them)
-    assert set(_numba.entry_kernels()) >= {_numba.driver._flow_job, _numba.modal.build_core,
+    assert set(_numba.entry_kernels()) >= {_numba.driver._flow_job, _numba.modal._build_core,
                                            _numba.linalg._taylor_terms}
 
 

@@ -102,16 +102,22 @@ def test_studies_import_no_private_relay_name(path):
     assert not bad, bad
 
 
-def test_simulate_is_still_importable_from_filippov():
-    """``simulate``, ``SimulationResult`` and ``DEFAULT_DURATION_S`` moved to
-    ``relay/simulation.py``; scripts that import them from ``relay.filippov`` get the
-    same objects, and a misspelt name is still an AttributeError."""
-    from castor_tsypkin.relay import filippov, simulation
-
-    for name in ("simulate", "SimulationResult", "DEFAULT_DURATION_S"):
-        assert getattr(filippov, name) is getattr(simulation, name)
-    with pytest.raises(AttributeError, match="simulat"):
-        filippov.simulat  # noqa: B018
+@pytest.mark.parametrize("path", sorted(PKG.rglob("*.py")),
+                         ids=lambda p: str(p.relative_to(PKG)))
+def test_only_the_explore_command_imports_the_explorer_and_panel(path):
+    """The explorer sits on top: nothing below it imports it (the package's lazy
+    ``explore`` name is a string in ``_LAZY``, not an import), and no module but the
+    page imports Panel or Bokeh at module level (the package works without them)."""
+    rel = path.relative_to(PKG).as_posix()
+    bad = []
+    for mod, _, line, top in _imports(path):
+        if (mod == "castor_tsypkin.explorer" or mod.startswith("castor_tsypkin.explorer.")) \
+                and not (rel.startswith("explorer/") or rel == "commands/explore.py"):
+            bad.append(f"line {line}: {mod}")
+        if top and mod.split(".")[0] in ("panel", "bokeh", "param") \
+                and rel != "explorer/app.py":
+            bad.append(f"line {line}: {mod} at module level")
+    assert not bad, bad
 
 
 # ------------------------------------------------------------------ module interfaces
@@ -241,19 +247,3 @@ def test_relay_modules_talk_through_public_names(path):
     assert found <= pending, sorted(found - pending)
     # the pending list must shrink: an entry fixed in the code goes from the list
     assert pending <= found, f"no longer in the code, remove from PENDING: {sorted(pending - found)}"
-@pytest.mark.parametrize("path", sorted(PKG.rglob("*.py")),
-                         ids=lambda p: str(p.relative_to(PKG)))
-def test_only_the_explore_command_imports_the_explorer_and_panel(path):
-    """The explorer sits on top: nothing below it imports it (the package's lazy
-    ``explore`` name is a string in ``_LAZY``, not an import), and no module but the
-    page imports Panel or Bokeh at module level (the package works without them)."""
-    rel = path.relative_to(PKG).as_posix()
-    bad = []
-    for mod, _, line, top in _imports(path):
-        if (mod == "castor_tsypkin.explorer" or mod.startswith("castor_tsypkin.explorer.")) \
-                and not (rel.startswith("explorer/") or rel == "commands/explore.py"):
-            bad.append(f"line {line}: {mod}")
-        if top and mod.split(".")[0] in ("panel", "bokeh", "param") \
-                and rel != "explorer/app.py":
-            bad.append(f"line {line}: {mod} at module level")
-    assert not bad, bad

@@ -10,13 +10,13 @@ code but the matrices.
 """
 import numpy as np
 import pytest
+from oracles.ivp_queue import simulate_ivp, steady_cycle
 
 from castor_tsypkin.analysis.prediction import predict
 from castor_tsypkin.relay import pulses as PU
 from castor_tsypkin.relay.delay import simulate_delayed
 from castor_tsypkin.relay.shapes import Relay
 from castor_tsypkin.relay.system import tf_relay_system
-from oracles.ivp_queue import simulate_ivp, steady_cycle
 
 #: (id, num, den, (high, low, dead zone, hysteresis), input R, delay tau).  Distinct
 #: real poles (a diagonalisable A) where the two computations are to be independent;

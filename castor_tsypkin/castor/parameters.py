@@ -6,7 +6,7 @@ the table: by eq. (6) it is ``t' = (r_w + r_t) sin(alpha) - s``, and with the de
 ``r_w + r_t = 0.3 m`` this gives ``t' = 0.07678 m`` for every one of cases 1-5 (the
 "constant trail" of section 6).  An explicit ``t_prime_m`` overrides eq. (6).
 
-Conventions (see ``shared/design/MODEL-NOTES.md``):
+Conventions (the theory page of the documentation gives the reasons):
 
 * state ``x = (theta, theta_dot, delta, delta_dot)`` (eq. 27), theta in rad, delta in m;
 * ``theta'' = a delta + b theta + c eps'`` and ``delta'' = l delta + m theta + n eps'``
@@ -20,7 +20,6 @@ from __future__ import annotations
 import json
 import math
 import numbers
-import warnings
 from dataclasses import dataclass, field, fields
 
 import numpy as np
@@ -372,12 +371,6 @@ class CastorParameters:
         kw = {f.name: getattr(self, f.name) for f in fields(self)}
         kw.update(changes)
         return type(self)(**kw)
-
-    def as_dict(self) -> dict:
-        """Deprecated old name of :meth:`to_dict`."""
-        warnings.warn("CastorParameters.as_dict is deprecated, use to_dict",
-                      DeprecationWarning, stacklevel=2)
-        return self.to_dict()
 
     def to_dict(self) -> dict:
         """Plain dict of the fields (``t_prime_m`` left out when it is ``None``), JSON-ready;

@@ -3,7 +3,7 @@
 ::
 
     castor-tsypkin autotune --tf NUM DEN --delay TAU [--relay-height D] [--hysteresis EPS]
-                            [--fmin HZ --fmax HZ] [--json] [--plot FILE.png]
+                            [--fmin HZ --fmax HZ] [--json] [--plot FILE]
     castor-tsypkin autotune --measured-period P --measured-amplitude A --static-gain K
                             [--relay-height D] [--hysteresis EPS] [--json]
     castor-tsypkin autotune --log FILE.csv [--columns T Y U] [--hysteresis EPS]
@@ -26,8 +26,11 @@ from __future__ import annotations
 from .common import (
     _number,
     add_band_arguments,
+    add_force_argument,
     add_relay_arguments,
     apply_relay_overrides,
+    check_cost,
+    check_output,
     print_json,
     relay_overrides,
     resolve_band,
@@ -37,7 +40,19 @@ __all__ = ["register", "run"]
 
 
 def register(subparsers):
-    """Add the ``autotune`` sub-command."""
+    """Add the ``autotune`` sub-command.
+
+    Parameters
+    ----------
+    subparsers : argparse._SubParsersAction
+        The sub-command parsers of :func:`castor_tsypkin.cli.build_parser`; the
+        ``autotune`` parser is added to them.
+
+    Returns
+    -------
+    argparse.ArgumentParser
+        The parser of ``castor-tsypkin autotune``.
+    """
     p = subparsers.add_parser(
         "autotune", help="relay autotuning: exact oscillation, DF vs true ultimate point, PID",
         description="Predict the Astrom-Hagglund relay experiment of G(p) e^{-p tau} exactly "
@@ -66,17 +81,49 @@ def register(subparsers):
                         "(default auto: the simplest that fits)")
     add_band_arguments(p)
     p.add_argument("--json", action="store_true", help="print JSON")
-    p.add_argument("--plot", metavar="FILE", help="write the oscillation and Nyquist plot (PNG)")
+    p.add_argument("--plot", metavar="FILE",
+                   help="write the oscillation and Nyquist plot (png, svg or pdf)")
+    add_force_argument(p)
     p.set_defaults(func=run)
     return p
 
 
+def _check_cost(rs, band, args):
+    """The cost of the experiment's prediction before the work: the crossing search and
+    the cycles of the band (the delayed ones, up to the first stable one, for a
+    delay)."""
+    from ..relay.domains import order_cost
+    from ..relay.kinds import analysis_for
+
+    check_cost("autotune", order_cost(rs.n_states), args)   # before the eigenvalues
+    an = analysis_for(rs)
+    band = an.default_band(rs) if band is None else band
+    check_cost("autotune", an.cost(rs, band, "exact"), args)
+
+
 def run(args):
-    """Run the command; returns the exit status."""
+    """Run the command; returns the exit status.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line of ``castor-tsypkin autotune``.
+
+    Returns
+    -------
+    int
+        The exit status: 0 on success.
+
+    Raises
+    ------
+    ValueError
+        For bad input, which the CLI prints as one line with exit status 2.
+    """
     from ..relay.autotune import identify_fopdt, relay_autotune
     from ..relay.system import tf_relay_system
     from .common import SystemChoice
 
+    check_output(args.plot, "--plot")
     overrides = relay_overrides(args)
     if args.log is not None:
         return _run_log(args, overrides)
@@ -92,6 +139,11 @@ def run(args):
                              "--measured-amplitude and --static-gain together")
         if args.tf is not None:
             raise ValueError("give either --tf or the measured experiment, not both")
+        if args.delay is not None:
+            raise ValueError("--delay is not taken with the measured experiment: the "
+                             "inversion identifies the dead time L itself from the period "
+                             "and the amplitude (give --tf NUM DEN --delay TAU to predict a "
+                             "known process)")
         extra = sorted(set(overrides) - {"relay_height", "hysteresis"})
         if extra:
             raise ValueError("the measured-experiment inversion takes a symmetric relay "
@@ -109,7 +161,11 @@ def run(args):
             overrides)
     band = None
     if args.fmin is not None or args.fmax is not None:
+        from ..relay.domains import order_cost
+
+        check_cost("autotune", order_cost(rs.n_states), args)
         band = resolve_band(args, SystemChoice(None, None, rs))
+    _check_cost(rs, band, args)
     if identified is None:
         res = relay_autotune(rs, band_hz=band, model=args.model)
     else:
@@ -125,9 +181,11 @@ def run(args):
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
 
+        from .common import write_figure
+
         art = res.plot()
         try:
-            art.figure.savefig(args.plot, dpi=120, bbox_inches="tight")
+            write_figure(art.figure, args.plot, dpi=120)
         finally:
             plt.close(art.figure)
     if args.json:

@@ -4,9 +4,9 @@
 
     castor-tsypkin locus (--case N | --params FILE | --tf NUM DEN [--relay-height D]
                           [--hysteresis EPS]) [--harmonics N|exact] [--fmin HZ --fmax HZ]
-                          [--points N] [--view symlog|linear] [-o FILE.png] [--json]
+                          [--points N] [--view symlog|linear] [-o FILE] [--json]
 
-``-o`` writes the Fig. 9 analogue (:func:`castor_tsypkin.plotting.locus_plot.locus_plot`);
+``-o`` writes (png, svg or pdf, from the extension) the Fig. 9 analogue (:func:`castor_tsypkin.plotting.locus_plot.locus_plot`);
 ``--json`` prints the crossings of (45) in the band.  At least one of them is needed.
 
 When :func:`castor_tsypkin.analysis.predict` is available, the markers also show whether
@@ -23,8 +23,11 @@ import numpy as np
 
 from .common import (
     add_band_arguments,
+    add_force_argument,
     add_harmonics_argument,
     add_system_arguments,
+    check_cost,
+    check_output,
     parse_harmonics,
     print_json,
     resolve_band,
@@ -39,7 +42,19 @@ MIN_POINTS, MAX_POINTS = 16, 2_000_000
 
 
 def register(subparsers):
-    """Add the ``locus`` parser to ``subparsers``."""
+    """Add the ``locus`` parser to ``subparsers``.
+
+    Parameters
+    ----------
+    subparsers : argparse._SubParsersAction
+        The sub-command parsers of :func:`castor_tsypkin.cli.build_parser`; the
+        ``locus`` parser is added to them.
+
+    Returns
+    -------
+    argparse.ArgumentParser
+        The parser of ``castor-tsypkin locus``.
+    """
     p = subparsers.add_parser(
         "locus", help="Tsypkin locus plot (Fig. 9) and its limit-cycle crossings",
         description="Evaluate the Tsypkin locus (eq. 44; exact N->infinity or N odd "
@@ -53,8 +68,10 @@ def register(subparsers):
                         f"points that resolve the locus poles (default {DEFAULT_POINTS})")
     p.add_argument("--view", choices=("symlog", "linear"), default="symlog",
                    help="axis scaling of the plot (default symlog)")
-    p.add_argument("-o", "--output", metavar="FILE.png", help="write the plot to FILE.png")
+    p.add_argument("-o", "--output", metavar="FILE",
+                   help="write the plot to FILE (png, svg or pdf, from the extension)")
     p.add_argument("--json", action="store_true", help="print the crossings as JSON")
+    add_force_argument(p)
     p.set_defaults(func=run)
     return p
 
@@ -78,6 +95,18 @@ def locus_grid(system, band_hz, harmonics, points=DEFAULT_POINTS):
     The crossing-search grid (:func:`castor_tsypkin.relay.crossings.crossing_grid`) is
     dense next to every locus pole, so the plotted branches run out towards infinity
     instead of stopping short.
+
+    Parameters
+    ----------
+    system : RelaySystem
+    band_hz : (float, float)
+    harmonics : "exact" or int
+    points : int
+
+    Returns
+    -------
+    ndarray
+        Sorted frequencies [rad/s].
     """
     from ..relay.crossings import crossing_grid
 
@@ -105,6 +134,16 @@ def predicted_markers(system, band_hz, harmonics):
     Returns a list of objects with ``omega``, ``frequency_hz``, ``re_F``,
     ``tsypkin_stable``, ``simple``, ``sliding_at_switch`` and ``valid`` (simple and not
     sliding at the switch).
+
+    Parameters
+    ----------
+    system : RelaySystem
+    band_hz : (float, float)
+    harmonics : "exact" or int
+
+    Returns
+    -------
+    list of LimitCycle or None
     """
     try:
         analysis = importlib.import_module("castor_tsypkin.analysis")
@@ -132,7 +171,18 @@ def predicted_markers(system, band_hz, harmonics):
 
 
 def crossing_records(crossings, markers=None):
-    """JSON records of the crossings (plus ``simple``/``sliding_at_switch`` if known)."""
+    """JSON records of the crossings (plus ``simple``/``sliding_at_switch`` if known).
+
+    Parameters
+    ----------
+    crossings : list of LocusCrossing
+    markers : list, optional
+        The checked cycles of :func:`predicted_markers`, matched by frequency.
+
+    Returns
+    -------
+    list of dict
+    """
     recs = []
     for c in crossings:
         rec = c.to_dict()
@@ -145,22 +195,58 @@ def crossing_records(crossings, markers=None):
     return recs
 
 
+def _check_cost(rs, band, harmonics, points, args, found=False):
+    """The cost of the crossing search and of ``points`` plotted frequencies, before the
+    work; with ``found`` (after the search), the cost of the markers (the prediction's
+    cycles of the loop's kind) and the points."""
+    from ..relay.domains import SECONDS, Cost, crossing_search_cost
+    from ..relay.kinds import analysis_for
+
+    cost = crossing_search_cost(rs, band, harmonics)
+    if found:
+        cost = analysis_for(rs).cost(rs, band, harmonics)
+    if points:
+        n = rs.n_states
+        per = (n * SECONDS["grid"] if harmonics == "exact"
+               else harmonics * max(1.0, n / 4) * SECONDS["harmonic"])
+        # and about 2 us a point to draw it
+        cost = cost + Cost(points * (per + 2e-6), f"{points} plotted frequencies")
+    check_cost("locus", cost, args)
+
+
 def run(args):
-    """Run ``castor-tsypkin locus``."""
+    """Run ``castor-tsypkin locus``.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line of ``castor-tsypkin locus``.
+
+    Returns
+    -------
+    int
+        The exit status: 0 on success.
+
+    Raises
+    ------
+    ValueError
+        For bad input, which the CLI prints as one line with exit status 2.
+    """
     from ..relay.crossings import locus_crossings
     from ..relay.kinds import analysis_for
     from ..relay.locus import tsypkin_locus
 
     harmonics = parse_harmonics(args.harmonics)
     points = _parse_points(args.points)
-    if not args.output and not args.json:
-        raise ValueError("nothing to do: give -o FILE.png and/or --json")
-    if args.output and not str(args.output).lower().endswith(".png"):
-        raise ValueError(f"-o must name a .png file, got {args.output!r}")
+    if args.output is None and not args.json:
+        raise ValueError("nothing to do: give -o FILE (png, svg or pdf) and/or --json")
+    check_output(args.output, "-o")
     choice = resolve_system(args)
     band = resolve_band(args, choice)
     rs = choice.system
+    _check_cost(rs, band, harmonics, points if args.output else 0, args)
     crossings = locus_crossings(rs, band, harmonics=harmonics)
+    _check_cost(rs, band, harmonics, points if args.output else 0, args, found=True)
     # the cycles at the crossings mark validity; a kind built exactly only (a delayed
     # loop) has none on a truncated locus
     markers = (None if analysis_for(rs).exact_only and harmonics != "exact"

@@ -8,6 +8,19 @@ __all__ = ["register", "run", "cost_notice", "PER_POINT_S", "LARGE_SWEEP_POINTS"
 
 
 def register(sub):
+    """Add the ``sweep`` sub-command to ``sub``.
+
+    Parameters
+    ----------
+    sub : argparse._SubParsersAction
+        The sub-command parsers of :func:`castor_tsypkin.cli.build_parser`; the
+        ``sweep`` parser is added to them.
+
+    Returns
+    -------
+    argparse.ArgumentParser
+        The parser of ``castor-tsypkin sweep``.
+    """
     from ..studies.sweep import KNOWN_AXES
 
     p = sub.add_parser(
@@ -29,8 +42,12 @@ def register(sub):
     add_band_arguments(p)
     p.add_argument("--workers", type=int, default=2, metavar="N",
                    help="worker processes (default 2; 1 = in-process)")
-    p.add_argument("--json", action="store_true", help="print the result as JSON")
-    p.add_argument("-o", "--output", metavar="FILE.png", help="write the sweep plot (PNG)")
+    p.add_argument("--json", action="store_true",
+                   help="print the result as JSON (no timings: two runs give the same text)")
+    p.add_argument("-o", "--output", metavar="FILE",
+                   help="write the sweep plot (png, svg or pdf)")
+    p.add_argument("--timing", action="store_true",
+                   help="print the wall-clock time of the sweep on stderr")
     p.set_defaults(func=run)
     return p
 
@@ -54,12 +71,32 @@ def _duration(seconds):
 
 def cost_notice(points, what, workers, cpus=None):
     """The lines printed on stderr before a costly sweep starts (empty if it is not):
-    more than :data:`LARGE_SWEEP_POINTS` points, or ``workers`` above the CPU count."""
+    more than :data:`LARGE_SWEEP_POINTS` points or an estimate above the commands' cost
+    limit (:data:`~castor_tsypkin.commands.common.COST_LIMIT_S`; the sweep then runs with
+    its progress lines), or ``workers`` above the CPU count.
+
+    Parameters
+    ----------
+    points : int
+        Grid points of the sweep.
+    what : str
+        ``"predict"``, ``"orbits"`` or ``"simulate"`` (sets the cost per point).
+    workers : int
+        Worker processes asked for.
+    cpus : int, optional
+        CPUs of the machine (default :func:`os.cpu_count`).
+
+    Returns
+    -------
+    list of str
+    """
+    from .common import COST_LIMIT_S
+
     cpus = cpus or os.cpu_count() or 1
     lines = []
     useful = max(1, min(workers, cpus))
-    if points > LARGE_SWEEP_POINTS:
-        est = points * PER_POINT_S[what] / useful
+    est = points * PER_POINT_S[what] / useful
+    if points > LARGE_SWEEP_POINTS or est > COST_LIMIT_S:
         lines.append(f"sweep: {points} points (--what {what}) will take about {_duration(est)} "
                      f"on {useful} worker(s) (~{PER_POINT_S[what] * 1e3:.3g} ms a point; "
                      "Ctrl-C stops it)")
@@ -84,10 +121,28 @@ def _param_tokens(tokens):
 
 
 def run(args):
+    """Run ``castor-tsypkin sweep``.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line of ``castor-tsypkin sweep``.
+
+    Returns
+    -------
+    int
+        The exit status: 0 on success.
+
+    Raises
+    ------
+    ValueError
+        For bad input, which the CLI prints as one line with exit status 2.
+    """
     from ..castor import CastorParameters, paper_case
     from ..studies.sweep import parse_axis_spec, sweep
-    from .common import print_json, resolve_band, save_plot
+    from .common import check_output, print_json, resolve_band, save_plot
 
+    check_output(args.output, "-o")
     axes = {}
     for tokens in args.param:
         name, spec = _param_tokens(tokens)
@@ -100,20 +155,27 @@ def run(args):
     if args.workers < 1:
         raise ValueError(f"--workers must be >= 1, got {args.workers}")
     base = paper_case(args.case) if args.case is not None else CastorParameters.from_toml(args.params)
-    points = 1
-    for vals in axes.values():
-        points *= len(vals)
+    from ..relay.domains import check_sweep_size
+
+    points = check_sweep_size([len(v) for v in axes.values()])  # before the notice
     for line in cost_notice(points, args.what, args.workers):
         print(line, file=sys.stderr, flush=True)
     # sweep() makes its own pool of workers (workers.worker_pool: Ctrl-C-safe), with no
     # more processes than chunks
     executor = "serial" if args.workers == 1 else None
+    from .common import SystemChoice
+
+    band = resolve_band(args, SystemChoice(args.case, base, base.relay_system()))
     res = sweep(base, axes, what=args.what, executor=executor, progress=True,
-                band_hz=resolve_band(args), workers=args.workers)
+                band_hz=band, workers=args.workers)
     if args.output:
         save_plot(res, args.output)
+    if args.timing:
+        print(f"castor-tsypkin: sweep took {res.elapsed_s:.2f} s", file=sys.stderr, flush=True)
     if args.json:
-        print_json(res.to_dict())
+        d = res.to_dict()
+        d.pop("elapsed_s", None)      # results that can be diffed: --timing has it
+        print_json(d)
     else:
         print(res)
     return 0

@@ -10,7 +10,7 @@ from .autotune import (
     relay_autotune,
     relay_autotune_log,
 )
-from .crossings import LocusCrossing, limit_cycles, locus_crossings
+from .crossings import LocusCrossing, locus_crossings
 from .cycles import LimitCycle, RelayCycle, Waveforms, build_limit_cycle, build_limit_cycles
 from .delay import (
     DelayedLimitCycle,
@@ -30,7 +30,7 @@ from .system import Relay, RelaySystem, as_relay_system, parse_coefficients, tf_
 __all__ = [
     "RelaySystem", "as_relay_system", "parse_coefficients", "tf_relay_system",
     "tsypkin_locus", "LocusResponse", "exact_locus", "truncated_locus",
-    "locus_crossings", "limit_cycles", "LocusCrossing", "LimitCycle", "Waveforms", "build_limit_cycle",
+    "locus_crossings", "LocusCrossing", "LimitCycle", "Waveforms", "build_limit_cycle",
     "build_limit_cycles",
     "PeriodicOrbit", "find_periodic_orbit", "attach_sliding_orbits",
     "FilippovFlow", "Section", "Segment", "simulate", "SimulationResult", "DEFAULT_DURATION_S",

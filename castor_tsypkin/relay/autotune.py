@@ -33,10 +33,11 @@ import numpy as np
 from scipy.optimize import brentq
 
 from .._protocol import json_ready
-from .delay import build_delayed_cycle, delayed_default_band, iter_delayed_crossings
+from .crossings import check_band
+from .delay import delayed_default_band
 from .identify import FOPDTModel
-from .kinds import check_supported
-from .system import RelaySystem, _finite_positive, as_relay_system
+from .kinds import analysis_for
+from .system import RelaySystem, as_relay_system, finite_positive
 
 __all__ = ["relay_autotune", "AutotuneResult", "ultimate_point", "pid_rules",
            "identify_fopdt", "FOPDTModel", "relay_autotune_log", "LogAutotuneResult",
@@ -253,16 +254,16 @@ def relay_autotune(sys, delay=None, relay_height=None, hysteresis=None, band_hz=
         If the loop has no stable relay oscillation in the band.
     """
     rs = as_relay_system(sys, relay_height, hysteresis, delay=delay)
-    check_supported(rs, "the relay autotuning experiment")
-    band = delayed_default_band(rs) if band_hz is None else band_hz
+    an = analysis_for(rs)   # the cycles of the loop's kind (relay shape, delay)
+    band = an.default_band(rs) if band_hz is None else band_hz
     cyc = None
-    if rs.delay > 0:
-        cands = (build_delayed_cycle(rs, cr) for cr in iter_delayed_crossings(rs, band))
-    else:   # delay-free: the delay-free cycles, with their sliding check (32)
-        from .crossings import locus_crossings
-        from .cycles import build_limit_cycles
-
-        cands = iter(build_limit_cycles(rs, locus_crossings(rs, band)))
+    if an.crossings is not None:
+        # the classical relay, with or without delay: the cycles in ascending frequency,
+        # built one by one up to the first stable one
+        cands = (an.cycles(rs, [cr])[0] for cr in an.crossings(rs, check_band(band), "exact"))
+    else:
+        cands = iter(sorted(an.cycles(rs, an.candidates(rs, check_band(band), "exact")),
+                            key=lambda c: c.frequency_hz))
     for c in cands:      # ascending frequency
         if c.valid and c.orbitally_stable:
             cyc = c
@@ -372,18 +373,37 @@ def identify_fopdt(period, amplitude, static_gain, relay_height=1.0, hysteresis=
     ValueError
         When no FOPDT process gives this experiment: it needs ``eps < a < K d``.
     """
-    P = _finite_positive("measured_period", period, "s")
-    a = _finite_positive("measured_amplitude", amplitude, "units of y")
-    K = _finite_positive("static_gain", static_gain, "units of y per unit of w")
-    d = _finite_positive("relay_height", relay_height, "units of w")
-    eps = _finite_positive("hysteresis", hysteresis, "units of y", allow_zero=True)
+    P = finite_positive("measured_period", period, "s")
+    a = finite_positive("measured_amplitude", amplitude, "units of y")
+    K = finite_positive("static_gain", static_gain, "units of y per unit of w")
+    d = finite_positive("relay_height", relay_height, "units of w")
+    eps = finite_positive("hysteresis", hysteresis, "units of y", allow_zero=True)
     Kd = K * d
     if not eps < a < Kd:
         raise ValueError(f"measured_amplitude must lie between the hysteresis {eps:g} and "
                          f"K d = {Kd:g} for a first-order process with dead time, got {a:g} "
                          f"[units of y]")
-    rho = np.log((Kd - eps) / (Kd - a))
-    T = 0.5 * P / (rho + np.log((Kd + a) / (Kd - eps)))
+    from .domains import check_time
+
+    check_time("measured_period", P)
+    # rho = L/T = ln((Kd - eps)/(Kd - a)), ln((Kd + a)/(Kd - eps)): as log1p, exact to
+    # rounding however close a is to eps or to K d
+    rho = float(np.log1p((a - eps) / (Kd - a)))
+    tail = float(np.log1p((a + eps) / (Kd - eps)))
+    if not (rho > 0 and np.isfinite(rho)):
+        raise ValueError(f"measured_amplitude = {a:g} is too close to the hysteresis {eps:g} "
+                         f"against K d = {Kd:g} [units of y]: the dead time L/T = "
+                         f"ln((K d - eps)/(K d - a)) rounds to 0 in double precision")
+    T = 0.5 * P / (rho + tail)
+    try:
+        check_time("the identified time constant T", T)
+        check_time("the identified dead time L", rho * T)
+    except ValueError as exc:
+        raise ValueError(f"the measured experiment (P = {P:g} s, a = {a:g}, K d = {Kd:g}) "
+                         f"gives no FOPDT model in double precision's range: {exc}") from None
+    if not T > 0:
+        raise ValueError(f"the measured experiment (P = {P:g} s, a = {a:g}, K d = {Kd:g}) "
+                         f"gives a time constant T = {T:g} s that underflows double precision")
     return FOPDTModel(float(K), float(T), float(rho * T))
 
 

@@ -93,6 +93,7 @@ from . import orbits as _orb
 from .crossings import LocusCrossing, check_band, default_band_hz, locus_crossings
 from .cycles import build_limit_cycle, build_limit_cycles
 from .filippov import FilippovFlow
+from .kinds import analysis_for
 from .linear import eigenvalues, refine_stationary
 from .locus import _modal_for, _singular_mask
 from .returnmap import ReturnMap
@@ -1037,6 +1038,13 @@ def continue_family(family, span, *, band_hz=None, steps=100, census=4, max_poin
     rs0 = family(p0)
     if not isinstance(rs0, RelaySystem):
         raise TypeError(f"the family must return a RelaySystem, got {type(rs0).__name__}")
+    from .domains import check_continuation_steps
+
+    check_continuation_steps(steps)
+    trace = analysis_for(rs0).continuation
+    if trace is not continue_family:   # another kind of loop (a delay, a relay shape)
+        return trace(family, (p0, p1), band_hz=band_hz, steps=steps, census=census,
+                     name=name, unit=unit, label=label)
     fam._sys[p0] = rs0
     band = check_band(band_hz if band_hz is not None else default_band_hz(rs0))
     wband = (2 * np.pi * band[0], 2 * np.pi * band[1])

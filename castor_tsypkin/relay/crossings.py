@@ -10,11 +10,10 @@ crossing by (45)-(47).
 The names keep the two stages apart: a :class:`LocusCrossing` is a solution of (45), a
 *candidate*; :func:`~castor_tsypkin.relay.cycles.build_limit_cycle` turns it into a
 checked :class:`~castor_tsypkin.relay.cycles.LimitCycle` (what ``Prediction.limit_cycles``
-holds).  ``limit_cycles`` here is the deprecated old name of :func:`locus_crossings`.
+holds).
 """
 from __future__ import annotations
 
-import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -36,7 +35,7 @@ from .locus import (
 from .roots import chandrupatla
 from .system import RelaySystem, as_relay_system, finite_positive
 
-__all__ = ["LocusCrossing", "locus_crossings", "limit_cycles", "check_band", "crossing_grid",
+__all__ = ["LocusCrossing", "locus_crossings", "check_band", "crossing_grid",
            "default_band_hz", "plant_band_hz", "symmetric_crossings"]
 
 #: relative tolerance on omega of the refined crossings
@@ -155,7 +154,14 @@ def plant_band_hz(sys):
         rate = rs.relay_height * abs(rs.CB) / rs.hysteresis
         if np.isfinite(rate) and rate > 0:
             lo, hi = min(lo, 0.01 * rate), max(hi, 10.0 * rate)
-    return float(lo / (2 * np.pi)), float(hi / (2 * np.pi))
+    # never beyond what double precision resolves for the loop (a growing mode)
+    from .domains import resolvable_band_hz
+
+    rlo, rhi = resolvable_band_hz(rs)
+    lo_hz, hi_hz = max(lo / (2 * np.pi), rlo), min(hi / (2 * np.pi), rhi)
+    if not lo_hz < hi_hz:
+        lo_hz, hi_hz = lo / (2 * np.pi), hi / (2 * np.pi)
+    return float(lo_hz), float(hi_hz)
 
 
 def _quasi_poles(rs: RelaySystem, lo, hi, kmax):
@@ -208,15 +214,6 @@ def crossing_grid(rs: RelaySystem, lo, hi, harmonics, per_decade=160, per_gap=12
             poles)
 
 
-def limit_cycles(*args, **kwargs):
-    """Deprecated old name of :func:`locus_crossings` (it returns crossings, not the
-    checked :class:`~castor_tsypkin.relay.cycles.LimitCycle` objects)."""
-    warnings.warn("castor_tsypkin.relay.limit_cycles is deprecated: it returns "
-                  "LocusCrossing candidates; call locus_crossings(), or predict() for the "
-                  "checked LimitCycles", DeprecationWarning, stacklevel=2)
-    return locus_crossings(*args, **kwargs)
-
-
 def locus_crossings(sys, band_hz=(1.0, 40.0), harmonics="exact", relay_height=None,
                     hysteresis=None):
     """Every crossing of the Tsypkin locus that satisfies (45) in a band.
@@ -264,7 +261,9 @@ def symmetric_crossings(rs: RelaySystem, band_hz, harmonics):
     -------
     list of LocusCrossing
     """
-    lo_hz, hi_hz = band_hz
+    from .domains import check_band_for
+
+    lo_hz, hi_hz = check_band_for(rs, band_hz)
     N = harmonics
     lo, hi = 2 * np.pi * lo_hz, 2 * np.pi * hi_hz
     level = crossing_level(rs)

@@ -19,7 +19,7 @@ from __future__ import annotations
 import importlib
 from dataclasses import dataclass, fields
 
-__all__ = ["LoopKind", "loop_kind", "SHAPES", "check_supported", "LoopAnalysis",
+__all__ = ["LoopKind", "loop_kind", "SHAPES", "LoopAnalysis",
            "ANALYSES", "analysis_for"]
 
 #: the relay shapes: two or three positions, with the output symmetric about zero
@@ -75,30 +75,6 @@ def loop_kind(rs) -> LoopKind:
     return LoopKind(shape=shape, delayed=rs.delay > 0)
 
 
-def check_supported(rs, what, shapes=("two_position",)):
-    """Raise a one-line ``ValueError`` when ``what`` is not available for ``rs``'s shape.
-
-    Parameters
-    ----------
-    rs : RelaySystem
-    what : str
-        The analysis asked for (for the message).
-    shapes : tuple of str
-        The shapes it handles.
-
-    Raises
-    ------
-    ValueError
-        Naming the shape and the relay.
-    """
-    kind = loop_kind(rs)
-    if kind.shape not in shapes:
-        extra = f", input R = {rs.input:g}" if rs.input != 0.0 else ""
-        raise ValueError(f"{what} is not available for a {kind.shape.replace('_', ' ')} "
-                         f"loop ({rs.relay}{extra}); it handles "
-                         f"{', '.join(s.replace('_', ' ') for s in shapes)} loops")
-
-
 def _resolve(spec):
     """``"module:function"`` (a module of :mod:`castor_tsypkin.relay`) -> the function."""
     module, name = spec.split(":")
@@ -148,6 +124,10 @@ class LoopAnalysis:
     spurious_check : bool
         Split off the rounding artefacts
         (:func:`~castor_tsypkin.relay.census.spurious_crossings`).
+    cost_spec : str
+        ``(rs, band_hz, harmonics) -> Cost``: the estimated cost of the prediction
+        (:mod:`castor_tsypkin.relay.domains`), checked once the crossing search's own
+        cost has been.
     continuation_spec : str
         ``(family, span, **options) -> BifurcationDiagram``: the continuation of the
         cycle families (the classical loop's Tsypkin cycles and Filippov orbits, or the
@@ -164,6 +144,7 @@ class LoopAnalysis:
     attractors_spec: str
     notes_spec: str
     simulate_spec: str
+    cost_spec: str = "domains:prediction_cost"
     continuation_spec: str = "pulse_continuation:continue_pulse_family"
     exact_only: bool = False
     precision_check: bool = False
@@ -191,6 +172,7 @@ _SYMMETRIC = LoopAnalysis(
     attractors_spec="outcomes:classic_attractors",
     notes_spec="outcomes:classic_notes",
     simulate_spec="simulation:simulate_filippov",
+    cost_spec="domains:searched_prediction_cost",
     continuation_spec="continuation:continue_family",
     precision_check=True, spurious_check=True)
 
@@ -202,9 +184,11 @@ _DELAYED = LoopAnalysis(
     cycles_spec="delay:build_delayed_cycles",
     default_band_spec="delay:delayed_default_band",
     describing_function_spec="describing:crossing_df_cycles",
-    attractors_spec="outcomes:cycle_attractors",
+    attractors_spec="outcomes:delayed_attractors",
     notes_spec="outcomes:delayed_notes",
     simulate_spec="delay:simulate_delayed",
+    cost_spec="domains:delayed_prediction_cost",
+    continuation_spec="delayed_continuation:continue_delayed",
     exact_only=True)
 
 
@@ -219,10 +203,11 @@ def _pulse(delayed):
         describing_function_spec="describing:harmonic_balance_cycles",
         # the Filippov flow takes every shape without delay: its orbits (where a cycle
         # slides or is invalid) and its census; with a delay the cycles themselves
-        attractors_spec=("outcomes:cycle_attractors" if delayed
+        attractors_spec=("outcomes:delayed_attractors" if delayed
                          else "outcomes:classic_attractors"),
         notes_spec="outcomes:pulse_notes",
         simulate_spec="delay:simulate_delayed" if delayed else "simulation:simulate_filippov",
+        cost_spec=base.cost_spec if delayed else "domains:prediction_cost",
         exact_only=True)
 
 

@@ -6,7 +6,8 @@
   and the census of where the motion from every crossing settles
   (:func:`~castor_tsypkin.relay.census.attractor_census`): :func:`classic_attractors`.
 * Every other loop: its stable valid cycles, and the equilibria a relay level can hold
-  (:func:`equilibria`; for a dead zone, the rest in the dead band): :func:`cycle_attractors`.
+  (:func:`equilibria`; for a dead zone, the rest in the dead band): :func:`cycle_attractors`;
+  with a delay also where the motion from the other cycles goes: :func:`delayed_attractors`.
 """
 from __future__ import annotations
 
@@ -14,7 +15,7 @@ import numpy as np
 
 from .system import RelaySystem
 
-__all__ = ["classic_attractors", "cycle_attractors", "classic_notes", "delayed_notes",
+__all__ = ["classic_attractors", "cycle_attractors", "delayed_attractors", "classic_notes", "delayed_notes",
            "pulse_notes", "Equilibrium", "equilibria"]
 
 
@@ -116,6 +117,34 @@ def cycle_attractors(rs: RelaySystem, cycles, sliding_orbits=True, census=True):
             a = Attractor(kind="rest")
             a.notes = [e.describe() for e in eq]
             out.append(a)
+    return out
+
+
+def delayed_attractors(rs: RelaySystem, cycles, sliding_orbits=True, census=True):
+    """The attractors of a delayed loop: :func:`cycle_attractors`, and with ``census``
+    where the motion from every other cycle goes, followed by the event-exact delayed
+    simulator (:func:`~castor_tsypkin.relay.delayed_census.follow_cycles`).
+
+    Parameters
+    ----------
+    rs : RelaySystem
+        A loop with a dead time.
+    cycles : list of RelayCycle
+    sliding_orbits : bool
+        Accepted for the interface of :func:`classic_attractors` (a delayed loop does
+        not slide).
+    census : bool
+        Follow the motion from the unstable and invalid cycles.
+
+    Returns
+    -------
+    list of Attractor
+    """
+    out = cycle_attractors(rs, cycles)
+    if census:
+        from .delayed_census import follow_cycles
+
+        follow_cycles(rs, cycles, out)
     return out
 
 

@@ -77,7 +77,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from .._protocol import html_table, json_ready
+from .._protocol import html_table
 from . import linear
 from .cycles import RelayCycle, Waveforms
 from .locus import modal_data

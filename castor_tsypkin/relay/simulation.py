@@ -5,7 +5,6 @@ plus every event, with the steady state of its tail.
 """
 from __future__ import annotations
 
-import warnings
 from collections import deque
 from dataclasses import dataclass, field
 
@@ -116,12 +115,6 @@ class SimulationResult:
         from ..plotting.simulation_plot import simulation_plot
 
         return simulation_plot(self, ax=ax, **kwargs)
-
-    def as_dict(self) -> dict:
-        """Deprecated old name of :meth:`to_dict`."""
-        warnings.warn("SimulationResult.as_dict is deprecated, use to_dict",
-                      DeprecationWarning, stacklevel=2)
-        return self.to_dict()
 
     def to_dict(self) -> dict:
         """Summary as a JSON-ready dict, no time series (``simulate --json``).
@@ -298,7 +291,7 @@ def simulate(params_or_sys, initial="paper", duration=None, *, relay_height=None
     SimulationResult
         (a :class:`~castor_tsypkin.relay.delay.DelayedSimulationResult`, with the same
         attributes for ``t``, ``x``, ``y``, ``events``, ``status``, ``steady`` and
-        ``as_dict``, for a loop with ``delay > 0``)
+        ``to_dict``, for a loop with ``delay > 0``)
 
     Raises
     ------
@@ -307,6 +300,9 @@ def simulate(params_or_sys, initial="paper", duration=None, *, relay_height=None
         (the message names the parameter, the value and the unit).
     """
     sysm = as_relay_system(params_or_sys, relay_height=relay_height, hysteresis=hysteresis)
+    if isinstance(duration, (bool, np.bool_)):   # float(True) would be 1 s
+        raise ValueError(f"duration must be a number of seconds or 'steady', got "
+                         f"{duration!r} [s]")
     # the simulator of the loop's kind: the Filippov flow, or the delayed event simulator
     return analysis_for(sysm).simulate(
         sysm, initial, duration, output_step=output_step, divergence_limit=divergence_limit,
@@ -319,8 +315,8 @@ def simulate_filippov(sysm, initial="paper", duration=None, *, output_step=None,
                       steady_fraction=0.3, periodic_rtol=1e-6):
     """:func:`simulate` of a delay-free loop (a :class:`RelaySystem`): the exact Filippov
     flow (same parameters)."""
-    case = sysm.meta.get("case")
     until_steady = isinstance(duration, str) and duration.strip().lower() == "steady"
+    case = sysm.meta.get("case")
     if duration is None or until_steady:
         duration = DEFAULT_DURATION_S
     try:
@@ -333,6 +329,10 @@ def simulate_filippov(sysm, initial="paper", duration=None, *, output_step=None,
     x0, label, notes = _resolve_initial(initial, sysm)
     flow = FilippovFlow(sysm, divergence_limit=divergence_limit, max_switches=max_switches,
                         zeno_window_s=zeno_window_s)
+    from .domains import check_grid_steps
+    from .settle import STEADY_CAP_S
+
+    check_grid_steps(STEADY_CAP_S if until_steady else duration, flow.dt)
     if output_step is None:
         output_step = max(min(flow.dt / 4, duration / 500), duration / (MAX_SAMPLES // 2))
     try:
@@ -349,12 +349,7 @@ def simulate_filippov(sysm, initial="paper", duration=None, *, output_step=None,
         segs, duration, steady_run, stopped_by = run_until_steady(
             flow, x0, steady_fraction, periodic_rtol)
         output_step = min(output_step, flow.dt / 4, duration / 500)
-        notes.append({"periodic": f"duration 'steady': ran {duration:g} s, until the "
-                                  f"periodicity test passed",
-                      "cap": f"duration 'steady': the periodicity test did not pass within "
-                             f"the cap of {duration:g} s (the motion has not settled, or "
-                             f"is not periodic)"}.get(stopped_by, f"duration 'steady': the "
-                                                                 f"run ended: {stopped_by}"))
+        notes.append(_steady_note(stopped_by, duration))
         t, X, M = _sample(flow, segs, output_step)
         events = [(s.t1, s.end) for s in segs
                   if s.end in EVENT_KINDS or s.end in ("diverged", "zeno")]
@@ -386,6 +381,16 @@ def simulate_filippov(sysm, initial="paper", duration=None, *, output_step=None,
                             duration_s=duration, initial_state=x0, initial_label=label,
                             steady=steady, segments=segs, system=sysm, case=case, flow=flow,
                             notes=notes, stopped_by=stopped_by)
+
+
+def _steady_note(stopped_by, duration) -> str:
+    """The note of a ``duration="steady"`` run: why it stopped after ``duration`` s."""
+    return {"periodic": f"duration 'steady': ran {duration:g} s, until the periodicity "
+                        f"test passed",
+            "cap": f"duration 'steady': the periodicity test did not pass within the cap "
+                   f"of {duration:g} s (the motion has not settled, or is not "
+                   f"periodic)"}.get(stopped_by, f"duration 'steady': the run ended: "
+                                                 f"{stopped_by}")
 
 
 def _run_streamed(flow, x0, duration, h):

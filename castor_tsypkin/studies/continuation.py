@@ -42,7 +42,15 @@ def _relay_family(rs, name):
     """``(family, unit, label)`` of a relay parameter of ``rs``, or ``None``."""
     rel = rs.relay
     if name == "relay_height":
-        return (lambda v: rs.with_relay(relay_height=v)), "units of w", rs.name
+        if rel.is_symmetric:
+            return (lambda v: rs.with_relay(relay_height=v)), "units of w", rs.name
+        high, low, h = rel.high, rel.low, rel.height
+
+        def levels(v):
+            # the half swing (high - low)/2 becomes v, the levels keep their ratio
+            return rs.with_relay(levels=(high * v / h, low * v / h))
+
+        return levels, "units of w", rs.name
     if name == "hysteresis":
         return (lambda v: rs.with_relay(hysteresis=v)), "units of y", rs.name
     if name == "dead_zone":
@@ -55,6 +63,7 @@ def _relay_family(rs, name):
         return (lambda v: rs.with_relay(levels=(rel.high, v))), "units of w", rs.name
     return None
 
+
 _COEF = re.compile(r"^(num|den)\[?(\d+)\]?$")
 
 
@@ -66,6 +75,20 @@ def family_of(sys_or_params, name):
     ------
     ValueError
         For a name the system does not have (the message lists the known ones).
+
+    Parameters
+    ----------
+    sys_or_params : CastorParameters or RelaySystem
+    name : str
+        A :func:`~castor_tsypkin.studies.sweep` axis name for a castor; ``relay_height``,
+        ``hysteresis``, ``num0, num1, ...`` or ``den0, den1, ...`` for a generic loop.
+
+    Returns
+    -------
+    family : callable
+        ``value -> RelaySystem``.
+    unit : str
+    label : str
     """
     if hasattr(sys_or_params, "relay_system") and hasattr(sys_or_params, "t_prime"):
         base = sys_or_params
@@ -99,8 +122,8 @@ def family_of(sys_or_params, name):
             def tf(value):
                 n, d = list(num), list(den)
                 (n if which == "num" else d)[i] = float(value)
-                return tf_relay_system(n, d, relay=rs.relay, input=rs.input,
-                                       delay=rs.delay)
+                # the whole loop but the coefficient: its relay, input and delay
+                return tf_relay_system(n, d, relay=rs.relay, input=rs.input, delay=rs.delay)
 
             return tf, "-", rs.name
     raise ValueError(f"unknown parameter {name!r}; known parameters are {', '.join(known)}")
@@ -109,8 +132,9 @@ def family_of(sys_or_params, name):
 def _continuation_for(family, span):
     """The continuation of the family's kind (:func:`~castor_tsypkin.relay.kinds.analysis_for`):
     the classical one where every loop of the range is the delay-free symmetric
-    two-position relay, else the pulse-train one, which needs the same number of relay
-    positions and the same delay-or-not over the whole range."""
+    two-position relay, else the one of the loop's kind (the delayed cycles' or the
+    pulse trains'), which needs the same number of relay positions and the same
+    delay-or-not over the whole range."""
     try:
         p0, p1 = (float(v) for v in span)
     except (TypeError, ValueError):
@@ -153,6 +177,15 @@ def continuation(sys_or_params, name, span, *, band_hz=None, steps=100, census=4
     Returns
     -------
     BifurcationDiagram
+
+    Examples
+    --------
+    >>> from castor_tsypkin import continuation, paper_case
+    >>> d = continuation(paper_case(5), "v", (5, 45), steps=40)
+    >>> stable = [b for b in d.bifurcations if b.type == "pitchfork"
+    ...           and any(p.stable for p in d.branches[b.branch].points)]
+    >>> [(d.branches[b.branch].kind, round(b.value, 4)) for b in stable]
+    [('symmetric_orbit', 17.0704), ('symmetric_orbit', 31.4639)]
     """
     if callable(sys_or_params) and not isinstance(sys_or_params, RelaySystem) \
             and not hasattr(sys_or_params, "relay_system"):
@@ -163,7 +196,7 @@ def continuation(sys_or_params, name, span, *, band_hz=None, steps=100, census=4
             band_hz = (1.0, 40.0)
     trace = _continuation_for(family, span)
     if trace is not continue_family:
-        return trace(family, span, band_hz=band_hz, steps=steps, name=name, unit=unit,
-                     label=label)
+        return trace(family, span, band_hz=band_hz, steps=steps, census=census, name=name,
+                     unit=unit, label=label)
     return continue_family(family, span, band_hz=band_hz, steps=steps, census=census,
                            name=name, unit=unit, label=label, **kwargs)

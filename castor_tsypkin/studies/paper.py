@@ -46,7 +46,19 @@ def _stable_cell(lc):
 def wobble_cycle(pred, max_amplitude_deg=30.0):
     """The wobble crossing of a prediction: the highest-frequency cycle whose theta
     amplitude is at most ``max_amplitude_deg`` (the crossings below ~5 Hz are large,
-    orbitally unstable cycles).  ``None`` if there is none."""
+    orbitally unstable cycles).  ``None`` if there is none.
+
+    Parameters
+    ----------
+    pred : Prediction
+        A castor's prediction.
+    max_amplitude_deg : float
+        The largest theta amplitude [deg] of a wobble cycle.
+
+    Returns
+    -------
+    LimitCycle or None
+    """
     cands = [lc for lc in pred.limit_cycles
              if np.degrees(lc.state_amplitude("theta")) <= max_amplitude_deg]
     return max(cands, key=lambda lc: lc.frequency_hz) if cands else None
@@ -65,6 +77,15 @@ def best_truncation(Ns, exact_f, progress=None):
     frequency (8.2 Hz) best: case 1 is where the paper's theory column departs from the
     exact locus (by -0.82 Hz); for cases 2, 3, 5 and 10 it lies within 0.1 Hz of the
     exact values, which no small N reproduces (the per-case best N is reported too).
+
+    Parameters
+    ----------
+    Ns : sequence of int
+        The harmonic counts to try.
+    exact_f : dict
+        ``{case: frequency [Hz]}`` of the exact wobble crossings.
+    progress : callable, optional
+        Called with one line of text.
 
     Returns
     -------
@@ -99,7 +120,27 @@ def best_truncation(Ns, exact_f, progress=None):
 
 
 def fig10_rows(quick=False, progress=None):
-    """Everything the Fig. 10 table shows, per case (plain dicts, API values)."""
+    """Everything the Fig. 10 table shows, per case (plain dicts, API values).
+
+    Parameters
+    ----------
+    quick : bool
+        Fewer truncations (:data:`TRUNCATIONS`).
+    progress : callable, optional
+        Called with one line of text per step.
+
+    Returns
+    -------
+    rows : list of dict
+        Per case: ``paper_theory``, ``paper_sim``, ``trunc``, ``exact``, ``orbit``,
+        ``sim`` and ``trunc_table``.
+    N : int
+        The paper-like truncation (:func:`best_truncation`).
+    trunc : dict
+        The truncation table of :func:`best_truncation`.
+    preds : dict
+        ``{case: Prediction}`` of the exact locus.
+    """
     from ..analysis.prediction import predict
     from ..castor import FIG10, paper_case
     from ..relay.simulation import simulate
@@ -273,7 +314,26 @@ def _share(paper, exact, trunc):
 
 def markdown_to_html(md: str, title="report") -> str:
     """A small Markdown -> HTML conversion (headings, paragraphs, lists, tables, images,
-    bold, inline code); no dependency."""
+    bold, inline code); no dependency.
+
+    Parameters
+    ----------
+    md : str
+        The Markdown text.
+    title : str
+        The page title.
+
+    Returns
+    -------
+    str
+        A whole HTML page.
+
+    Examples
+    --------
+    >>> page = markdown_to_html("# Result\\n\\n| a | b |\\n|---|---|\\n| 1 | **2** |")
+    >>> "<h1>Result</h1>" in page, "<td><b>2</b></td>" in page
+    (True, True)
+    """
     def inline(s):
         s = html.escape(s, quote=False)
         s = re.sub(r"!\[([^\]]*)\]\(([^)]+)\)", r'<img alt="\1" src="\2" style="max-width:100%">', s)
@@ -337,8 +397,12 @@ def markdown_to_html(md: str, title="report") -> str:
 def _save(fig, path, dpi=100):
     import matplotlib.pyplot as plt
 
-    fig.savefig(path, dpi=dpi, bbox_inches="tight")
-    plt.close(fig)
+    from .._atomic import save_figure
+
+    try:
+        save_figure(fig, path, dpi=dpi, tight=True)  # atomic: an old figure is never lost
+    finally:
+        plt.close(fig)
     return Path(path).name
 
 
@@ -387,7 +451,7 @@ def build_report(out_dir="paper-results", quick=False, progress=True, workers=2)
     out_dir : str or Path
         Folder (created) for ``report.md``, ``report.html`` and the PNG figures.
     quick : bool
-        Reduced grids (every section, in well under a minute on 2 cores).
+        Reduced grids and short simulations (every section).
     progress : bool or callable(str)
         ``True`` prints progress lines on stderr.
     workers : int
@@ -503,12 +567,16 @@ def build_report(out_dir="paper-results", quick=False, progress=True, workers=2)
     from .workers import owned_pool
 
     with owned_pool(workers if workers and workers > 1 else None) as executor:
-        say("parameter studies (i)-(xi)")
+        # the two long sections say what they cost before they start (their shares of
+        # the report's wall time, measured on 2 cores: 37-52 % and 30-38 %)
+        say("parameter studies (i)-(xi): about half of the report's time (per study a "
+            "sweep and simulations, for (vi)-(viii) bifurcation diagrams)")
         studies = run_studies(quick=quick, executor=executor, progress=say)
         say("design maps")
         kv = kv_map(quick=quick, executor=executor)
         at = alpha_trail_map(quick=quick, executor=executor)
-        say("design maps: bifurcation curves (a continuation per row)")
+        say("design maps: bifurcation curves (a continuation per row): about a third of "
+            "the report's time")
         curves = {dm.name: bifurcation_curves(dm, steps=CURVE_STEPS, census=1,
                                               doubling=False, executor=executor)
                   for dm in (kv, at)}
@@ -616,9 +684,10 @@ def build_report(out_dir="paper-results", quick=False, progress=True, workers=2)
     md += [f"| ({sr.study.key}) {sr.study.title} | {sr.agrees} |" for sr in studies]
     md += ["", f"Report computed in {elapsed:.1f} s."]
     text = "\n".join(md) + "\n"
-    (out / "report.md").write_text(text, encoding="utf-8")
-    (out / "report.html").write_text(markdown_to_html(text, "castor-tsypkin paper report"),
-                                     encoding="utf-8")
+    from .._atomic import write_text
+
+    write_text(out / "report.md", text)
+    write_text(out / "report.html", markdown_to_html(text, "castor-tsypkin paper report"))
     say(f"wrote {out / 'report.md'}, report.html and {len(figs)} figures")
     return {"report": out / "report.md", "html": out / "report.html",
             "figures": [out / f for f in figs], "fig10": rows, "N": N, "studies": studies,

@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .jit import _inline, _njit
+from .jit import _inline, _internal, _njit
 from .linalg import (
     _EPS4,
     _dot,
@@ -155,7 +155,7 @@ def newton_step(it, u, f, df, lo, hi, neg_lo, width, before, xtol):
     return False, u_new, lo, hi, width
 
 
-@_njit
+@_internal
 def _newton(deriv, lo, hi, f_lo, f_hi, xtol, use_poly, cw, nc, rf):
     """``roots.newton_bracketed`` in the bracket: the zero of ``g`` (``deriv`` False:
     on ``(g, g')``) or of ``g'`` (``deriv`` True: on ``(g', g'')``), from the Taylor
@@ -191,7 +191,7 @@ def _newton(deriv, lo, hi, f_lo, f_hi, xtol, use_poly, cw, nc, rf):
     return u
 
 
-@_njit
+@_internal
 def _root(V, nt, rf, u_lo, crossing, tol, out, cw):
     """First zero of ``c x(s) + kc`` on ``[u_lo h, h]`` (``FilippovFlow._root``).
 
@@ -261,24 +261,25 @@ def _root(V, nt, rf, u_lo, crossing, tol, out, cw):
 
 # ---------------------------------------------------------------- one segment
 @_inline
-def _event(mi, gi, gp, lp, x, n):
+def _event(mi, gi, gp, sl_CA, sl_lo, sl_hi, x, n):
     """(end code, next mode index) of a hit of guard ``gi`` of mode ``mi``, read off the
     switching table: a section keeps the mode, an exit leaves sliding into the row's
     target, a relay threshold enters the row's sliding mode where the fields point
     against each other (``slide_lo < C A x < slide_hi``), else switches to its target."""
-    kind = gp.kinds[mi, gi]
+    I4 = gp.I4
+    kind = I4[mi, 0, gi]
     if kind == 0:
         return END_SECTION, mi
     if kind == 1:
         return END_DIVERGED, 0
     if kind >= 3:
-        return END_EXIT, gp.targets[mi, gi]
-    sl = gp.slides[mi, gi]
+        return END_EXIT, I4[mi, 2, gi]
+    sl = I4[mi, 3, gi]
     if sl >= 0:
-        cax = _dot(lp.CA, x, n)
-        if lp.slide_lo[sl] < cax < lp.slide_hi[sl]:
+        cax = _dot(sl_CA, x, n)
+        if sl_lo[sl] < cax < sl_hi[sl]:
             return END_ENTER, sl
-    return END_SWITCH, gp.targets[mi, gi]
+    return END_SWITCH, I4[mi, 2, gi]
 
 
 
@@ -287,8 +288,8 @@ def _event(mi, gi, gp, lp, x, n):
 _CHUNK = 8
 
 
-@_njit
-def _segment(mi, x, t_start, t_end, mp, gp, lp, n, x_out, work):
+@_internal
+def _segment(mi, x, t_start, t_end, mp, gp, sl_CA, sl_lo, sl_hi, n, x_out, work):
     """One segment of mode index ``mi``; returns (t1, end, next mode index, bad_guard,
     bad_value); ``x_out`` <- x1.
     ``work``: the scratch arrays of :func:`_work`, stacked by shape.
@@ -301,7 +302,7 @@ def _segment(mi, x, t_start, t_end, mp, gp, lp, n, x_out, work):
     0.60 to 2.06 ms and "predict case 5 with sliding orbits" from 3.8 to 6.7 ms
     (``run.py --against``, one run).  The views are taken once, below."""
     stacks, taylors, ntay, augs, Ms, bs, dt, K = mp
-    Gs, ks, Gds, kds, kinds, prios, poss, secs, absGs, ngs, _, _ = gp
+    G2, F3, I4, B2, ngs = gp
     gf, gb, gx, v1, VV, Xg, tg, GD, d_known, cw = work
     n1 = n + 1
     stack = stacks[mi]
@@ -311,15 +312,15 @@ def _segment(mi, x, t_start, t_end, mp, gp, lp, n, x_out, work):
     M = Ms[mi]
     bvec = bs[mi]
     ng = ngs[mi]
-    G = Gs[mi]
-    k = ks[mi]
-    Gd = Gds[mi]
-    kd = kds[mi]
-    kind = kinds[mi]
-    prio = prios[mi]
-    pos = poss[mi]
-    sec = secs[mi]
-    absG = absGs[mi]
+    G = G2[mi, 0]
+    Gd = G2[mi, 1]
+    k = F3[mi, 0]
+    kd = F3[mi, 1]
+    absG = F3[mi, 2]
+    kind = I4[mi, 0]
+    prio = I4[mi, 1]
+    pos = B2[mi, 0]
+    sec = B2[mi, 1]
     xmax = _maxabs(x, n)
     finite = True
     for i in range(n):
@@ -459,7 +460,7 @@ def _segment(mi, x, t_start, t_end, mp, gp, lp, n, x_out, work):
                         if gb[_GB_ST_HAS, i] and pos[i] and gf[_GF_ST_G, i] < 0:
                             for q in range(n):
                                 x_out[q] = gx[_GX_ST, i, q]
-                            end, nxt = _event(mi, i, gp, lp, gx[_GX_ST, i], n)
+                            end, nxt = _event(mi, i, gp, sl_CA, sl_lo, sl_hi, gx[_GX_ST, i], n)
                             return t_start + gf[_GF_ST_TAU, i], end, nxt, -1, 0.0
                 filled = stop
             hstep = tg[_TG_TAU, j + 1] - tg[_TG_TAU, j]
@@ -541,7 +542,7 @@ def _segment(mi, x, t_start, t_end, mp, gp, lp, n, x_out, work):
                             sel = i
                 for q in range(n):
                     x_out[q] = gx[_GX_FR, sel, q]
-                end, nxt = _event(mi, sel, gp, lp, gx[_GX_FR, sel], n)
+                end, nxt = _event(mi, sel, gp, sl_CA, sl_lo, sl_hi, gx[_GX_FR, sel], n)
                 return t_start + gf[_GF_FR_T, sel], end, nxt, -1, 0.0
         # no event in the block: the scan has formed every grid point (m >= 2)
         for i in range(n1):
@@ -568,8 +569,8 @@ def _next_start(end, x1, lp, nxt, n, x):
     the sliding mode ``nxt`` the state is put exactly on its surface ``y = c`` along
     ``B`` (sliding moves on the surface)."""
     if end == END_ENTER:
-        B = lp.B
-        cy = (_dot(lp.C, x1, n) - lp.slide_c[nxt]) / lp.CB
+        B = lp.V3[2]
+        cy = (_dot(lp.V3[1], x1, n) - lp.S3[2, nxt]) / lp.CB
         for i in range(n):
             x[i] = x1[i] - B[i] * cy
     else:
@@ -608,10 +609,11 @@ def _advance(x0, mode0, t_end, mp, gp, lp, max_events, keep):
     x1 = np.empty(n)
     bad_i = -1
     bad_v = 0.0
-    work = _work(n, K, gp.Gs.shape[1])
+    work = _work(n, K, gp.G2.shape[2])
     r = 0
     while True:
-        t1, end, nxt, bad_i, bad_v = _segment(mi, x, t, t_end, mp, gp, lp, n, x1, work)
+        t1, end, nxt, bad_i, bad_v = _segment(mi, x, t, t_end, mp, gp, lp.V3[0], lp.S3[0],
+                                              lp.S3[1], n, x1, work)
         if keep:
             r = n_seg
             if r == cap:
