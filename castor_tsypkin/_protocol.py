@@ -89,8 +89,9 @@ def json_ready(obj):
             if not isinstance(v, dict):
                 _reasons(v, str(k), why)
         if why:
-            merged = dict(out.get(NULL_REASONS) or {})
-            merged.update(why)
+            # a reason the object gives itself is more precise than the generic one
+            merged = dict(why)
+            merged.update(out.get(NULL_REASONS) or {})
             out[NULL_REASONS] = merged
         return out
     if isinstance(obj, (list, tuple)):

@@ -65,6 +65,9 @@ __all__ = ["PIDSettings", "tuning_rules", "amigo", "simc", "ultimate_point_model
 RULES = ("ziegler_nichols", "tyreus_luyben", "amigo", "simc")
 #: derivative filter of the time responses: Td s / (1 + Td s / N)
 DERIVATIVE_FILTER_N = 10.0
+#: most steps of one closed-loop response run (the run doubles up to 8x its first
+#: horizon until it settles; ~4e5 steps of an m-state exact step take ~1 s)
+MAX_RESPONSE_STEPS = 2_000_000
 
 
 @dataclass(frozen=True)
@@ -225,8 +228,8 @@ def loop_robustness(plant, settings: PIDSettings, omega_u=None) -> dict:
     plant : FOPDTModel, SOPDTModel, IFOPDTModel or RelaySystem (with ``delay``)
     settings : PIDSettings
     omega_u : float, optional
-        A frequency scale for the grid (default: from the plant's phase crossover on a
-        coarse grid).
+        A frequency scale for the grid [rad/s] (default: the gain crossover on a coarse
+        grid of eight decades about ``1/Ti``).
 
     Returns
     -------
@@ -241,7 +244,10 @@ def loop_robustness(plant, settings: PIDSettings, omega_u=None) -> dict:
         return settings.frequency_response(w) * G(w)
 
     if omega_u is None:
-        g = np.geomspace(1e-4, 1e4, 4001)
+        # the loop's crossovers lie within decades of 1/Ti (a rule's Ti is of the order
+        # of the ultimate period): a grid in units of it serves every time scale
+        ti = settings.ti_s if math.isfinite(settings.ti_s) and settings.ti_s > 0 else 1.0
+        g = np.geomspace(1e-4, 1e4, 4001) / ti
         Lg = Lf(g)
         ph = np.unwrap(np.angle(Lg))
         k = np.flatnonzero(np.abs(Lg) > 1e-300)
@@ -301,7 +307,9 @@ class ClosedLoopResponse:
     overshoot : float
         ``max(y_setpoint) - 1`` (0 when it never exceeds 1) [-].
     status : str
-        ``"settled"``, ``"not settled"`` (the horizon ended first) or ``"unstable"``.
+        ``"settled"``, ``"not settled"`` (the horizon ended first), ``"unstable"``, or
+        ``"unresolved"`` (a dead time too short against the horizon to step by: the
+        numbers are NaN and ``notes`` says why).
     step_s : float
     """
 
@@ -316,9 +324,19 @@ class ClosedLoopResponse:
     notes: list = field(default_factory=list)
 
     def to_dict(self) -> dict:
+        """JSON-ready summary (the responses' numbers; ``null`` with its reason where
+        they were not computed)."""
         return json_ready({"iae_setpoint": self.iae_setpoint, "iae_load": self.iae_load,
                            "overshoot": self.overshoot, "status": self.status,
-                           "step_s": self.step_s, "horizon_s": float(self.t[-1])})
+                           "step_s": self.step_s, "horizon_s": float(self.t[-1]),
+                           **self.null_reasons()})
+
+    def null_reasons(self) -> dict:
+        """``{"null_reasons": {...}}`` for responses that were not computed, else ``{}``."""
+        if self.status != "unresolved":
+            return {}
+        return {"null_reasons": {k: self.notes[0]
+                                 for k in ("iae_setpoint", "iae_load", "overshoot")}}
 
 
 def _plant_ss(plant):
@@ -501,6 +519,17 @@ def closed_loop_responses(plant, settings: PIDSettings, N=DERIVATIVE_FILTER_N,
 
     steps = int(math.ceil(horizon_s / h))
     notes = []
+    if steps > MAX_RESPONSE_STEPS:
+        # a dead time far below the step the horizon allows: the method steps by whole
+        # fractions of L, so the run would take horizon/L steps (1e-12 s against 40 s:
+        # 4e13); the responses are not computed, and say why
+        why = (f"not computed: the dead time L = {L:.4g} s is below the step the "
+               f"{horizon_s:.4g} s horizon allows ({h_target:.4g} s); the exact responses "
+               f"step by fractions of L and would take {steps:.3g} steps")
+        return ClosedLoopResponse(t=np.zeros(1), y_setpoint=np.zeros(1),
+                                  y_load=np.zeros(1), iae_setpoint=math.nan,
+                                  iae_load=math.nan, overshoot=math.nan,
+                                  status="unresolved", step_s=h, notes=[why])
     for attempt in range(4):
         out = []
         status = "settled"
@@ -568,7 +597,8 @@ def rule_table(model, true_plant=None, rules=RULES, types=("PI", "PID"),
         e.update({"Ms": rb["Ms"], "gain_margin": rb["gain_margin"],
                   "phase_margin_deg": rb["phase_margin_deg"],
                   "iae_setpoint": cl.iae_setpoint, "iae_load": cl.iae_load,
-                  "overshoot": cl.overshoot, "response_status": cl.status})
+                  "overshoot": cl.overshoot, "response_status": cl.status,
+                  **cl.null_reasons()})
         true_cl = None
         if true_plant is not None:
             rt = loop_robustness(true_plant, s)
@@ -578,7 +608,8 @@ def rule_table(model, true_plant=None, rules=RULES, types=("PI", "PID"),
                                "iae_setpoint": true_cl.iae_setpoint,
                                "iae_load": true_cl.iae_load,
                                "overshoot": true_cl.overshoot,
-                               "response_status": true_cl.status}
+                               "response_status": true_cl.status,
+                               **true_cl.null_reasons()}
         entries.append(json_ready(e))
         responses[(s.rule, s.type)] = (cl, true_cl)
     return entries, responses, notes
