@@ -341,8 +341,8 @@ def test_explore_without_panel_says_how_to_install_it(run_cli, monkeypatch):
     (["--case", "5", "--delay", "0.1"], "--delay needs a --tf loop"),
     (["--tf", "1", "1 1", "--relay-height", "-1"], "relay_height must be > 0"),
     (["--case", "5", "--fmin", "50"], "fmin must be below fmax"),
-    (["--case", "5", "--dead-zone", "0.1"], "predict is not available for a three position"),
-    (["--case", "5", "--relay-levels", "1", "-0.5"], "not available for a two position asymmetric"),
+    (["--case", "5", "--dead-zone", "-0.1"], "dead_zone must be >= 0"),
+    (["--case", "5", "--relay-levels", "1", "0.5"], "relay"),
 ])
 def test_bad_command_line_is_one_line_and_status_2(run_cli, argv, words):
     status, out, err = run_cli(["explore", *argv, "--no-browser"])

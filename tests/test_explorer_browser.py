@@ -220,9 +220,9 @@ def test_bad_values_get_a_message_and_the_server_survives_100(browser, server):
     assert server.proc.poll() is None
     assert "Traceback" not in message.inner_text()
     assert _crossings(page).inner_text().splitlines()[0] == head   # nothing applied
-    # a relay shape the analysis does not take yet: predict's refusal, on the page
-    _type(page, "relay_low", "-0.5")
-    _wait_text(message, "predict is not available for a two position asymmetric loop")
+    # an impossible relay (levels of the same sign): the API's refusal, on the page
+    _type(page, "relay_low", "0.5")
+    _wait_text(message, "relay levels must satisfy high > 0 > low")
     _type(page, "relay_low", "-1")
     # ... and a good value still updates the page and clears the message
     want = _fast_freqs(CASE5.replace(k=1.7e5))[-1]

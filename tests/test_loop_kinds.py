@@ -6,7 +6,9 @@ input).  It answers with strict JSON (status 0), or refuses in one line saying w
 (status 2) exactly where this file expects it:
 
 * ``GENUINE``: the loop has no such answer (``autotune`` of a loop whose closed orbits
-  form a neutral family has no isolated oscillation to tune on), and the command says so.
+  form a neutral family has no isolated oscillation to tune on), or the feature is
+  defined for the symmetric two-position relay only (the locus crossings, the predicted
+  autotuning experiment), and the command says so.
 
 Every other pair answers, the relay shapes included.
 """
@@ -39,6 +41,14 @@ COMMANDS = {
 GENUINE = {
     ("autotune", "undamped"): "no stable relay oscillation",
     ("autotune", "double_integrator"): "no stable relay oscillation",
+    # the locus crossings are the cycles of the symmetric two-position relay only; the
+    # other shapes' cycles solve their switching conditions (predict)
+    **{("locus", k): "its cycles come from predict()" for k in ("dead_zone", "asymmetric",
+                                                                "input")},
+    # the predicted experiment reads Ku = 4d/(pi a) off a symmetric relay's cycle; a
+    # biased or dead-zone experiment is identified from its log
+    **{("autotune", k): "relay must be symmetric with two positions"
+       for k in ("dead_zone", "asymmetric", "input")},
 }
 
 
@@ -58,7 +68,7 @@ def _check(command, kind, d):
     """What each answer must hold, beyond being strict JSON."""
     if command == "simulate":
         # --duration steady on every kind: it says how the run stopped
-        assert d["steady_stop"] in ("periodic", "cap", "diverged", "zeno")
+        assert d["steady_stop"] in ("periodic", "rest", "cap", "diverged", "zeno")
         if kind in ("plain", "hysteresis", "delay", "undamped", "double_integrator"):
             assert d["steady_stop"] == "periodic"
     if command == "predict":

@@ -134,8 +134,9 @@ def run(args):
     ValueError
         For bad input, which the CLI prints as one line with exit status 2.
     """
-    from ..relay.crossings import locus_crossings
+    from ..relay.crossings import check_band
     from ..relay.domains import check_continuation_steps, continuation_cost
+    from ..relay.kinds import analysis_for
     from ..studies.continuation import continuation, family_of
 
     name, spec = args.param
@@ -162,7 +163,11 @@ def run(args):
         start, _ = _check_ends(fam, name, span)
         kwargs = {}
         source = choice.system
-    branches = len(locus_crossings(start, band)) + 1   # the delayed search for a delay
+    # the branches start at the candidate cycles of the loop's kind (the locus crossings
+    # of the classical relay, delayed or not; the pulse-train solutions of the others)
+    an = analysis_for(start)
+    start_band = check_band(an.default_band(start) if band is None else band)
+    branches = len(an.candidates(start, start_band, "exact")) + 1
     check_cost("continue", continuation_cost(start, args.steps, branches), args)
     diagram = continuation(source, name, span, band_hz=band, steps=args.steps, **kwargs)
     if args.output:

@@ -36,7 +36,7 @@ from .._protocol import json_ready
 from .crossings import check_band
 from .delay import delayed_default_band
 from .identify import FOPDTModel
-from .kinds import analysis_for
+from .kinds import analysis_for, loop_kind
 from .system import RelaySystem, as_relay_system, finite_positive
 
 __all__ = ["relay_autotune", "AutotuneResult", "ultimate_point", "pid_rules",
@@ -254,7 +254,13 @@ def relay_autotune(sys, delay=None, relay_height=None, hysteresis=None, band_hz=
         If the loop has no stable relay oscillation in the band.
     """
     rs = as_relay_system(sys, relay_height, hysteresis, delay=delay)
-    an = analysis_for(rs)   # the cycles of the loop's kind (relay shape, delay)
+    if loop_kind(rs).shape != "two_position":
+        extra = f", input R = {rs.input:g}" if rs.input != 0.0 else ""
+        raise ValueError(f"relay must be symmetric with two positions for the predicted "
+                         f"experiment, got {rs.relay}{extra} [units of w]: its describing-"
+                         "function reading Ku = 4d/(pi a) and the rules assume it; a biased "
+                         "or dead-zone experiment is identified from its log (--log)")
+    an = analysis_for(rs)   # the cycles of the loop's kind (delay or not)
     band = an.default_band(rs) if band_hz is None else band_hz
     cyc = None
     if an.crossings is not None:

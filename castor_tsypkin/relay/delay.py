@@ -911,8 +911,12 @@ def _resolve_initial_delayed(initial, rs):
             x0 = np.zeros(n)
             x0[0] = 1e-5
             return x0, "small"
-        raise ValueError(f"initial must be 'small' or {n} numbers (states of the loop), "
-                         f"got {initial!r}")
+        parts = initial.replace(",", " ").split()   # "0.05,0,0" from the command line
+        try:
+            initial = [float(p) for p in parts]
+        except ValueError:
+            raise ValueError(f"initial must be 'small' or {n} numbers (states of the "
+                             f"loop), got {initial!r}") from None
     try:
         arr = np.array(initial, dtype=float).reshape(-1)
     except (TypeError, ValueError):

@@ -12,6 +12,8 @@ exact trajectory.
 """
 from __future__ import annotations
 
+import numpy as np
+
 from .filippov import Segment
 
 __all__ = ["run_until_steady", "STEADY_START_S", "STEADY_CAP_S"]
@@ -28,8 +30,9 @@ def run_until_steady(flow, x0, steady_fraction=0.3, periodic_rtol=1e-6,
 
     Returns ``(segments, duration_s, steady, stopped_by)``: ``steady`` is the
     :class:`~.steady.SteadyState` of the whole run (``None`` if not analysable or the
-    run stopped), ``stopped_by`` one of ``"periodic"``, ``"cap"``, ``"diverged"``,
-    ``"zeno"``.
+    run stopped), ``stopped_by`` one of ``"periodic"``, ``"rest"`` (no switch in the
+    last ``steady_fraction`` of the run, and the state no larger at its end), ``"cap"``,
+    ``"diverged"``, ``"zeno"``.
     """
     from .steady import analyse_steady
 
@@ -49,6 +52,11 @@ def run_until_steady(flow, x0, steady_fraction=0.3, periodic_rtol=1e-6,
                             periodic_rtol=periodic_rtol)
         if st is not None and st.periodic:
             return segs, t, st, "periodic"
+        if st is None and last.t0 <= (1.0 - steady_fraction) * t \
+                and float(np.max(np.abs(last.x1))) <= float(np.max(np.abs(last.x0))):
+            # no switch in the steady part and the state no larger at its end: the relay
+            # holds one output (a dead band's rest) and the motion settles there
+            return segs, t, None, "rest"
         if target >= cap_s:
             return segs, t, st, "cap"
         x, mode = last.x1, last.mode

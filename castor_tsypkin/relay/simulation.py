@@ -387,6 +387,8 @@ def _steady_note(stopped_by, duration) -> str:
     """The note of a ``duration="steady"`` run: why it stopped after ``duration`` s."""
     return {"periodic": f"duration 'steady': ran {duration:g} s, until the periodicity "
                         f"test passed",
+            "rest": f"duration 'steady': ran {duration:g} s, until the relay held one "
+                    f"output and the motion settled (rest)",
             "cap": f"duration 'steady': the periodicity test did not pass within the cap "
                    f"of {duration:g} s (the motion has not settled, or is not "
                    f"periodic)"}.get(stopped_by, f"duration 'steady': the run ended: "
