@@ -30,7 +30,6 @@ def cases():
     from castor_tsypkin.castor import paper_case
     from castor_tsypkin.relay import domains
     from castor_tsypkin.relay.crossings import locus_crossings
-    from castor_tsypkin.relay.delay import predict_delayed
     from castor_tsypkin.relay.simulation import simulate
     from castor_tsypkin.relay.system import tf_relay_system
     from castor_tsypkin.studies.continuation import continuation
@@ -55,7 +54,7 @@ def cases():
          lambda: domains.simulation_cost(c5, 200.0)),
         ("simulate FOPDT tau 0.5, 200 s", lambda: simulate(fopdt, "small", 200.0),
          lambda: domains.simulation_cost(fopdt, 200.0)),
-        ("predict FOPDT tau 0.5", lambda: predict_delayed(fopdt),
+        ("predict FOPDT tau 0.5", lambda: predict(fopdt, band_hz=(0.0016, 4.0)),
          lambda: domains.delayed_prediction_cost(fopdt, (0.0016, 4.0))),
         ("eigendecomposition, 300 states", lambda: np.linalg.cond(np.linalg.eig(big.A)[1]),
          lambda: domains.order_cost(300)),

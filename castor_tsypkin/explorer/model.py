@@ -168,7 +168,7 @@ def cycle_rows(prediction) -> list:
 
     Parameters
     ----------
-    prediction : Prediction or DelayedPrediction
+    prediction : Prediction
 
     Returns
     -------
@@ -322,7 +322,7 @@ class FastView:
     generation : int
         The parameter set it belongs to.
     loop : Loop
-    prediction : Prediction or DelayedPrediction
+    prediction : Prediction
         Without the sliding orbits and the census.
     rows : list of Row
     frequency_hz, F, level
@@ -350,7 +350,7 @@ class FullView:
     Attributes
     ----------
     generation : int
-    prediction : Prediction or DelayedPrediction
+    prediction : Prediction
         With the sliding orbits and the census.
     rows : list of Row
         The cycles and the distinct orbits.
@@ -425,7 +425,7 @@ def fast_prediction(loop):
 
     Returns
     -------
-    Prediction or DelayedPrediction
+    Prediction
     """
     from ..analysis.prediction import predict
 
