@@ -350,6 +350,8 @@ def check_delayed_run(rs, duration, dt):
     input switch, per ``tau`` of the run: :data:`MAX_DELAYED_EVENTS`)."""
     check_grid_steps(duration, dt)
     tau = rs.delay
+    if tau <= 0:       # the event simulator of a delay-free loop: no pending switches
+        return
     events = 2.0 * duration / tau
     if events > MAX_DELAYED_EVENTS:
         longest = MAX_DELAYED_EVENTS * tau / 2.0
