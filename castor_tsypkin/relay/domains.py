@@ -137,7 +137,24 @@ class Cost:
 
 
 def describe_seconds(seconds) -> str:
-    """``"40 s"``, ``"12 min"``, ``"3.1 h"``, ``"2.3e+04 years"``."""
+    """A duration in the unit that reads best: s, min, h, days or years.
+
+    Parameters
+    ----------
+    seconds : float
+        Duration [s] (``inf`` reads "forever").
+
+    Returns
+    -------
+    str
+
+    Examples
+    --------
+    >>> describe_seconds(40), describe_seconds(720), describe_seconds(11160)
+    ('40 s', '12 min', '3.1 h')
+    >>> describe_seconds(7.3e11)
+    '2.3e+04 years'
+    """
     s = float(seconds)
     if not math.isfinite(s):
         return "forever (beyond the range of double precision)"
@@ -160,7 +177,29 @@ def _g(x) -> str:
 # ------------------------------------------------------------------ the loop itself
 def check_order(n, what="the loop"):
     """``ValueError`` when a loop of ``n`` states is beyond :data:`MAX_STATES` (checked
-    before its matrices are allocated)."""
+    before its matrices are allocated).
+
+    Parameters
+    ----------
+    n : int
+        Number of states of the loop.
+    what : str, optional
+        How the message names the loop.
+
+    Raises
+    ------
+    ValueError
+        If ``n > MAX_STATES``; the message gives the memory of one ``n x n`` matrix and
+        the time of its eigendecomposition.
+
+    Examples
+    --------
+    >>> check_order(4)
+    >>> check_order(10 ** 6)
+    Traceback (most recent call last):
+    ...
+    ValueError: the loop has 1000000 states, more than the 5000 a loop may have: ...
+    """
     if n > MAX_STATES:
         gb = 8.0 * n * n / 1e9
         raise ValueError(f"{what} has {n} states, more than the {MAX_STATES} a loop may "
@@ -169,7 +208,20 @@ def check_order(n, what="the loop"):
 
 
 def check_rates(A, what="A"):
-    """``ValueError`` for entries of the state matrix beyond :data:`MAX_RATE` [1/s]."""
+    """``ValueError`` for entries of the state matrix beyond :data:`MAX_RATE` [1/s].
+
+    Parameters
+    ----------
+    A : array_like
+        State matrix [1/s] (may be empty).
+    what : str, optional
+        How the message names the matrix.
+
+    Raises
+    ------
+    ValueError
+        If the largest ``|A_ij|`` exceeds :data:`MAX_RATE`.
+    """
     top = float(np.max(np.abs(A))) if np.size(A) else 0.0
     if top > MAX_RATE:
         raise ValueError(f"the loop's rates reach {top:.3g} 1/s (largest entry of {what}): "
@@ -186,7 +238,21 @@ MIN_LOOP_SCALE = 1e-150
 def check_relay_rates(rs):
     """``ValueError`` for a relay rate ``d |C B| / eps`` (hysteresis ``eps > 0``) or a
     delay rate ``1/tau`` beyond :data:`MAX_RATE`, or an output scale ``d |B| |C|`` below
-    :data:`MIN_LOOP_SCALE`."""
+    :data:`MIN_LOOP_SCALE`.
+
+    Parameters
+    ----------
+    rs : RelaySystem
+        The loop; ``d`` is the smaller relay level magnitude ``min(high, -low)`` for the
+        output scale and the larger one for the relay rate.
+
+    Raises
+    ------
+    ValueError
+        If ``d |B| |C| < MIN_LOOP_SCALE`` (``relay_height`` too small), if the relay rate
+        exceeds :data:`MAX_RATE` (``hysteresis`` too small), or if the delay is outside
+        its domain (:func:`check_delay_domain`).
+    """
     gain = float(np.max(np.abs(rs.B)) * np.max(np.abs(rs.C)))
     d_min = min(rs.relay.high, -rs.relay.low)
     if not d_min * gain >= MIN_LOOP_SCALE:
@@ -208,7 +274,18 @@ def check_relay_rates(rs):
 
 
 def check_delay_domain(tau):
-    """``ValueError`` for a delay outside ``[1/MAX_RATE, MAX_TIME_S]`` (0 is no delay)."""
+    """``ValueError`` for a delay outside ``[1/MAX_RATE, MAX_TIME_S]`` (0 is no delay).
+
+    Parameters
+    ----------
+    tau : float
+        Dead time [s].
+
+    Raises
+    ------
+    ValueError
+        If ``0 < tau < 1/MAX_RATE`` or ``tau > MAX_TIME_S``.
+    """
     if tau == 0:
         return
     if tau < 1.0 / MAX_RATE:
@@ -223,7 +300,32 @@ def check_delay_domain(tau):
 
 def check_time(name, value, unit="s"):
     """``ValueError`` for a time beyond :data:`MAX_TIME_S` (an inverse problem's input or
-    output)."""
+    output).
+
+    Parameters
+    ----------
+    name : str
+        The parameter's name, for the message.
+    value : float
+        The time.
+    unit : str, optional
+        Its unit, for the message.
+
+    Returns
+    -------
+    float
+        ``value``, unchanged.
+
+    Raises
+    ------
+    ValueError
+        If ``|value| > MAX_TIME_S`` or ``value`` is NaN.
+
+    Examples
+    --------
+    >>> check_time("period", 2.5)
+    2.5
+    """
     if not abs(value) <= MAX_TIME_S:
         raise ValueError(f"{name} must be at most {MAX_TIME_S:g} {unit}, got {value:g} "
                          f"[{unit}]: beyond it the rates 1/t of the computation fall below "
@@ -240,13 +342,27 @@ def _eig_magnitudes(rs):
 
 
 def frequency_scales(rs):
-    """``(w_slow, w_fast, growth)`` [rad/s, rad/s, 1/s]: the loop's slowest and fastest
-    frequency scales and the largest growth rate of its modes (0 if none grows).
+    """The loop's slowest and fastest frequency scales and the largest growth rate of its
+    modes.
 
     The scales are the non-zero pole magnitudes; the fast one also covers the relay rate
-    ``d |C B| / eps`` under hysteresis and ``1/tau`` for a delay.  A loop with every pole
-    at the origin (``1/p^2``) has no time scale of its own: 1 rad/s is used (as
-    :func:`~castor_tsypkin.relay.crossings.default_band_hz` does).
+    ``d |C B| / eps`` under hysteresis and ``1/tau`` for a delay (both widen the range
+    either way).  A loop with every pole at the origin (``1/p^2``) has no time scale of
+    its own: 1 rad/s is used (as :func:`~castor_tsypkin.relay.crossings.default_band_hz`
+    does).
+
+    Parameters
+    ----------
+    rs : RelaySystem
+        The loop.
+
+    Returns
+    -------
+    w_slow, w_fast : float
+        Slowest and fastest frequency scale [rad/s].
+    growth : float
+        Largest real part of the poles [1/s], 0 if no mode grows (a real part at rounding
+        level of ``w_fast``, an undamped pair, counts as no growth).
     """
     lam, mags = _eig_magnitudes(rs)
     if mags.size:
@@ -266,12 +382,22 @@ def frequency_scales(rs):
 
 
 def resolvable_band_hz(rs):
-    """``(lo, hi)`` [Hz]: the frequencies double precision resolves for ``rs``.
+    """The frequencies double precision resolves for ``rs``.
 
     ``hi = RESOLVE_RATIO w_fast / (2 pi)``; ``lo`` is the larger of
     ``w_slow / (2 pi RESOLVE_RATIO)`` and, for a growing mode of rate ``g``,
     ``g / (2 LN_MAX)`` (the half period's growth ``e^{g h}`` stays finite).  See the module
-    docstring.
+    docstring and :func:`frequency_scales`.
+
+    Parameters
+    ----------
+    rs : RelaySystem
+        The loop.
+
+    Returns
+    -------
+    (float, float)
+        ``(lo, hi)`` [Hz].
     """
     slow, fast, growth = frequency_scales(rs)
     lo = slow / (2 * np.pi * RESOLVE_RATIO)
@@ -284,10 +410,24 @@ def check_band_for(rs, band_hz):
     """``check_band(band_hz)``, then ``ValueError`` if the band leaves
     :func:`resolvable_band_hz` of ``rs`` (the reason in the message).
 
+    Parameters
+    ----------
+    rs : RelaySystem
+        The loop.
+    band_hz : (float, float)
+        ``(fmin, fmax)`` [Hz].
+
     Returns
     -------
     (float, float)
         The band [Hz].
+
+    Raises
+    ------
+    ValueError
+        If the band is malformed (:func:`~castor_tsypkin.relay.crossings.check_band`),
+        ``fmin`` is below the resolvable band, ``fmax`` above it, or, for a delayed loop,
+        ``fmax`` puts more than :data:`MAX_PENDING` switches pending (``2 fmax tau``).
     """
     from .crossings import check_band
 
@@ -330,7 +470,22 @@ MIN_DURATION_S = 1.0 / MAX_RATE
 
 def check_grid_steps(duration, dt, what="duration"):
     """``ValueError`` for a run shorter than :data:`MIN_DURATION_S` or of more than
-    :data:`MAX_GRID_STEPS` grid steps ``dt``."""
+    :data:`MAX_GRID_STEPS` grid steps ``dt``.
+
+    Parameters
+    ----------
+    duration : float
+        Length of the run [s].
+    dt : float
+        Grid step [s].
+    what : str, optional
+        How the message names the duration (the parameter's name).
+
+    Raises
+    ------
+    ValueError
+        If ``duration < MIN_DURATION_S`` or ``duration / dt > MAX_GRID_STEPS``.
+    """
     if duration < MIN_DURATION_S:
         raise ValueError(f"{what} must be at least {MIN_DURATION_S:g} s, got {duration:g} "
                          f"[s]: the grid of a shorter run (a fraction of it) and the rate "
@@ -347,7 +502,22 @@ def check_grid_steps(duration, dt, what="duration"):
 def check_delayed_run(rs, duration, dt):
     """``ValueError`` for a delayed simulation beyond its domain: more grid steps than
     :data:`MAX_GRID_STEPS`, or more events than fit in memory (up to two, a relay and an
-    input switch, per ``tau`` of the run: :data:`MAX_DELAYED_EVENTS`)."""
+    input switch, per ``tau`` of the run: :data:`MAX_DELAYED_EVENTS`).
+
+    Parameters
+    ----------
+    rs : RelaySystem
+        The delayed loop (``rs.delay > 0``).
+    duration : float
+        Length of the run [s].
+    dt : float
+        Grid step [s].
+
+    Raises
+    ------
+    ValueError
+        If the run has too many grid steps (:func:`check_grid_steps`) or too many events.
+    """
     check_grid_steps(duration, dt)
     tau = rs.delay
     events = 2.0 * duration / tau
@@ -362,7 +532,30 @@ def check_delayed_run(rs, duration, dt):
 
 def check_sweep_size(counts, what="the sweep"):
     """``ValueError`` when a grid of ``counts`` points per axis (checked before any
-    array is allocated) exceeds :data:`MAX_SWEEP_POINTS`."""
+    array is allocated) exceeds :data:`MAX_SWEEP_POINTS`.
+
+    Parameters
+    ----------
+    counts : iterable of int
+        Number of points along each axis.
+    what : str, optional
+        How the message names the grid.
+
+    Returns
+    -------
+    int
+        The total number of points.
+
+    Raises
+    ------
+    ValueError
+        If the product of ``counts`` exceeds :data:`MAX_SWEEP_POINTS`.
+
+    Examples
+    --------
+    >>> check_sweep_size([20, 30])
+    600
+    """
     total = 1.0
     for c in counts:
         total *= float(c)
@@ -375,7 +568,18 @@ def check_sweep_size(counts, what="the sweep"):
 
 
 def check_continuation_steps(steps):
-    """``ValueError`` for more than :data:`MAX_CONTINUATION_STEPS` steps."""
+    """``ValueError`` for more than :data:`MAX_CONTINUATION_STEPS` steps.
+
+    Parameters
+    ----------
+    steps : int
+        Continuation steps asked for.
+
+    Raises
+    ------
+    ValueError
+        If ``steps > MAX_CONTINUATION_STEPS``.
+    """
     if steps > MAX_CONTINUATION_STEPS:
         raise ValueError(f"steps must be at most {MAX_CONTINUATION_STEPS}, got {steps}: a "
                          f"branch keeps up to 20 * steps points each way (each a cycle or "
@@ -384,7 +588,26 @@ def check_continuation_steps(steps):
 
 def pending_switches(tau, omega):
     """``m = floor(tau omega / pi)``: relay switches pending (beyond the last) in a
-    delayed cycle of frequency ``omega`` [rad/s]."""
+    delayed cycle of frequency ``omega``.
+
+    Parameters
+    ----------
+    tau : float
+        Dead time [s].
+    omega : float
+        Cycle frequency [rad/s].
+
+    Returns
+    -------
+    int
+        ``m``; the cycle's return map has dimension ``n + m``.
+
+    Examples
+    --------
+    >>> import math
+    >>> pending_switches(1.0, 2.5 * math.pi)
+    2
+    """
     return math.floor(tau * omega / math.pi)
 
 
@@ -416,13 +639,43 @@ def _locus_pole_counts(rs, lo, hi, kmax=math.inf):
 
 def order_cost(n) -> Cost:
     """Estimated cost of the eigendecomposition (and its condition number) of a loop of
-    ``n`` states, which every analysis starts with (before anything else is computed)."""
+    ``n`` states, which every analysis starts with (before anything else is computed).
+
+    Parameters
+    ----------
+    n : int
+        Number of states.
+
+    Returns
+    -------
+    Cost
+        ``SECONDS["eig"] n^3`` seconds.
+    """
     return Cost(SECONDS["eig"] * float(n) ** 3,
                 f"the eigendecomposition of a {n}-state loop, O(n^3)")
 
 
 def crossing_search_cost(rs, band_hz, harmonics="exact") -> Cost:
-    """Estimated cost of the crossing search of ``rs`` in ``band_hz`` (Hz)."""
+    """Estimated cost of the crossing search of ``rs`` in ``band_hz``.
+
+    The eigendecomposition, then the grid of locus frequencies (at least 64, 160 a
+    decade, and 12 more per locus pole in the band) and, for a truncated locus, about 40
+    evaluations per bracket of the refinement, each of ``N`` harmonics.
+
+    Parameters
+    ----------
+    rs : RelaySystem
+        The loop.
+    band_hz : (float, float)
+        ``(fmin, fmax)`` [Hz].
+    harmonics : int or "exact", optional
+        Number of harmonics of the locus, or ``"exact"`` for the closed form.
+
+    Returns
+    -------
+    Cost
+        Estimated seconds and what dominates them.
+    """
     from .locus import parse_harmonics
 
     N = parse_harmonics(harmonics)
@@ -447,8 +700,22 @@ def prediction_cost(rs, band_hz, harmonics="exact", crossings=None) -> Cost:
     the crossing search, then a cycle per crossing (its samples) and the fixed cost of a
     crossing (checks, orbit, census).
 
-    ``crossings`` (the frequencies [rad/s] found, if the search has run) makes the cycle
-    part exact; else it is estimated from the locus poles in the band.
+    Parameters
+    ----------
+    rs : RelaySystem
+        The loop.
+    band_hz : (float, float)
+        ``(fmin, fmax)`` [Hz].
+    harmonics : int or "exact", optional
+        Number of harmonics of the locus, or ``"exact"``.
+    crossings : iterable of float, optional
+        The crossing frequencies [rad/s] found, if the search has run: the cycle part is
+        then exact; else it is estimated from the locus poles in the band.
+
+    Returns
+    -------
+    Cost
+        Estimated seconds (:func:`crossing_search_cost` plus the cycles).
     """
     cost = crossing_search_cost(rs, band_hz, harmonics)
     lo, hi = 2 * np.pi * band_hz[0], 2 * np.pi * band_hz[1]
@@ -477,9 +744,25 @@ def searched_prediction_cost(rs, band_hz, harmonics="exact") -> Cost:
 
 
 def delayed_prediction_cost(rs, band_hz, harmonics="exact") -> Cost:
-    """Estimated cost of the prediction of a delayed loop in ``band_hz`` (Hz): the grid
+    """Estimated cost of the prediction of a delayed loop in ``band_hz``: the grid
     (linear in ``tau (w_hi - w_lo)``), about one crossing per pending-switch count
-    ``m = 0 .. M`` and the return map of dimension ``n + m`` of each."""
+    ``m = 0 .. M`` and the return map of dimension ``n + m`` of each.
+
+    Parameters
+    ----------
+    rs : RelaySystem
+        The delayed loop (``rs.delay > 0``).
+    band_hz : (float, float)
+        ``(fmin, fmax)`` [Hz].
+    harmonics : int or "exact", optional
+        Number of harmonics of the locus, or ``"exact"``.
+
+    Returns
+    -------
+    Cost
+        Estimated seconds (:func:`crossing_search_cost` plus the delayed cycles, their
+        return maps and the census).
+    """
     tau = rs.delay
     n = rs.n_states
     lo, hi = 2 * np.pi * band_hz[0], 2 * np.pi * band_hz[1]
@@ -519,7 +802,21 @@ def _simulation_grid(rs, duration):
 def check_simulation_domain(rs, duration):
     """The domain of a simulation of ``duration`` s, before it starts: at most
     :data:`MAX_GRID_STEPS` grid steps, and for a delayed loop at most
-    :data:`MAX_DELAYED_EVENTS` switches (:func:`check_delayed_run`)."""
+    :data:`MAX_DELAYED_EVENTS` switches (:func:`check_delayed_run`).
+
+    Parameters
+    ----------
+    rs : RelaySystem
+        The loop.
+    duration : float
+        Length of the run [s].
+
+    Raises
+    ------
+    ValueError
+        If the run leaves its domain (:func:`check_grid_steps`,
+        :func:`check_delayed_run`).
+    """
     dt, _ = _simulation_grid(rs, duration)
     if rs.delay > 0:
         check_delayed_run(rs, duration, dt)
@@ -536,6 +833,18 @@ def simulation_cost(rs, duration) -> Cost:
     Delayed: the grid ``dt = min(duration/1000, 0.05/rho, tau/20)`` and up to two events
     (a relay and an input switch) per ``tau`` (after a relay switch the plant input
     changes only ``tau`` later, so the relay switches about every ``tau`` at most).
+
+    Parameters
+    ----------
+    rs : RelaySystem
+        The loop.
+    duration : float
+        Length of the run [s].
+
+    Returns
+    -------
+    Cost
+        Estimated seconds, the eigendecomposition included.
     """
     n = rs.n_states
     dt, rate = _simulation_grid(rs, duration)
@@ -556,7 +865,25 @@ def simulation_cost(rs, duration) -> Cost:
 
 def continuation_cost(rs, steps, branches=1, census=4) -> Cost:
     """Estimated cost of a continuation: every branch (and the census values) traced
-    with at least ``steps`` points each way, each point a cycle or an orbit."""
+    with at least ``steps`` points each way, each point a cycle or an orbit.
+
+    Parameters
+    ----------
+    rs : RelaySystem
+        The loop at the start of the continuation.
+    steps : int
+        Points each branch takes each way.
+    branches : int, optional
+        Number of branches traced (at least 1 is counted).
+    census : int, optional
+        Number of census values (each costs about 50 points and an eigendecomposition).
+
+    Returns
+    -------
+    Cost
+        Estimated seconds (a delayed loop's points cost more: their cycles are built
+        with matrix exponentials).
+    """
     n = rs.n_states
     pts = 2.0 * steps * max(1, branches) + (census + 2) * 50
     # a delayed point builds its cycle with matrix exponentials (~0.05 s, benchmarks)
