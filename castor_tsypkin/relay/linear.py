@@ -57,12 +57,29 @@ MODAL_COND_MAX = 1e7
 
 
 def eigenvalues(M):
-    """``np.linalg.eigvals(M)`` of a small real matrix by LAPACK ``dgeev`` directly: the
-    same routine and the same values (tested bit for bit), at a third of the time of
-    numpy's wrapper (~5 against 15 us for 4x4; a prediction takes several).  Real
-    (float) when every eigenvalue is, as numpy returns them.  Falls back to numpy if
-    LAPACK reports a failure.  (Eigenvectors are left to numpy: its ``eig`` rounds
-    them differently in the last digit.)"""
+    """``np.linalg.eigvals(M)`` of a small real matrix by LAPACK ``dgeev`` directly.
+
+    The same routine and the same values (tested bit for bit), at a third of the time of
+    numpy's wrapper (~5 against 15 us for 4x4; a prediction takes several).  Falls back to
+    numpy if LAPACK reports a failure.  (Eigenvectors are left to numpy: its ``eig``
+    rounds them differently in the last digit.)
+
+    Parameters
+    ----------
+    M : array_like, shape (n, n)
+        A real matrix.
+
+    Returns
+    -------
+    ndarray, shape (n,)
+        The eigenvalues, real (float) when every one is, as numpy returns them, complex
+        otherwise.
+
+    Examples
+    --------
+    >>> eigenvalues([[0.0, 1.0], [-2.0, -3.0]])
+    array([-1., -2.])
+    """
     wr, wi, _, _, info = dgeev(np.asarray(M, dtype=float), compute_vl=0, compute_vr=0)
     if info != 0:
         return np.linalg.eigvals(M)
@@ -70,7 +87,26 @@ def eigenvalues(M):
 
 
 def augmented(M, b):
-    """The augmented matrix ``[[M, b], [0, 0]]`` of ``x' = M x + b``, shape ``(n+1, n+1)``."""
+    """The augmented matrix ``[[M, b], [0, 0]]`` of ``x' = M x + b``.
+
+    Parameters
+    ----------
+    M : array_like, shape (n, n)
+        Mode matrix [1/s].
+    b : array_like, shape (n,)
+        Constant input of the mode [units of x / s].
+
+    Returns
+    -------
+    ndarray, shape (n+1, n+1)
+
+    Examples
+    --------
+    >>> augmented([[0.0, 1.0], [-2.0, -3.0]], [0.0, 1.0])
+    array([[ 0.,  1.,  0.],
+           [-2., -3.,  1.],
+           [ 0.,  0.,  0.]])
+    """
     M = np.asarray(M, dtype=float)
     n = M.shape[0]
     out = np.zeros((n + 1, n + 1))
@@ -83,8 +119,24 @@ def phi1(z, ez=None):
     """``(e^z - 1)/z`` elementwise (``1`` at ``0``), real or complex, any shape.
 
     Below :data:`PHI1_SERIES_CUTOFF` in modulus the series ``sum_k z^k/(k+1)!`` to
-    :data:`PHI1_SERIES_TERMS` terms.  ``ez``: ``e^z`` if the caller has it (the
-    modal flows form it anyway).
+    :data:`PHI1_SERIES_TERMS` terms.
+
+    Parameters
+    ----------
+    z : array_like
+        Arguments (real or complex).
+    ez : array_like, optional
+        ``e^z`` if the caller has it (the modal flows form it anyway).
+
+    Returns
+    -------
+    ndarray
+        ``phi1(z)``, of the shape and dtype of ``(e^z - 1)/z``.
+
+    Examples
+    --------
+    >>> phi1(np.array([0.0, 1e-12, 1.0]))
+    array([1.        , 1.        , 1.71828183])
     """
     z = np.asarray(z)
     if ez is None:
@@ -105,8 +157,30 @@ def phi1(z, ez=None):
 
 
 def phi1_scalar(z, e=None):
-    """:func:`phi1` of one Python number (``e``: ``e^z`` if known), in scalar arithmetic
-    (a few hundred ns, against microseconds for the array version)."""
+    """:func:`phi1` of one Python number, in scalar arithmetic (a few hundred ns,
+    against microseconds for the array version).
+
+    Parameters
+    ----------
+    z : float or complex
+        The argument.
+    e : float or complex, optional
+        ``e^z`` if known.
+
+    Returns
+    -------
+    float or complex
+        ``(e^z - 1)/z`` (the series below :data:`PHI1_SERIES_CUTOFF`).  ``e^z`` is
+        :func:`cmath.exp` when not given, so above the cut-off the value is complex
+        even for a real ``z`` unless a real ``e`` is passed.
+
+    Examples
+    --------
+    >>> phi1_scalar(1.0)
+    (1.718281828459045+0j)
+    >>> phi1_scalar(1.0, e=np.e)
+    1.718281828459045
+    """
     if abs(z) < PHI1_SERIES_CUTOFF:
         acc = PHI1_SERIES_TERMS[-1]
         for c in PHI1_SERIES_TERMS[-2::-1]:
@@ -118,9 +192,27 @@ def phi1_scalar(z, e=None):
 
 
 def tanhc(z):
-    """``tanh(z)/z`` elementwise (``1`` at ``0``; the series ``1 - z^2/3 + 2 z^4/15``
-    below ``|z| = 1e-4``, truncation ``17 z^6/315 < 6e-26``): the modal form of the
-    symmetric start, ``(I + e^{Ah})^{-1} Gamma(h) = V diag(h/2 tanhc(lambda h/2)) V^-1``."""
+    """``tanh(z)/z`` elementwise (``1`` at ``0``).
+
+    The series ``1 - z^2/3 + 2 z^4/15`` below ``|z| = 1e-4`` (truncation
+    ``17 z^6/315 < 6e-26``): the modal form of the symmetric start,
+    ``(I + e^{Ah})^{-1} Gamma(h) = V diag(h/2 tanhc(lambda h/2)) V^-1``.
+
+    Parameters
+    ----------
+    z : array_like
+        Arguments (real or complex).
+
+    Returns
+    -------
+    ndarray
+        ``tanh(z)/z``, of the shape and dtype of ``z``.
+
+    Examples
+    --------
+    >>> tanhc(np.array([0.0, 1.0]))
+    array([1.        , 0.76159416])
+    """
     z = np.asarray(z)
     out = np.empty_like(z)
     small = np.abs(z) < 1e-4
@@ -134,8 +226,29 @@ def tanhc(z):
 def flow_map(M, b, t):
     """``(e^{M t}, Gamma(t) b)`` from one exponential of the augmented matrix.
 
-    ``t`` a scalar: arrays ``(n, n)`` and ``(n,)``; a 1-D array of times: ``(k, n, n)``
-    and ``(k, n)``.  ``x(t) = e^{Mt} x0 + Gamma(t) b`` along ``x' = M x + b``.
+    ``x(t) = e^{Mt} x0 + Gamma(t) b`` along ``x' = M x + b``.
+
+    Parameters
+    ----------
+    M : array_like, shape (n, n)
+        Mode matrix [1/s].
+    b : array_like, shape (n,)
+        Constant input of the mode.
+    t : float or array_like of float
+        Time [s], a scalar or a 1-D array of ``k`` times.
+
+    Returns
+    -------
+    E : ndarray
+        ``e^{M t}``: shape ``(n, n)`` for a scalar ``t``, ``(k, n, n)`` otherwise.
+    g : ndarray
+        ``Gamma(t) b = int_0^t e^{M s} ds b``: shape ``(n,)`` or ``(k, n)``.
+
+    Examples
+    --------
+    >>> E, g = flow_map([[-1.0]], [1.0], np.log(2.0))
+    >>> float(E[0, 0]), float(g[0])
+    (0.5, 0.5)
     """
     Ma = augmented(M, b)
     n = Ma.shape[0] - 1
@@ -148,12 +261,33 @@ def flow_map(M, b, t):
 
 
 def affine_flow(A, b, x0, t):
-    """Exact solution of ``x' = A x + b`` from ``x0`` at times ``t`` (scalar or 1-D).
+    """Exact solution of ``x' = A x + b`` from ``x0`` at times ``t``.
 
     Modal (:class:`Propagator`) where the eigenvectors of ``A`` are well conditioned,
     else from exponentials of the augmented matrix, so any ``A`` (singular, defective,
-    unstable) is handled exactly.  Shape ``(n,)`` for a scalar ``t``, ``(len(t), n)``
-    otherwise.
+    unstable) is handled exactly.
+
+    Parameters
+    ----------
+    A : array_like, shape (n, n)
+        Mode matrix [1/s].
+    b : array_like, shape (n,)
+        Constant input.
+    x0 : array_like, shape (n,)
+        State at ``t = 0``.
+    t : float or array_like of float
+        Time [s], a scalar or 1-D.
+
+    Returns
+    -------
+    ndarray
+        Shape ``(n,)`` for a scalar ``t``, ``(len(t), n)`` otherwise.
+
+    Examples
+    --------
+    >>> x = affine_flow([[0.0, 1.0], [0.0, 0.0]], [0.0, 1.0], [0.0, 0.0], 2.0)
+    >>> np.allclose(x, [2.0, 2.0])      # x1 = t^2/2, x2 = t (a double integrator)
+    True
     """
     return propagator(A).affine(x0, b, t)
 
@@ -165,6 +299,24 @@ def augmented_flow(A, b, x0, t, block=32):
     exponential, ``Phi(h)^j`` for ``j < block`` applied to the state at the start of each
     block (the rounding error grows like ``k`` units in the last place, as in
     :meth:`LinearMode.uniform`); other times one exponential each.
+
+    Parameters
+    ----------
+    A : array_like, shape (n, n)
+        Mode matrix [1/s].
+    b : array_like, shape (n,)
+        Constant input.
+    x0 : array_like, shape (n,)
+        State at ``t = 0``.
+    t : float or array_like of float
+        Time [s], a scalar or 1-D.
+    block : int, optional
+        Number of powers of the step map formed for a uniform grid.
+
+    Returns
+    -------
+    ndarray
+        Shape ``(n,)`` for a scalar ``t``, ``(len(t), n)`` otherwise.
     """
     A = np.asarray(A, dtype=float)
     n = A.shape[0]
@@ -197,12 +349,28 @@ def augmented_flow(A, b, x0, t, block=32):
 
 
 def expm_batch(M):
-    """``expm`` of a stack of small matrices ``(k, m, m)`` in batched numpy operations.
+    """``expm`` of a stack of small matrices in batched numpy operations.
 
     Scaling to a 1-norm <= 1/2 and a Taylor polynomial of degree 18 (remainder below
     ``0.5^19/19! < 1e-22`` relative), then squaring back; each matrix keeps its own
     number of squarings.  scipy's ``expm`` loops over a stack in Python, which made
     the locus of a defective ``A`` (e.g. 1/(s+1)^3) 20x slower.
+
+    Parameters
+    ----------
+    M : array_like, shape (k, m, m)
+        The matrices.
+
+    Returns
+    -------
+    ndarray, shape (k, m, m)
+        Their exponentials.
+
+    Examples
+    --------
+    >>> E = expm_batch(np.array([[[0.0]], [[1.0]]]))
+    >>> np.allclose(E[:, 0, 0], [1.0, np.e])
+    True
     """
     M = np.asarray(M, float)
     k, m, _ = M.shape
@@ -221,18 +389,32 @@ def expm_batch(M):
 
 # ------------------------------------------------------------------ extended precision
 def expm_extended(M, terms=30, balance=None):
-    """``expm(M)`` in ``np.longdouble``: scaling-only balancing (``D^-1 M D``, ``D`` a
-    diagonal of powers of two: exact), scaling to a 1-norm ``<= 1/4``, a Taylor
-    polynomial in Horner form, squaring, and ``D (.) D^-1``.  The degree is the first
-    whose remainder bound ``b^(m+1) / (m+1)! / (1 - b/(m+2))`` (``b`` the scaled norm)
-    is below ``2^-72 (1 - b)``, 1/500 of the long-double epsilon relative to ``|e^B| >=
-    1 - b`` (at most ``terms``).  Balancing brings the castor's step matrix from a
-    1-norm of ~34 to ~0.3, so one squaring instead of eight, which is both cheaper and
-    more accurate (the squarings of a non-normal matrix amplify its rounding).  Where
-    long double is plain double this is a double-precision exponential, as accurate as
-    Padé(13).  ``balance``: the output of LAPACK's scaling-only ``dgebal`` of ``M``
-    (as float), if the caller has it (:class:`LinearMode` balances the same matrix for
-    its Taylor terms)."""
+    """``expm(M)`` in ``np.longdouble``.
+
+    Scaling-only balancing (``D^-1 M D``, ``D`` a diagonal of powers of two: exact),
+    scaling to a 1-norm ``<= 1/4``, a Taylor polynomial in Horner form, squaring, and
+    ``D (.) D^-1``.  The degree is the first whose remainder bound ``b^(m+1) / (m+1)! /
+    (1 - b/(m+2))`` (``b`` the scaled norm) is below ``2^-72 (1 - b)``, 1/500 of the
+    long-double epsilon relative to ``|e^B| >= 1 - b`` (at most ``terms``).  Balancing
+    brings the castor's step matrix from a 1-norm of ~34 to ~0.3, so one squaring instead
+    of eight, which is both cheaper and more accurate (the squarings of a non-normal
+    matrix amplify its rounding).  Where long double is plain double this is a
+    double-precision exponential, as accurate as Padé(13).
+
+    Parameters
+    ----------
+    M : array_like, shape (n, n)
+        The matrix (e.g. an augmented mode matrix times the grid step).
+    terms : int, optional
+        Largest number of Taylor terms.
+    balance : tuple, optional
+        The output of LAPACK's scaling-only ``dgebal`` of ``M`` (as float), if the
+        caller has it (:class:`LinearMode` balances the same matrix for its Taylor terms).
+
+    Returns
+    -------
+    ndarray of np.longdouble, shape (n, n)
+    """
     Md = np.asarray(M, dtype=float)
     n = Md.shape[0]
     if n == 0:
@@ -272,9 +454,23 @@ def expm_extended(M, terms=30, balance=None):
 
 
 def powers_extended(step, K):
-    """``step^j``, ``j = 0..K``, as a stack in the precision of ``step`` (long double):
-    by doubling, ``step^(h + j) = step^h step^j`` for ``j = 1..h`` in one batched
-    product per doubling (6 products for K = 32, against 32 one at a time)."""
+    """``step^j``, ``j = 0..K``, as a stack in the precision of ``step`` (long double).
+
+    By doubling, ``step^(h + j) = step^h step^j`` for ``j = 1..h`` in one batched
+    product per doubling (6 products for K = 32, against 32 one at a time).
+
+    Parameters
+    ----------
+    step : ndarray, shape (m, m)
+        The one-step map (its dtype is kept).
+    K : int
+        Highest power.
+
+    Returns
+    -------
+    ndarray, shape (K+1, m, m)
+        ``P[j] = step^j`` (``P[0]`` the identity).
+    """
     n1 = step.shape[0]
     P = np.empty((K + 1, n1, n1), dtype=step.dtype)
     P[0] = np.eye(n1, dtype=step.dtype)
@@ -295,9 +491,22 @@ def taylor_stack(Mh, max_terms=40, balance=None):
     is ~``rho dt`` even when ``Mh`` is far from normal, e.g. 0.3 against 34 for the
     castor) and scaled back, so rounding errors stay relative to each state's natural
     size; the series is cut when two consecutive balanced terms fall below 1e-18.
-    Returns ``None`` if the balanced norm exceeds 2 (then Krylov/expm is used).
     The terms are formed by the compiled loop (``_numba.linalg._taylor_terms``).
-    ``balance``: the output of ``dgebal`` of ``Mh``, if the caller has it.
+
+    Parameters
+    ----------
+    Mh : array_like, shape (m, m)
+        Mode matrix times the step [dimensionless].
+    max_terms : int, optional
+        Largest number of terms.
+    balance : tuple, optional
+        The output of ``dgebal`` of ``Mh``, if the caller has it.
+
+    Returns
+    -------
+    ndarray, shape (nterms, m, m), or None
+        The terms, ``None`` if the balanced 1-norm exceeds 2 (then the caller uses
+        Krylov terms or exponentials).
     """
     # scipy.linalg.matrix_balance(Mh, permute=False, separate=True), without its
     # wrapper (~12 us of a 15 us call): LAPACK's scaling-only balance
@@ -319,10 +528,23 @@ def taylor_terms(aug, xa, h):
     ``(x(u h), 1) = sum_j V_j u^j`` for ``u`` in ``[0, 1]``.  For a step of at most
     0.2 rad of the fastest mode the terms decay like ``0.2^j / j!`` and 12-16 of them
     give the flow to round-off; they are added until the last two fall below 1e-18 of
-    the largest.  Returns ``None`` if the terms show transient growth (non-normal
-    amplification beyond 1e4) or do not converge within 60, in which case the caller
-    uses exponentials.  The compiled ``_numba.linalg._krylov`` (the event kernel's)
-    forms them.
+    the largest.  The compiled ``_numba.linalg._krylov`` (the event kernel's) forms them.
+
+    Parameters
+    ----------
+    aug : array_like, shape (n+1, n+1)
+        Augmented mode matrix (:func:`augmented`) [1/s].
+    xa : array_like, shape (n+1,)
+        Augmented state ``(x0, 1)``.
+    h : float
+        Step [s].
+
+    Returns
+    -------
+    ndarray, shape (nterms, n+1), or None
+        The terms ``V_j``; ``None`` if they show transient growth (non-normal
+        amplification beyond 1e4) or do not converge within 60, in which case the caller
+        uses exponentials.
     """
     aug = np.ascontiguousarray(aug, dtype=float)
     xa = np.ascontiguousarray(xa, dtype=float)
@@ -441,7 +663,19 @@ _PROPAGATORS: dict = {}
 
 
 def propagator(A) -> Propagator:
-    """The :class:`Propagator` of ``A`` (cached by content)."""
+    """The :class:`Propagator` of ``A``, cached by content (the cache holds up to 512
+    matrices and is then cleared).
+
+    Parameters
+    ----------
+    A : array_like, shape (n, n)
+        Mode matrix [1/s].
+
+    Returns
+    -------
+    Propagator
+        The same object for equal matrices.
+    """
     A = np.asarray(A, float)
     key = (A.shape, A.tobytes())
     prop = _PROPAGATORS.get(key)
@@ -466,6 +700,23 @@ def refine_stationary(A, b, xk, dt, drow, dconst, x_hi=None):
     diagonalisable ``A`` the iterates use the scalar modal expression
     (:meth:`Propagator.scalar`), otherwise the Taylor polynomial of the augmented flow
     over the step (:func:`taylor_terms`); the returned state is exact too.
+
+    Parameters
+    ----------
+    A : array_like, shape (n, n)
+        Mode matrix [1/s].
+    b : array_like, shape (n,)
+        Constant input of the mode.
+    xk : array_like, shape (n,)
+        State at the start of the step.
+    dt : float
+        Step [s].
+    drow : array_like, shape (n,)
+        Row of ``f'`` (the derivative of a switching function) on the state.
+    dconst : float
+        Constant part of ``f'``.
+    x_hi : array_like, shape (n,), optional
+        State at the end of the step, if known.
 
     Returns
     -------
