@@ -344,8 +344,18 @@ def sliding_eigenvalues(rs: RelaySystem) -> np.ndarray:
 
     The sliding vector field is ``x' = (I - B C/(C B)) A x``; of its eigenvalues one
     is the structural zero (``y`` stays 0) and the other ``n - 1`` are the zeros of
-    ``G(p) = C (pI - A)^-1 B`` (for ``C B != 0``).  Returned: those ``n - 1``, sorted by
-    real part; empty where the loop cannot slide (``C B <= 0``).
+    ``G(p) = C (pI - A)^-1 B`` (for ``C B != 0``).
+
+    Parameters
+    ----------
+    rs : RelaySystem
+        The loop.
+
+    Returns
+    -------
+    ndarray
+        Those ``n - 1`` eigenvalues [1/s], sorted by real part; empty where the loop
+        cannot slide (``C B <= 0``).
     """
     CB = float(rs.C @ rs.B)
     if not CB > 0:
@@ -364,7 +374,7 @@ def _sliding_stable(rs) -> bool:
 
 def dead_band_rest(rs: RelaySystem):
     """Whether the dead band of a three-position relay holds a stable set of equilibria,
-    as a note (``None`` where it does not).
+    as a note.
 
     In the dead band the loop is ``x' = A x`` (``w = 0``).  For a Hurwitz ``A`` every
     motion that stays there converges to ``x = 0``, where the relay input is ``e = R``:
@@ -374,6 +384,17 @@ def dead_band_rest(rs: RelaySystem):
     those points are stable equilibria; they rest inside the band where ``|R - C x| <
     on``: some do if ``C`` does not vanish on the kernel, else all have ``e = R``.
     Unstable, oscillating (imaginary) or defective zero modes hold no stable rest.
+
+    Parameters
+    ----------
+    rs : RelaySystem
+        The loop.
+
+    Returns
+    -------
+    str or None
+        The note, ``None`` for a two-position relay or where the band holds no stable
+        rest.
     """
     relay = rs.relay
     if not relay.three_position:
@@ -420,10 +441,25 @@ def _kernel_basis(rs):
 
 
 def dead_band_limit(rs: RelaySystem, x):
-    """Where the motion ``x' = A x`` of the dead band from ``x`` converges (``None`` if
-    it does not): 0 for a Hurwitz ``A``; for semisimple zero eigenvalues the spectral
-    projection ``V0 (W0^T V0)^-1 W0^T x`` onto the kernel along the range of ``A``
-    (``V0``, ``W0``: the right and left kernels)."""
+    """Where the motion ``x' = A x`` of the dead band from ``x`` converges.
+
+    0 for a Hurwitz ``A``; for semisimple zero eigenvalues the spectral projection
+    ``V0 (W0^T V0)^-1 W0^T x`` onto the kernel along the range of ``A`` (``V0``, ``W0``:
+    the right and left kernels).
+
+    Parameters
+    ----------
+    rs : RelaySystem
+        The loop.
+    x : array_like, shape (n,)
+        State in the dead band.
+
+    Returns
+    -------
+    ndarray or None
+        The limit state, ``None`` if the motion does not converge (unstable, oscillating
+        or defective zero modes).
+    """
     basis = _kernel_basis(rs)
     if basis is None:
         return None
@@ -457,14 +493,30 @@ def _rests_in_dead_band(flow, rs, run):
 def unstable_directions(J):
     """The fixed set of directions followed off an unstable orbit.
 
-    ``J`` is the orbit's half-period map with the symmetry (or its full-period map).
     For each real eigenvalue outside the unit circle: its eigenvector ``v`` and ``-v``;
     for each complex pair: ``Re(v e^{i k pi / 2})``, ``k = 0..3``, four directions in the
     pair's plane (the real and imaginary parts of ``v``, both signs).  Each eigenvector
     is first scaled so that its largest component is real and positive (a deterministic
-    choice of the arbitrary factor LAPACK leaves).
-    Returns ``(directions, eigenvalues)``: unit max-norm real vectors, and the unstable
-    eigenvalues (one per real one, one per pair).
+    choice of the arbitrary factor LAPACK leaves).  The eigenvalues are taken by
+    decreasing modulus.
+
+    Parameters
+    ----------
+    J : array_like, shape (n, n)
+        The orbit's half-period map with the symmetry (or its full-period map).
+
+    Returns
+    -------
+    directions : list of ndarray
+        Real vectors of unit max-norm.
+    eigenvalues : list of float or complex
+        The unstable eigenvalues, one per real one and one per complex pair.
+
+    Examples
+    --------
+    >>> dirs, lams = unstable_directions(np.diag([2.0, 0.5]))
+    >>> [d.tolist() for d in dirs], lams
+    ([[1.0, 0.0], [-1.0, -0.0]], [2.0])
     """
     ev, V = np.linalg.eig(np.asarray(J, float))
     dirs = []
@@ -512,9 +564,39 @@ def newton_k_fold(flow, rs, x, level, k, mode, t_max, max_iter=30, rtol=1e-12):
     solves ``[J - I; C] dx = [x - P^k(x); 0]`` in the least-squares sense (the section
     constraint) and is damped to 30 % of the orbit size.  For ``k > 1`` the multipliers
     at or below :data:`STRUCTURAL_ZERO` are dropped (each sliding episode can add a
-    structural zero).  Returns the
-    :class:`~castor_tsypkin.relay.orbits.PeriodicOrbit` (its segments: one full period
-    of ``k`` loops), else raises ``RuntimeError``.
+    structural zero).
+
+    Parameters
+    ----------
+    flow : FilippovFlow
+        The exact flow of the loop.
+    rs : RelaySystem
+        The loop.
+    x : array_like, shape (n,)
+        Start state (on or near the section).
+    level : float
+        Section level of ``y = C x`` [units of y].
+    k : int
+        Number of returns in one period.
+    mode : int
+        Relay mode at ``x``.
+    t_max : float
+        Longest time [s] one return may take.
+    max_iter : int, optional
+        Newton iterations.
+    rtol : float, optional
+        Residual ``|P^k(x) - x|`` relative to the orbit size at which Newton stops.
+
+    Returns
+    -------
+    PeriodicOrbit
+        The orbit, its segments one full period of ``k`` loops.
+
+    Raises
+    ------
+    RuntimeError
+        (:class:`~castor_tsypkin.relay.returnmap.OrbitFailure`) if a return misses the
+        section, the map changes the relay mode, or Newton does not converge.
     """
     n = rs.n_states
     sec = Section.of(rs.C, level, +1)
@@ -685,19 +767,48 @@ def _non_periodic(flow, rs, x, mode, sec, t_max, n_returns):
 
 
 def follow_flow(flow, rs, x, mode, T, t_cap=None, known_np=None, known=()):
-    """Where the exact flow from ``x`` (relay ``mode``) goes; ``T``: a period scale [s].
+    """Where the exact flow from ``x`` (relay ``mode``) goes.  See the module docstring.
 
-    Returns ``(kind, result)``: ``("divergence", None)``, ``("rest", None)``,
-    ``("periodic", PeriodicOrbit)`` with the orbit's loop count in its notes,
-    ``("nonperiodic", Attractor)`` or ``("failed", reason)``.  See the module docstring.
-    ``t_cap``: simulated time after which the settling stops (default ``400 T``).
-    ``known_np``: a list of ``(level, section points, Attractor)`` of the non-periodic
-    attractors found so far; a motion that comes to lie on one of them
-    (:func:`_on_cloud`) is that attractor, and a new one is appended.  ``known``:
-    stable periodic orbits found so far; a return within :data:`KNOWN_RTOL` of where one
-    crosses the section is that orbit (a stable orbit attracts a neighbourhood, and at
-    1e-4 of its size the motion is well inside it; a rotating approach, multipliers
-    0.976 in case 19, is not monotone, so no "closer every return" test is made).
+    The flow is run in chunks of ``40 T`` until it oscillates about a section level,
+    then return by return on that section: a return onto a known stable orbit, onto a
+    known non-periodic attractor, or a repeat after ``k`` returns that Newton on the
+    ``k``-fold map (:func:`newton_k_fold`) closes into a stable orbit ends the search;
+    else the non-periodic motion is measured (its Lyapunov returns).
+
+    Parameters
+    ----------
+    flow : FilippovFlow
+        The exact flow of the loop.
+    rs : RelaySystem
+        The loop.
+    x : array_like, shape (n,)
+        Start state.
+    mode : int
+        Relay mode at the start.
+    T : float
+        A period scale [s] (the chunk of simulated time is ``40 T``).
+    t_cap : float, optional
+        Simulated time [s] after which the settling stops (default ``400 T``).
+    known_np : list, optional
+        ``(level, section points, Attractor)`` of the non-periodic attractors found so
+        far; a motion that comes to lie on one of them (:func:`_on_cloud`) is that
+        attractor, and a new one is appended to the list.
+    known : sequence of PeriodicOrbit, optional
+        Periodic orbits found so far; a return within :data:`KNOWN_RTOL` of where a
+        stable one crosses the section is that orbit (a stable orbit attracts a
+        neighbourhood, and at 1e-4 of its size the motion is well inside it; a rotating
+        approach, multipliers 0.976 in case 19, is not monotone, so no "closer every
+        return" test is made).
+
+    Returns
+    -------
+    kind : str
+        ``"divergence"``, ``"rest"``, ``"periodic"``, ``"nonperiodic"`` or ``"failed"``.
+    result : None, tuple, Attractor or str
+        ``None`` for a divergence or a rest; for ``"periodic"`` a pair
+        ``(PeriodicOrbit, k)`` with ``k`` its loop count (``None`` when it is a known
+        orbit, or its mirror image); the :class:`Attractor` for ``"nonperiodic"``; the
+        reason for ``"failed"``.
     """
     t_cap = 400 * T if t_cap is None else t_cap
     t_done = 0.0
@@ -860,16 +971,29 @@ def _copy_np(a):
 
 # ------------------------------------------------------------------ spurious, neutral
 def spurious_crossings(cycles):
-    """Split ``cycles`` into ``(real, spurious)``; ``spurious``: a list of
-    ``(LimitCycle, reason)`` (see the module docstring).
+    """Split ``cycles`` into real and spurious ones (see the module docstring).
 
     A crossing is spurious when its switch is not transversal: the relay input's slope
     just before the switch, ``y'(0-) = C A x0 + w(0-) C B``
     (:attr:`~castor_tsypkin.relay.cycles.LimitCycle.switch_slope`), is at rounding level
-    against the sizes of its two terms, ``omega A`` and ``|w(0-) C B|``.  For a relative
-    degree of two or more (``C B = 0``) this is ``|Re F|`` at rounding level against
-    ``pi A / (4 d)``.  ``Re F = 0`` alone is no reason: the integrator with hysteresis has
-    ``Re F = 0`` exactly and a transversal switch (``y' = -K d``)."""
+    (:data:`SPURIOUS_RTOL`) against the sizes of its two terms, ``omega A`` and
+    ``|w(0-) C B|``.  For a relative degree of two or more (``C B = 0``) this is ``|Re F|``
+    at rounding level against ``pi A / (4 d)``.  ``Re F = 0`` alone is no reason: the
+    integrator with hysteresis has ``Re F = 0`` exactly and a transversal switch
+    (``y' = -K d``).
+
+    Parameters
+    ----------
+    cycles : iterable of LimitCycle
+        The cycles of the crossings.
+
+    Returns
+    -------
+    real : list of LimitCycle
+        The cycles with a transversal switch, in their order.
+    spurious : list of (LimitCycle, str)
+        The others, each with the reason.
+    """
     real, spurious = [], []
     for lc in cycles:
         slope = lc.switch_slope
@@ -894,8 +1018,17 @@ def neutral_family(rs: RelaySystem):
     For ``G = K / (p^2 + w0^2)`` with ``K d > 0`` and no hysteresis: every frequency above
     ``w0 / (2 pi)`` carries one neutral (multiplier 1) symmetric orbit, of peak
     ``A = (K d / w0^2) (1 / cos(pi f0 / f) - 1)`` at frequency ``f`` (from the half
-    period ``(2/w0) arccos(K d / (K d + w0^2 A)) = 1 / (2 f)``).  Returns an
-    :class:`Attractor` of kind ``neutral_family``.
+    period ``(2/w0) arccos(K d / (K d + w0^2 A)) = 1 / (2 f)``).
+
+    Parameters
+    ----------
+    rs : RelaySystem
+        The loop.
+
+    Returns
+    -------
+    Attractor or None
+        An attractor of kind ``neutral_family``, ``None`` if the loop has none.
     """
     from .neutral import neutral_families
 
