@@ -105,10 +105,29 @@ _NOTE_NO_SLIDING = NOTE_NO_SLIDING
 def check_delay(delay) -> float:
     """Validate a dead time [s]: a finite number ``>= 0``.
 
+    Parameters
+    ----------
+    delay : float
+        Dead time [s].
+
+    Returns
+    -------
+    float
+        ``float(delay)``.
+
     Raises
     ------
     ValueError
         Naming ``delay``, the value and the unit [s].
+
+    Examples
+    --------
+    >>> check_delay(0.25)
+    0.25
+    >>> check_delay(-1)
+    Traceback (most recent call last):
+    ...
+    ValueError: delay must be >= 0, got -1.0 [s]
     """
     return finite_positive("delay", delay, "s", allow_zero=True)
 
@@ -162,10 +181,19 @@ def _start_modal(md, h, tau, d):
 
 
 def delayed_start(rs: RelaySystem, omega, tau=None):
-    """State at the upward relay switch of the symmetric cycle at ``omega`` (rad/s).
+    """State at the upward relay switch of the symmetric cycle at ``omega``.
 
     Matrix exponentials of the augmented matrix (no modal form): the time-domain
     counterpart of the locus formula.
+
+    Parameters
+    ----------
+    rs : RelaySystem
+        The loop.
+    omega : float
+        Cycle frequency [rad/s]; the half period is ``h = pi / omega``.
+    tau : float, optional
+        Dead time [s]; default ``rs.delay``.
 
     Returns
     -------
@@ -276,6 +304,24 @@ def truncated_delayed_locus(sys, omega, harmonics, delay=None):
 
     Each term is ``G(ik omega) e^{-ik omega tau}`` (``G`` from python-control).
     ``N = 1`` is the describing-function locus ``G(i omega) e^{-i omega tau}``.
+
+    Parameters
+    ----------
+    sys : RelaySystem or python-control LTI
+        The loop, or its plant.
+    omega : array_like
+        Frequencies [rad/s], > 0.
+    harmonics : int or "exact"
+        Odd harmonics summed; ``"exact"`` gives :func:`exact_delayed_locus`.
+    delay : float, optional
+        Dead time [s]; default the system's own.
+
+    Returns
+    -------
+    F : ndarray of complex
+        The locus (``inf + inf j`` where singular).
+    singular : ndarray of bool
+        The frequencies where a term is singular (a pole of ``G`` on a harmonic).
     """
     rs = _system(sys, delay)
     N = parse_harmonics(harmonics)
@@ -287,7 +333,35 @@ def truncated_delayed_locus(sys, omega, harmonics, delay=None):
 def delayed_locus(sys, omega, harmonics="exact", delay=None, relay_height=None,
                   hysteresis=None) -> LocusResponse:
     """:class:`~castor_tsypkin.relay.locus.LocusResponse` of the loop with dead time
-    (what :func:`~castor_tsypkin.relay.locus.tsypkin_locus` returns for ``delay > 0``)."""
+    (what :func:`~castor_tsypkin.relay.locus.tsypkin_locus` returns for ``delay > 0``).
+
+    Parameters
+    ----------
+    sys : RelaySystem or python-control LTI
+        The loop, or its plant.
+    omega : array_like
+        Frequencies [rad/s], > 0.
+    harmonics : int or "exact", optional
+        Odd harmonics summed (:func:`truncated_delayed_locus`), or ``"exact"`` for the
+        closed form (:func:`exact_delayed_locus`).
+    delay : float, optional
+        Dead time [s]; default the system's own.
+    relay_height : float, optional
+        Relay height ``d`` [units of w] for a plant given alone.
+    hysteresis : float, optional
+        Hysteresis half-width ``eps`` [units of y] for a plant given alone.
+
+    Returns
+    -------
+    LocusResponse
+        The locus, its singular frequencies and the crossing level
+        ``-pi eps / (4 d)``.
+
+    Raises
+    ------
+    ValueError
+        For a frequency that is not finite and positive, or a bad relay or delay.
+    """
     rs = _system(sys, delay, relay_height, hysteresis)
     N = parse_harmonics(harmonics)
     F, sing = (exact_delayed_locus(rs, omega) if N == "exact"
@@ -330,11 +404,32 @@ def delayed_crossings(sys, band_hz=(1.0, 40.0), harmonics="exact", delay=None,
                       relay_height=None, hysteresis=None):
     """Crossings of the delayed locus with ``Im F = -pi eps/(4d)`` that satisfy (45).
 
+    Parameters
+    ----------
+    sys : RelaySystem or python-control LTI
+        The loop, or its plant.
+    band_hz : (float, float), optional
+        ``(fmin, fmax)`` [Hz] searched.
+    harmonics : int or "exact", optional
+        Odd harmonics of the locus, or ``"exact"``.
+    delay : float, optional
+        Dead time [s]; default the system's own.
+    relay_height : float, optional
+        Relay height ``d`` [units of w] for a plant given alone.
+    hysteresis : float, optional
+        Hysteresis half-width ``eps`` [units of y] for a plant given alone.
+
     Returns
     -------
     list of LocusCrossing
         Sorted by frequency.  ``bound`` is :func:`delayed_bound` (0 for ``tau > 0``
         except at whole numbers of half periods).
+
+    Raises
+    ------
+    ValueError
+        For a band outside the domain of the loop
+        (:func:`~castor_tsypkin.relay.domains.check_band_for`).
     """
     rs = _system(sys, delay, relay_height, hysteresis)
     return list(iter_delayed_crossings(rs, band_hz, harmonics))
@@ -343,7 +438,27 @@ def delayed_crossings(sys, band_hz=(1.0, 40.0), harmonics="exact", delay=None,
 def iter_delayed_crossings(rs: RelaySystem, band_hz, harmonics="exact"):
     """The crossings of :func:`delayed_crossings`, each refined only when asked for
     (ascending frequency): :func:`~castor_tsypkin.relay.autotune.relay_autotune` stops
-    at the first stable cycle."""
+    at the first stable cycle.
+
+    Parameters
+    ----------
+    rs : RelaySystem
+        The delayed loop.
+    band_hz : (float, float)
+        ``(fmin, fmax)`` [Hz].
+    harmonics : int or "exact", optional
+        Odd harmonics of the locus, or ``"exact"``.
+
+    Yields
+    ------
+    LocusCrossing
+        The next crossing by frequency with ``Re F`` below :func:`delayed_bound`.
+
+    Raises
+    ------
+    ValueError
+        For a band outside the domain of the loop (raised at the first ``next``).
+    """
     from .domains import check_band_for
 
     rs = as_relay_system(rs)
@@ -490,6 +605,26 @@ def delayed_multipliers(rs: RelaySystem, x0, h, w1, s, m):
     ``(-x'(t_k), 1, ..., 1)``), which is deflated; the remaining ``n + m - 1`` are
     returned.  Without delay (``m = 0``, ``s = 0``) this is the ``n - 1`` multipliers
     of the delay-free cycle.
+
+    Parameters
+    ----------
+    rs : RelaySystem
+        The loop.
+    x0 : array_like, shape (n,)
+        State at the upward relay switch (:func:`delayed_start`).
+    h : float
+        Half period [s].
+    w1 : float
+        Input on ``[0, s)`` [units of w].
+    s : float
+        Time of the input switch after the relay switch [s].
+    m : int
+        ``floor(tau / h)``.
+
+    Returns
+    -------
+    ndarray
+        The ``n + m - 1`` moduli, ascending (empty when ``n + m <= 1``).
     """
     n = rs.n_states
     A, B, C = rs.A, np.asarray(rs.B, float), np.asarray(rs.C, float)
@@ -659,7 +794,28 @@ class DelayedLimitCycle(RelayCycle):
 
 
 def build_delayed_cycle(rs: RelaySystem, crossing: LocusCrossing) -> DelayedLimitCycle:
-    """Exact cycle of the delayed loop at a locus crossing (see the module docstring)."""
+    """Exact cycle of the delayed loop at a locus crossing (see the module docstring).
+
+    The half period is refined on the time-domain switching condition, the state at the
+    switch is :func:`delayed_start`, and the samples of the half period check that the
+    relay input crosses ``-eps`` only at its end (a simple cycle) and that the switch is
+    upward; the multipliers (:func:`delayed_multipliers`) are computed for a simple cycle
+    with a correct switch direction only.
+
+    Parameters
+    ----------
+    rs : RelaySystem
+        The delayed loop.
+    crossing : LocusCrossing
+        A crossing of its locus (:func:`delayed_crossings`).
+
+    Returns
+    -------
+    DelayedLimitCycle
+        The cycle; ``multipliers`` and ``orbitally_stable`` are ``None`` where it is not
+        simple or its switch direction is wrong; its notes say when the delay exceeds the
+        half period or the refinement kept the crossing's half period.
+    """
     rs = as_relay_system(rs)
     eps = rs.hysteresis
     h, refined = _refine_half_period(rs, np.pi / crossing.omega)
@@ -734,7 +890,26 @@ def build_delayed_cycles(rs: RelaySystem, crossings, batched=True) -> list:
 
 def delayed_limit_cycles(sys, band_hz=(1.0, 40.0), delay=None, relay_height=None,
                          hysteresis=None):
-    """Every exact cycle at a crossing of the exact delayed locus in ``band_hz``."""
+    """Every exact cycle at a crossing of the exact delayed locus in ``band_hz``.
+
+    Parameters
+    ----------
+    sys : RelaySystem or python-control LTI
+        The loop, or its plant.
+    band_hz : (float, float), optional
+        ``(fmin, fmax)`` [Hz].
+    delay : float, optional
+        Dead time [s]; default the system's own.
+    relay_height : float, optional
+        Relay height ``d`` [units of w] for a plant given alone.
+    hysteresis : float, optional
+        Hysteresis half-width ``eps`` [units of y] for a plant given alone.
+
+    Returns
+    -------
+    list of DelayedLimitCycle
+        One per crossing (:func:`build_delayed_cycle`), by frequency.
+    """
     rs = _system(sys, delay, relay_height, hysteresis)
     return [build_delayed_cycle(rs, c) for c in delayed_crossings(rs, band_hz)]
 
@@ -790,9 +965,36 @@ def fopdt_relay_cycle(K, T, L, d=1.0, eps=0.0):
     above ``L/T = 709`` and loses digits at small ``L/T``: at ``L/T = 1e-12`` it gives
     ``4.00036e-12 T`` for ``4 T L/T - 2 T (L/T)^2 = 3.999999999998e-12 T``).
 
+    Parameters
+    ----------
+    K : float
+        Static gain [units of y per unit of w].
+    T : float
+        Time constant [s].
+    L : float
+        Dead time [s].
+    d : float, optional
+        Relay height [units of w].
+    eps : float, optional
+        Hysteresis half-width [units of y].
+
     Returns
     -------
-    period_s, amplitude : float
+    period_s : float
+        Period ``2h`` [s].
+    amplitude : float
+        Amplitude ``a`` of ``y`` [units of y].
+
+    Raises
+    ------
+    ValueError
+        If ``K d <= eps`` (no oscillation).
+
+    Examples
+    --------
+    >>> P, a = fopdt_relay_cycle(K=1.0, T=1.0, L=1.0)
+    >>> bool(np.isclose(P, 2 * np.log(2 * np.e - 1))), bool(np.isclose(a, 1 - np.exp(-1)))
+    (True, True)
     """
     Kd = K * d
     if not Kd > eps:
