@@ -274,7 +274,13 @@ _COMPILED_FOLLOW = True
 
 
 class KickDiverged(OrbitFailure):
-    """The perturbed motion left the divergence bound (the kick may have been too big)."""
+    """The perturbed motion left the divergence bound (the kick may have been too big).
+
+    Parameters
+    ----------
+    *args
+        The message, as for any exception.
+    """
 
 
 def _map(flow, rs, x, level, symmetric, t_max, mode=None):
@@ -313,8 +319,23 @@ def _mirror(flow, segs, shift_s=0.0):
 
 def orbit_statistics(flow, rs: RelaySystem, segments):
     """Period, sliding share, exact extremes and exact time averages over ``segments``
-    (:meth:`~castor_tsypkin.relay.filippov.FilippovFlow.orbit_statistics`; ``rs`` is
-    the flow's system)."""
+    (:meth:`~castor_tsypkin.relay.filippov.FilippovFlow.orbit_statistics`).
+
+    Parameters
+    ----------
+    flow : FilippovFlow
+        The exact flow.
+    rs : RelaySystem
+        The flow's system (unused: kept for the callers).
+    segments : list of Segment
+        One period of the orbit.
+
+    Returns
+    -------
+    dict
+        ``period_s``, ``sliding_percent``, ``state_max``, ``state_min``, ``state_mean``,
+        ``output_max``, ``output_min``, ``output_mean``.
+    """
     return flow.orbit_statistics(segments)
 
 
@@ -455,11 +476,9 @@ def _settle(flow, rs, x, T, settle_periods):
 
 
 def section_level(flow, run, t_from):
-    """A section level ``C x = level`` that the motion of ``run`` (a
-    :class:`~castor_tsypkin.relay.filippov.Run` or a list of segments) crosses upwards,
-    from its part after ``t_from`` [s]: half the largest ``y`` for a loop with the mirror
-    symmetry (its oscillations straddle ``y = 0``), else halfway between the smallest
-    and largest ``y``.
+    """A section level ``C x = level`` that the motion of ``run`` crosses upwards, from its
+    part after ``t_from``: half the largest ``y`` for a loop with the mirror symmetry (its
+    oscillations straddle ``y = 0``), else halfway between the smallest and largest ``y``.
 
     Only a section level is needed: any level that the orbit crosses upwards once per
     period will do.  The extremes are therefore estimated from the exact states at
@@ -467,6 +486,20 @@ def section_level(flow, run, t_from):
     (:meth:`~castor_tsypkin.relay.filippov.FilippovFlow.peak_output`).  An excursion at
     rounding level (below 1e-9 of the scale of ``y``, ``sum_i |C_i x_i|`` at the segment
     ends: the motion slid, or stayed below zero, all that time) is no excursion.
+
+    Parameters
+    ----------
+    flow : FilippovFlow
+        The exact flow.
+    run : Run or list of Segment
+        The motion (:class:`~castor_tsypkin.relay.filippov.Run`).
+    t_from : float
+        Time [s] from which the motion counts.
+
+    Returns
+    -------
+    float
+        The level [units of y].
 
     Raises
     ------
@@ -495,7 +528,22 @@ def section_level(flow, run, t_from):
 
 def mirrored_orbit(flow, orbit: PeriodicOrbit) -> PeriodicOrbit:
     """The mirror image ``x -> -x`` of an orbit of a loop with the mirror symmetry
-    (``flow.symmetric``): also an orbit, with the relay modes mirrored."""
+    (``flow.symmetric``): also an orbit, with the relay modes mirrored.
+
+    Parameters
+    ----------
+    flow : FilippovFlow
+        The exact flow (its mode mirror).
+    orbit : PeriodicOrbit
+        The orbit.
+
+    Returns
+    -------
+    PeriodicOrbit
+        A copy with the section point, the section level, the segments, the extremes and
+        the means mirrored (maximum and minimum exchanged); period and multipliers are
+        those of ``orbit``.
+    """
     from dataclasses import replace
 
     return replace(orbit, x_section=-orbit.x_section, section_level=-orbit.section_level,
@@ -520,7 +568,21 @@ def canonical_orbit(flow, orbit: PeriodicOrbit) -> PeriodicOrbit:
     copy (section below zero, crossed downwards); this gives one representation.  The
     mirror ``x -> -x`` maps the orbit onto an orbit exactly, so the period, extremes,
     mean and multipliers carry over; only the section point and the segments (one
-    period from it) are recomputed.
+    period from it) are recomputed.  The representations made are remembered per flow,
+    so the same orbit reached again returns the same one (with ``orbit``'s notes).
+
+    Parameters
+    ----------
+    flow : FilippovFlow
+        The exact flow.
+    orbit : PeriodicOrbit
+        An asymmetric orbit.
+
+    Returns
+    -------
+    PeriodicOrbit
+        ``orbit`` itself if it already has a mean output ``>= 0`` and a positive
+        section level (or the loop has no mirror symmetry), else the canonical copy.
     """
     from dataclasses import replace
 
@@ -571,10 +633,25 @@ def _canonical_section(flow, rs, orbit, target):
 
 def known_on_section(flow, known, sec):
     """Where each known orbit (and, in a loop with the mirror symmetry, the mirror of an
-    asymmetric one) crosses the section ``sec`` (``C x = level`` crossed upwards): a
-    list of ``(state, relay mode, (orbit, mirrored))``, ``mirrored`` telling whether the
-    point is on the orbit's mirror image (made by :func:`mirrored_orbit` only if the
-    motion is found to settle there)."""
+    asymmetric one) crosses the section ``sec`` (``C x = level`` crossed upwards).
+
+    Parameters
+    ----------
+    flow : FilippovFlow
+        The exact flow.
+    known : iterable of PeriodicOrbit
+        The orbits.
+    sec : Section
+        The section.
+
+    Returns
+    -------
+    list of (ndarray, int, (PeriodicOrbit, bool))
+        ``(state, relay mode, (orbit, mirrored))`` per crossing; ``mirrored`` tells
+        whether the point is on the orbit's mirror image (made by :func:`mirrored_orbit`
+        only if the motion is found to settle there).  An orbit whose ``y`` never
+        reaches the level, or whose return fails, contributes nothing.
+    """
     out = []
     for orb in known:
         mode0 = orb.segments[0].mode
@@ -686,16 +763,41 @@ def follow_motion(flow, x, mode, T, scale, max_periods, newton_below, known, rej
                   level=None):
     """Iterate the exact return map from ``x`` (relay ``mode``) until the motion settles
     on a stable orbit, which Newton then solves (see :func:`_settle_asymmetric`, whose
-    loop this is).  ``T``: the period scale [s]; ``scale``: the orbit size that moves are
-    measured against; ``reject(candidate)``: a Newton result not to accept; ``what``:
-    the motion, for the failure message; ``level``: the section ``C x = level`` that
-    ``x`` lies on (an orbit's own section), where the iteration starts if the motion
-    from ``x`` first comes back to it after at least half a period, i.e. crosses it once
-    a period.  Otherwise (an earlier return: the kick makes ``y`` wiggle about the level,
+    loop this is).
+
+    If ``level`` is given and the motion from ``x`` first comes back to that section
+    after at least half a period (it crosses it once a period), the iteration starts
+    there.  Otherwise (an earlier return: the kick makes ``y`` wiggle about the level,
     and the motion can settle on an orbit that crosses it several times a period, whose
     return map never converges), and whenever the motion stops crossing the section, the
     level is half the peak of ``y`` over the second of two periods run first
     (:func:`section_level`).
+
+    Parameters
+    ----------
+    flow : FilippovFlow
+        The exact flow.
+    x : array_like, shape (n,)
+        Start state.
+    mode : int
+        Relay mode at ``x``.
+    T : float
+        Period scale [s].
+    scale : float
+        Orbit size the moves are measured against [units of x].
+    max_periods : float
+        Longest follow, in periods ``T``.
+    newton_below : float
+        Move per return, relative to ``scale``, below which Newton is tried.
+    known : list of PeriodicOrbit
+        Orbits found so far: a return near a stable one that approaches it is that orbit.
+    reject : callable
+        ``reject(candidate) -> bool``: a Newton result not to accept.
+    what : str
+        The motion, for the failure message.
+    level : float, optional
+        The section ``C x = level`` [units of y] that ``x`` lies on (an orbit's own
+        section).
 
     Returns
     -------
@@ -851,7 +953,13 @@ def _half_period_multiplier(orbit: PeriodicOrbit):
 def label_symmetry(orbit: PeriodicOrbit) -> None:
     """Set ``orbit.symmetric``: the flow may have come back to a symmetric orbit
     (``x(t + T/2) = -x(t)``: extremes mirror each other and the mean is zero, to 1e-7 of
-    the orbit size; never for a loop without the mirror symmetry)."""
+    the orbit size; never for a loop without the mirror symmetry).
+
+    Parameters
+    ----------
+    orbit : PeriodicOrbit
+        The orbit; changed in place.
+    """
     size = max(np.abs(orbit.state_max).max(), 1e-300)
     orbit.symmetric = (loop_kind(orbit.system).symmetric
                        and _close(orbit.state_max, -orbit.state_min, 1e-7 * size)
@@ -859,7 +967,20 @@ def label_symmetry(orbit: PeriodicOrbit) -> None:
 
 
 def same_orbit(a: PeriodicOrbit, b: PeriodicOrbit, rtol=1e-7) -> bool:
-    """The same orbit, or mirror images (period, extremes and mean to ``rtol``)."""
+    """The same orbit, or mirror images (period, extremes and mean to ``rtol``).
+
+    Parameters
+    ----------
+    a, b : PeriodicOrbit
+        The orbits (``b`` sets the scales).
+    rtol : float, optional
+        Relative tolerance: on the period, and on the state maxima and means against
+        ``b``'s range of states.
+
+    Returns
+    -------
+    bool
+    """
     if abs(a.period_s - b.period_s) > rtol * b.period_s:
         return False
     size = max(float((b.state_max - b.state_min).max()), 1e-300)
@@ -951,7 +1072,25 @@ def attach_sliding_orbits(lc, settle_periods=2, flow=None, known=None):
     and so is an unstable orbit with two or more unstable multipliers, from which the
     motion can go to different places depending on the perturbation.  Of a mirror
     pair of asymmetric orbits (``x`` and ``-x``) the one with mean output ``>= 0`` is
-    reported.
+    reported (:func:`canonical_orbit`).
+
+    Parameters
+    ----------
+    lc : LimitCycle
+        The symmetric cycle of a crossing; changed in place.
+    settle_periods : int, optional
+        Periods the motion from the cycle's switch state is run before the orbit search.
+    flow : FilippovFlow, optional
+        The exact flow of ``lc.system`` (made if not given; a prediction passes one flow
+        for all its crossings).
+    known : list of PeriodicOrbit, optional
+        Orbits found so far for this loop: an orbit the motion reaches that is one of
+        them is reused, and new ones are appended.
+
+    Returns
+    -------
+    LimitCycle
+        ``lc`` itself.
     """
     if lc.valid:
         return lc

@@ -56,7 +56,13 @@ FixedPoint = namedtuple("FixedPoint", "x jacobian segments iterations residual")
 
 class OrbitFailure(RuntimeError):
     """The motion does not return to the section, the map changes the relay mode, or
-    Newton on the map fails."""
+    Newton on the map fails.
+
+    Parameters
+    ----------
+    *args
+        The message, as for any exception.
+    """
 
 
 class ReturnMap:
