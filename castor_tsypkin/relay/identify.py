@@ -126,7 +126,22 @@ class FOPDTModel:
 @dataclass(frozen=True)
 class SOPDTModel:
     """Second-order process with dead time ``K e^{-L s}/((T1 s + 1)(T2 s + 1))``,
-    ``T1 >= T2 > 0``."""
+    ``T1 >= T2 > 0`` (the two time constants are swapped on construction if needed).
+
+    Attributes
+    ----------
+    K : float
+        Static gain (units of y per unit of u).
+    T1, T2 : float
+        Time constants [s], the larger first.
+    L : float
+        Dead time [s].
+
+    Examples
+    --------
+    >>> print(SOPDTModel(K=1.0, T1=0.5, T2=2.0, L=0.3))
+    SOPDT K=1, T1=2 s, T2=0.5 s, L=0.3 s
+    """
 
     K: float
     T1: float
@@ -162,7 +177,15 @@ class SOPDTModel:
 
 @dataclass(frozen=True)
 class IFOPDTModel:
-    """Integrating process with dead time ``K e^{-L s}/s``."""
+    """Integrating process with dead time ``K e^{-L s}/s``.
+
+    Attributes
+    ----------
+    K : float
+        Gain [units of y per unit of u and per s].
+    L : float
+        Dead time [s].
+    """
 
     K: float
     L: float
@@ -230,10 +253,32 @@ def _levels(relay: Relay):
 def fopdt_cycle(model: FOPDTModel, relay: Relay) -> ModelCycle:
     """The exact relay cycle of a FOPDT process, in closed form (module docstring).
 
+    Parameters
+    ----------
+    model : FOPDTModel
+        The process.
+    relay : Relay
+        A two-position relay: levels ``d1 = high``, ``d2 = -low`` and hysteresis ``eps``.
+
+    Returns
+    -------
+    ModelCycle
+        Period, low and high times, extremes of ``y`` and its exact waveform.
+
     Raises
     ------
     ValueError
-        When ``K d1 <= eps`` or ``K d2 <= eps`` (the relay never switches back).
+        When ``K d1 <= eps`` or ``K d2 <= eps`` (the relay never switches back), or the
+        relay has a dead zone.
+
+    Examples
+    --------
+    The symmetric cycle is :func:`~castor_tsypkin.relay.delay.fopdt_relay_cycle`'s:
+
+    >>> from castor_tsypkin.relay.shapes import Relay
+    >>> c = fopdt_cycle(FOPDTModel(K=1.0, T=1.0, L=1.0), Relay())
+    >>> round(c.period_s, 12), round(c.y_max, 12)
+    (2.97976025129, 0.632120558829)
     """
     K, T, L = model.K, model.T, model.L
     d1, d2, eps = _levels(relay)
@@ -262,7 +307,34 @@ def fopdt_cycle(model: FOPDTModel, relay: Relay) -> ModelCycle:
 
 
 def ifopdt_cycle(model: IFOPDTModel, relay: Relay) -> ModelCycle:
-    """The exact relay cycle of an integrating process with dead time (closed form)."""
+    """The exact relay cycle of an integrating process with dead time (closed form): ``y``
+    ramps at ``K d1`` and ``-K d2``, and overshoots the thresholds ``+-eps`` by the ramp
+    over the dead time.
+
+    Parameters
+    ----------
+    model : IFOPDTModel
+        The process.
+    relay : Relay
+        A two-position relay: levels ``d1 = high``, ``d2 = -low`` and hysteresis ``eps``.
+
+    Returns
+    -------
+    ModelCycle
+
+    Raises
+    ------
+    ValueError
+        When ``K <= 0`` or ``L < 0``, when ``eps = 0`` and ``L = 0`` (no period), or the
+        relay has a dead zone.
+
+    Examples
+    --------
+    >>> from castor_tsypkin.relay.shapes import Relay
+    >>> c = ifopdt_cycle(IFOPDTModel(K=2.0, L=0.5), Relay(hysteresis=0.1))
+    >>> round(c.period_s, 12), round(c.y_max - c.y_min, 12)
+    (2.2, 2.2)
+    """
     K, L = model.K, model.L
     d1, d2, eps = _levels(relay)
     if not (K > 0 and L >= 0):
@@ -399,15 +471,30 @@ def sopdt_cycle(model: SOPDTModel, relay: Relay, period_guess) -> ModelCycle:
     The half period ``h`` solves ``C x0(h) = eps`` with ``x0`` from
     :func:`~castor_tsypkin.relay.delay.delayed_start` (the half-wave-symmetric
     periodic solution of the loop), on the branch with one input switch pending
-    (``h > L``), bracketed from ``period_guess / 2``.
+    (``h > L``), from ``period_guess / 2`` (secant steps, else a bracket walked outwards
+    from the guess).  The waveform is the exact flow sampled on a grid (with graded
+    nodes after the input switch) and interpolated by cubic Hermite pieces.
 
     A biased relay takes the asymmetric cycle (:func:`_sopdt_biased_cycle`); then
     ``period_guess`` may be the pair of the low and high times.
 
+    Parameters
+    ----------
+    model : SOPDTModel
+        The process.
+    relay : Relay
+        A two-position relay.
+    period_guess : float or (float, float)
+        Start of the search [s] (a pair is summed for a symmetric relay).
+
+    Returns
+    -------
+    ModelCycle
+
     Raises
     ------
     ValueError
-        When no cycle is found near the guess.
+        When no cycle is found near the guess, or the relay has a dead zone.
     """
     from .delay import delayed_start
 
@@ -508,7 +595,30 @@ def sopdt_cycle(model: SOPDTModel, relay: Relay, period_guess) -> ModelCycle:
 
 
 def model_cycle(model, relay: Relay, period_guess=None) -> ModelCycle:
-    """The exact relay cycle of any of the three models (see the module docstring)."""
+    """The exact relay cycle of any of the three models (see the module docstring).
+
+    Parameters
+    ----------
+    model : FOPDTModel, SOPDTModel or IFOPDTModel
+        The process.
+    relay : Relay
+        A two-position relay (levels and hysteresis).
+    period_guess : float or (float, float), optional
+        Start of the SOPDT period search [s] (or the pair of the low and high times of a
+        biased relay); default ``2 (2 L + T1 + T2)``.  The other models have closed forms.
+
+    Returns
+    -------
+    ModelCycle
+
+    Raises
+    ------
+    TypeError
+        For another kind of model.
+    ValueError
+        If the model has no relay cycle (see :func:`fopdt_cycle`, :func:`ifopdt_cycle`,
+        :func:`sopdt_cycle`) or the relay has a dead zone.
+    """
     if isinstance(model, FOPDTModel):
         return fopdt_cycle(model, relay)
     if isinstance(model, IFOPDTModel):
@@ -535,6 +645,11 @@ def fopdt_from_half_periods(K, low_s, high_s, relay: Relay) -> FOPDTModel:
         Times the relay spends low (``t1``) and high (``t2``) in a period [s].
     relay : Relay
         Two-position, unequal levels.
+
+    Returns
+    -------
+    FOPDTModel
+        ``K`` as given, ``T`` the root of the half-period equation, ``L`` from it.
 
     Raises
     ------
@@ -573,7 +688,38 @@ def fopdt_from_half_periods(K, low_s, high_s, relay: Relay) -> FOPDTModel:
 
 def ifopdt_from_cycle(period_s, peak_to_peak, relay: Relay) -> IFOPDTModel:
     """``K`` and ``L`` of ``K e^{-Ls}/s`` from the period and the peak-to-peak of its relay
-    cycle (closed form of the module docstring)."""
+    cycle (closed form of the module docstring): ``K = (d1 + d2) p / (d1 d2 P)`` and
+    ``L = (p - 2 eps) / (K (d1 + d2))``.
+
+    Parameters
+    ----------
+    period_s : float
+        Period ``P`` of the cycle [s].
+    peak_to_peak : float
+        Peak-to-peak ``p`` of ``y`` [units of y].
+    relay : Relay
+        The two-position relay of the experiment.
+
+    Returns
+    -------
+    IFOPDTModel
+
+    Raises
+    ------
+    ValueError
+        When no integrating process fits (``K <= 0`` or ``L < 0``), or the relay has a
+        dead zone.
+
+    Examples
+    --------
+    The inverse of :func:`ifopdt_cycle`:
+
+    >>> from castor_tsypkin.relay.shapes import Relay
+    >>> relay = Relay(hysteresis=0.1)
+    >>> c = ifopdt_cycle(IFOPDTModel(K=2.0, L=0.5), relay)
+    >>> print(ifopdt_from_cycle(c.period_s, c.y_max - c.y_min, relay))
+    IFOPDT K=2 /s, L=0.5 s
+    """
     d1, d2, eps = _levels(relay)
     P, p = float(period_s), float(peak_to_peak)
     K = (d1 + d2) * p / (d1 * d2 * P)
