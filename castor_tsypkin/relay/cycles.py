@@ -67,7 +67,24 @@ def _real_omega(omega):
 def affine_flow(A, b, x0, t):
     """Exact solution of ``x' = A x + b`` from ``x0`` at times ``t`` (scalar or 1-D):
     :func:`castor_tsypkin.relay.linear.affine_flow` (modal where the eigenvectors of
-    ``A`` are well conditioned, else exponentials of ``[[A, b], [0, 0]]``)."""
+    ``A`` are well conditioned, else exponentials of ``[[A, b], [0, 0]]``).
+
+    Parameters
+    ----------
+    A : array_like, shape (n, n)
+        Mode matrix [1/s].
+    b : array_like, shape (n,)
+        Constant input.
+    x0 : array_like, shape (n,)
+        State at ``t = 0``.
+    t : float or array_like of float
+        Time [s].
+
+    Returns
+    -------
+    ndarray
+        Shape ``(n,)`` for a scalar ``t``, ``(len(t), n)`` otherwise.
+    """
     return linear.affine_flow(A, b, x0, t)
 
 
@@ -79,13 +96,26 @@ def system_propagator(rs: RelaySystem) -> linear.Propagator:
 
 
 def symmetric_start(rs: RelaySystem, omega):
-    """``x0 = d (I + e^{Ah})^{-1} Gamma(h) B``, the state at the upward switch.
+    """``x0 = d (I + e^{Ah})^{-1} Gamma(h) B``, the state at the upward switch of the
+    symmetric cycle at ``omega`` (``h = pi / omega``).
+
+    Parameters
+    ----------
+    rs : RelaySystem
+        The loop.
+    omega : float
+        Cycle frequency [rad/s].
 
     Returns
     -------
     x0 : ndarray
     E : ndarray
         ``e^{Ah}`` (needed by the stability formula).
+
+    Raises
+    ------
+    ValueError
+        For a complex ``omega``.
     """
     _real_omega(omega)
     n = rs.n_states
@@ -180,7 +210,31 @@ class Waveforms:
 
 
 def exact_waveform(rs: RelaySystem, omega, n_points=401, x0=None):
-    """Exact periodic waveforms of the symmetric cycle at ``omega`` (rad/s)."""
+    """Exact periodic waveforms of the symmetric cycle at ``omega``, sampled uniformly
+    over one period from the upward switch.
+
+    Parameters
+    ----------
+    rs : RelaySystem
+        The loop.
+    omega : float
+        Cycle frequency [rad/s].
+    n_points : int, optional
+        Number of samples over the period (both ends included).
+    x0 : array_like, optional
+        State at the upward switch; default :func:`symmetric_start`.
+
+    Returns
+    -------
+    Waveforms
+        ``method`` ``"exact"``; ``w`` is ``-d`` on the first half period, ``+d`` on
+        the second.
+
+    Raises
+    ------
+    ValueError
+        For a complex ``omega``.
+    """
     _real_omega(omega)
     h = np.pi / omega
     if x0 is None:
@@ -210,6 +264,27 @@ def harmonic_waveform(rs: RelaySystem, omega, harmonics, n_points=401):
     The harmonic state vectors ``(ik omega I - A)^{-1} B`` come from one eigen-solve;
     the sum is accumulated over blocks of harmonics, so memory stays bounded for
     large ``N``.
+
+    Parameters
+    ----------
+    rs : RelaySystem
+        The loop.
+    omega : float
+        Cycle frequency [rad/s].
+    harmonics : int
+        ``N``: the harmonics ``k = 1, 3, ..., 2N - 1`` are summed.
+    n_points : int, optional
+        Number of samples over the period.
+
+    Returns
+    -------
+    Waveforms
+        ``method`` ``"harmonic N"``.
+
+    Raises
+    ------
+    ValueError
+        For a complex ``omega``.
     """
     _real_omega(omega)
     N = int(harmonics)
@@ -248,7 +323,28 @@ def _harmonic_start(rs: RelaySystem, omega, harmonics):
 
 # ---------------------------------------------------------------- stability
 def half_period_jacobian(rs: RelaySystem, omega, x0=None, E=None):
-    """``W = (I - v C/(C v)) e^{Ah}``, the Jacobian of the half-period switching map."""
+    """``W = (I - v C/(C v)) e^{Ah}``, the Jacobian of the half-period switching map,
+    with ``v = -A x0 - d B`` the velocity just before the switch.
+
+    Parameters
+    ----------
+    rs : RelaySystem
+        The loop.
+    omega : float
+        Cycle frequency [rad/s].
+    x0, E : ndarray, optional
+        The start state and ``e^{Ah}`` (:func:`symmetric_start`), if known (both are
+        needed, else both are recomputed).
+
+    Returns
+    -------
+    ndarray, shape (n, n)
+
+    Raises
+    ------
+    ValueError
+        For a complex ``omega``.
+    """
     _real_omega(omega)
     if x0 is None or E is None:
         x0, E = symmetric_start(rs, omega)
@@ -262,7 +358,29 @@ def half_period_map(rs: RelaySystem, x, h_guess):
     """The exact half-period map: flow with ``w = -d`` from ``x`` (on ``y = +eps``) to
     the next downward crossing of ``y = -eps`` near ``h_guess``, then negate.
 
-    Used to check :func:`half_period_jacobian` by finite differences.
+    Used to check :func:`half_period_jacobian` by finite differences.  The crossing is
+    looked for in ``[0.7, 1.3] h_guess`` (61 samples, then Brent).
+
+    Parameters
+    ----------
+    rs : RelaySystem
+        The loop.
+    x : array_like, shape (n,)
+        State on ``y = +eps``.
+    h_guess : float
+        Expected half period [s].
+
+    Returns
+    -------
+    x_next : ndarray
+        The negated state at the crossing.
+    t : float
+        The time of the crossing [s].
+
+    Raises
+    ------
+    RuntimeError
+        If no downward crossing lies near ``h_guess``.
     """
     from scipy.optimize import brentq  # here: scipy.optimize costs ~0.15 s to import
 
@@ -827,9 +945,7 @@ def build_limit_cycles(rs: RelaySystem, crossings) -> list:
 
 
 def symmetric_cycles(rs: RelaySystem, crossings, batched=True) -> list:
-    """:func:`symmetric_cycle` for many crossings of one delay-free loop, vectorised
-    (``batched``; else one at a time): ``rs`` the loop, ``crossings`` its locus crossings;
-    returns the list of :class:`LimitCycle`.
+    """:func:`symmetric_cycle` for many crossings of one delay-free loop, vectorised.
 
     For the exact locus on a diagonalisable ``A`` (eigenvector condition below 1e7)
     every crossing is handled in one pass of array operations in modal coordinates:
@@ -847,6 +963,15 @@ def symmetric_cycles(rs: RelaySystem, crossings, batched=True) -> list:
 
     The result equals the serial build to rounding (tested for every paper case).
     Other loops (defective ``A``, a truncated locus) use the serial build per crossing.
+
+    Parameters
+    ----------
+    rs : RelaySystem
+        The delay-free loop.
+    crossings : iterable of LocusCrossing
+        Its locus crossings.
+    batched : bool, optional
+        ``False`` builds each cycle on its own (:func:`symmetric_cycle`).
 
     Returns
     -------
