@@ -195,8 +195,21 @@ class BranchPoint:
 
 @dataclass(eq=False)
 class Branch:
-    """A traced branch: its ``kind`` (:data:`BRANCH_KINDS`), its points in order along
-    the branch, and ``status``: why each end stopped."""
+    """A traced branch.
+
+    Attributes
+    ----------
+    kind : str
+        Its kind, a key of :data:`BRANCH_KINDS`.
+    points : list of BranchPoint
+        Its points in order along the branch (from the end traced backwards).
+    status : list of str
+        Why each end stopped: ``[start end, far end]`` (``"seed"`` for an end that was
+        not traced).
+    origin : str
+        Where the branch was started from (``"census"``: a solution of the census at a
+        census value; else, e.g., the bifurcation it leaves).
+    """
 
     kind: str
     points: list
@@ -214,8 +227,26 @@ class Branch:
 
 @dataclass(eq=False)
 class Bifurcation:
-    """A located bifurcation: ``type`` (:data:`BIFURCATION_TYPES`), parameter ``value``,
-    the index of the ``branch`` it lies on, and the solution there."""
+    """A located bifurcation and the solution there.
+
+    Attributes
+    ----------
+    type : str
+        A key of :data:`BIFURCATION_TYPES`.
+    value : float
+        Parameter value [unit of the parameter].
+    branch : int
+        Index of the branch it lies on.
+    frequency_hz : float
+        Frequency of the solution there [Hz].
+    amplitude_deg : float or None
+        Its amplitude [deg] for the castor (``None`` for a loop without a display angle).
+    amplitude_output : float
+        Its amplitude of ``y`` [units of y].
+    detail : str
+        What was seen, or ``""``: the angle of the multipliers of a Neimark-Sacker
+    point, the change of segment sequence of a sliding bifurcation.
+    """
 
     type: str
     value: float
@@ -333,7 +364,13 @@ class BifurcationDiagram:
 # ====================================================================== the solvers
 class ContinuationFailure(RuntimeError):
     """A point of a branch cannot be solved (the corrector, Newton or the return map
-    failed there)."""
+    failed there).
+
+    Parameters
+    ----------
+    *args
+        The message, as for any exception.
+    """
 
 
 def _bialternate_det(J):
@@ -585,7 +622,24 @@ class _Sequence:
 
 
 class OrbitSolver:
-    """Filippov orbit: ``P(x; p) - x = 0`` on the section ``C x = level``."""
+    """Filippov orbit: ``P(x; p) - x = 0`` on the section ``C x = level``.
+
+    The solver of the continuation for a symmetric orbit (the half-period map with
+    ``x -> -x``) or an asymmetric one (the full-period map).
+
+    Parameters
+    ----------
+    fam : _Family
+        The parameter family (systems and flows per parameter value, cached).
+    symmetric : bool
+        A symmetric orbit (kind ``symmetric_orbit``) or not (``asymmetric_orbit``).
+    level : float
+        Section level of ``y = C x`` [units of y].
+    mode : int
+        Relay mode at the section point.
+    period : float
+        Period of the orbit at the start [s] (the return map looks ``4 period`` ahead).
+    """
 
     #: every new p costs a FilippovFlow, so the tracer corrects at fixed p (compiled
     #: Newton, one flow) wherever the tangent's p share is above this, and the bordered
@@ -1333,7 +1387,19 @@ def _scan_branch(i, branches, tracers, bifs, fam, wband, steps, max_points, span
 def critical_direction(J, C):
     """The real eigenvector of the return-map Jacobian ``J`` whose eigenvalue is nearest
     -1, projected onto the section ``C x = const`` and scaled to a max-norm of 1: where
-    a new branch leaves a pitchfork or a period doubling."""
+    a new branch leaves a pitchfork or a period doubling.
+
+    Parameters
+    ----------
+    J : array_like, shape (n, n)
+        Jacobian of the return map at the bifurcation.
+    C : ndarray, shape (n,)
+        Output row (the section's normal).
+
+    Returns
+    -------
+    ndarray, shape (n,)
+    """
     ev, V = np.linalg.eig(J)
     k = int(np.argmin(np.abs(ev + 1.0)))
     v = np.real(V[:, k])
@@ -1344,7 +1410,30 @@ def critical_direction(J, C):
 def leave_along(solver, span, x, value, v, amp, scale):
     """The first point of a new branch leaving the point ``(x, value)`` along ``v``: the
     corrector on the hyperplane orthogonal to ``v`` at the (scaled) distance ``amp``,
-    with ``p`` free; ``None`` if it does not converge."""
+    with ``p`` free.
+
+    Parameters
+    ----------
+    solver : OrbitSolver
+        The solver of the new branch.
+    span : (float, float)
+        Parameter range of the continuation.
+    x : ndarray, shape (n,)
+        State of the bifurcation point.
+    value : float
+        Its parameter value.
+    v : ndarray, shape (n,)
+        Direction to leave along (:func:`critical_direction`).
+    amp : float
+        Distance along ``v``, in the scaled coordinates (states over ``scale``).
+    scale : float
+        Scale of the states.
+
+    Returns
+    -------
+    BranchPoint or None
+        The point, ``None`` if the corrector does not converge.
+    """
     tr = _Tracer(solver, span, 100, 10)
     us = np.full(x.size, scale)
     z_at = np.concatenate([x / us, [(value - tr.p0) / tr.pr]])

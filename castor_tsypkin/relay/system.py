@@ -439,12 +439,23 @@ def make_relay(base=None, *, relay_height=None, hysteresis=None, levels=None, de
 def display_measures(system, state_max, state_min, state_mean) -> dict:
     """The display measures of ``system.display`` from per-state extremes and means.
 
-    ``state_max``, ``state_min`` and ``state_mean`` map a state name to its maximum,
-    minimum and time average (in the state's own unit).  For the first display entry
-    ``(name, (unit, factor))`` the keys are ``amplitude_<unit>`` (half peak-to-peak),
-    ``peak_<unit>`` (max ``|x|``) and ``mean_<unit>``; the other entries get the prefix
-    ``<name>_``.  For the castor: ``amplitude_deg``, ``peak_deg``, ``mean_deg``,
-    ``delta_amplitude_m``, ``delta_peak_m``, ``delta_mean_m``.
+    For the first display entry ``(name, (unit, factor))`` the keys are
+    ``amplitude_<unit>`` (half peak-to-peak), ``peak_<unit>`` (max ``|x|``) and
+    ``mean_<unit>``; the other entries get the prefix ``<name>_``.  For the castor:
+    ``amplitude_deg``, ``peak_deg``, ``mean_deg``, ``delta_amplitude_m``,
+    ``delta_peak_m``, ``delta_mean_m``.
+
+    Parameters
+    ----------
+    system : RelaySystem
+        The loop (its ``display``: state name -> ``(unit, factor)``).
+    state_max, state_min, state_mean : mapping
+        State name -> its maximum, minimum and time average (in the state's own unit).
+
+    Returns
+    -------
+    dict
+        Measure name -> value in the display unit (the state's unit times ``factor``).
     """
     out = {}
     for i, (nm, (unit, factor)) in enumerate(system.display.items()):
@@ -476,13 +487,31 @@ class MeasuresAsAttributes:
 
 
 def parse_coefficients(text, name="coefficients"):
-    """Parse polynomial coefficients given as a string ("1 2 3", "1,2,3"), a sequence or
-    a single number (a constant polynomial).
+    """Parse polynomial coefficients given as a string ("1 2 3", "1,2,3"), a sequence
+    (whose items may be such strings) or a single number (a constant polynomial).
+
+    Parameters
+    ----------
+    text : str, float or sequence
+        The coefficients, highest power first.
+    name : str, optional
+        The parameter's name, for the messages.
+
+    Returns
+    -------
+    ndarray of float
 
     Raises
     ------
     ValueError
-        If a coefficient is not a finite number.
+        If there is no coefficient, or a coefficient is not a finite number.
+
+    Examples
+    --------
+    >>> parse_coefficients("1, 2 3")
+    array([1., 2., 3.])
+    >>> parse_coefficients(5)
+    array([5.])
     """
     if isinstance(text, str):
         parts = [p for p in text.replace(",", " ").split() if p]
@@ -515,15 +544,52 @@ def tf_relay_system(num, den, relay_height=None, hysteresis=None, name=None,
     """Relay loop around ``G(p) = num(p)/den(p)`` (coefficients highest power first),
     optionally with a dead time ``delay`` [s]: ``y = G(p) e^{-p delay} w``.
 
-    The relay is given by ``relay_height`` (levels ``+-d``, default 1) or ``levels``
-    ``(high, low)``, with ``hysteresis`` and ``dead_zone`` (see :func:`make_relay`), or
-    as a whole ``relay``; ``input`` is the constant ``R`` at the relay (``e = R - y``).
-
     ``G`` must be strictly proper (deg num < deg den), which is what a relay loop with a
     well-defined switching needs.  A realisation in controllable canonical form is used,
     balanced (:func:`~castor_tsypkin.relay.conditioning.balanced`: an exact power-of-two
     state scaling) from order :data:`~castor_tsypkin.relay.conditioning.BALANCE_ORDER`
     on, so the states of a high-order loop are scaled copies of the canonical ones.
+
+    Parameters
+    ----------
+    num, den : str, float or sequence
+        Numerator and denominator coefficients (:func:`parse_coefficients`); leading
+        zeros are dropped and both are divided by the leading denominator coefficient.
+    relay_height : float, optional
+        Relay height ``d`` [units of w]: levels ``+-d`` (default 1).
+    hysteresis : float, optional
+        Hysteresis half-width ``eps`` [units of y] (default 0).
+    name : str, optional
+        Label of the loop; default the transfer function written out.
+    delay : float, optional
+        Dead time [s].
+    levels : (float, float), optional
+        ``(high, low)`` relay levels [units of w] instead of ``relay_height``.
+    dead_zone : float, optional
+        Dead zone of a three-position relay [units of y].
+    input : float, optional
+        Constant input ``R`` at the relay, ``e = R - y`` [units of y].
+    relay : Relay, optional
+        The whole relay (see :func:`make_relay`).
+
+    Returns
+    -------
+    RelaySystem
+        With ``meta["num"]`` and ``meta["den"]`` the normalised coefficients.
+
+    Raises
+    ------
+    ValueError
+        For coefficients that are not finite numbers, an all-zero numerator or
+        denominator, a constant denominator, a ``G`` that is not strictly proper, an
+        order beyond :data:`~castor_tsypkin.relay.domains.MAX_STATES`, a negative delay
+        or a bad relay.
+
+    Examples
+    --------
+    >>> rs = tf_relay_system([1], [1, 2, 1], relay_height=0.5)
+    >>> rs.n_states, rs.relay_height, rs.name
+    (2, 0.5, 'G(p) = [1] / [1 2 1]')
     """
     num = parse_coefficients(num, "numerator")
     den = parse_coefficients(den, "denominator")
@@ -571,7 +637,22 @@ def tf_relay_system(num, den, relay_height=None, hysteresis=None, name=None,
 
 
 def discrete_time_message(dt) -> str:
-    """The one message for a discrete-time input (sampling time ``dt``)."""
+    """The one message for a discrete-time input (sampling time ``dt``).
+
+    Parameters
+    ----------
+    dt : float or True
+        The sampling time [s] (``True``: unspecified).
+
+    Returns
+    -------
+    str
+
+    Examples
+    --------
+    >>> discrete_time_message(0.1)
+    'sys is a discrete-time system (sampling time dt = 0.1 s); the relay loop needs a continuous-time linear part (dt = 0 or None)'
+    """
     what = "unspecified" if dt is True else f"{dt!r} s"
     return (f"sys is a discrete-time system (sampling time dt = {what}); the relay loop "
             "needs a continuous-time linear part (dt = 0 or None)")
@@ -580,7 +661,18 @@ def discrete_time_message(dt) -> str:
 def check_continuous_time(sys):
     """Reject ``sys`` if it is discrete-time: any ``dt`` attribute other than ``0``,
     ``None`` or ``False`` (python-control's ``True`` means discrete with an unspecified
-    sampling time)."""
+    sampling time).
+
+    Parameters
+    ----------
+    sys : object
+        Anything; an object without ``dt`` (or whose ``dt`` fails) passes.
+
+    Raises
+    ------
+    ValueError
+        With :func:`discrete_time_message`.
+    """
     try:
         dt = getattr(sys, "dt", None)
     except Exception:  # noqa: BLE001 - a property that fails is no sampling time
@@ -601,19 +693,46 @@ def as_relay_system(sys, relay_height=None, hysteresis=None, delay=None, *, leve
                     dead_zone=None, input=None, relay=None) -> RelaySystem:
     """Coerce ``sys`` to a :class:`RelaySystem`.
 
-    Accepts a :class:`RelaySystem`, a SISO python-control ``StateSpace`` or
-    ``TransferFunction`` (strictly proper), or any object with a ``relay_system()``
-    method (for example ``CastorParameters``).  ``relay_height`` / ``hysteresis`` /
-    ``delay`` [s] override the system's own values when given (python-control has no
-    delay type, so a dead time in front of an LTI is passed as ``delay=``); so do
-    ``levels``, ``dead_zone``, ``relay`` (see :func:`make_relay`) and ``input``.
+    Accepts a :class:`RelaySystem`, a SISO python-control ``StateSpace`` (with ``D = 0``)
+    or ``TransferFunction`` (strictly proper), or any object with a ``relay_system()``
+    method (for example ``CastorParameters``).
+
+    Parameters
+    ----------
+    sys : RelaySystem, python-control LTI or object with ``relay_system()``
+        The loop or its linear part.
+    relay_height : float, optional
+        Relay height ``d`` [units of w] (symmetric levels ``+-d``).
+    hysteresis : float, optional
+        Hysteresis half-width ``eps`` [units of y].
+    delay : float, optional
+        Dead time [s] (python-control has no delay type, so a dead time in front of an
+        LTI is passed here).
+    levels : (float, float), optional
+        ``(high, low)`` relay levels [units of w] instead of ``relay_height``.
+    dead_zone : float, optional
+        Dead zone of a three-position relay [units of y].
+    input : float, optional
+        Constant input ``R`` at the relay, ``e = R - y`` [units of y].
+    relay : Relay, optional
+        The whole relay (see :func:`make_relay`).
+
+    Each given value overrides the system's own.
+
+    Returns
+    -------
+    RelaySystem
+        ``sys`` itself when it is one and nothing is overridden.
 
     Raises
     ------
     ValueError
         For a discrete-time input: any object whose ``dt`` is not ``0``/``None``
         (python-control ``TransferFunction`` or ``StateSpace``, scipy ``dlti``, ...),
-        with one message, :func:`discrete_time_message`.
+        with one message, :func:`discrete_time_message`; for a MIMO or non-strictly
+        proper LTI, a bad relay or a bad delay.
+    TypeError
+        For any other kind of ``sys``.
     """
     check_continuous_time(sys)
     if isinstance(sys, RelaySystem):
