@@ -60,8 +60,25 @@ def pid_rules(Ku, Tu) -> dict:
 
     Ziegler–Nichols: PID ``Kp = 0.6 Ku, Ti = Tu/2, Td = Tu/8``; PI ``0.45 Ku, Tu/1.2``.
     Tyreus–Luyben: PID ``Kp = Ku/2.2, Ti = 2.2 Tu, Td = Tu/6.3``; PI ``Ku/3.2, 2.2 Tu``.
-    Each entry has ``kp``, ``ti_s``, ``td_s`` and the parallel gains ``ki = kp/ti``
-    [1/s] and ``kd = kp td`` [s].
+
+    Parameters
+    ----------
+    Ku : float
+        Ultimate gain [units of u per unit of y].
+    Tu : float
+        Ultimate period [s].
+
+    Returns
+    -------
+    dict
+        ``{rule: {"pid": settings, "pi": settings}}`` for ``"ziegler_nichols"`` and
+        ``"tyreus_luyben"``; each settings dict has ``kp``, ``ti_s``, ``td_s`` and the
+        parallel gains ``ki = kp/ti`` [1/s] and ``kd = kp td`` [s].
+
+    Examples
+    --------
+    >>> pid_rules(Ku=2.0, Tu=4.0)["ziegler_nichols"]["pid"]
+    {'kp': 1.2, 'ti_s': 2.0, 'td_s': 0.5, 'ki': 0.6, 'kd': 0.6}
     """
     out = {}
     for name, (a, b, c) in PID_RULES.items():
@@ -75,7 +92,26 @@ def pid_rules(Ku, Tu) -> dict:
 
 def frequency_response(rs: RelaySystem, w):
     """``G(i w) e^{-i w tau}`` of the loop's plant from its state-space form (exact
-    linear algebra), for an array of frequencies ``w`` [rad/s]."""
+    linear algebra: ``C (i w I - A)^-1 B``).
+
+    Parameters
+    ----------
+    rs : RelaySystem
+        The loop.
+    w : array_like
+        Frequencies [rad/s].
+
+    Returns
+    -------
+    ndarray of complex
+        One value per frequency (1-D).
+
+    Examples
+    --------
+    >>> from castor_tsypkin.relay.system import tf_relay_system
+    >>> frequency_response(tf_relay_system([1], [1, 1]), [1.0])     # 1/(i + 1)
+    array([0.5-0.5j])
+    """
     w = np.atleast_1d(np.asarray(w, float))
     n = rs.n_states
     M = 1j * w[:, None, None] * np.eye(n)[None] - rs.A[None]
@@ -89,6 +125,18 @@ _G = frequency_response
 
 def ultimate_point(sys, delay=None, band_hz=None):
     """The lowest frequency where ``G(i w) e^{-i w tau}`` crosses the negative real axis.
+
+    A grid of the band (geometric, and for a delay also linear in ``tau w``) brackets the
+    sign changes of ``Im G``; the first with ``Re G < 0`` is refined by Brent's method.
+
+    Parameters
+    ----------
+    sys : RelaySystem or python-control LTI
+        The loop, or its plant.
+    delay : float, optional
+        Dead time [s]; default the system's own.
+    band_hz : (float, float), optional
+        ``(fmin, fmax)`` [Hz]; default :func:`~castor_tsypkin.relay.delay.delayed_default_band`.
 
     Returns
     -------
@@ -305,7 +353,21 @@ def cycle_log(cycle, periods=6, samples_per_period=2000):
     (symmetric relay): ``periods`` periods of ``y`` and of the relay output ``u``
     (``-d`` from the switch at ``y = +eps`` rising for half a period, then ``+d``),
     sampled ``samples_per_period`` times a period, starting a tenth of a period before
-    a switch (a log begins and ends between switches)."""
+    a switch (a log begins and ends between switches).
+
+    Parameters
+    ----------
+    cycle : LimitCycle or DelayedLimitCycle
+        The cycle (its ``period_s``, ``system`` and ``waveforms()``).
+    periods : int, optional
+        Number of periods logged.
+    samples_per_period : int, optional
+        Samples per period.
+
+    Returns
+    -------
+    RelayLog
+    """
     from .experiment import relay_log_from_arrays
 
     P = cycle.period_s

@@ -81,9 +81,29 @@ MAX_HARMONICS = 1_000_000
 def parse_harmonics(harmonics):
     """Validate ``harmonics``: ``"exact"`` or a positive integer ``N <= 10**6``.
 
+    Parameters
+    ----------
+    harmonics : str, int or float
+        ``"exact"`` (also ``"inf"``, ``"infinity"``, any case), or a whole number, as a
+        number or a string.
+
     Returns
     -------
     "exact" or int
+
+    Raises
+    ------
+    ValueError
+        For anything else (naming the value), or ``N`` above :data:`MAX_HARMONICS`.
+
+    Examples
+    --------
+    >>> parse_harmonics("Exact"), parse_harmonics("7"), parse_harmonics(3.0)
+    ('exact', 7, 3)
+    >>> parse_harmonics(0)
+    Traceback (most recent call last):
+    ...
+    ValueError: harmonics must be a positive integer or 'exact', got 0
     """
     def bad():
         return ValueError(f"harmonics must be a positive integer or 'exact', got {harmonics!r}")
@@ -220,10 +240,30 @@ def _undamped_cached(rs: RelaySystem) -> np.ndarray:
 
 
 def locus_poles(sys, band, harmonics="exact"):
-    """Frequencies (rad/s) in ``band = (lo, hi)`` where the locus is infinite.
+    """Frequencies in ``band = (lo, hi)`` where the locus is infinite.
 
     They are ``omega_n / k`` for every undamped pole ``i omega_n`` of ``G`` and odd
     ``k`` (``k <= 2N - 1`` for a locus truncated at ``N`` harmonics).
+
+    Parameters
+    ----------
+    sys : RelaySystem or python-control LTI
+        The loop, or its plant.
+    band : (float, float)
+        ``(lo, hi)`` [rad/s].
+    harmonics : int or "exact", optional
+        Odd harmonics of the locus, or ``"exact"``.
+
+    Returns
+    -------
+    ndarray
+        The frequencies [rad/s], sorted and unique (empty if none).
+
+    Examples
+    --------
+    >>> from castor_tsypkin.relay.system import tf_relay_system
+    >>> locus_poles(tf_relay_system([1], [1, 0, 9]), (0.5, 4.0))   # 3/k, k = 1, 3, 5
+    array([0.6, 1. , 3. ])
     """
     rs = as_relay_system(sys)
     harmonics = parse_harmonics(harmonics)
@@ -278,6 +318,18 @@ def switching_bound(sys, omega):
 
     A crossing is a candidate limit cycle only if ``Re F < lambda``: then ``y`` really
     rises through the threshold just before the switch.
+
+    Parameters
+    ----------
+    sys : RelaySystem or python-control LTI
+        The loop, or its plant.
+    omega : float or array_like
+        Frequencies [rad/s], > 0.
+
+    Returns
+    -------
+    float or ndarray
+        ``lambda`` at ``omega`` (a float for a scalar ``omega``).
     """
     rs = as_relay_system(sys)
     w = _check_omega(omega)
@@ -458,6 +510,17 @@ def exact_evaluator(rs: RelaySystem):
     The caller guarantees finite ``omega > 0`` away from the locus poles; the crossing
     search does, because it never samples a pole.  The callable holds no state
     besides the cached modal data of ``rs``.
+
+    Parameters
+    ----------
+    rs : RelaySystem
+        The delay-free loop.
+
+    Returns
+    -------
+    callable
+        ``F(omega)``: an ndarray of complex, one value per frequency [rad/s] (modal
+        closed form where the modal data are usable, else matrix exponentials).
     """
     md = _modal_for(rs)
     if md.ok:
@@ -544,10 +607,25 @@ def truncated_locus(sys, omega, harmonics):
     ``G(i k omega)`` is evaluated with python-control (``sys(1j * w)``, which keeps the
     order of ``omega``), vectorised over ``omega`` and ``k``.
 
+    Parameters
+    ----------
+    sys : RelaySystem or python-control LTI
+        The loop, or its plant.
+    omega : array_like
+        Frequencies [rad/s], > 0.
+    harmonics : int
+        ``N`` (:func:`parse_harmonics`).
+
     Returns
     -------
     F : ndarray of complex
     singular : ndarray of bool
+        Where a harmonic meets a pole of ``G``.
+
+    Raises
+    ------
+    ValueError
+        For a bad ``omega`` or ``harmonics``.
     """
     rs = as_relay_system(sys)
     N = parse_harmonics(harmonics)

@@ -69,7 +69,23 @@ DERIVATIVE_FILTER_N = 10.0
 
 @dataclass(frozen=True)
 class PIDSettings:
-    """One controller ``Kp (1 + 1/(Ti s) + Td s)`` (``td_s = 0``: a PI)."""
+    """One controller ``Kp (1 + 1/(Ti s) + Td s)`` (``td_s = 0``: a PI).
+
+    Attributes
+    ----------
+    rule : str
+        The tuning rule (a name of :data:`RULES`).
+    type : str
+        ``"PI"`` or ``"PID"``.
+    kp : float
+        Proportional gain [units of u per unit of y].
+    ti_s : float
+        Integral time ``Ti`` [s].
+    td_s : float
+        Derivative time ``Td`` [s].
+    note : str
+        How the setting was obtained, where it needs saying (``""`` otherwise).
+    """
 
     rule: str
     type: str
@@ -103,7 +119,28 @@ def _fopdt_params(model):
 
 
 def amigo(model, type="PID") -> PIDSettings:
-    """AMIGO settings (Åström & Hägglund 2004/2006; module docstring)."""
+    """AMIGO settings (Åström & Hägglund 2004/2006; module docstring).  A SOPDT model is
+    first reduced to a FOPDT one by the half rule; an integrating model takes the
+    integrating-process formulas.
+
+    Parameters
+    ----------
+    model : FOPDTModel, SOPDTModel or IFOPDTModel
+        The process.
+    type : {"PID", "PI"}, optional
+        The controller.
+
+    Returns
+    -------
+    PIDSettings
+
+    Examples
+    --------
+    >>> from castor_tsypkin.relay.identify import FOPDTModel
+    >>> s = amigo(FOPDTModel(K=1.0, T=1.0, L=1.0))
+    >>> round(s.kp, 6), round(s.ti_s, 6), round(s.td_s, 6)
+    (0.65, 1.090909, 0.384615)
+    """
     K, T, L, integ = _fopdt_params(model)
     note = "" if model.kind != "sopdt" else "SOPDT reduced by the half rule"
     if type == "PID":
@@ -121,10 +158,33 @@ def amigo(model, type="PID") -> PIDSettings:
 
 
 def simc(model, type="PID", tau_c=None):
-    """SIMC settings (Skogestad 2003; module docstring), ``tau_c = L`` by default.
+    """SIMC settings (Skogestad 2003; module docstring).  The PID is SIMC's series form
+    ``Kc (1 + 1/(tau_I s))(1 + tau_D s)`` written as the ideal one (the note gives the
+    series values); a PI from a SOPDT model uses the half rule.
 
-    Returns ``None`` for a PID from a model without a second lag (SIMC gives no
-    derivative action there)."""
+    Parameters
+    ----------
+    model : FOPDTModel, SOPDTModel or IFOPDTModel
+        The process.
+    type : {"PID", "PI"}, optional
+        The controller.
+    tau_c : float, optional
+        Closed-loop time constant [s]; default the model's dead time ``L``.
+
+    Returns
+    -------
+    PIDSettings or None
+        ``None`` for a PID from a model without a second lag (SIMC gives no derivative
+        action there).
+
+    Examples
+    --------
+    >>> from castor_tsypkin.relay.identify import FOPDTModel
+    >>> m = FOPDTModel(K=1.0, T=1.0, L=1.0)
+    >>> s = simc(m, "PI")
+    >>> s.kp, s.ti_s, simc(m, "PID")
+    (0.5, 1.0, None)
+    """
     if type == "PID":
         if model.kind != "sopdt":
             return None
@@ -147,8 +207,29 @@ def simc(model, type="PID", tau_c=None):
 
 
 def ultimate_point_model(model):
-    """``(omega_u [rad/s], Ku, Tu [s])`` of the model: the phase of
-    ``G(i w) e^{-i w L}`` is -180 deg (closed-form phase, Brent's method)."""
+    """The ultimate point of the model: where the phase of ``G(i w) e^{-i w L}`` is
+    -180 deg (closed-form phase, Brent's method; ``pi / (2 L)`` for an integrating model).
+
+    Parameters
+    ----------
+    model : FOPDTModel, SOPDTModel or IFOPDTModel
+        The process.
+
+    Returns
+    -------
+    omega_u : float
+        Ultimate frequency [rad/s].
+    Ku : float
+        Ultimate gain ``1 / |G(i omega_u)|``.
+    Tu : float
+        Ultimate period ``2 pi / omega_u`` [s].
+
+    Examples
+    --------
+    >>> from castor_tsypkin.relay.identify import IFOPDTModel
+    >>> ultimate_point_model(IFOPDTModel(K=1.0, L=0.5))     # (pi, pi, 2) in closed form
+    (3.141592653589793, 3.141592653589793, 2.0)
+    """
     if model.kind == "ifopdt":
         wu = math.pi / (2.0 * model.L)
     else:
@@ -170,11 +251,29 @@ _UP = {"ziegler_nichols": {"PID": (0.6, 0.5, 0.125), "PI": (0.45, 1.0 / 1.2, 0.0
 def tuning_rules(model, rules=RULES, types=("PI", "PID")):
     """The settings of every rule and type that applies to ``model``.
 
+    The ultimate-point rules (Ziegler-Nichols, Tyreus-Luyben) use the model's own
+    ultimate point (:func:`ultimate_point_model`); AMIGO and SIMC use the model
+    (:func:`amigo`, :func:`simc`).
+
+    Parameters
+    ----------
+    model : FOPDTModel, SOPDTModel or IFOPDTModel
+        The identified process.
+    rules : sequence of str, optional
+        Names from :data:`RULES`.
+    types : sequence of str, optional
+        ``"PI"`` and/or ``"PID"``.
+
     Returns
     -------
     settings : list of PIDSettings
     notes : list of str
         Rules that give no setting for this model, and why.
+
+    Raises
+    ------
+    ValueError
+        For a rule not in :data:`RULES`.
     """
     out, notes = [], []
     wu, ku, tu = ultimate_point_model(model)
@@ -439,14 +538,22 @@ def closed_loop_responses(plant, settings: PIDSettings, N=DERIVATIVE_FILTER_N,
     Parameters
     ----------
     plant : model or RelaySystem
+        The process (a model of :mod:`.identify` or a loop's linear part and delay).
     settings : PIDSettings
+        The controller.
     N : float
         Derivative filter.
     horizon_s : float, optional
-        Simulated time; default 40 (L + Ti + the slowest plant time constant), which the
-        run then extends (up to 8x) until ``|e|`` has decayed below 1e-9 of its peak.
+        Simulated time [s]; default 40 (L + Ti + the slowest plant time constant), which
+        the run then extends (up to 8x) until ``|e|`` has decayed below 1e-9 of its peak.
     step_s : float, optional
-        Integration step (rounded so that ``L`` is a whole number of steps).
+        Integration step [s] (rounded so that ``L`` is a whole number of steps).
+
+    Returns
+    -------
+    ClosedLoopResponse
+        The responses, their IAE and overshoot and a status (``"settled"``, ``"not
+        settled"`` or ``"unstable"``), with a note for the last two.
     """
     A, B, C, L = _plant_ss(plant)
     n = A.shape[0]
