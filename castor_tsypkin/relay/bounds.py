@@ -41,11 +41,24 @@ _MODAL_COND = 1e8
 def output_bound(A, B, C):
     """``(l1, kappa)``: ``||g||_1`` and ``sup_t ||C e^{At}||_2`` (``inf`` when unknown).
 
+    For a Hurwitz ``A`` both are read off the sampled impulse response over
+    ``(40 + 4 n) / alpha`` (``alpha`` the slowest decay rate; trapezoidal rule), or, when
+    that needs too many steps, bounded from the modal form (well-conditioned
+    eigenvectors only).
+
     Parameters
     ----------
     A : (n, n) array_like
     B, C : (n,) array_like
         ``g(t) = C e^{At} B`` is the impulse response of the linear part.
+
+    Returns
+    -------
+    l1 : float
+        ``int_0^inf |g(t)| dt``, ``inf`` when ``A`` is not Hurwitz or the bound is
+        unknown.
+    kappa : float
+        ``sup_t ||C e^{At}||_2``, ``inf`` likewise.
     """
     A = np.asarray(A, float)
     B = np.asarray(B, float).reshape(-1)
@@ -89,7 +102,21 @@ def output_bound(A, B, C):
 def frequency_peak(A, B, C, n_points=400):
     """``max |G(j omega)|`` on a log grid ``1e-3 rho .. 1e3 rho`` (``rho`` the spectral
     radius of ``A``); poles on the imaginary axis give a large, finite value.  A scale of
-    the loop's gain when ``A`` is not Hurwitz."""
+    the loop's gain when ``A`` is not Hurwitz.
+
+    Parameters
+    ----------
+    A : (n, n) array_like
+    B, C : (n,) array_like
+        State-space form of ``G``.
+    n_points : int, optional
+        Number of grid frequencies.
+
+    Returns
+    -------
+    float
+        The largest ``|G|`` on the grid (at least ``|C B| / rho``).
+    """
     A = np.asarray(A, float)
     B = np.asarray(B, float).reshape(-1)
     C = np.asarray(C, float).reshape(-1)

@@ -31,7 +31,28 @@ CHECK_ORDER = 8
 
 
 def balanced(A, B, C):
-    """``(D^-1 A D, D^-1 B, C D)`` with ``D`` the power-of-two scaling of ``dgebal``."""
+    """``(D^-1 A D, D^-1 B, C D)`` with ``D`` the power-of-two scaling of ``dgebal``
+    (scipy's ``matrix_balance`` without permutation): the same ``G(p)``, exactly, with
+    better-conditioned states.
+
+    Parameters
+    ----------
+    A : array_like, shape (n, n)
+        State matrix [1/s].
+    B, C : array_like, shape (n,)
+        Input and output vectors.
+
+    Returns
+    -------
+    A, B, C : ndarray
+        The balanced realisation.
+
+    Examples
+    --------
+    >>> A, B, C = balanced([[0.0, 1e4], [-1e-4, -1.0]], [0.0, 1.0], [1.0, 0.0])
+    >>> float(C @ B), float(C @ A @ B)     # the Markov parameters are unchanged
+    (0.0, 10000.0)
+    """
     from scipy.linalg import matrix_balance
 
     A = np.asarray(A, float)
@@ -49,8 +70,23 @@ def _transposed(rs):
 
 
 def locus_precision(rs, omega):
-    """Relative differences, per frequency ``omega`` [rad/s], of the exact locus of
-    ``rs`` and of its transposed realisation (``inf`` where one is not finite)."""
+    """Relative differences, per frequency ``omega``, of the exact locus of ``rs`` and of
+    its transposed realisation (the same ``G``): a measure of the digits the locus has
+    lost to the conditioning of the realisation.
+
+    Parameters
+    ----------
+    rs : RelaySystem
+        The loop.
+    omega : float or array_like
+        Frequencies [rad/s].
+
+    Returns
+    -------
+    ndarray
+        ``|F - F_t| / max(|F|, |F_t|)`` per frequency (0 where both vanish, ``inf``
+        where one is not finite).
+    """
     from .locus import exact_locus
 
     w = np.atleast_1d(np.asarray(omega, float))
@@ -65,10 +101,22 @@ def locus_precision(rs, omega):
 
 def check_precision(rs, crossings):
     """Raise ``ValueError`` (one line) if the exact locus of ``rs`` at any of the
-    ``crossings`` (:class:`~castor_tsypkin.relay.crossings.LocusCrossing`) has lost
-    more than :data:`LOCUS_RTOL` relative precision (:func:`locus_precision`): the
-    crossing may then be spurious.  Loops of fewer than :data:`CHECK_ORDER` states are
-    not checked (their realisations agree to ~1e-13)."""
+    ``crossings`` has lost more than :data:`LOCUS_RTOL` relative precision
+    (:func:`locus_precision`): the crossing may then be spurious.  Loops of fewer than
+    :data:`CHECK_ORDER` states are not checked (their realisations agree to ~1e-13).
+
+    Parameters
+    ----------
+    rs : RelaySystem
+        The loop.
+    crossings : sequence of LocusCrossing
+        Its crossings (:class:`~castor_tsypkin.relay.crossings.LocusCrossing`).
+
+    Raises
+    ------
+    ValueError
+        If the loop is too ill-conditioned at a crossing (the worst one named, in Hz).
+    """
     if rs.n_states < CHECK_ORDER or not crossings:
         return
     w = np.array([c.omega for c in crossings])
@@ -86,13 +134,30 @@ def check_precision(rs, crossings):
 
 
 def unresolved_from_hz(rs, band_hz, floor=1e-12, n=400):
-    """The lowest frequency [Hz] of ``band_hz`` where the exact locus of ``rs`` falls below
+    """The lowest frequency of ``band_hz`` where the exact locus of ``rs`` falls below
     ``floor`` times its largest magnitude in the band, else ``None``.
 
     The crossing search treats sign changes of ``Im F`` below ``1e-12`` of the locus'
     scale as rounding noise (:func:`~castor_tsypkin.relay.crossings.locus_crossings`), so
     crossings above that frequency are not resolved in double precision: a high-order
     lag, whose ``|G|`` spans tens of decades over the band, can have real ones there.
+
+    Parameters
+    ----------
+    rs : RelaySystem
+        The loop.
+    band_hz : (float, float)
+        ``(fmin, fmax)`` [Hz].
+    floor : float, optional
+        Relative magnitude below which the locus counts as unresolved.
+    n : int, optional
+        Number of frequencies of the (geometric) scan.
+
+    Returns
+    -------
+    float or None
+        The frequency [Hz], ``None`` if the locus stays above ``floor`` (or is nowhere
+        finite).
     """
     from .locus import exact_locus
 

@@ -102,7 +102,32 @@ class LocusCrossing:
 
 
 def check_band(band_hz):
-    """Validate a band ``(lo, hi)`` in Hz and return it as floats."""
+    """Validate a frequency band and return it as floats.
+
+    Parameters
+    ----------
+    band_hz : (float, float)
+        ``(fmin, fmax)`` [Hz], both finite and positive, ``fmin < fmax``.
+
+    Returns
+    -------
+    (float, float)
+
+    Raises
+    ------
+    ValueError
+        For anything but a pair, a bad end (named ``fmin`` or ``fmax``) or
+        ``fmin >= fmax``.
+
+    Examples
+    --------
+    >>> check_band([0.1, 10])
+    (0.1, 10.0)
+    >>> check_band((5, 1))
+    Traceback (most recent call last):
+    ...
+    ValueError: fmin must be below fmax, got fmin=5 Hz >= fmax=1 Hz
+    """
     try:
         lo, hi = band_hz
     except (TypeError, ValueError):
@@ -133,15 +158,26 @@ def default_band_hz(sys):
 
 
 def plant_band_hz(sys):
-    """A band (Hz) that brackets the dynamics of a generic delay-free loop (returns
-    ``(lo, hi)`` [Hz] for ``sys``, a RelaySystem or python-control LTI).
+    """A band that brackets the dynamics of a generic delay-free loop.
 
     From a hundredth of the slowest non-zero pole magnitude to ten times the fastest,
     in Hz (``[0.01, 10]`` rad/s scaled by 1/2pi when every pole is at the origin).  With
     hysteresis ``eps`` and ``C B != 0`` the band also covers a hundredth to ten times the
     relay's own rate ``d |C B| / eps`` [rad/s]: at high frequency ``G ~ C B / p``, whose
     cycle under hysteresis has the half period ``2 eps / (d |C B|)`` (the integrator
-    ``K/p``: ``omega = pi K d / (2 eps)``, however far from the poles).
+    ``K/p``: ``omega = pi K d / (2 eps)``, however far from the poles).  The band is then
+    clipped to what double precision resolves for the loop
+    (:func:`~castor_tsypkin.relay.domains.resolvable_band_hz`) unless that leaves nothing.
+
+    Parameters
+    ----------
+    sys : RelaySystem or python-control LTI
+        The loop, or its plant.
+
+    Returns
+    -------
+    (float, float)
+        ``(lo, hi)`` [Hz].
     """
     rs = as_relay_system(sys)
     mags = np.abs(rs.eigenvalues)
@@ -197,14 +233,27 @@ def _grid_parts(rs, lo, hi, harmonics, per_decade):
 
 
 def crossing_grid(rs: RelaySystem, lo, hi, harmonics, per_decade=160, per_gap=12):
-    """Sample frequencies (rad/s) and the singular breakpoints between them.
+    """Sample frequencies and the singular breakpoints between them.
+
+    Parameters
+    ----------
+    rs : RelaySystem
+        The loop.
+    lo, hi : float
+        The band [rad/s].
+    harmonics : int or "exact"
+        Odd harmonics of the locus, or ``"exact"`` (which locus poles there are).
+    per_decade : int, optional
+        Base samples per decade.
+    per_gap : int, optional
+        Extra samples between consecutive locus poles.
 
     Returns
     -------
     grid : ndarray
-        Sorted frequencies strictly between consecutive breakpoints.
+        Sorted frequencies [rad/s] strictly between consecutive breakpoints.
     poles : ndarray
-        Locus poles in the band (never sampled).
+        Locus poles in the band [rad/s] (never sampled).
     """
     poles, n_base, extra = _grid_parts(rs, lo, hi, harmonics, per_decade)
     # compiled (tested against the numpy oracle tests/oracles/numpy_cycles.py)

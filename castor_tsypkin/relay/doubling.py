@@ -131,6 +131,27 @@ def switch_period_doubling(at, solver, fam, add_branch, on_branch, notes, i):
     """Start and trace the orbit of twice the period born at the period doubling ``at``
     on branch ``i`` (traced with ``solver``); a note where it cannot be started.
 
+    The new branch leaves ``at`` along the critical eigenvector of the full-period map
+    (:func:`~castor_tsypkin.relay.continuation.critical_direction`), at 0.3 % then 3 %
+    of the orbit size, both ways, and is accepted when one pass does not close it.
+
+    Parameters
+    ----------
+    at : BranchPoint
+        The period-doubling point.
+    solver : OrbitSolver
+        The solver of its branch (a Tsypkin cycle's solver starts nothing).
+    fam : _Family
+        The parameter family.
+    add_branch : callable
+        ``add_branch(solver, seed, origin)`` traces a new branch and returns its index.
+    on_branch : callable
+        ``on_branch(kind, point)``: whether the point lies on a branch already traced.
+    notes : list of str
+        The continuation's notes; appended to.
+    i : int
+        Index of the branch of ``at``.
+
     Returns
     -------
     int or None
@@ -174,7 +195,19 @@ def switch_period_doubling(at, solver, fam, add_branch, on_branch, notes, i):
 
 
 def torus_note(at, i):
-    """The note for a Neimark-Sacker point ``at`` on branch ``i``."""
+    """The note for a Neimark-Sacker point ``at`` on branch ``i``.
+
+    Parameters
+    ----------
+    at : BranchPoint
+        The point (its ``value``).
+    i : int
+        Index of its branch.
+
+    Returns
+    -------
+    str
+    """
     return (f"Neimark-Sacker point on branch [{i}] at {at.value:.8g}: the object "
             "born there is an invariant torus (quasi-periodic motion), not a periodic "
             "orbit, so no branch is continued from it")

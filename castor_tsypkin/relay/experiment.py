@@ -109,7 +109,29 @@ def _check_arrays(t, y, u, source, rows=None):
 
 
 def relay_log_from_arrays(t, y, u, source="arrays") -> RelayLog:
-    """A :class:`RelayLog` from three arrays (validated as :func:`read_relay_log` does)."""
+    """A :class:`RelayLog` from three arrays (validated as :func:`read_relay_log` does).
+
+    Parameters
+    ----------
+    t : array_like
+        Time [s], strictly increasing.
+    y : array_like
+        Process output [units of y].
+    u : array_like
+        Relay output [units of u].
+    source : str, optional
+        Where the samples came from, for the messages and the log.
+
+    Returns
+    -------
+    RelayLog
+
+    Raises
+    ------
+    ValueError
+        For arrays of unequal length, fewer than 8 samples, NaN or infinite values, a
+        time that does not increase, or a constant ``y``.
+    """
     t, y, u = _check_arrays(t, y, u, source)
     return RelayLog(t, y, u, source)
 
@@ -186,6 +208,24 @@ def noise_sigma(y) -> float:
     amplitude at a few hundred samples a period, as noise).  The median absolute
     deviation (times 1.4826, the normal consistency factor) ignores the few large ones
     at the kinks of the waveform.
+
+    Parameters
+    ----------
+    y : array_like
+        Uniformly sampled signal.
+
+    Returns
+    -------
+    float
+        The estimate [units of y]; 0 for fewer than 9 samples.
+
+    Examples
+    --------
+    >>> rng = np.random.default_rng(0)
+    >>> t = np.linspace(0.0, 10.0, 5001)
+    >>> s = noise_sigma(np.sin(t) + 0.01 * rng.standard_normal(t.size))
+    >>> bool(abs(s - 0.01) < 5e-4)     # 5001 samples: the estimate is good to ~2 %
+    True
     """
     y = np.asarray(y, float)
     if y.size < 9:

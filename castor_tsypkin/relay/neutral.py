@@ -66,7 +66,23 @@ def _markov(rs: RelaySystem):
 
 def is_even(rs: RelaySystem) -> bool:
     """``G(p)`` of ``rs`` is even in ``p`` (every even Markov parameter vanishes, to
-    :data:`EVEN_RTOL` of the largest); ``False`` for more than :data:`MAX_STATES`."""
+    :data:`EVEN_RTOL` of the largest); ``False`` for more than :data:`MAX_STATES`.
+
+    Parameters
+    ----------
+    rs : RelaySystem
+        The loop.
+
+    Returns
+    -------
+    bool
+
+    Examples
+    --------
+    >>> from castor_tsypkin.relay.system import tf_relay_system
+    >>> is_even(tf_relay_system([1], [1, 0, 4])), is_even(tf_relay_system([1], [1, 1, 4]))
+    (True, False)
+    """
     if rs.n_states > MAX_STATES:
         return False
     m = _markov(rs)
@@ -128,6 +144,11 @@ def neutral_families(rs: RelaySystem) -> list:
     records of kind ``neutral_family``: one per frequency stretch where the symmetric
     cycles are valid, with ``frequency_range_hz = [lo, hi]`` (``hi = None``: no upper
     bound), the multipliers of the family's middle member, and a note with the reason.
+
+    Parameters
+    ----------
+    rs : RelaySystem
+        The loop.
 
     Returns
     -------

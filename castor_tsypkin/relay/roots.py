@@ -132,12 +132,41 @@ def newton_bracketed(f_and_d, lo, hi, f_lo, f_hi, xtol, max_iter=100):
 def newton_bracketed_batch(fun, lo, hi, f_lo, f_hi, tol, ftol=0.0, max_iter=60):
     """Roots of ``fun`` in the brackets ``[lo_j, hi_j]`` (sign change), all at once.
 
-    ``fun(s, idx) -> (f, f')`` for the still-active elements ``idx``.  Secant start;
-    Newton steps that leave the shrinking bracket become bisections (targets just
-    beyond an end are clipped to it, so a root at an end converges in a step or two);
-    an element stops when its Newton correction or its bracket is below ``tol_j`` (plus
-    four units in the last place of ``s``), or when ``|f| <= ftol_j``, the rounding
-    floor of ``f`` (below it Newton only flips between neighbouring points).
+    Secant start; Newton steps that leave the shrinking bracket become bisections
+    (targets just beyond an end are clipped to it, so a root at an end converges in a
+    step or two); an element stops when its Newton correction or its bracket is below
+    ``tol_j`` (plus four units in the last place of ``s``), or when ``|f| <= ftol_j``, the
+    rounding floor of ``f`` (below it Newton only flips between neighbouring points).
+    An element whose ends have the same sign (rounding-level ends) takes the end with the
+    smaller ``|f|``.
+
+    Parameters
+    ----------
+    fun : callable
+        ``fun(s, idx) -> (f, f')`` at the points ``s`` of the still-active elements
+        ``idx``.
+    lo, hi : array_like
+        The brackets.
+    f_lo, f_hi : array_like
+        ``f`` at their ends.
+    tol : float or array_like
+        Tolerance on the root, per element or one for all.
+    ftol : float or array_like, optional
+        Rounding floor of ``|f|``.
+    max_iter : int, optional
+        Iterations at most.
+
+    Returns
+    -------
+    ndarray
+        The roots, one per bracket.
+
+    Examples
+    --------
+    >>> r = newton_bracketed_batch(lambda s, idx: (s * s - 2.0, 2.0 * s), [1.0, -2.0],
+    ...                            [2.0, -1.0], [-1.0, 2.0], [2.0, -1.0], 1e-15)
+    >>> bool(np.allclose(r, [2 ** 0.5, -(2 ** 0.5)], rtol=1e-15, atol=0.0))
+    True
     """
     lo = np.array(lo, float)
     hi = np.array(hi, float)

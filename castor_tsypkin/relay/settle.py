@@ -26,10 +26,35 @@ def run_until_steady(flow, x0, steady_fraction=0.3, periodic_rtol=1e-6,
                      start_s=STEADY_START_S, cap_s=STEADY_CAP_S):
     """Segments of the exact flow from ``x0`` until the periodicity test passes.
 
-    Returns ``(segments, duration_s, steady, stopped_by)``: ``steady`` is the
-    :class:`~.steady.SteadyState` of the whole run (``None`` if not analysable or the
-    run stopped), ``stopped_by`` one of ``"periodic"``, ``"cap"``, ``"diverged"``,
-    ``"zeno"``.
+    The flow runs to ``start_s``, then doubles its end time up to ``cap_s``; after each
+    run the steady state of the whole run is analysed (:func:`~.steady.analyse_steady`).
+
+    Parameters
+    ----------
+    flow : FilippovFlow
+        The exact flow of the loop.
+    x0 : array_like, shape (n,)
+        Start state.
+    steady_fraction : float, optional
+        Fraction of the run, at the end, used for the steady-state analysis.
+    periodic_rtol : float, optional
+        Tolerance of the periodicity test.
+    start_s : float, optional
+        First run time [s].
+    cap_s : float, optional
+        Longest run time [s].
+
+    Returns
+    -------
+    segments : list of Segment
+        The whole run.
+    duration_s : float
+        Its length [s].
+    steady : SteadyState or None
+        The :class:`~.steady.SteadyState` of the whole run (``None`` if not analysable
+        or the run stopped).
+    stopped_by : str
+        ``"periodic"``, ``"cap"``, ``"diverged"`` or ``"zeno"``.
     """
     from .steady import analyse_steady
 

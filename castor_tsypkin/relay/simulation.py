@@ -173,7 +173,23 @@ def run_text(run, title, switches_label, extra=()) -> str:
     """The ``__str__`` of a simulation result (:class:`SimulationResult`, and
     :class:`~castor_tsypkin.relay.delay.DelayedSimulationResult`): ``title``, the duration
     and start, the status, the switch count as ``switches_label``, the ``extra`` lines,
-    then the steady state (or why there is none) and the notes."""
+    then the steady state (or why there is none) and the notes.
+
+    Parameters
+    ----------
+    run : SimulationResult or DelayedSimulationResult
+        The result.
+    title : str
+        First words of the first line.
+    switches_label : str
+        How the switch count is labelled.
+    extra : iterable of str, optional
+        Lines after the switch count.
+
+    Returns
+    -------
+    str
+    """
     lines = [f"{title}: {run.duration_s:g} s from {run.initial_label} initial state "
              f"({', '.join(f'{v:.4g}' for v in run.initial_state)})",
              f"status: {run.status}" + (f" at t = {run.status_time:.6g} s"
@@ -313,8 +329,41 @@ def simulate(params_or_sys, initial="paper", duration=None, *, relay_height=None
 def simulate_filippov(sysm, initial="paper", duration=None, *, output_step=None,
                       divergence_limit=None, max_switches=200, zeno_window_s=None,
                       steady_fraction=0.3, periodic_rtol=1e-6):
-    """:func:`simulate` of a delay-free loop (a :class:`RelaySystem`): the exact Filippov
-    flow (same parameters)."""
+    """:func:`simulate` of a delay-free loop: the exact Filippov flow (the parameters are
+    :func:`simulate`'s, which says more about each).
+
+    Parameters
+    ----------
+    sysm : RelaySystem
+        The delay-free loop.
+    initial : {"paper", "small"} or array_like, optional
+        A name of ``sysm.initial_states`` or the ``n`` states.
+    duration : float or "steady", optional
+        Simulated time [s], > 0 (default :data:`DEFAULT_DURATION_S`), or ``"steady"``:
+        until the periodicity test passes (:func:`~castor_tsypkin.relay.settle.run_until_steady`).
+    output_step : float, optional
+        Spacing [s] of the uniform output grid.
+    divergence_limit : float, optional
+        Divergence bound [units of y; castor: rad of theta].
+    max_switches : int, optional
+        Zeno guard: more than this many mode changes within ``zeno_window_s``.
+    zeno_window_s : float, optional
+        Zeno window [s].
+    steady_fraction : float, optional
+        Fraction of the run, at the end, used for the steady-state analysis.
+    periodic_rtol : float, optional
+        Tolerance of the periodicity test.
+
+    Returns
+    -------
+    SimulationResult
+
+    Raises
+    ------
+    ValueError
+        For a non-positive or non-numeric duration or output step, a run of too many
+        grid steps, or a bad initial state.
+    """
     until_steady = isinstance(duration, str) and duration.strip().lower() == "steady"
     case = sysm.meta.get("case")
     if duration is None or until_steady:
