@@ -129,7 +129,6 @@ _NAMEDTUPLE_API = {"_replace", "_asdict", "_fields", "_make", "_field_defaults"}
 #: edit elsewhere in the file does not change them); each one waits for a public name
 #: in the module that owns the private one
 PENDING = {
-    "autotune.py": {"imports castor_tsypkin.relay.system._finite_positive"},
     "batch.py": {"imports castor_tsypkin.relay.locus._undamped_frequencies"},
     "continuation.py": {"imports castor_tsypkin.relay.locus._modal_for",
                         "imports castor_tsypkin.relay.locus._singular_mask",
