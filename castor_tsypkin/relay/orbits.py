@@ -1079,7 +1079,8 @@ def attach_sliding_orbits(lc, settle_periods=2, flow=None, known=None):
     lc : LimitCycle
         The symmetric cycle of a crossing; changed in place.
     settle_periods : int, optional
-        Periods the motion from the cycle's switch state is run before the orbit search.
+        Periods (of the cycle) the motion from the cycle's switch state is run before
+        Newton on the return map starts.
     flow : FilippovFlow, optional
         The exact flow of ``lc.system`` (made if not given; a prediction passes one flow
         for all its crossings).
