@@ -76,31 +76,32 @@ myst_heading_anchors = 3
 API_PACKAGES = {
     "castor_tsypkin": "The names most work starts from, importable from the package itself.",
     "castor_tsypkin.castor": "The castor physics: parameters, the paper's cases, the sympy model.",
-    "castor_tsypkin.relay": "Any relay loop: locus, crossings, cycles, Filippov orbits and "
-                            "simulation, dead time, autotuning.",
+    "castor_tsypkin.relay": "Any relay loop: the relay as data (levels, dead zone, "
+                            "hysteresis, input), locus, crossings, exact cycles of every "
+                            "shape, the LPRS, Filippov orbits and simulation, dead time, "
+                            "continuation, autotuning from a model or a measured log.",
     "castor_tsypkin.analysis": "Prediction: every crossing in a band, checked.",
     "castor_tsypkin.studies": "Sweeps, continuation, the paper's studies and its report.",
     "castor_tsypkin.plotting": "Figures: every plot function returns a PlotResult.",
 }
 #: modules whose ``__all__`` is listed on their package's page too (the public functions
-#: that are not re-exported by the package itself)
-API_MODULES = {
-    "castor_tsypkin.studies": ["castor_tsypkin.studies.continuation",
-                               "castor_tsypkin.studies.design_maps",
-                               "castor_tsypkin.studies.parameter_studies",
-                               "castor_tsypkin.studies.paper"],
-    "castor_tsypkin.plotting": ["castor_tsypkin.plotting.locus_plot",
-                                "castor_tsypkin.plotting.prediction_plot",
-                                "castor_tsypkin.plotting.cycle_plot",
-                                "castor_tsypkin.plotting.orbit_plot",
-                                "castor_tsypkin.plotting.simulation_plot",
-                                "castor_tsypkin.plotting.attractor_plot",
-                                "castor_tsypkin.plotting.sweep_plot",
-                                "castor_tsypkin.plotting.bifurcation_plot",
-                                "castor_tsypkin.plotting.study_plot",
-                                "castor_tsypkin.plotting.autotune_plot"],
-    "castor_tsypkin.castor": ["castor_tsypkin.castor.symbolic"],
-}
+#: that are not re-exported by the package itself): every public module of the package
+#: that declares ``__all__``, found at build time so that a new module cannot be missed
+def _public_modules(pkg):
+    import pkgutil
+
+    mod = importlib.import_module(pkg)
+    out = []
+    for info in pkgutil.iter_modules(mod.__path__):
+        if info.name.startswith("_") or info.ispkg:
+            continue
+        name = f"{pkg}.{info.name}"
+        if hasattr(importlib.import_module(name), "__all__"):
+            out.append(name)
+    return out
+
+
+API_MODULES = {pkg: _public_modules(pkg) for pkg in API_PACKAGES if pkg != "castor_tsypkin"}
 
 
 def _public(modname):
@@ -115,13 +116,22 @@ def _api_page(pkg, blurb):
              ".. autosummary::", "   :toctree: generated", ""]
     lines += [f"   {name}" for name in _public(pkg)]
     lines.append("")
+    package = importlib.import_module(pkg)
     for mod in API_MODULES.get(pkg, []):
         names = [n for n in _public(mod) if n not in _public(pkg)]
-        if not names:
-            continue
         head = f"``{mod}``"
-        lines += [head, "-" * len(head), "", f".. automodule:: {mod}", "   :no-members:", "",
-                  f".. currentmodule:: {mod}", "", ".. autosummary::",
+        lines += [head, "-" * len(head), "", f".. automodule:: {mod}", "   :no-members:"]
+        if mod.rsplit(".", 1)[1] in _public(pkg) and getattr(package, mod.rsplit(".", 1)[1]) \
+                is not importlib.import_module(mod):
+            # the package's name of the same spelling is a function (studies.sweep): its
+            # page owns the name, the module's section is not a second target for it
+            lines.append("   :no-index:")
+        lines.append("")
+        if not names:
+            lines += ["Its public names are those of the package, listed at the top of "
+                      "this page.", ""]
+            continue
+        lines += [f".. currentmodule:: {mod}", "", ".. autosummary::",
                   "   :toctree: generated", ""]
         lines += [f"   {name}" for name in names] + [""]
     return "\n".join(lines)
