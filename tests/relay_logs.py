@@ -41,3 +41,34 @@ def write_csv(path, t, y, u, names=("t", "y", "u")):
             f.write(",".join(repr(float(v)) for v in row) + "\n")
     return path
 
+
+
+def simulated_log_three_position(rs, duration, dt=DT, noise=0.0, seed=0, start=0.0):
+    """``(t, y, u)`` of a three-position relay loop ``rs`` (dead zone > 0) from the
+    event-exact delayed simulator, sampled every ``dt``.
+
+    The run starts at ``y = -2 on`` with the relay at ``high`` (a dead-zone relay
+    started inside its band never switches); ``u`` is the relay output, the plant input
+    ``w`` of the simulator read a dead time later (``u(t) = w(t + tau)``, the last
+    sample at or before ``t + tau``: ``w`` is piecewise constant and its switches fall
+    between the samples).
+    """
+    tau = rs.delay
+    C = np.asarray(rs.C, float)
+    on, _ = rs.relay.thresholds
+    x0 = -2.0 * on * C / float(C @ C)
+    sim = simulate_delayed(rs, x0, duration + tau + 2 * dt, output_step=dt,
+                           level=rs.relay.high)
+    assert sim.status == "ok"
+    k = np.round(sim.t / dt)
+    on_grid = (k * dt == sim.t)
+    t, y = sim.t[on_grid], sim.y[on_grid]
+    t, idx = np.unique(t, return_index=True)
+    y = y[idx]
+    j = np.searchsorted(sim.t, t + tau, side="right") - 1
+    u = sim.w[j]
+    if noise:
+        y = y + np.random.default_rng(seed).normal(0.0, noise * 0.5 * np.ptp(y[t > 0.5 * t[-1]]),
+                                                   y.size)
+    sel = (t >= start) & (t <= duration)
+    return t[sel], y[sel], u[sel]

@@ -486,3 +486,139 @@ def test_load_iae_equals_ti_over_kp_without_a_sign_change():
         else:
             assert cl.iae_load > s.ti_s / s.kp
     assert checked >= 2
+
+
+# --------------------------------------------------------------------- three-position
+# the three-position processes: (relay levels, dead zone, hysteresis); the processes of
+# PROC.  Biased: a smaller dead zone (with levels 1, -0.7 and a dead zone of 0.2 the
+# biased SOPDT loop comes to rest in the dead zone)
+THREE = {"symmetric": ((1.0, -1.0), 0.2, 0.05), "biased": ((1.0, -0.7), 0.1, 0.05),
+         "no_hysteresis": ((1.0, -1.0), 0.2, 0.0)}
+
+
+def _log3(kind, relay, noise, duration):
+    from relay_logs import simulated_log_three_position
+
+    _, num, den, L = PROC[kind]
+    levels, dz, eps = THREE[relay]
+    rs = tf_relay_system(num, den, levels=levels, hysteresis=eps, dead_zone=dz, delay=L)
+    t, y, u = simulated_log_three_position(rs, duration, noise=noise, seed=3)
+    return relay_log_from_arrays(t, y, u), eps, dz
+
+
+@pytest.mark.parametrize("kind", ["fopdt", "sopdt", "ifopdt"])
+def test_three_position_cycle_equals_the_pulse_cycle(kind):
+    # the identification's cycle (Newton from durations 5 % off, exact step maps,
+    # Hermite-interpolated) against the toolkit's PulseCycle of the same loop found by
+    # its own band scan (waveforms from exact matrix exponentials at each time): the
+    # period to 1e-12 (both Newton to rounding) and y to 1e-8 of the amplitude (the
+    # cubic Hermite on 512 nodes a period: 2e-10 for the SOPDT, exact for the others)
+    from castor_tsypkin.relay.identify import three_position_cycle
+    from castor_tsypkin.relay.pulses import pulse_cycles
+
+    model = PROC[kind][0]
+    relay = Relay(1.0, -1.0, dead_zone=0.2, hysteresis=0.05)
+    pc = next(c for c in pulse_cycles(model.relay_system(relay=relay), (0.01, 2.0))
+              if c.simple and c.pattern.name == "three_position")
+    cyc = three_position_cycle(model, relay, 1.05 * np.asarray(pc.candidate.durations))
+    assert cyc.period_s == pytest.approx(pc.period_s, rel=1e-12)
+    wf = pc.waveforms(4001)
+    t_low = float(np.sum(pc.durations[:2]))      # PulseCycle: t = 0 at the switch to high
+    assert np.max(np.abs(cyc(wf.t - t_low) - wf.y)) <= 1e-8 * pc.amplitude_output
+    if kind == "ifopdt":
+        # the closed form of ifopdt_from_three_position: gap 2 Delta/(K d), half period
+        # 2 L + 2 eps/(K d) (the two-position period, whatever the dead zone)
+        theta, gap = cyc.durations
+        assert gap == pytest.approx(2 * 0.2 / 0.8, rel=1e-12)
+        assert theta + gap == pytest.approx(2 * 0.7 + 2 * 0.05 / 0.8, rel=1e-12)
+
+
+CASES3 = [("fopdt", "symmetric"), ("fopdt", "biased"), ("fopdt", "no_hysteresis"),
+          ("sopdt", "symmetric"), ("sopdt", "biased"), ("ifopdt", "symmetric"),
+          ("ifopdt", "biased")]
+
+
+@pytest.mark.parametrize("kind,relay", CASES3)
+def test_three_position_clean_logs_recover_the_true_parameters(kind, relay):
+    # clean three-position logs: the exact pulse-train cycle fits to the Hermite error
+    # (2e-10 of the amplitude, SOPDT) or rounding; every parameter and the dead zone
+    # (fitted with them: the log's switch levels give it to ~1e-3 only) to 1e-6
+    log, eps, dz = _log3(kind, relay, 0.0, 60.0)
+    an = analyse_relay_log(log, hysteresis=eps)
+    assert an.relay.three_position
+    idn = identify_relay_log(an, kind)
+    true = PROC[kind][0]
+    for p in PARAMS[kind]:
+        assert getattr(idn.model, p) == pytest.approx(getattr(true, p), rel=1e-6), p
+    assert idn.dead_zone == pytest.approx(dz, rel=1e-6)
+    assert idn.fit_residual_relative < 1e-6
+    assert "three-position" in idn.method
+
+
+@pytest.mark.parametrize("kind,relay,duration,tol", [
+    ("fopdt", "symmetric", 60.0, 0.02), ("fopdt", "biased", 60.0, 0.02),
+    ("ifopdt", "symmetric", 60.0, 0.02), ("ifopdt", "biased", 60.0, 0.02),
+    ("sopdt", "symmetric", 120.0, 0.05)])
+def test_three_position_noisy_logs(kind, relay, duration, tol):
+    # Gaussian noise of 1 % of the amplitude.  FOPDT and IFOPDT to 2 % (the issue's
+    # bound): the errors measured at 60 s are 0.13 % (FOPDT) and 0.005 % (IFOPDT), in
+    # line with the two-position Cramer-Rao bound of 0.3 % (FOPDT).  SOPDT: at 60 s the
+    # errors were K 2.3 %, T1 3.1 % (the two lags trade off, as for the two-position
+    # relay, whose bound is K 1.2 %, T1 1.7 % at 60 s); 120 s halves the variance, so
+    # 5 % is ~3 standard deviations
+    log, eps, dz = _log3(kind, relay, 0.01, duration)
+    an = analyse_relay_log(log, hysteresis=eps)
+    idn = identify_relay_log(an, kind)
+    true = PROC[kind][0]
+    for p in PARAMS[kind]:
+        assert getattr(idn.model, p) == pytest.approx(getattr(true, p), rel=tol), p
+    assert idn.dead_zone == pytest.approx(dz, rel=tol)
+
+
+def test_cli_three_position_log(tmp_path, capsys):
+    from castor_tsypkin.cli import main
+
+    log, eps, dz = _log3("fopdt", "symmetric", 0.0, 40.0)
+    path = write_csv(tmp_path / "dz.csv", log.t, log.y, log.u)
+    assert main(["autotune", "--log", str(path), "--hysteresis", str(eps), "--model",
+                 "fopdt", "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert set(d["identified"]) == {"model", "K", "T_s", "L_s"}
+    # the true process to 1e-6 (the clean-log test's bound)
+    assert (d["identified"]["K"], d["identified"]["T_s"], d["identified"]["L_s"]) == \
+        pytest.approx((2.0, 3.0, 1.2), rel=1e-6)
+    assert d["identification"]["dead_zone_fitted"] == pytest.approx(dz, rel=1e-6)
+    assert d["relay"]["dead_zone"] == pytest.approx(dz, rel=1e-2)   # the switch levels
+    assert "symmetric relay" in d["identification"]["closed_form"]["from"]
+
+
+def test_three_position_log_whose_fit_fails(tmp_path, capsys):
+    # y = sin(2 pi t/4) through a three-position relay with its dead zone near the peak
+    # (Delta = 0.9, eps = 0.05): short pulses, long gaps; an integrating process would
+    # have its gaps shorter than its dead time, which these times contradict, so the
+    # IFOPDT identification is refused in one line
+    from castor_tsypkin.cli import main
+
+    t = np.arange(0.0, 40.0, 0.01)
+    y = np.sin(2 * np.pi * t / 4.0)
+    u = np.zeros_like(t)
+    level, on, off = 1.0, 0.95, 0.85
+    for i in range(t.size):
+        if level == 0.0 and y[i] >= on:
+            level = -1.0
+        elif level == 0.0 and y[i] <= -on:
+            level = 1.0
+        elif level == -1.0 and y[i] <= off:
+            level = 0.0
+        elif level == 1.0 and y[i] >= -off:
+            level = 0.0
+        u[i] = level
+    path = write_csv(tmp_path / "bad.csv", t, y, u)
+    with pytest.raises(ValueError, match="no integrating process"):
+        relay_autotune_log(str(path), hysteresis=0.05, model="ifopdt")
+    assert main(["autotune", "--log", str(path), "--hysteresis", "0.05", "--model",
+                 "ifopdt", "--json"]) == 2
+    cap = capsys.readouterr()
+    assert cap.out == ""
+    lines = cap.err.strip().splitlines()
+    assert len(lines) == 1 and "no integrating process" in lines[0]

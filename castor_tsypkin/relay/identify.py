@@ -74,7 +74,8 @@ from .shapes import Relay
 from .system import RelaySystem, tf_relay_system
 
 __all__ = ["FOPDTModel", "SOPDTModel", "IFOPDTModel", "ModelCycle", "model_cycle",
-           "fopdt_cycle", "ifopdt_cycle", "sopdt_cycle", "fopdt_from_half_periods",
+           "fopdt_cycle", "ifopdt_cycle", "sopdt_cycle", "three_position_cycle",
+           "three_position_durations", "fopdt_from_half_periods",
            "ifopdt_from_cycle", "Identification", "identify_relay_log", "MODELS"]
 
 #: the candidate models of ``--model``
@@ -207,6 +208,11 @@ class ModelCycle:
     y_max, y_min : float
     evaluate : callable
         ``evaluate(tau)`` -> ``y`` at the times ``tau`` (taken modulo the period).
+    durations : tuple or None
+        Three-position cycles: the free piece durations of the toolkit's pattern
+        (:func:`three_position_durations`), the start of the next solve.
+    relay : Relay or None
+        The relay the cycle was computed for (three-position cycles).
     """
 
     period_s: float
@@ -215,6 +221,13 @@ class ModelCycle:
     y_max: float
     y_min: float
     evaluate: object
+    durations: tuple | None = None
+    relay: Relay | None = None
+
+    @property
+    def guess(self):
+        """The start of the next solve of a nearby model's cycle."""
+        return self.durations if self.durations is not None else (self.low_s, self.high_s)
 
     def __call__(self, tau):
         return self.evaluate(np.mod(np.asarray(tau, float), self.period_s))
@@ -301,8 +314,10 @@ def _sample_piece(A, B, C, x_start, w, span, count):
     M = np.zeros((n + 1, n + 1))
     M[:n, :n] = A
     M[:n, n] = w * B
+    from .linear import expm_batch
+
     ts = np.linspace(0.0, span, count)
-    E = sla.expm(M * (ts[1] - ts[0]))
+    E = expm_batch((M * (ts[1] - ts[0]))[None])[0]
     Phi, gam = E[:n, :n], E[:n, n]
     X = np.empty((count, n))
     X[0] = x_start
@@ -311,8 +326,8 @@ def _sample_piece(A, B, C, x_start, w, span, count):
     tg = span * np.geomspace(1e-5, 1.0, 40)[:-1]
     tg = tg[tg < ts[1]]
     if tg.size:
-        Xg = np.array([Eg[:n, :n] @ x_start + Eg[:n, n]
-                       for Eg in (sla.expm(M * tk) for tk in tg)])
+        Eg = expm_batch(np.multiply.outer(tg, M))
+        Xg = Eg[:, :n, :n] @ x_start + Eg[:, :n, n]
         ts = np.concatenate([ts[:1], tg, ts[1:]])
         X = np.vstack([X[:1], Xg, X[1:]])
     return ts, X, X @ C, X @ (C @ A) + w * float(C @ B)
@@ -333,12 +348,62 @@ def _hermite(ts, yv, dy_right, dy_left):
     return evaluate
 
 
+def _pulse_train_cycle(model, relay, pattern, durations, kernel=None):
+    """The model's cycle for the relay output of a pulse-train ``pattern`` at the
+    solved ``durations`` (free pieces; ``kernel`` the integrator's coordinate of a
+    periodic pattern): the plant state is the periodic response ``x_w``
+    (:func:`~castor_tsypkin.relay.pulses.periodic_start`) delayed by ``L``, sampled
+    by exact step maps over every piece of the period and Hermite-interpolated;
+    ``t = 0`` at the switch to ``low``."""
+    from .pulses import periodic_start
+
+    rs = model.relay_system(relay=relay)
+    free = np.asarray(durations, float)
+    x0, _, _ = periodic_start(rs, pattern, free, kernel)
+    full = np.concatenate([free, free]) if pattern.half_wave else free
+    levels = np.asarray(pattern.levels, float)
+    if pattern.half_wave:
+        levels = np.concatenate([levels[:free.size], -levels[:free.size]])
+    P = float(np.sum(full))
+    A, B, C = rs.A, np.asarray(rs.B, float), np.asarray(rs.C, float)
+    ts, yv, dR, dL = [np.zeros(0)], [np.zeros(0)], [np.zeros(0)], [np.zeros(0)]
+    x, t0 = x0, 0.0
+    for k, (span, w) in enumerate(zip(full, levels)):
+        count = max(8, int(round(2 * _SOPDT_GRID * span / P)))
+        tk, Xk, yk, dk = _sample_piece(A, B, C, x, w, span, count)
+        first = 0 if k == 0 else 1
+        ts.append(t0 + tk[first:])
+        yv.append(yk[first:])
+        if k:
+            dR[-1][-1] = dk[0]                       # the new level's slope at the switch
+        dR.append(dk[first:].copy())
+        dL.append(dk[first:])                        # the old level's at the piece's end
+        x, t0 = Xk[-1], t0 + span
+    ts, yv, dR, dL = (np.concatenate(v) for v in (ts, yv, dR, dL))
+    ev = _hermite(ts, yv, dR, dL)
+    # the switch to low: the start of the first piece at the level low
+    k_low = int(np.flatnonzero(levels == relay.low)[0])
+    t_low = float(np.sum(full[:k_low]))
+    L = model.L
+
+    def evaluate(tau):
+        # tau = 0 at the switch to low (pattern time t_low), where the plant state is
+        # x_w(t_low + tau - L)
+        return ev(np.mod(tau + t_low - L, P))
+
+    t_hi = float(np.sum(full[levels == relay.high]))
+    t_lo = float(np.sum(full[levels == relay.low]))
+    return ModelCycle(P, t_lo, t_hi, float(np.max(yv)), float(np.min(yv)), evaluate,
+                      durations=tuple(float(v) for v in free) if relay.three_position
+                      else None, relay=relay if relay.three_position else None)
+
+
 def _sopdt_biased_cycle(model, relay, guess):
     """The SOPDT cycle of a biased relay: the toolkit's asymmetric pulse-train cycle
     (:func:`~castor_tsypkin.relay.pulses.solve_pattern`, Newton on the two switching
     conditions, from the guessed low and high times; the plant state is the periodic
     response ``x_w`` to the relay output, delayed by ``L``)."""
-    from .pulses import patterns_for, periodic_start, solve_pattern
+    from .pulses import patterns_for, solve_pattern
 
     rs = model.relay_system(relay=relay)
     pat = next(p for p in patterns_for(rs) if p.name == "two_position")
@@ -350,28 +415,48 @@ def _sopdt_biased_cycle(model, relay, guess):
     if not ok or not np.all(np.asarray(dur) > 0):
         raise ValueError(f"no biased relay cycle of {model} near the times {t_low:g} s low "
                          f"and {t_high:g} s high")
-    th, tl = (float(v) for v in dur)
-    P = th + tl
-    x0, starts, _ = periodic_start(rs, pat, dur)
-    A, B, C = rs.A, np.asarray(rs.B, float), np.asarray(rs.C, float)
-    hi, lo = pat.levels
-    n1 = max(8, int(round(2 * _SOPDT_GRID * th / P)))
-    n2 = max(8, 2 * _SOPDT_GRID - n1)
-    ta, Xa, ya, da = _sample_piece(A, B, C, x0, hi, th, n1)
-    tb, Xb, yb, db = _sample_piece(A, B, C, Xa[-1], lo, tl, n2)
-    ts = np.concatenate([ta, th + tb[1:]])
-    yv = np.concatenate([ya, yb[1:]])
-    dR = np.concatenate([da[:-1], db])            # right slopes (the new level's)
-    dL = np.concatenate([da, db[1:]])              # left slopes (the old level's)
-    ev = _hermite(ts, yv, dR, dL)
-    L = model.L
+    return _pulse_train_cycle(model, relay, pat, dur)
 
-    def evaluate(tau):
-        # tau = 0 at the switch to low: t = th in the pattern's time, where the plant
-        # state is x_w(t - L)
-        return ev(np.mod(tau + th - L, P))
 
-    return ModelCycle(P, tl, th, float(np.max(yv)), float(np.min(yv)), evaluate)
+def three_position_durations(low_s, gap_after_low_s, high_s, gap_after_high_s,
+                             relay: Relay):
+    """The free piece durations of the toolkit's three-position pattern for ``relay``
+    (:func:`~castor_tsypkin.relay.pulses.patterns_for`) from the four times of a
+    measured period: the symmetric relay's half-wave pattern ``(theta, gap)`` (the
+    means of the two pulse widths and of the two gaps), else ``(high pulse, gap after
+    it, low pulse, gap after it)``."""
+    if relay.is_symmetric:
+        return (0.5 * (low_s + high_s), 0.5 * (gap_after_low_s + gap_after_high_s))
+    return (high_s, gap_after_high_s, low_s, gap_after_low_s)
+
+
+def three_position_cycle(model, relay: Relay, durations) -> ModelCycle:
+    """The toolkit's exact delayed cycle of any of the three models for a three-position
+    relay: Newton on the switching conditions of the pulse train
+    (:func:`~castor_tsypkin.relay.pulses.solve_pattern`; ``+d, 0, -d, 0`` half-wave
+    symmetric for a symmetric relay, else ``high, 0, low, 0`` with the integrator's
+    mean condition for the IFOPDT) from the guessed ``durations``
+    (:func:`three_position_durations`), then the exact periodic waveform.
+
+    Raises
+    ------
+    ValueError
+        When Newton finds no pulse train near the guess (or one with a piece of zero
+        length).
+    """
+    from .pulses import patterns_for, solve_pattern
+
+    rs = model.relay_system(relay=relay)
+    pat = patterns_for(rs)[0]
+    guess = np.asarray(durations, float).reshape(-1)
+    if guess.size != pat.n_free:
+        raise ValueError(f"durations must hold the {pat.n_free} free piece durations of "
+                         f"the {pat.name} pattern, got {guess.size} [s]")
+    dur, kern, ok = solve_pattern(rs, pat, guess)
+    if not ok or not np.all(np.asarray(dur) > 0):
+        raise ValueError(f"no three-position relay cycle of {model} near the piece "
+                         f"durations {', '.join(f'{v:.4g}' for v in guess)} s")
+    return _pulse_train_cycle(model, relay, pat, dur, kern if kern.size else None)
 
 
 def _secant(f, h0, lo_lim, iters=12):
@@ -508,7 +593,16 @@ def sopdt_cycle(model: SOPDTModel, relay: Relay, period_guess) -> ModelCycle:
 
 
 def model_cycle(model, relay: Relay, period_guess=None) -> ModelCycle:
-    """The exact relay cycle of any of the three models (see the module docstring)."""
+    """The exact relay cycle of any of the three models (see the module docstring).
+
+    For a three-position relay ``period_guess`` holds the pattern's free piece
+    durations (:func:`three_position_cycle`)."""
+    if relay.three_position:
+        if period_guess is None:
+            h = 2.0 * model.L + getattr(model, "T", 0.0) + getattr(model, "T1", 0.0)
+            period_guess = three_position_durations(0.6 * h, 0.4 * h, 0.6 * h, 0.4 * h,
+                                                    relay)
+        return three_position_cycle(model, relay, period_guess)
     if isinstance(model, FOPDTModel):
         return fopdt_cycle(model, relay)
     if isinstance(model, IFOPDTModel):
@@ -665,8 +759,15 @@ class Identification:
             ref = st[0]
         return self.cycle(t - ref - self.time_shift_s)
 
+    @property
+    def dead_zone(self):
+        """The dead zone the waveform fit found (three-position logs), else ``None``
+        [units of y]."""
+        return None if self.cycle.relay is None else float(self.cycle.relay.dead_zone)
+
     def to_dict(self) -> dict:
         return json_ready({"identified": self.model.to_dict(), "method": self.method,
+                           "dead_zone_fitted": self.dead_zone,
                            "fit_residual": self.fit_residual,
                            "fit_residual_relative": self.fit_residual_relative,
                            "time_shift_s": self.time_shift_s, "alignment": self.alignment,
@@ -682,7 +783,27 @@ def _make(kind, p):
     return _CLASSES[kind](*[float(v) for v in p])
 
 
-def _fit(kind, start, analysis, t, y, t_ref, shift0=0.0):
+def _measured_guess(analysis, relay):
+    """The start of the model cycle's solve from the log: the low and high times
+    (two-position), or the pattern's piece durations (three-position,
+    :func:`three_position_durations` of the mean pulse widths and gaps)."""
+    if not relay.three_position:
+        return (analysis.low_duration_s, analysis.high_duration_s)
+    return three_position_durations(*_pulses_and_gaps(analysis), relay)
+
+
+def _pulses_and_gaps(analysis):
+    """Mean ``(low pulse, gap after it, high pulse, gap after it)`` [s] over the whole
+    periods of a three-position log (each period: to low, to zero, to high, to zero)."""
+    times = analysis.switch_times
+    rows = []
+    for a in analysis.period_starts[:-1]:
+        i = int(np.argmin(np.abs(times - a)))
+        rows.append(np.diff(times[i:i + 5]))
+    return tuple(float(v) for v in np.mean(rows, axis=0))
+
+
+def _fit(kind, start, analysis, t, y, t_ref, shift0=0.0, relay=None):
     """Least-squares fit of the exact periodic waveform of ``kind`` to ``(t, y)``.
 
     Each sample is compared at its time since the start of its own whole period
@@ -691,19 +812,34 @@ def _fit(kind, start, analysis, t, y, t_ref, shift0=0.0):
     the whole log (which made the problem stiff).  The parameters are the logarithms of
     the model's (all > 0) and one time shift common to all periods; the residual is
     ``(y_model(t - t_ref - shift) - y)/a``.
+
+    A three-position relay adds the logarithm of its dead zone (started from ``relay``,
+    default the log's): the log gives the dead zone only to the step of ``y`` between
+    two samples (the switch levels of ``y``), the waveform to rounding (its kinks are
+    the input switches, a dead time after the relay's, where ``y`` is at the
+    thresholds).
     """
-    relay = analysis.relay
+    relay = analysis.relay if relay is None else relay
+    three = relay.three_position
+    npar = len(start)
     a = max(analysis.amplitude, 1e-300)
     P0 = analysis.period_s
-    x0 = np.concatenate([np.log(np.maximum(start, 1e-12)), [shift0]])
+    x0 = np.concatenate([np.log(np.maximum(start, 1e-12)),
+                         [math.log(relay.dead_zone)] if three else [], [shift0]])
     bad = np.full(t.size, 10.0)
-    g0 = (analysis.low_duration_s, analysis.high_duration_s)
+    g0 = _measured_guess(analysis, relay)
     state = {"P": g0}
 
+    def relay_of(x):
+        if not three:
+            return relay
+        return Relay(relay.high, relay.low, dead_zone=float(np.exp(x[npar])),
+                     hysteresis=relay.hysteresis)
+
     def cycle_of(x):
-        m = _make(kind, np.exp(x[:-1]))
-        cyc = model_cycle(m, relay, state["P"])
-        state["P"] = (cyc.low_s, cyc.high_s)
+        m = _make(kind, np.exp(x[:npar]))
+        cyc = model_cycle(m, relay_of(x), state["P"])
+        state["P"] = cyc.guess
         return m, cyc
 
     def resid(x):
@@ -717,8 +853,11 @@ def _fit(kind, start, analysis, t, y, t_ref, shift0=0.0):
     # bounds: every time between 1e-4 and 1e4 periods (a lag far below the sampling is
     # a lag the log cannot see; it also keeps the exponentials of the cycle clear of
     # subnormal numbers), the gain within 1e8 of the start
-    lo = np.log(np.r_[start[0] * 1e-8, np.full(len(start) - 1, 1e-4 * P0)])
-    hi = np.log(np.r_[start[0] * 1e8, np.full(len(start) - 1, 1e4 * P0)])
+    lo = np.log(np.r_[start[0] * 1e-8, np.full(npar - 1, 1e-4 * P0)])
+    hi = np.log(np.r_[start[0] * 1e8, np.full(npar - 1, 1e4 * P0)])
+    if three:   # the dead zone within a factor 2 of the start (the switch levels of y)
+        lo = np.r_[lo, x0[npar] - math.log(2.0)]
+        hi = np.r_[hi, x0[npar] + math.log(2.0)]
     x0[:-1] = np.clip(x0[:-1], lo + 1e-9, hi - 1e-9)
     with np.errstate(all="ignore"):
         sol = least_squares(resid, x0, method="trf", xtol=1e-12, ftol=1e-12, gtol=1e-12,
@@ -738,6 +877,8 @@ def _starts(kind, analysis, fopdt_fit=None):
     P = analysis.period_s
     t, y = analysis.window()
     pp = float(np.max(y) - np.min(y))
+    if relay.three_position and kind != "sopdt":
+        return _three_position_start(kind, analysis)
     if kind == "ifopdt":
         m = ifopdt_from_cycle(P, pp, relay)
         return [np.array([m.K, max(m.L, 1e-3 * P)])], {**m.to_dict(),
@@ -776,6 +917,111 @@ def _starts(kind, analysis, fopdt_fit=None):
     return [np.array([fo.K, fo.T, max(fo.L, 1e-3 * P)])], closed
 
 
+def ifopdt_from_three_position(low_s, gap_after_low_s, high_s, gap_after_high_s,
+                               relay: Relay) -> IFOPDTModel:
+    r"""``K`` and ``L`` of ``K e^{-Ls}/s`` from the pulse widths and gaps of its
+    three-position relay cycle (closed form).
+
+    ``y`` is piecewise linear (slopes ``K d1``, 0, ``-K d2``).  A cycle needs every gap
+    shorter than ``L``: after the low pulse ends (``y`` falling through ``+off``) the
+    input stays low for ``L`` and ``y`` must reach ``-on`` before it goes to zero, so
+    the gap is ``z_l = 2 Delta/(K d2)`` (``z_h = 2 Delta/(K d1)`` mirrored).  The low
+    pulse starts at ``y = +on`` rising with the input still high for ``L - z_h``, so
+    ``y_max = on + K d1 (L - z_h)``, and it ends at ``y = +off`` falling,
+    ``L + (y_max - off)/(K d2)`` later:
+
+    .. math:: K = rac{2\Delta}{d_2 z_l} = rac{2\Delta}{d_1 z_h},\qquad
+              L = rac{d_2	heta_l + d_1 z_h - 2arepsilon/K}{d_1 + d_2}
+
+    (and mirrored from ``theta_h``; both are averaged).  For a symmetric relay the
+    half period is ``h = theta + z = 2L + 2 eps/(K d)``: the period ``4L + 4 eps/(K d)``
+    of the two-position relay, whatever the dead zone.
+
+    Raises
+    ------
+    ValueError
+        For times that no integrating process gives (``K <= 0``, ``L`` not above the
+        gaps).
+    """
+    d1, d2 = relay.high, -relay.low
+    dz, eps = relay.dead_zone, relay.hysteresis
+    if not (dz > 0 and gap_after_low_s > 0 and gap_after_high_s > 0):
+        raise ValueError(f"a three-position relay (dead_zone > 0) and gaps > 0 are needed, "
+                         f"got dead_zone = {dz:g} [units of y] and gaps "
+                         f"{gap_after_low_s:g}, {gap_after_high_s:g} s")
+    K = 0.5 * (2 * dz / (d2 * gap_after_low_s) + 2 * dz / (d1 * gap_after_high_s))
+    L = 0.5 * ((d2 * low_s + d1 * gap_after_high_s - 2 * eps / K)
+               + (d1 * high_s + d2 * gap_after_low_s - 2 * eps / K)) / (d1 + d2)
+    if not (K > 0 and L > max(gap_after_low_s, gap_after_high_s)):
+        raise ValueError(f"no integrating process has the three-position cycle with pulses "
+                         f"{low_s:g}, {high_s:g} s and gaps {gap_after_low_s:g}, "
+                         f"{gap_after_high_s:g} s (K = {K:g}, L = {L:g} s)")
+    return IFOPDTModel(float(K), float(L))
+
+
+def _relay_output(analysis, t):
+    """The relay output of the log at the times ``t``, from the interpolated switch
+    times and the kinds of the switches (the level after each)."""
+    r = analysis.relay
+    after = np.array([{"to_low": r.low, "to_high": r.high}.get(k, 0.0)
+                      for k in analysis.switch_kinds])
+    j = np.searchsorted(analysis.switch_times, t, side="right") - 1
+    return np.where(j >= 0, after[np.maximum(j, 0)], 0.0)
+
+
+def _fopdt_equation_error(analysis, K=None, n_delays=48):
+    """A FOPDT start from the integrated differential equation ``T y' + y = K w(t - L)``
+    over the whole periods: for each dead time on a grid over ``(0, P/2)`` the linear
+    least squares of ``y(t) - y(t0) = (K/T) int w - (1/T) int y`` (``K`` given, or
+    fitted with ``T``), the grid point with the smallest residual kept."""
+    t, y = analysis.window()
+    Iy = np.concatenate([[0.0], np.cumsum(0.5 * (y[1:] + y[:-1]) * np.diff(t))])
+    Y = y - y[0]
+    best = None
+    for L in np.linspace(0.01, 0.5, n_delays) * analysis.period_s:
+        w = _relay_output(analysis, t - L)
+        Iw = np.concatenate([[0.0], np.cumsum(0.5 * (w[1:] + w[:-1]) * np.diff(t))])
+        if K is None:
+            M = np.column_stack([Iw, -Iy])
+            coef, *_ = np.linalg.lstsq(M, Y, rcond=None)
+            if not coef[1] > 0:
+                continue
+            b, KK = coef[1], coef[0] / coef[1]
+        else:
+            g = K * Iw - Iy
+            b, KK = float(g @ Y / (g @ g)), K
+            if not b > 0:
+                continue
+        r = float(np.sum((Iw * KK * b - b * Iy - Y) ** 2))
+        if best is None or r < best[0]:
+            best = (r, KK, 1.0 / b, L)
+    if best is None:
+        raise ValueError("no first-order process fits the integrated log (the relay "
+                         "output does not drive y like a lag)")
+    return FOPDTModel(float(best[1]), float(best[2]), float(best[3]))
+
+
+def _three_position_start(kind, analysis):
+    """Starts of the FOPDT and IFOPDT fits of a three-position log."""
+    relay = analysis.relay
+    pg = _pulses_and_gaps(analysis)
+    if kind == "ifopdt":
+        m = ifopdt_from_three_position(*pg, relay)
+        return [np.array([m.K, m.L])], {
+            **m.to_dict(), "from": "K from the gaps between the pulses (y crosses the "
+                                   "dead zone at the slope K d), L from the pulse widths"}
+    biased = not relay.is_symmetric and abs(analysis.u_mean) > 1e-9 * relay.height
+    K = analysis.y_mean / analysis.u_mean if biased else None
+    if K is not None and not K > 0:
+        K = None
+    fo = _fopdt_equation_error(analysis, K)
+    how = ("K from the means of y and u (biased relay), T and L" if K is not None
+           else "K, T and L (symmetric relay: the means carry no gain)")
+    return [np.array([fo.K, fo.T, fo.L])], {
+        **fo.to_dict(), "from": f"{how} by least squares on the integrated equation "
+                                "T y' + y = K u(t - L), L on a grid"}
+
+
 def _fit_kind(kind, analysis, fopdt_fit=None):
     t, y = analysis.window()
     starts = analysis.period_starts
@@ -797,7 +1043,8 @@ def _fit_kind(kind, analysis, fopdt_fit=None):
     # alignment); kept when it fits better, i.e. when the log's periods do not jitter
     m, rms, shift, cyc, _ = best
     p_start = np.array([getattr(m, name) for name in _PARAMS[kind]])
-    g = _fit(kind, p_start, analysis, t, y, np.full(t.size, analysis.t_start), shift)
+    g = _fit(kind, p_start, analysis, t, y, np.full(t.size, analysis.t_start), shift,
+             relay=cyc.relay)
     if g[1] < rms:
         best = g[:4] + ("global",)
     return best + (closed,)
@@ -819,16 +1066,12 @@ def identify_relay_log(analysis, model="auto") -> Identification:
     Raises
     ------
     ValueError
-        For an unknown model, a relay with a dead zone, or a model whose fit finds no
+        For an unknown model, or a model whose fit finds no
         cycle like the log's.
     """
     key = str(model).strip().lower()
     if key not in MODELS + ("auto",):
         raise ValueError(f"model must be one of fopdt, sopdt, ifopdt, auto, got {model!r}")
-    if analysis.relay.dead_zone > 0:
-        raise ValueError("identification from a three-position (dead-zone) relay log is not "
-                         "available: the exact cycles it needs are those of a two-position "
-                         f"relay (the log's dead zone is {analysis.relay.dead_zone:.4g})")
     kinds = MODELS if key == "auto" else (key,)
     if key == "sopdt":      # the SOPDT starts from the fitted FOPDT
         kinds = ("fopdt", "sopdt")
@@ -868,6 +1111,10 @@ def identify_relay_log(analysis, model="auto") -> Identification:
               "ifopdt": "exact IFOPDT relay cycle (closed form), least-squares waveform fit",
               "sopdt": "the toolkit's exact delayed relay cycle, least-squares waveform "
                        "fit"}[chosen]
+    if analysis.relay.three_position:
+        method = (f"the toolkit's exact delayed three-position relay cycle (pulse train) of "
+                  f"the {chosen.upper()} model, least-squares waveform fit of the model and "
+                  f"the dead zone")
     return Identification(model=m, method=method, fit_residual=rms,
                           fit_residual_relative=rms / a, time_shift_s=shift,
                           candidates=cands, reason=reason, closed_form=closed, cycle=cyc,
