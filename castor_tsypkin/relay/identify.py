@@ -54,6 +54,13 @@ SOPDT
     for a biased relay the asymmetric delayed cycle of
     :mod:`~castor_tsypkin.relay.pulses` (Newton on its two switching conditions).
 
+Three-position relays (dead zone ``Delta``, thresholds ``on = Delta + eps``, ``off = Delta
+- eps``), every model
+    The toolkit's pulse train (:func:`three_position_cycle`: ``pulses.solve_pattern`` on
+    the half-wave ``+d, 0, -d, 0`` pattern or the four-piece ``high, 0, low, 0`` one);
+    the IFOPDT start in closed form (:func:`ifopdt_from_three_position`), the FOPDT start
+    from the integrated differential equation; the waveform fit adds the dead zone.
+
 Identification (:func:`identify_relay_log`) fits the exact periodic waveform of the
 candidate model to every sample of the whole periods by least squares (the model's
 parameters and one time shift), started from the closed forms above; ``auto`` fits
@@ -75,7 +82,8 @@ from .system import RelaySystem, tf_relay_system
 
 __all__ = ["FOPDTModel", "SOPDTModel", "IFOPDTModel", "ModelCycle", "model_cycle",
            "fopdt_cycle", "ifopdt_cycle", "sopdt_cycle", "three_position_cycle",
-           "three_position_durations", "fopdt_from_half_periods",
+           "three_position_durations", "ifopdt_from_three_position",
+           "fopdt_from_half_periods",
            "ifopdt_from_cycle", "Identification", "identify_relay_log", "MODELS"]
 
 #: the candidate models of ``--model``
