@@ -8,6 +8,15 @@ from castor_tsypkin.relay.delay import simulate_delayed
 DT = 0.01
 
 
+def _on_grid(sim, dt):
+    """The samples of a successful run on the grid ``k dt`` (the events dropped)."""
+    assert sim.status == "ok"
+    k = np.round(sim.t / dt)
+    on = (k * dt == sim.t)
+    t, idx = np.unique(sim.t[on], return_index=True)
+    return t, sim.y[on][idx]
+
+
 def simulated_log(rs, duration, dt=DT, noise=0.0, seed=0, start=0.0):
     """``(t, y, u)`` of the relay loop ``rs`` (any two-position relay, biased or not)
     from the toolkit's event-exact delayed simulator.
@@ -19,12 +28,7 @@ def simulated_log(rs, duration, dt=DT, noise=0.0, seed=0, start=0.0):
     """
     hi, lo = rs.relay.high, rs.relay.low
     sim = simulate_delayed(rs, "small", duration, output_step=dt, level=hi)
-    assert sim.status == "ok"
-    k = np.round(sim.t / dt)
-    on = (k * dt == sim.t)
-    t, y = sim.t[on], sim.y[on]
-    t, idx = np.unique(t, return_index=True)
-    y = y[idx]
+    t, y = _on_grid(sim, dt)
     sw = np.array([e[0] for e in sim.events if e[1] == "relay"])
     u = np.where(np.searchsorted(sw, t, side="right") % 2 == 0, hi, lo)
     if noise:
@@ -59,12 +63,7 @@ def simulated_log_three_position(rs, duration, dt=DT, noise=0.0, seed=0, start=0
     x0 = -2.0 * on * C / float(C @ C)
     sim = simulate_delayed(rs, x0, duration + tau + 2 * dt, output_step=dt,
                            level=rs.relay.high)
-    assert sim.status == "ok"
-    k = np.round(sim.t / dt)
-    on_grid = (k * dt == sim.t)
-    t, y = sim.t[on_grid], sim.y[on_grid]
-    t, idx = np.unique(t, return_index=True)
-    y = y[idx]
+    t, y = _on_grid(sim, dt)
     j = np.searchsorted(sim.t, t + tau, side="right") - 1
     u = sim.w[j]
     if noise:
