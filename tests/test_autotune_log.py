@@ -622,3 +622,20 @@ def test_three_position_log_whose_fit_fails(tmp_path, capsys):
     assert cap.out == ""
     lines = cap.err.strip().splitlines()
     assert len(lines) == 1 and "no integrating process" in lines[0]
+
+
+def test_three_position_df_reading_has_the_dead_zone_factor():
+    # the DF reading of Ku from a dead-zone log is |N(a)| of the three-position relay
+    # with hysteresis, written out here with the true relay (dead zone 0.2, eps 0.05):
+    # Re N = (2d/(pi a)) (sqrt(1 - (off/a)^2) + sqrt(1 - (on/a)^2)), Im N = -2d(on - off)/
+    # (pi a^2).  The code reads the dead zone from the log's switch levels (to ~1e-3 of
+    # it), which moves |N| by (D/a)^2/(1 - (D/a)^2) of that: below 2e-4 here, so 1e-3
+    log, eps, dz = _log3("fopdt", "symmetric", 0.0, 60.0)
+    res = relay_autotune_log(log, hysteresis=eps, model="fopdt")
+    a, d = res.analysis.amplitude, 1.0
+    on, off = dz + eps, dz - eps
+    N = complex((2 * d / (np.pi * a)) * (np.sqrt(1 - (off / a) ** 2) + np.sqrt(1 - (on / a) ** 2)),
+                -2 * d * (on - off) / (np.pi * a ** 2))
+    assert res.df_ultimate_gain == pytest.approx(abs(N), rel=1e-3)
+    # and it is below the two-position reading 4d/(pi a) by the dead zone's factor
+    assert res.df_ultimate_gain < 4 * d / (np.pi * a) * np.sqrt(1 - (dz / a) ** 2) * 1.01

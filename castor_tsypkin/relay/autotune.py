@@ -630,11 +630,16 @@ def relay_autotune_log(log, hysteresis=0.0, model="auto", columns=("t", "y", "u"
     analysis = analyse_relay_log(log, hysteresis=hysteresis)
     ident = identify_relay_log(analysis, model)
     wu, ku, tu = ultimate_point_model(ident.model)
-    d = analysis.relay.height
+    relay = analysis.relay
     a = analysis.amplitude
+    # the DF reading of the ultimate gain, |N(a)|: 4d/(pi a) for two positions (with or
+    # without hysteresis), times sqrt(1 - (dead zone/a)^2) for three; a biased relay's
+    # half swing d in 4d/(pi a), as the biased experiment is read
+    ku_df = (abs(relay.describing_function(a)) if relay.is_symmetric
+             else 4.0 * relay.height / (np.pi * a))
     entries, responses, notes = rule_table(ident.model, true_plant=true_system,
                                            rules=RULES if rules is None else tuple(rules))
     return LogAutotuneResult(
-        analysis=analysis, identification=ident, df_ultimate_gain=4.0 * d / (np.pi * a),
+        analysis=analysis, identification=ident, df_ultimate_gain=float(ku_df),
         df_ultimate_period_s=analysis.period_s, ultimate_gain=ku, ultimate_period_s=tu,
         ultimate_omega=wu, rules=entries, rule_responses=responses, notes=notes)

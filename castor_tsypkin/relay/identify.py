@@ -504,7 +504,21 @@ def three_position_durations(low_s, gap_after_low_s, high_s, gap_after_high_s,
     (:func:`~castor_tsypkin.relay.pulses.patterns_for`) from the four times of a
     measured period: the symmetric relay's half-wave pattern ``(theta, gap)`` (the
     means of the two pulse widths and of the two gaps), else ``(high pulse, gap after
-    it, low pulse, gap after it)``."""
+    it, low pulse, gap after it)``.
+
+    Parameters
+    ----------
+    low_s, gap_after_low_s, high_s, gap_after_high_s : float
+        The low pulse's width, the gap (output 0) after it, the high pulse's width and
+        the gap after it, of one measured period [s].
+    relay : Relay
+        The three-position relay of the log.
+
+    Returns
+    -------
+    tuple of float
+        The pattern's free piece durations [s]: two for a symmetric relay, else four.
+    """
     if relay.is_symmetric:
         return (0.5 * (low_s + high_s), 0.5 * (gap_after_low_s + gap_after_high_s))
     return (high_s, gap_after_high_s, low_s, gap_after_low_s)
@@ -517,6 +531,21 @@ def three_position_cycle(model, relay: Relay, durations) -> ModelCycle:
     symmetric for a symmetric relay, else ``high, 0, low, 0`` with the integrator's
     mean condition for the IFOPDT) from the guessed ``durations``
     (:func:`three_position_durations`), then the exact periodic waveform.
+
+    Parameters
+    ----------
+    model : FOPDTModel, SOPDTModel or IFOPDTModel
+        The process.
+    relay : Relay
+        A three-position relay (dead zone > 0).
+    durations : array_like
+        The guessed free piece durations of the pattern [s]
+        (:func:`three_position_durations`).
+
+    Returns
+    -------
+    ModelCycle
+        The exact periodic relay cycle: its period, times and waveform ``y(t)``.
 
     Raises
     ------
@@ -1089,6 +1118,20 @@ def ifopdt_from_three_position(low_s, gap_after_low_s, high_s, gap_after_high_s,
     (and mirrored from ``theta_h``; both are averaged).  For a symmetric relay the
     half period is ``h = theta + z = 2L + 2 eps/(K d)``: the period ``4L + 4 eps/(K d)``
     of the two-position relay, whatever the dead zone.
+
+    Parameters
+    ----------
+    low_s, gap_after_low_s, high_s, gap_after_high_s : float
+        The low pulse's width ``theta_l``, the gap ``z_l`` after it, the high pulse's
+        width ``theta_h`` and the gap ``z_h`` after it, of one measured period [s].
+    relay : Relay
+        The three-position relay (levels ``d1 = high``, ``d2 = -low``, dead zone
+        ``Delta``, hysteresis ``eps``).
+
+    Returns
+    -------
+    IFOPDTModel
+        ``K`` [units of y per unit of w per s] and ``L`` [s].
 
     Raises
     ------
