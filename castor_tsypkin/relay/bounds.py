@@ -100,8 +100,8 @@ def output_bound(A, B, C):
 
 
 def frequency_peak(A, B, C, n_points=400):
-    """``max |G(j omega)|`` on a log grid ``1e-3 rho .. 1e3 rho`` (``rho`` the spectral
-    radius of ``A``); poles on the imaginary axis give a large, finite value.  A scale of
+    """``max |G(j omega)|`` on a log grid from ``1e-3 rho`` to ``1e3 rho`` (``rho`` the
+    spectral radius of ``A``); poles on the imaginary axis give a large, finite value.  A scale of
     the loop's gain when ``A`` is not Hurwitz.
 
     Parameters

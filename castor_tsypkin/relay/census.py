@@ -127,7 +127,7 @@ FOLLOW_PERIODS = 60
 MAX_RETURNS = 1200
 #: returns over which the Lyapunov exponent, spectrum and envelope are measured
 LYAPUNOV_RETURNS = 500
-#: a crossing with |Re F| below this times pi A / (4 d) is a rounding artefact
+#: a crossing with ``|Re F|`` below this times ``pi A / (4 d)`` is a rounding artefact
 SPURIOUS_RTOL = 1e-9
 #: mode changes after which one settling run of :func:`follow_flow` stops (a motion
 #: much faster than the candidate's period scale)

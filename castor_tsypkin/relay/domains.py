@@ -748,7 +748,7 @@ def searched_prediction_cost(rs, band_hz, harmonics="exact") -> Cost:
 def delayed_prediction_cost(rs, band_hz, harmonics="exact") -> Cost:
     """Estimated cost of the prediction of a delayed loop in ``band_hz``: the grid
     (linear in ``tau (w_hi - w_lo)``), about one crossing per pending-switch count
-    ``m = 0 .. M`` and the return map of dimension ``n + m`` of each.
+    ``m`` from 0 to ``M`` and the return map of dimension ``n + m`` of each.
 
     Parameters
     ----------

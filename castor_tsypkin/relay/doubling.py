@@ -3,7 +3,7 @@
 At a period doubling of a periodic orbit (a multiplier of its full-period return map
 ``P`` through -1) an orbit of twice the period is born: a fixed point of ``P o P`` that
 is not a fixed point of ``P``.  :class:`DoubledSolver` is the solver of
-:mod:`.continuation` for such an orbit: the return map of ``loops`` passes of the
+:mod:`~castor_tsypkin.relay.continuation` for such an orbit: the return map of ``loops`` passes of the
 full-period map (two for the orbit born at a period doubling of a one-loop orbit, four
 at the next doubling), its Jacobian the product of the exact Jacobians (saltation
 matrices included) of the passes, Newton at fixed parameter in Python on it.
@@ -39,7 +39,7 @@ _COLLAPSED_GAP = 1e-6
 
 class DoubledSolver(OrbitSolver):
     """An orbit of ``loops`` passes of the full-period return map of the section
-    ``C x = level`` (an asymmetric solver of :mod:`.continuation` on ``P^loops``).
+    ``C x = level`` (an asymmetric solver of :mod:`~castor_tsypkin.relay.continuation` on ``P^loops``).
 
     Parameters
     ----------

@@ -54,9 +54,8 @@ SOPDT
     for a biased relay the asymmetric delayed cycle of
     :mod:`~castor_tsypkin.relay.pulses` (Newton on its two switching conditions).
 
-Three-position relays (dead zone ``Delta``, thresholds ``on = Delta + eps``, ``off = Delta
-- eps``), every model
-    The toolkit's pulse train (:func:`three_position_cycle`: ``pulses.solve_pattern`` on
+Three-position relays (dead zone ``Delta``), every model
+    Thresholds ``on = Delta + eps`` and ``off = Delta - eps``.  The toolkit's pulse train (:func:`three_position_cycle`: ``pulses.solve_pattern`` on
     the half-wave ``+d, 0, -d, 0`` pattern or the four-piece ``high, 0, low, 0`` one);
     the IFOPDT start in closed form (:func:`ifopdt_from_three_position`), the FOPDT start
     from the integrated differential equation; the waveform fit adds the dead zone.
@@ -1112,8 +1111,8 @@ def ifopdt_from_three_position(low_s, gap_after_low_s, high_s, gap_after_high_s,
     ``y_max = on + K d1 (L - z_h)``, and it ends at ``y = +off`` falling,
     ``L + (y_max - off)/(K d2)`` later:
 
-    .. math:: K = rac{2\Delta}{d_2 z_l} = rac{2\Delta}{d_1 z_h},\qquad
-              L = rac{d_2	heta_l + d_1 z_h - 2arepsilon/K}{d_1 + d_2}
+    .. math:: K = \frac{2\Delta}{d_2 z_l} = \frac{2\Delta}{d_1 z_h},\qquad
+              L = \frac{d_2\theta_l + d_1 z_h - 2\varepsilon/K}{d_1 + d_2}
 
     (and mirrored from ``theta_h``; both are averaged).  For a symmetric relay the
     half period is ``h = theta + z = 2L + 2 eps/(K d)``: the period ``4L + 4 eps/(K d)``

@@ -692,7 +692,7 @@ def clear_caches():
 
 
 def refine_stationary(A, b, xk, dt, drow, dconst, x_hi=None):
-    """Root in ``(0, dt)`` of ``f'(s) = drow . x(s) + dconst`` along the exact flow
+    """Root in ``(0, dt)`` of ``f'(s) = drow @ x(s) + dconst`` along the exact flow
     ``x' = A x + b`` from ``xk``, where ``f'`` changes sign over the step.
 
     Secant start, then safeguarded Newton with the exact ``f''``; every iterate uses

@@ -66,7 +66,7 @@ class OrbitFailure(RuntimeError):
 
 
 class ReturnMap:
-    """The exact return map of the section ``normal . x = level`` crossed upwards.
+    """The exact return map of the section ``normal @ x = level`` crossed upwards.
 
     Parameters
     ----------

@@ -11,13 +11,13 @@ new table, not a new branch.
 
 Mode codes
 ----------
-``+1``  the low level (``w = low``; for the classical loop ``w = -d sgn y`` the
-        ``y > 0`` side, hence the code),
-``-1``  the high level,
-``0``   sliding on the two-position surface ``e = 0`` between low and high,
-``2``   the dead band (``w = 0``, three-position relays),
-``+3``  sliding on the lower threshold ``e = -Delta`` between low and the dead band,
-``-3``  sliding on the upper threshold ``e = +Delta`` between high and the dead band.
+* ``+1``: the low level (``w = low``; for the classical loop ``w = -d sgn y`` the
+  ``y > 0`` side, hence the code);
+* ``-1``: the high level;
+* ``0``: sliding on the two-position surface ``e = 0`` between low and high;
+* ``2``: the dead band (``w = 0``, three-position relays);
+* ``+3``: sliding on the lower threshold ``e = -Delta`` between low and the dead band;
+* ``-3``: sliding on the upper threshold ``e = +Delta`` between high and the dead band.
 
 Switching rules (thresholds ``on = Delta + eps``, ``off = Delta - eps``)
 ------------------------------------------------------------------------

@@ -26,24 +26,24 @@ The oscillation reported per point (``has_oscillation``)
 For ``"predict"``/``"orbits"`` the crossings are examined from the highest frequency
 down; the first *plausible steady oscillation* is reported:
 
-(a) ``kind = 1`` -- the symmetric cycle is valid (simple, correct switch direction, no
-    sliding at the switch), orbitally stable (every Floquet multiplier < 1) and its
-    peak ``|theta|`` is at most ``max_amplitude_deg`` (30 deg: beyond that the
-    small-angle model of the paper does not hold);
-(b) ``kind = 3`` (``"orbits"`` only) -- the symmetric cycle is invalid, its cycle
-    amplitude is at most ``max_amplitude_deg``, and the Filippov orbit the motion
-    settles on near it (``sliding_orbit``) exists, is orbitally stable and has peak
-    ``|theta| <= max_amplitude_deg``; the frequency, amplitude, mean and sliding share
-    reported are the orbit's;
-(b') ``kind = 2`` (``"predict"`` only, the orbit is not computed) -- the cycle slides at
-    the switch by (32), satisfies (47) and has amplitude ``<= max_amplitude_deg``: a
-    sliding orbit is *expected* there (true for every Fig. 10 case), but not verified;
-    frequency and amplitude are the Tsypkin cycle's;
-(c) ``kind = 5`` (``"orbits"`` only) -- none of the above at any crossing: the bounded
-    attractor (a multi-loop orbit, quasi-periodic or chaotic motion, ...) that the
-    attractor census reaches from the highest-frequency crossing of amplitude ``<=
-    max_amplitude_deg``, as ``predict()``'s ``attractors`` (the dominant frequency and
-    the envelope for non-periodic motion).
+* ``kind = 1`` -- the symmetric cycle is valid (simple, correct switch direction, no
+  sliding at the switch), orbitally stable (every Floquet multiplier < 1) and its
+  peak ``|theta|`` is at most ``max_amplitude_deg`` (30 deg: beyond that the
+  small-angle model of the paper does not hold);
+* ``kind = 3`` (``"orbits"`` only) -- the symmetric cycle is invalid, its cycle
+  amplitude is at most ``max_amplitude_deg``, and the Filippov orbit the motion
+  settles on near it (``sliding_orbit``) exists, is orbitally stable and has peak
+  ``|theta| <= max_amplitude_deg``; the frequency, amplitude, mean and sliding share
+  reported are the orbit's;
+* ``kind = 2`` (``"predict"`` only, the orbit is not computed) -- the cycle slides at
+  the switch by (32), satisfies (47) and has amplitude ``<= max_amplitude_deg``: a
+  sliding orbit is *expected* there (true for every Fig. 10 case), but not verified;
+  frequency and amplitude are the Tsypkin cycle's;
+* ``kind = 5`` (``"orbits"`` only) -- none of the above at any crossing: the bounded
+  attractor (a multi-loop orbit, quasi-periodic or chaotic motion, ...) that the
+  attractor census reaches from the highest-frequency crossing of amplitude ``<=
+  max_amplitude_deg``, as ``predict()``'s ``attractors`` (the dominant frequency and
+  the envelope for non-periodic motion).
 
 ``has_oscillation = kind > 0``.  The highest-frequency rule picks the wobble mode: in
 the castor the crossings below ~5 Hz are simple but orbitally unstable cycles of large
