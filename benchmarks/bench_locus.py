@@ -8,7 +8,7 @@
     tight reference, the exact locus through the independent matrix-exponential path
     (``_exact_expm``; the default path for case 5 is the modal tanh formula).
     Target: exact >= 10x faster than N = 1000.
-(b) All crossings of paper case 5 in 1-40 Hz (:func:`limit_cycles`): median wall time
+(b) All crossings of paper case 5 in 1-40 Hz (:func:`~castor_tsypkin.relay.crossings.locus_crossings`): median wall time
     over repeated runs.  Target: <= 5 ms.  Case 1 (Jordan block at 0, so the expm path)
     is timed too, for information.
 
@@ -103,15 +103,17 @@ def bench_locus_values(n_freq=10_000, harmonics=1000, repeats=5, case=5):
 
 
 def bench_crossings(repeats=50, cases=(5, 1), band_hz=(1.0, 40.0)):
-    """Benchmark (b): median time of :func:`limit_cycles` on paper cases in ``band_hz``."""
+    """Benchmark (b): median time of
+    :func:`~castor_tsypkin.relay.crossings.locus_crossings` on paper cases in
+    ``band_hz``."""
     from castor_tsypkin.castor import paper_case
-    from castor_tsypkin.relay.crossings import limit_cycles
+    from castor_tsypkin.relay.crossings import locus_crossings
 
     out = {}
     for case in cases:
         rs = paper_case(case).relay_system()
-        med, mn = timeit(lambda: limit_cycles(rs, band_hz), repeats)
-        cr = limit_cycles(rs, band_hz)
+        med, mn = timeit(lambda: locus_crossings(rs, band_hz), repeats)
+        cr = locus_crossings(rs, band_hz)
         out[f"case{case}"] = {
             "median_ms": 1e3 * med, "min_ms": 1e3 * mn, "n_crossings": len(cr),
             "frequencies_hz": [round(c.frequency_hz, 6) for c in cr],
@@ -121,16 +123,17 @@ def bench_crossings(repeats=50, cases=(5, 1), band_hz=(1.0, 40.0)):
 
 
 def profile_crossings(case=5, runs=50, top=15) -> str:
-    """cProfile of :func:`limit_cycles` on one case; returns the report text."""
+    """cProfile of :func:`~castor_tsypkin.relay.crossings.locus_crossings` on one case;
+    returns the report text."""
     from castor_tsypkin.castor import paper_case
-    from castor_tsypkin.relay.crossings import limit_cycles
+    from castor_tsypkin.relay.crossings import locus_crossings
 
     rs = paper_case(case).relay_system()
-    limit_cycles(rs, (1.0, 40.0))
+    locus_crossings(rs, (1.0, 40.0))
     pr = cProfile.Profile()
     pr.enable()
     for _ in range(runs):
-        limit_cycles(rs, (1.0, 40.0))
+        locus_crossings(rs, (1.0, 40.0))
     pr.disable()
     s = io.StringIO()
     pstats.Stats(pr, stream=s).sort_stats("tottime").print_stats(top)
@@ -181,7 +184,7 @@ def _report(res):
 if __name__ == "__main__":
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true")
-    ap.add_argument("--profile", action="store_true", help="cProfile limit_cycles on case 5")
+    ap.add_argument("--profile", action="store_true", help="cProfile locus_crossings on case 5")
     a = ap.parse_args()
     result = run(quick=a.quick)
     _report(result)

@@ -102,7 +102,18 @@ class Prediction:
     attractors: list = field(default_factory=list)
     spurious: list = field(default_factory=list)
     notes: list = field(default_factory=list)
-    describing_function: list = field(default_factory=list)
+    _describing_function: list | None = field(default=None, repr=False)
+
+    @property
+    def describing_function(self) -> list:
+        """The classical baseline (see the class docstring), computed on first use: the
+        harmonic balances take about a third of a prediction of case 5 without orbits
+        (0.17 of 0.5 ms), which ``predict`` need not spend for a caller that does not
+        read them."""
+        if self._describing_function is None:
+            self._describing_function = analysis_for(self.system).describing_function(
+                self.system, self.band_hz)
+        return self._describing_function
 
     @property
     def shape(self) -> str:
@@ -325,5 +336,4 @@ def predict(params_or_sys, harmonics="exact", band_hz=(1.0, 40.0), relay_height=
     attractors = an.attractors(rs, cycles, sliding_orbits=sliding_orbits, census=census)
     notes = an.notes(rs, band, cycles)
     return Prediction(system=rs, params=params, harmonics=N, band_hz=band, limit_cycles=cycles,
-                      attractors=attractors, spurious=spurious, notes=notes,
-                      describing_function=an.describing_function(rs, band))
+                      attractors=attractors, spurious=spurious, notes=notes)

@@ -399,7 +399,11 @@ def resolvable_band_hz(rs):
     (float, float)
         ``(lo, hi)`` [Hz].
     """
-    slow, fast, growth = frequency_scales(rs)
+    return _resolvable(*frequency_scales(rs))
+
+
+def _resolvable(slow, fast, growth):
+    """:func:`resolvable_band_hz` from the loop's :func:`frequency_scales`."""
     lo = slow / (2 * np.pi * RESOLVE_RATIO)
     if growth > 0:
         lo = max(lo, growth / (2 * LN_MAX))
@@ -432,8 +436,8 @@ def check_band_for(rs, band_hz):
     from .crossings import check_band
 
     lo, hi = check_band(band_hz)
-    rlo, rhi = resolvable_band_hz(rs)
     slow, fast, growth = frequency_scales(rs)
+    rlo, rhi = _resolvable(slow, fast, growth)
     if lo < rlo:
         if growth > 0 and rlo == growth / (2 * LN_MAX):
             why = (f"over the half period 1/(2 fmin) = {_g(0.5 / lo)} s its fastest growing "

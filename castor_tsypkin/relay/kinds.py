@@ -16,6 +16,7 @@ module it names.
 """
 from __future__ import annotations
 
+import functools
 import importlib
 from dataclasses import dataclass, fields
 
@@ -75,6 +76,7 @@ def loop_kind(rs) -> LoopKind:
     return LoopKind(shape=shape, delayed=rs.delay > 0)
 
 
+@functools.lru_cache(maxsize=None)
 def _resolve(spec):
     """``"module:function"`` (a module of :mod:`castor_tsypkin.relay`) -> the function."""
     module, name = spec.split(":")
@@ -153,13 +155,16 @@ class LoopAnalysis:
     def __getattr__(self, name):
         # only called for names that are not fields: locus -> locus_spec, resolved
         spec_name = name + "_spec"
-        if spec_name not in {f.name for f in fields(self)}:
+        if spec_name not in _SPEC_NAMES:
             raise AttributeError(f"LoopAnalysis has no attribute {name!r}")
         spec = getattr(self, spec_name)
         if spec is None:
             return None
         return _resolve(spec)
 
+
+#: the fields of a LoopAnalysis that name a function
+_SPEC_NAMES = frozenset(f.name for f in fields(LoopAnalysis) if f.name.endswith("_spec"))
 
 _SYMMETRIC = LoopAnalysis(
     locus_spec="locus:symmetric_locus_values",
