@@ -178,7 +178,7 @@ def rows_predict(r):
              _x(r["ratio_sliding_vs_simulate_steady"]), "", None)]
     if r.get("census_median_s"):
         rows.append(("predict with the attractor census (information)",
-                     "predict case 5 with sliding orbits and the census (issue #9) vs "
+                     "predict case 5 with sliding orbits and the census vs "
                      "solve_ivp RK45 5 s",
                      f"{1e3 * r['census_median_s']:.2f} ms vs {r['solve_ivp_s']:.3f} s",
                      _x(r["solve_ivp_s"] / r["census_median_s"]), "", None))

@@ -281,8 +281,9 @@ def predict(params_or_sys, harmonics="exact", band_hz=(1.0, 40.0), relay_height=
         Follow the motion from every unstable cycle and orbit to where it goes
         (:func:`~castor_tsypkin.relay.census.attractor_census`).  ``False`` lists in
         ``attractors`` only the stable cycles and orbits that the search found: the
-        computation of a prediction without the census (case 5: ~1.3 ms without sliding
-        orbits, ~3.6 ms with them, ~20 ms with the census, measured on 2 cores).
+        computation of a prediction without the census (case 5: ~0.7 ms without sliding
+        orbits, ~3 ms with them, ~14 ms with the census, on a 2-core AMD EPYC: the
+        performance page of the documentation).
 
     Returns
     -------
