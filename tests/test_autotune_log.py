@@ -639,3 +639,30 @@ def test_three_position_df_reading_has_the_dead_zone_factor():
     assert res.df_ultimate_gain == pytest.approx(abs(N), rel=1e-3)
     # and it is below the two-position reading 4d/(pi a) by the dead zone's factor
     assert res.df_ultimate_gain < 4 * d / (np.pi * a) * np.sqrt(1 - (dz / a) ** 2) * 1.01
+
+
+@pytest.mark.parametrize("levels,dead_zone", [((1.5, -1.0), 0.0), ((1.0, -1.0), 0.1),
+                                              ((1.5, -1.0), 0.05)])
+def test_predicted_biased_and_dead_zone_experiments_identify_the_process(levels, dead_zone):
+    # autotune --tf of a biased or three-position relay experiment on 1/(s+1) e^{-0.5 s}:
+    # the toolkit's exact pulse-train cycle (relay/pulses.py) is logged and identified
+    # by identify.py (the biased FOPDT closed form, or the three-position waveform fit),
+    # a second code path; both exact, so K, T and L to 1e-9 (measured ~1e-13)
+    from castor_tsypkin.relay.autotune import relay_autotune
+
+    rs = tf_relay_system([1], [1, 1], levels=levels, dead_zone=dead_zone, hysteresis=0.05,
+                         delay=0.5)
+    res = relay_autotune(rs, model="fopdt")
+    m = res.identified
+    assert (m.K, m.T, m.L) == pytest.approx((1.0, 1.0, 0.5), rel=1e-9)
+    # the DF reading of Ku: |N(a)| of a symmetric relay (the dead zone's factor
+    # sqrt(1 - (D/a)^2) with hysteresis), 4 h/(pi a) with the half swing h of a biased one
+    a, eps = res.amplitude_output, 0.05
+    h = 0.5 * (levels[0] - levels[1])
+    on, off = dead_zone + eps, dead_zone - eps
+    N = complex((2 * h / (np.pi * a)) * (np.sqrt(1 - (off / a) ** 2)
+                                         + np.sqrt(1 - (on / a) ** 2)),
+                -2 * h * (on - off) / (np.pi * a ** 2))
+    want = abs(N) if levels[0] == -levels[1] else 4 * h / (np.pi * a)
+    assert res.df_ultimate_gain == pytest.approx(want, rel=1e-12)
+    json.dumps(res.to_dict(), allow_nan=False)

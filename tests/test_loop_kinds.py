@@ -7,8 +7,9 @@ input).  It answers with strict JSON (status 0), or refuses in one line saying w
 
 * ``GENUINE``: the loop has no such answer (``autotune`` of a loop whose closed orbits
   form a neutral family has no isolated oscillation to tune on), or the feature is
-  defined for the symmetric two-position relay only (the locus crossings, the predicted
-  autotuning experiment), and the command says so.
+  defined for the symmetric two-position relay only (the locus crossings), or the input
+  is not an experiment (``autotune`` with a constant input at the relay), and the
+  command says so.
 
 Every other pair answers, the relay shapes included.
 """
@@ -45,10 +46,9 @@ GENUINE = {
     # other shapes' cycles solve their switching conditions (predict)
     **{("locus", k): "its cycles come from predict()" for k in ("dead_zone", "asymmetric",
                                                                 "input")},
-    # the predicted experiment reads Ku = 4d/(pi a) off a symmetric relay's cycle; a
-    # biased or dead-zone experiment is identified from its log
-    **{("autotune", k): "relay must be symmetric with two positions"
-       for k in ("dead_zone", "asymmetric", "input")},
+    # the experiment's log is in deviation variables, the relay acting on e = -y: a
+    # constant input at the relay is not an experiment (a biased one is the levels)
+    ("autotune", "input"): "input must be 0 for the predicted experiment",
 }
 
 

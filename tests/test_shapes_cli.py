@@ -41,7 +41,7 @@ def test_delayed_simulate_until_steady(run_cli):
 @pytest.mark.parametrize("argv", [
     ["locus", *TF, "--dead-zone", "0.1", "--json"],
     ["continue", *TF, "--param", "dead_zone", "0:0.2", "--steps", "5"],
-    ["autotune", "--tf", "1", "1,3,3,1", "--delay", "0.5", "--relay-levels", "2", "-1"],
+    ["autotune", "--tf", "1", "1,3,3,1", "--delay", "0.5", "--input", "0.2"],
     ["predict", *TF, "--relay-levels", "1", "1"],
     ["predict", *TF, "--dead-zone", "-0.1"],
 ], ids=lambda a: " ".join(a[:1] + a[-2:]))

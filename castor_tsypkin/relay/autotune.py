@@ -302,13 +302,12 @@ def relay_autotune(sys, delay=None, relay_height=None, hysteresis=None, band_hz=
         If the loop has no stable relay oscillation in the band.
     """
     rs = as_relay_system(sys, relay_height, hysteresis, delay=delay)
-    if loop_kind(rs).shape != "two_position":
-        extra = f", input R = {rs.input:g}" if rs.input != 0.0 else ""
-        raise ValueError(f"relay must be symmetric with two positions for the predicted "
-                         f"experiment, got {rs.relay}{extra} [units of w]: its describing-"
-                         "function reading Ku = 4d/(pi a) and the rules assume it; a biased "
-                         "or dead-zone experiment is identified from its log (--log)")
-    an = analysis_for(rs)   # the cycles of the loop's kind (delay or not)
+    if rs.input != 0.0:
+        raise ValueError(f"input must be 0 for the predicted experiment, got {rs.input:g} "
+                         "[units of y]: the experiment's log is in deviation variables "
+                         "around the operating point, the relay acting on e = -y (a biased "
+                         "experiment is --relay-levels HIGH LOW)")
+    an = analysis_for(rs)   # the cycles of the loop's kind (relay shape, delay)
     band = an.default_band(rs) if band_hz is None else band_hz
     cyc = None
     if an.crossings is not None:
@@ -329,8 +328,12 @@ def relay_autotune(sys, delay=None, relay_height=None, hysteresis=None, band_hz=
     if rs.delay == 0:
         notes.append("delay = 0: the relay oscillation is the delay-free exact cycle")
     a, P = cyc.amplitude_output, cyc.period_s
-    d = rs.relay_height
-    ku_df = 4.0 * d / (np.pi * a)
+    relay = rs.relay
+    # the DF reading of the ultimate gain, |N(a)|: 4d/(pi a) for two positions (with or
+    # without hysteresis), times sqrt(1 - (dead zone/a)^2) for three; a biased relay's
+    # half swing d in 4d/(pi a), as the biased experiment is read
+    ku_df = (abs(relay.describing_function(a)) if relay.is_symmetric
+             else 4.0 * relay.height / (np.pi * a))
     wu, ku, tu = ultimate_point(rs, band_hz=band)
     if not np.isfinite(wu):
         notes.append("no phase crossover (-180 deg) in the band: no true ultimate point")
@@ -355,16 +358,16 @@ def relay_autotune(sys, delay=None, relay_height=None, hysteresis=None, band_hz=
 
 
 def cycle_log(cycle, periods=6, samples_per_period=2000):
-    """A :class:`~castor_tsypkin.relay.experiment.RelayLog` of an exact relay cycle
-    (symmetric relay): ``periods`` periods of ``y`` and of the relay output ``u``
-    (``-d`` from the switch at ``y = +eps`` rising for half a period, then ``+d``),
-    sampled ``samples_per_period`` times a period, starting a tenth of a period before
+    """A :class:`~castor_tsypkin.relay.experiment.RelayLog` of an exact relay cycle of
+    any relay shape: ``periods`` periods of ``y`` and of the relay output ``u`` (the
+    cycle's ``waveforms().w``: for the symmetric relay ``-d`` from the switch at
+    ``y = +eps`` rising for half a period, then ``+d``), sampled ``samples_per_period`` times a period, starting a tenth of a period before
     a switch (a log begins and ends between switches).
 
     Parameters
     ----------
-    cycle : LimitCycle or DelayedLimitCycle
-        The cycle (its ``period_s``, ``system`` and ``waveforms()``).
+    cycle : RelayCycle
+        The cycle (its ``period_s`` and ``waveforms()``).
     periods : int, optional
         Number of periods logged.
     samples_per_period : int, optional
@@ -377,16 +380,18 @@ def cycle_log(cycle, periods=6, samples_per_period=2000):
     from .experiment import relay_log_from_arrays
 
     P = cycle.period_s
-    d = cycle.system.relay_height
     n = int(samples_per_period)
     wf = cycle.waveforms(n + 1)
-    tau = wf.t[:-1]
-    y1 = wf.y[:-1]
     t = (np.arange(periods * n) / n) * P - 0.1 * P
     k = np.mod(np.arange(periods * n) - int(round(0.1 * n)), n)
-    y = y1[k]
-    ph = np.mod(t, P)
-    u = np.where(ph < 0.5 * P, -d, d)
+    y = wf.y[:-1][k]
+    if loop_kind(cycle.system).shape == "two_position":
+        # the symmetric relay: -d from the switch for half a period, then +d (a
+        # DelayedLimitCycle's waveforms give the plant input as w, not the relay output)
+        d = cycle.system.relay_height
+        u = np.where(np.mod(t, P) < 0.5 * P, -d, d)
+    else:
+        u = wf.w[:-1][k]      # a pulse train's relay output, a level in every piece
     return relay_log_from_arrays(t, y, u, source="the predicted experiment (exact cycle)")
 
 

@@ -151,7 +151,9 @@ class Waveforms:
     y : ndarray
         Relay input ``y = C x`` (``sigma`` for the castor).
     w : ndarray
-        Relay output ``w`` (``-d`` on the first half period, ``+d`` on the second).
+        Relay output ``w`` (``-d`` on the first half period, ``+d`` on the second; for a
+        :class:`~castor_tsypkin.relay.delay.DelayedLimitCycle` the plant input, the
+        relay output ``tau`` later).
     method : str
         ``"exact"`` or ``"harmonic N"``.
     state_names : tuple of str
