@@ -250,7 +250,7 @@ def test_prediction_json_keys_for_every_shape():
 
     from castor_tsypkin.relay.cycles import CYCLE_KEYS
 
-    for name, num, den, relay, R, tau in SHAPES[:6]:
+    for _name, num, den, relay, R, tau in SHAPES[:6]:
         d = predict(_system(num, den, relay, R, tau), band_hz=None).to_dict()
         json.dumps(d)
         for c in d["limit_cycles"]:

@@ -361,8 +361,9 @@ def cycle_log(cycle, periods=6, samples_per_period=2000):
     """A :class:`~castor_tsypkin.relay.experiment.RelayLog` of an exact relay cycle of
     any relay shape: ``periods`` periods of ``y`` and of the relay output ``u`` (the
     cycle's ``waveforms().w``: for the symmetric relay ``-d`` from the switch at
-    ``y = +eps`` rising for half a period, then ``+d``), sampled ``samples_per_period`` times a period, starting a tenth of a period before
-    a switch (a log begins and ends between switches).
+    ``y = +eps`` rising for half a period, then ``+d``), sampled
+    ``samples_per_period`` times a period, starting a tenth of a period before a
+    switch (a log begins and ends between switches).
 
     Parameters
     ----------

@@ -55,8 +55,9 @@ SOPDT
     :mod:`~castor_tsypkin.relay.pulses` (Newton on its two switching conditions).
 
 Three-position relays (dead zone ``Delta``), every model
-    Thresholds ``on = Delta + eps`` and ``off = Delta - eps``.  The toolkit's pulse train (:func:`three_position_cycle`: ``pulses.solve_pattern`` on
-    the half-wave ``+d, 0, -d, 0`` pattern or the four-piece ``high, 0, low, 0`` one);
+    Thresholds ``on = Delta + eps`` and ``off = Delta - eps``.  The toolkit's pulse
+    train (:func:`three_position_cycle`: ``pulses.solve_pattern`` on the half-wave
+    ``+d, 0, -d, 0`` pattern or the four-piece ``high, 0, low, 0`` one);
     the IFOPDT start in closed form (:func:`ifopdt_from_three_position`), the FOPDT start
     from the integrated differential equation; the waveform fit adds the dead zone.
 

@@ -289,7 +289,6 @@ def equilibria(rs: RelaySystem) -> list:
         eps = relay.hysteresis
         bands = {relay.high: (-eps, np.inf), relay.low: (-np.inf, eps)}
     A, B, C = rs.A, np.asarray(rs.B, float), np.asarray(rs.C, float)
-    n = rs.n_states
     U, sv, Vt = np.linalg.svd(A)
     tol = 1e-12 * max(float(sv[0]) if sv.size else 0.0, 1e-300)
     rank = int(np.count_nonzero(sv > tol))

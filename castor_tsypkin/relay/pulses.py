@@ -878,7 +878,7 @@ def _continue_asymmetric(rs, pattern, band_hz):
     """Four-piece asymmetric cycles continued from the symmetric relay's cycles."""
     rs0 = _symmetric_relay_system(rs)
     sym = patterns_for(rs0)[0]
-    out, notes = [], []
+    out = []
     rel = rs.relay
     d_half = rel.height
     for cand in _pattern_candidates(rs0, sym, band_hz):
@@ -1478,7 +1478,7 @@ def build_pulse_cycle(rs: RelaySystem, candidate: PulseCandidate) -> PulseCycle:
     # ---- delay bookkeeping
     pending = 0
     if tau > 0:
-        for j, tj in enumerate(resp.t_switch):
+        for tj in resp.t_switch:
             q = np.arange(int(np.floor(-tau / P)) - 1, 2)
             r = tj + q * P
             pending += int(np.count_nonzero((r > -tau) & (r <= 0.0)))

@@ -348,7 +348,6 @@ def loop_robustness(plant, settings: PIDSettings, omega_u=None) -> dict:
         ti = settings.ti_s if math.isfinite(settings.ti_s) and settings.ti_s > 0 else 1.0
         g = np.geomspace(1e-4, 1e4, 4001) / ti
         Lg = Lf(g)
-        ph = np.unwrap(np.angle(Lg))
         k = np.flatnonzero(np.abs(Lg) > 1e-300)
         omega_u = float(g[np.argmin(np.abs(np.abs(Lg[k]) - 1.0))]) if k.size else 1.0
     w = np.geomspace(omega_u * 1e-4, omega_u * 1e2, 40001)
