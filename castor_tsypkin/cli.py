@@ -204,13 +204,14 @@ def _on_sigint(signum, frame):
         signal.signal(signal.SIGINT, signal.SIG_IGN)
     except (ValueError, OSError):  # pragma: no cover - not the main thread
         pass
-    compiling = _in_compiler(frame)
-    timer = threading.Timer(0.05 if compiling else INTERRUPT_GRACE_S, _watchdog)
+    swallowed = _in_compiler(frame) or _in_fork_callback(frame)
+    timer = threading.Timer(0.05 if swallowed else INTERRUPT_GRACE_S, _watchdog)
     timer.daemon = True
     _timers.append(timer)
     timer.start()
-    if compiling:
-        # inside numba's compiler (often in a ctypes callback of LLVM): an exception
+    if swallowed:
+        # inside numba's compiler (often in a ctypes callback of LLVM) or in a callback
+        # that os.fork runs (logging's lock release as a worker starts): an exception
         # raised there is swallowed or printed as "Exception ignored ..."; the watchdog
         # ends the process at once instead (numba writes its cache files atomically)
         return
@@ -228,6 +229,16 @@ def _in_compiler(frame):
         frame = frame.f_back
         depth += 1
     return False
+
+
+def _in_fork_callback(frame):
+    """Whether the interrupted Python frame is a callback that ``os.fork`` runs
+    (``os.register_at_fork``: logging and threading release their locks there as a
+    worker process starts), called from multiprocessing's fork."""
+    caller = frame.f_back if frame is not None else None
+    if caller is None:
+        return False
+    return caller.f_code.co_filename.replace("\\", "/").endswith("multiprocessing/popen_fork.py")
 
 
 def _interrupt_exit():

@@ -549,3 +549,18 @@ def test_full_stdout_is_one_line(tmp_path):
                            stdout=full, stderr=subprocess.PIPE, text=True, env=env, timeout=120)
     assert p.returncode == 2
     assert p.stderr == "castor-tsypkin: error: writing standard output: no space left on device\n"
+
+
+def test_an_interrupt_inside_a_fork_callback_is_left_to_the_watchdog():
+    """``os.fork`` runs the ``register_at_fork`` callbacks (logging's lock release) from
+    multiprocessing's ``popen_fork``: a ``KeyboardInterrupt`` raised there is printed as
+    "Exception ignored in ... _releaseLock" with a traceback (seen once in a CI run of
+    the two-worker sweep test above), so the handler leaves it to the watchdog.  A frame
+    called from a function compiled under popen_fork's file name stands in for one."""
+    ns = {}
+    exec(compile("def launch(callback):\n    return callback()\n",
+                 "/usr/lib/python3/multiprocessing/popen_fork.py", "exec"), ns)
+    frame = ns["launch"](lambda: sys._getframe())
+    assert cli._in_fork_callback(frame)
+    assert not cli._in_fork_callback(sys._getframe())
+    assert not cli._in_fork_callback(None)
