@@ -100,7 +100,8 @@ from .returnmap import ReturnMap
 from .switching import SLIDING_CODES
 from .system import RelaySystem
 
-__all__ = ["continue_family", "BifurcationDiagram", "Branch", "BranchPoint", "Bifurcation",
+__all__ = ["check_span", "continue_family", "BifurcationDiagram", "Branch", "BranchPoint",
+           "Bifurcation",
            "BIFURCATION_TYPES", "BRANCH_KINDS", "OrbitSolver", "ContinuationFailure",
            "critical_direction", "leave_along"]
 
@@ -1024,6 +1025,40 @@ def _n_sliding(sig):
 
 
 # ========================================================================= the driver
+def check_span(span, steps, name="p", unit=""):
+    """The checked range and step count of a continuation.
+
+    Parameters
+    ----------
+    span : (float, float)
+        Start and stop values of the parameter ``name``.
+    steps : int
+        Number of steps, at least 2.
+    name, unit : str
+        The parameter and its unit (for the messages).
+
+    Returns
+    -------
+    p0, p1 : float
+    steps : int
+
+    Raises
+    ------
+    ValueError
+        For a span that is not two different finite numbers, or ``steps < 2``.
+    """
+    try:
+        p0, p1 = (float(v) for v in span)
+    except (TypeError, ValueError):
+        raise ValueError(f"span must be (start, stop), got {span!r}") from None
+    if not (math.isfinite(p0) and math.isfinite(p1)) or p0 == p1:
+        raise ValueError(f"{name}: start and stop must be different finite numbers, got "
+                         f"{p0!r}:{p1!r} [{unit or '-'}]")
+    if int(steps) != steps or steps < 2:
+        raise ValueError(f"steps must be an integer >= 2, got {steps!r}")
+    return p0, p1, int(steps)
+
+
 def continue_family(family, span, *, band_hz=None, steps=100, census=4, max_points=None,
                     name="p", unit="", label="", settle_periods=2, values=(), kinds=None,
                     detect=True, doubling=True, segments=True):
@@ -1077,16 +1112,7 @@ def continue_family(family, span, *, band_hz=None, steps=100, census=4, max_poin
     ValueError
         For a span that is not two different finite numbers, or ``steps < 2``.
     """
-    try:
-        p0, p1 = (float(v) for v in span)
-    except (TypeError, ValueError):
-        raise ValueError(f"span must be (start, stop), got {span!r}") from None
-    if not (math.isfinite(p0) and math.isfinite(p1)) or p0 == p1:
-        raise ValueError(f"{name}: start and stop must be different finite numbers, got "
-                         f"{p0!r}:{p1!r} [{unit or '-'}]")
-    if int(steps) != steps or steps < 2:
-        raise ValueError(f"steps must be an integer >= 2, got {steps!r}")
-    steps = int(steps)
+    p0, p1, steps = check_span(span, steps, name, unit)
     t_start = time.perf_counter()
     fam = _Family(family, (p0, p1))
     rs0 = family(p0)

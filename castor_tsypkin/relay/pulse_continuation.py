@@ -24,14 +24,13 @@ branches of kind ``"pulse_cycle"`` and bifurcations of type ``"fold"``.
 """
 from __future__ import annotations
 
-import math
 import time
 
 import numpy as np
 from scipy.optimize import brentq
 
 from . import pulses as PU
-from .continuation import Bifurcation, BifurcationDiagram, Branch, BranchPoint
+from .continuation import Bifurcation, BifurcationDiagram, Branch, BranchPoint, check_span
 from .crossings import check_band, default_band_hz
 from .system import RelaySystem
 
@@ -275,15 +274,7 @@ def continue_pulse_family(family, span, *, band_hz=None, steps=100, max_points=N
     ValueError
         For a range that is not two different finite numbers, or ``steps < 2``.
     """
-    try:
-        p0, p1 = (float(v) for v in span)
-    except (TypeError, ValueError):
-        raise ValueError(f"span must be (start, stop), got {span!r}") from None
-    if not (math.isfinite(p0) and math.isfinite(p1)) or p0 == p1:
-        raise ValueError(f"{name}: start and stop must be different finite numbers, got "
-                         f"{p0!r}:{p1!r} [{unit or '-'}]")
-    if int(steps) != steps or steps < 2:
-        raise ValueError(f"steps must be an integer >= 2, got {steps!r}")
+    p0, p1, steps = check_span(span, steps, name, unit)
     t_start = time.perf_counter()
     rs0 = family(p0)
     band = check_band(band_hz if band_hz is not None else default_band_hz(rs0))
