@@ -966,23 +966,32 @@ def _test_value(pt, key):
     return pt.tests.get(key)
 
 
+def _chord_test(sig, tracer, a, b, key, fa, fb, cache):
+    """The test function ``key`` at ``sigma = sig`` of the chord from ``a`` to ``b``
+    (the function :func:`_locate_root` hands to Brent); the points go into ``cache``."""
+    if sig == 0.0:
+        return fa
+    if sig == 1.0:
+        return fb
+    pt = tracer.on_chord(a, b, sig)
+    v = _test_value(pt, key)
+    if v is None:
+        raise ContinuationFailure("test function undefined inside the step")
+    cache[sig] = pt
+    return v
+
+
 def _locate_root(tracer, a, b, key, fa, fb):
-    """Brent on sigma of the test function ``key`` between ``a`` and ``b``."""
+    """Brent on sigma of the test function ``key`` between ``a`` and ``b``.
+
+    The tracer goes to Brent as an argument, not in a closure: scipy's ``brentq`` wraps
+    the function in a closure that refers to itself, a reference cycle, which kept a
+    closure's tracer (every system and flow of the continuation, some 50 000 objects for
+    case 5) alive until the cyclic garbage collector ran; its one pass over them was
+    about a tenth of the case-5 diagram."""
     cache = {}
-
-    def f(sig):
-        if sig == 0.0:
-            return fa
-        if sig == 1.0:
-            return fb
-        pt = tracer.on_chord(a, b, sig)
-        v = _test_value(pt, key)
-        if v is None:
-            raise ContinuationFailure("test function undefined inside the step")
-        cache[sig] = pt
-        return v
-
-    sig = brentq(f, 0.0, 1.0, xtol=1e-13, rtol=4 * np.finfo(float).eps, maxiter=100)
+    sig = brentq(_chord_test, 0.0, 1.0, args=(tracer, a, b, key, fa, fb, cache), xtol=1e-13,
+                 rtol=4 * np.finfo(float).eps, maxiter=100)
     pt = cache.get(sig)
     if pt is None:
         pt = tracer.on_chord(a, b, sig)

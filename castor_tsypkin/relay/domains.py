@@ -399,7 +399,7 @@ def resolvable_band_hz(rs):
     (float, float)
         ``(lo, hi)`` [Hz].
     """
-    return _resolvable(*frequency_scales(rs))
+    return _resolvable(*rs.frequency_scales)
 
 
 def _resolvable(slow, fast, growth):
@@ -436,7 +436,7 @@ def check_band_for(rs, band_hz):
     from .crossings import check_band
 
     lo, hi = check_band(band_hz)
-    slow, fast, growth = frequency_scales(rs)
+    slow, fast, growth = rs.frequency_scales
     rlo, rhi = _resolvable(slow, fast, growth)
     if lo < rlo:
         if growth > 0 and rlo == growth / (2 * LN_MAX):

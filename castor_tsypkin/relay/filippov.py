@@ -178,6 +178,16 @@ class Section:
 
 
 _END_CODES = {kind: i for i, kind in enumerate(END_KINDS)}
+
+#: ``(mode codes, section rows) -> (I4, B2, ngs)`` of the packed guards
+#: (:meth:`FilippovFlow._guard_meta`)
+_GUARD_META = {}
+
+#: the guard data of the compiled jobs that run no flow (statistics, Jacobians, peaks
+#: read only the mode and loop data): empty arrays of the guard pack's types (writable,
+#: as numba compiles another specialisation for read-only arrays)
+_NO_GUARDS = (np.zeros((0, 2, 6, 0)), np.zeros((0, 3, 6)), np.zeros((0, 4, 6), dtype=np.int64),
+              np.zeros((0, 2, 6), dtype=np.bool_), np.zeros(0, dtype=np.int64))
 #: guard kind code (in the packed guards) -> name
 _GUARD_KINDS = ("section", "diverged", "relay", "exit_up", "exit_dn")
 
@@ -340,7 +350,6 @@ class FilippovFlow:
             self._pack, (), self._pack_loop())
         self._pack_cache = {}
         self._pack_bases = {}
-        self._meta = {}
         self._bound_consts = None
         self._peak_gain = None
         self._stat_rows = None
@@ -424,19 +433,25 @@ class FilippovFlow:
                                isl)
 
     def _guard_meta(self, n_sec):
-        """``(kinds, prios, poss, secs, ngs, targets, slides)`` of the packed guards with
-        ``n_sec`` section rows (see :meth:`_pack_guards_build`, which copies them)."""
-        meta = self._meta.get(n_sec)
+        """``(I4, B2, ngs)`` of the packed guards with ``n_sec`` section rows (see
+        :meth:`_pack_guards_build`, which copies them): the kinds, priorities, mode
+        after each row and sliding mode entered (``I4``), the must-stay-positive and
+        section flags (``B2``) and the rows per mode (``ngs``).  They depend only on the
+        switching table's structure, which its mode codes fix (:func:`.switching_table`
+        builds one table per set of codes), so they are built once per process for
+        each ``(codes, n_sec)``: a continuation builds a flow at every step."""
+        key = (self._codes, n_sec)
+        meta = _GUARD_META.get(key)
         if meta is not None:
             return meta
         tab = self.table
         nm = len(tab.modes)
-        kinds = np.zeros((nm, 6), dtype=np.int64)
-        prios = np.zeros((nm, 6), dtype=np.int64)
-        poss = np.zeros((nm, 6), dtype=np.bool_)
+        I4 = np.zeros((nm, 4, 6), dtype=np.int64)
+        kinds, prios, targets, slides = I4[:, 0], I4[:, 1], I4[:, 2], I4[:, 3]   # views
+        slides[:] = -1
+        B2 = np.zeros((nm, 2, 6), dtype=np.bool_)
+        poss, secs = B2[:, 0], B2[:, 1]
         ngs = np.zeros(nm, dtype=np.int64)
-        targets = np.zeros((nm, 6), dtype=np.int64)
-        slides = np.full((nm, 6), -1, dtype=np.int64)
         nh = n_sec + 2
         idx = self._index
         for i, m in enumerate(tab.modes):
@@ -457,12 +472,11 @@ class FilippovFlow:
             targets[i, :n_sec] = i
             targets[i, nh:g] = tg
             slides[i, nh:g] = sl
-        secs = np.zeros((nm, 6), dtype=np.bool_)
         secs[:, :n_sec] = True
-        meta = (kinds, prios, poss, secs, ngs, targets, slides)
+        meta = (I4, B2, ngs)
         for a in meta:
             a.setflags(write=False)
-        self._meta[n_sec] = meta
+        _GUARD_META[key] = meta
         return meta
 
     def _pack_guards(self, section, limit):
@@ -556,12 +570,13 @@ class FilippovFlow:
                 sec_s.append(1.0 if np.dot(row, nrm) > 0 else -1.0)
         ns = len(sec_rows)
         nh = ns + 2
-        kinds, prios, poss, secs, ngs, targets, slides = (a.copy() for a in self._guard_meta(ns))
-        Gs = np.zeros((nm, ngmax, n))
-        ks = np.zeros((nm, ngmax))
-        Gds = np.zeros((nm, ngmax, n))
-        kds = np.zeros((nm, ngmax))
-        absGs = np.zeros((nm, ngmax))
+        I4, B2, ngs = (a.copy() for a in self._guard_meta(ns))
+        # the five arrays of the kernels (.packs.GuardPack), filled through views: every
+        # array a kernel takes costs a reference-count pair per call
+        G2 = np.zeros((nm, 2, ngmax, n))
+        F3 = np.zeros((nm, 3, ngmax))
+        Gs, Gds = G2[:, 0], G2[:, 1]
+        ks, kds, absGs = F3[:, 0], F3[:, 1], F3[:, 2]
         sec_sign = np.zeros((nm, ngmax))
         head = Gs[0, :nh]
         if ns:
@@ -593,11 +608,7 @@ class FilippovFlow:
             Gds[i, :g] = G @ md.M
             kds[i, :g] = G @ md.b
             absGs[i, :g] = np.abs(G).sum(axis=1)
-        # five arrays for the kernels (.packs.GuardPack): every array a kernel takes costs
-        # a reference-count pair per call
-        return ((np.stack([Gs, Gds], axis=1), np.stack([ks, kds, absGs], axis=1),
-                 np.stack([kinds, prios, targets, slides], axis=1),
-                 np.stack([poss, secs], axis=1), ngs), sec_sign)
+        return (G2, F3, I4, B2, ngs), sec_sign
 
     def kernel_packs(self, section, limit):
         """The mode, guard and loop data of the compiled kernels for runs that stop at
@@ -608,8 +619,8 @@ class FilippovFlow:
 
     def _no_section_packs(self):
         """The kernel packs for the jobs that run no flow (statistics, Jacobians, peaks:
-        only the mode data counts)."""
-        return self.kernel_packs(None, 1.0)
+        only the mode and loop data count)."""
+        return self._mode_data, _NO_GUARDS, self._loop_data
 
     def _run_compiled(self, x, mode, t_end, section, limit, max_events):
         """The arrays of one compiled ``advance`` loop; a mode inconsistent with ``x``

@@ -219,26 +219,35 @@ def _trace(fam, z0, P0, span, direction, ds_max, max_points):
     return zs, ts, status
 
 
+def _corrected(sig, fam, za, chord, n, P0, span):
+    """The corrected point at ``sigma = sig`` of the chord from ``za`` (direction ``n``)."""
+    z = _correct(fam, za + sig * chord, n, P0, span)
+    if z is None:
+        raise RuntimeError("the corrector failed on the chord")
+    return z
+
+
+def _fold_test(sig, fam, za, chord, n, P0, span, ta):
+    """The tangent's p-component at the corrected point ``sig`` of the chord."""
+    z = _corrected(sig, fam, za, chord, n, P0, span)
+    return float(_tangent(_jacobian(fam, z, P0, span), ta)[-1])
+
+
 def _locate_fold(fam, za, zb, P0, span, ta):
-    """The fold between ``za`` and ``zb`` (where the tangent's p-component vanishes)."""
+    """The fold between ``za`` and ``zb`` (where the tangent's p-component vanishes).
+
+    The family goes to Brent as an argument, not in a closure (scipy's ``brentq`` keeps
+    its function in a reference cycle: a closure's family would stay alive until the
+    cyclic garbage collector runs)."""
     chord = zb - za
     n = chord / np.linalg.norm(chord)
-
-    def corrected(sig):
-        z = _correct(fam, za + sig * chord, n, P0, span)
-        if z is None:
-            raise RuntimeError("the corrector failed on the chord")
-        return z
-
-    def g(sig):
-        z = corrected(sig)
-        return float(_tangent(_jacobian(fam, z, P0, span), ta)[-1])
-
-    ga, gb = g(0.0), g(1.0)
+    args = (fam, za, chord, n, P0, span, ta)
+    ga, gb = _fold_test(0.0, *args), _fold_test(1.0, *args)
     if ga * gb > 0:
         raise RuntimeError("no sign change of dp/ds on the chord")
-    sig = brentq(g, 0.0, 1.0, xtol=1e-12, rtol=4 * np.finfo(float).eps, maxiter=100)
-    return corrected(sig)
+    sig = brentq(_fold_test, 0.0, 1.0, args=args, xtol=1e-12, rtol=4 * np.finfo(float).eps,
+                 maxiter=100)
+    return _corrected(sig, fam, za, chord, n, P0, span)
 
 
 def continue_pulse_family(family, span, *, band_hz=None, steps=100, max_points=None,

@@ -22,7 +22,7 @@ from functools import cached_property
 
 import numpy as np
 
-from .domains import check_order, check_rates, check_relay_rates
+from .domains import check_order, check_rates, check_relay_rates, frequency_scales
 from .shapes import Relay
 
 __all__ = ["RelaySystem", "Relay", "as_relay_system", "parse_coefficients", "tf_relay_system",
@@ -268,6 +268,14 @@ class RelaySystem:
     def eigenvalues(self) -> np.ndarray:
         """Eigenvalues of ``A``."""
         return self.eigendecomposition[0]
+
+    @cached_property
+    def frequency_scales(self) -> tuple:
+        """``(w_slow, w_fast, growth)``: the loop's slowest and fastest frequency scales
+        [rad/s] and the largest growth rate of its modes [1/s]
+        (:func:`~castor_tsypkin.relay.domains.frequency_scales`), computed once per
+        system: the band check of every crossing search reads them."""
+        return frequency_scales(self)
 
     @cached_property
     def lti(self):
