@@ -317,10 +317,14 @@ class FilippovFlow:
         else:
             self.P = None
             self.sliding_matrix = np.full((n, n), np.nan)
+        # the spectral radius of A (the level modes' matrix) sets the grid step and the
+        # sampling of the orbit statistics: eigenvalues without eigenvectors (LAPACK
+        # dgeev, ~5 us), not the system's eigendecomposition with its condition number
+        # (~20 us), which a continuation's flows, one per parameter value, mostly never
+        # use otherwise
+        self._rho_A = float(np.abs(eigenvalues(A)).max())
         if dt is None:
-            # the level modes share the matrix A, whose eigenvalues the system keeps (the
-            # locus and the cycles use them too); the sliding matrix needs its own
-            rho = float(np.abs(sysm.eigenvalues).max())
+            rho = self._rho_A
             if self.can_slide:
                 rho = max(rho, float(np.abs(eigenvalues(self.sliding_matrix)).max()))
             if rho <= 1e-12 * max(1.0, float(np.linalg.norm(A))):
@@ -891,7 +895,7 @@ class FilippovFlow:
         n = self.n
         if self._stat_rows is None:
             # the fastest mode's rate and the rows sampled (states, then y)
-            self._stat_rows = (float(np.abs(rs.eigenvalues).max()),
+            self._stat_rows = (self._rho_A,
                                np.vstack([np.eye(n), rs.C[None, :]]))
         rho, rows = self._stat_rows
         T = sum(s.t1 - s.t0 for s in segments)
