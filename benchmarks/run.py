@@ -114,9 +114,14 @@ def run_isolated(name, quick, tree=None, quiet=False):
                 "pickle.dump((castor_tsypkin.__file__, r), open(sys.argv[4], 'wb'))")
         proc = subprocess.run([sys.executable, "-c", code, str(HERE), name,
                                "1" if quick else "0", str(out)], check=False, env=env,
-                              cwd=cwd, stdout=subprocess.DEVNULL if quiet else None)
+                              cwd=cwd, stdout=subprocess.DEVNULL if quiet else None,
+                              stderr=subprocess.PIPE if quiet else None, text=True)
         if proc.returncode != 0:
-            raise RuntimeError(f"{name} exited with status {proc.returncode}")
+            # quiet (the --against rounds): the error's last line, not its traceback (a
+            # benchmark newer than the reference tree fails to import there)
+            last = (proc.stderr or "").strip().splitlines()[-1:] or [""]
+            raise RuntimeError(f"{name} exited with status {proc.returncode}"
+                               + (f": {last[0]}" if last[0] else ""))
         with open(out, "rb") as fh:
             path, result = pickle.load(fh)
         if tree is not None and not pathlib.Path(path).resolve().is_relative_to(
