@@ -5,8 +5,9 @@ data is written to a temporary file in the target's own folder, flushed to disk,
 renamed over the target with :func:`os.replace` (atomic on POSIX and Windows), as
 databases and editors do.  A symbolic link keeps pointing to the new file; a target that
 is no regular file (a device such as ``/dev/full``, a pipe) is written in place.  A
-failure at any point (a full disk, a quota, a read-only folder) leaves the old file byte for byte as it was and removes the temporary file; the
-error is an ``OSError`` naming the target.
+failure at any point (a full disk, a quota, a read-only folder) leaves the old file byte
+for byte as it was and removes the temporary file; the error is an ``OSError`` naming
+the target.
 
 This module imports nothing from the package, so every layer may use it.
 """

@@ -79,8 +79,12 @@ def json_ready(obj):
     Examples
     --------
     >>> import numpy as np
-    >>> json_ready({"f": np.float64(2.5), "bad": float("nan"), "z": 1 + 2j, "a": np.arange(2)})
-    {'f': 2.5, 'bad': None, 'z': {'re': 1.0, 'im': 2.0}, 'a': [0, 1], 'null_reasons': {'bad': 'nan: not defined in double precision (0/0 or inf - inf in its computation)'}}
+    >>> out = json_ready({"f": np.float64(2.5), "bad": float("nan"), "z": 1 + 2j,
+    ...                   "a": np.arange(2)})
+    >>> {k: v for k, v in out.items() if k != "null_reasons"}
+    {'f': 2.5, 'bad': None, 'z': {'re': 1.0, 'im': 2.0}, 'a': [0, 1]}
+    >>> out["null_reasons"]["bad"]
+    'nan: not defined in double precision (0/0 or inf - inf in its computation)'
     """
     if isinstance(obj, dict):
         out = {str(k): json_ready(v) for k, v in obj.items()}

@@ -7,7 +7,8 @@
                           [--points N] [--view symlog|linear] [-o FILE] [--json]
 
 ``-o`` writes (png, svg or pdf, from the extension) the Fig. 9 analogue
-(:func:`castor_tsypkin.plotting.locus_plot.locus_plot`); ``--json`` prints the crossings of (45) in the band.  At least one of them is needed.
+(:func:`castor_tsypkin.plotting.locus_plot.locus_plot`); ``--json`` prints the crossings
+of (45) in the band.  At least one of them is needed.
 
 When :func:`castor_tsypkin.analysis.predict` is available, the markers also show whether
 each crossing is a valid simple cycle (one switch per half period, no sliding at the

@@ -658,8 +658,9 @@ def discrete_time_message(dt) -> str:
 
     Examples
     --------
-    >>> discrete_time_message(0.1)
-    'sys is a discrete-time system (sampling time dt = 0.1 s); the relay loop needs a continuous-time linear part (dt = 0 or None)'
+    >>> print(discrete_time_message(0.1))  # doctest: +NORMALIZE_WHITESPACE
+    sys is a discrete-time system (sampling time dt = 0.1 s); the relay loop needs a
+    continuous-time linear part (dt = 0 or None)
     """
     what = "unspecified" if dt is True else f"{dt!r} s"
     return (f"sys is a discrete-time system (sampling time dt = {what}); the relay loop "
