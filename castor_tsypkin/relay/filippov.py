@@ -179,7 +179,7 @@ class Section:
 
 _END_CODES = {kind: i for i, kind in enumerate(END_KINDS)}
 
-#: ``(mode codes, section rows) -> (I4, B2, ngs)`` of the packed guards
+#: ``(switching table structure, section rows) -> (I4, B2, ngs)`` of the packed guards
 #: (:meth:`FilippovFlow._guard_meta`)
 _GUARD_META = {}
 
@@ -441,10 +441,11 @@ class FilippovFlow:
         :meth:`_pack_guards_build`, which copies them): the kinds, priorities, mode
         after each row and sliding mode entered (``I4``), the must-stay-positive and
         section flags (``B2``) and the rows per mode (``ngs``).  They depend only on the
-        switching table's structure, which its mode codes fix (:func:`.switching_table`
-        builds one table per set of codes), so they are built once per process for
-        each ``(codes, n_sec)``: a continuation builds a flow at every step."""
-        key = (self._codes, n_sec)
+        switching table's
+        :attr:`~castor_tsypkin.relay.switching.SwitchingTable.structure`, so they are
+        built once per process for each ``(structure, n_sec)``: a continuation builds a
+        flow at every step."""
+        key = (self.table.structure, n_sec)
         meta = _GUARD_META.get(key)
         if meta is not None:
             return meta

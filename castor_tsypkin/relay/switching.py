@@ -155,6 +155,15 @@ class SwitchingTable:
         """The mode codes, in the kernel's index order."""
         return tuple(m.code for m in self.modes)
 
+    @property
+    def structure(self) -> tuple:
+        """What the layout of the compiled guards depends on, and nothing else: per mode
+        its code, whether it slides, the levels it leaves into, and the target and
+        sliding mode of each of its guards (not the thresholds, the levels or ``C B``)."""
+        return tuple((m.code, m.sliding, m.above, m.below,
+                      tuple((g.target, g.slide) for g in self.guards.get(m.code, ())))
+                     for m in self.modes)
+
     def mode(self, code) -> Mode:
         """The :class:`Mode` of ``code`` (``ValueError`` if the loop has none)."""
         for m in self.modes:
