@@ -55,8 +55,9 @@ def kv_map(quick=False, executor=None, progress=None, base_case=5):
         A reduced grid.
     executor : concurrent.futures.Executor, optional
         Runs the sweep's chunks (default: serial).
-    progress : callable, optional
-        Unused; kept for the signature of the other studies.
+    progress : None, True or callable(done, total), optional
+        The sweep's progress report (:func:`~castor_tsypkin.studies.sweep.sweep`):
+        ``True`` prints progress lines on stderr.
     base_case : int
         The paper case the map varies.
 
@@ -84,8 +85,9 @@ def alpha_trail_map(quick=False, executor=None, progress=None, base_case=5):
         A reduced grid.
     executor : concurrent.futures.Executor, optional
         Runs the sweep's chunks (default: serial).
-    progress : callable, optional
-        Unused; kept for the signature of the other studies.
+    progress : None, True or callable(done, total), optional
+        The sweep's progress report (:func:`~castor_tsypkin.studies.sweep.sweep`):
+        ``True`` prints progress lines on stderr.
     base_case : int
         The paper case the map varies.
 
